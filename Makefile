@@ -1,0 +1,45 @@
+# AdaDex: every target bootstraps what it needs (idempotent; fast the second time).
+SHELL := /bin/bash
+VENV ?= .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.adadex-installed
+BENCH ?=
+ARGS ?=
+PYTEST_WORKERS ?= 2
+
+.PHONY: setup test lint run tables bench bench-gpu demos references clean-cache help
+
+help:
+	@echo "make setup | test | lint | run | tables | bench [BENCH=name] | bench-gpu | demos | references"
+
+$(STAMP): pyproject.toml scripts/install_python_deps.sh
+	@bash scripts/install_python_deps.sh "$(VENV)"
+	@touch $(STAMP)
+
+setup: $(STAMP)
+	@bash scripts/setup_system.sh
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check adadex tests run.py benchmarks scripts
+
+test: setup lint
+	$(PY) -m pytest -q -n $(PYTEST_WORKERS) -m "not gpu" $(ARGS)
+
+run: setup
+	$(PY) run.py +exp=ours env=sugar_pose2 budget=demo results_dir=results/make_run $(ARGS)
+	$(PY) -m adadex.analysis.tables --results results/make_run --out paper_tables/generated/make_run --quick
+
+tables: $(STAMP)
+	$(PY) -m adadex.analysis.tables --results results --out paper_tables/generated
+
+bench: setup
+	@$(PY) benchmarks/run_all.py $(BENCH)
+
+bench-gpu: $(STAMP)
+	@$(PY) benchmarks/run_all.py --gpu
+
+demos: $(STAMP)
+	$(PY) -m adadex.demos generate
+
+references: $(STAMP)
+	$(PY) -m adadex.retarget build-all

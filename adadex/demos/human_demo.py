@@ -1,0 +1,118 @@
+"""`HumanDemo`: one human grasp demonstration in the table frame (z up, origin on the table top).
+
+Keypoints follow MANO's joint order: 0 wrist, then 4 per finger from thumb to little;
+fingertips are 4, 8, 12, 16, 20. Quaternions are wxyz inside the project.
+
+Wrist frame convention (used to warm-start the robot hand base): x points from the wrist toward the
+middle-finger knuckle, y is the palm normal pointing out of the palm (toward a grasped object),
+z = x cross y (toward the thumb side of a right hand).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from adadex.io import atomic_path
+from adadex.objects import OBJECTS
+
+FINGERTIP_KEYPOINTS = (4, 8, 12, 16, 20)
+
+
+class DemoError(ValueError):
+    """A demonstration that cannot be used; the message names the problem in one line."""
+
+
+@dataclass
+class HumanDemo:
+    name: str
+    object_id: str  # project object name (adadex.objects.OBJECTS)
+    keypoints: np.ndarray  # [T, 21, 3] metres, table frame
+    wrist_quat: np.ndarray  # [T, 4] wxyz, wrist frame in the table frame (convention above)
+    object_pose: np.ndarray  # [T, 7] position xyz + quaternion wxyz, table frame
+    fps: float
+    provenance: dict[str, Any] = field(default_factory=dict)  # must say source: synthetic | dexycb
+
+    def __post_init__(self) -> None:
+        self.keypoints = np.asarray(self.keypoints, dtype=np.float64)
+        self.wrist_quat = np.asarray(self.wrist_quat, dtype=np.float64)
+        self.object_pose = np.asarray(self.object_pose, dtype=np.float64)
+        self.validate()
+
+    @property
+    def num_frames(self) -> int:
+        return int(self.keypoints.shape[0])
+
+    @property
+    def fingertips(self) -> np.ndarray:
+        """[T, 5, 3] thumb, index, middle, ring, little fingertip positions."""
+        return self.keypoints[:, FINGERTIP_KEYPOINTS]
+
+    @property
+    def wrist(self) -> np.ndarray:
+        return self.keypoints[:, 0]
+
+    def validate(self) -> None:
+        where = f"demo {self.name!r}"
+        if self.object_id not in OBJECTS:
+            raise DemoError(f"{where}: unknown object {self.object_id!r} (known: {sorted(OBJECTS)})")
+        if self.keypoints.ndim != 3 or self.keypoints.shape[1:] != (21, 3):
+            raise DemoError(f"{where}: keypoints must be [T, 21, 3], got {list(self.keypoints.shape)}")
+        t = self.keypoints.shape[0]
+        if t < 2:
+            raise DemoError(f"{where}: needs at least 2 frames, got {t}")
+        if self.wrist_quat.shape != (t, 4):
+            raise DemoError(f"{where}: wrist_quat must be [{t}, 4], got {list(self.wrist_quat.shape)}")
+        if self.object_pose.shape != (t, 7):
+            raise DemoError(f"{where}: object_pose must be [{t}, 7], got {list(self.object_pose.shape)}")
+        for key in ("keypoints", "wrist_quat", "object_pose"):
+            if not np.all(np.isfinite(getattr(self, key))):
+                raise DemoError(f"{where}: {key} contains NaN or inf")
+        for key, q in (("wrist_quat", self.wrist_quat), ("object_pose quaternion", self.object_pose[:, 3:])):
+            norms = np.linalg.norm(q, axis=-1)
+            if np.max(np.abs(norms - 1.0)) > 1e-3:
+                raise DemoError(f"{where}: {key} is not unit length (max |norm-1| = {np.max(np.abs(norms-1)):.3g})")
+        if not (np.isfinite(self.fps) and self.fps > 0):
+            raise DemoError(f"{where}: fps must be positive, got {self.fps}")
+        if self.provenance.get("source") not in ("synthetic", "dexycb"):
+            raise DemoError(f"{where}: provenance['source'] must be 'synthetic' or 'dexycb'")
+
+    def save(self, path: str | Path) -> None:
+        """Write as npz atomically; byte-identical for identical content."""
+        with atomic_path(path, suffix=".npz") as tmp:
+            with open(tmp, "wb") as f:
+                np.savez(
+                    f,
+                    name=np.array(self.name),
+                    object_id=np.array(self.object_id),
+                    keypoints=self.keypoints,
+                    wrist_quat=self.wrist_quat,
+                    object_pose=self.object_pose,
+                    fps=np.array(self.fps),
+                    provenance=np.array(json.dumps(self.provenance, sort_keys=True)),
+                )
+
+    @classmethod
+    def load(cls, path: str | Path) -> "HumanDemo":
+        path = Path(path)
+        if not path.exists():
+            raise DemoError(f"demo file not found: {path}")
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                return cls(
+                    name=str(z["name"]),
+                    object_id=str(z["object_id"]),
+                    keypoints=z["keypoints"],
+                    wrist_quat=z["wrist_quat"],
+                    object_pose=z["object_pose"],
+                    fps=float(z["fps"]),
+                    provenance=json.loads(str(z["provenance"])),
+                )
+        except DemoError:
+            raise
+        except Exception as e:  # corrupt or truncated npz, missing keys
+            raise DemoError(f"cannot read demo {path}: {type(e).__name__}: {e}") from None

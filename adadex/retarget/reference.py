@@ -1,0 +1,118 @@
+"""`RobotReference`: the robot trajectory built from one human demo, read by the envs and rewards.
+
+Frames: positions in metres, quaternions wxyz. World = the table frame of the demo.
+Fingertip poses are expressed in the *object's* frame, so rewards built on them are object-relative.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from adadex.io import atomic_path
+from adadex.robot import REFERENCE_JOINTS
+
+
+class ReferenceError(ValueError):
+    """A reference file that cannot be used; the message names the problem in one line."""
+
+
+@dataclass
+class RobotReference:
+    name: str  # the demo's name, e.g. "sugar_pose2"
+    object_id: str
+    qpos: np.ndarray  # [T, 17] REFERENCE_JOINTS order (7 arm + 10 hand, mimic-consistent)
+    fingertip_rel_obj: np.ndarray  # [T, 5, 7] fingertip poses in the object frame
+    hand_base_pose: np.ndarray  # [T, 7] hand base ("base" link) pose in world
+    object_pose: np.ndarray  # [T, 7] object pose in world (from the demo)
+    pregrasp_index: int  # last frame before the hand closes on the object
+    fingertip_err: np.ndarray  # [T] mean human-vs-robot fingertip distance after retargeting (m)
+    ik_err_pos: np.ndarray  # [T] hand-base position residual of the arm IK (m)
+    ik_err_rot: np.ndarray  # [T] hand-base rotation residual of the arm IK (rad)
+    fps: float
+    joint_names: tuple[str, ...] = REFERENCE_JOINTS
+    provenance: dict[str, Any] = field(default_factory=dict)  # demo source, settings, settings hash
+
+    def __post_init__(self) -> None:
+        for key in ("qpos", "fingertip_rel_obj", "hand_base_pose", "object_pose", "fingertip_err", "ik_err_pos", "ik_err_rot"):
+            setattr(self, key, np.asarray(getattr(self, key), dtype=np.float64))
+        self.joint_names = tuple(self.joint_names)
+        self.validate()
+
+    @property
+    def num_frames(self) -> int:
+        return int(self.qpos.shape[0])
+
+    def validate(self) -> None:
+        where = f"reference {self.name!r}"
+        t = self.qpos.shape[0]
+        shapes = {
+            "qpos": (t, 17),
+            "fingertip_rel_obj": (t, 5, 7),
+            "hand_base_pose": (t, 7),
+            "object_pose": (t, 7),
+            "fingertip_err": (t,),
+            "ik_err_pos": (t,),
+            "ik_err_rot": (t,),
+        }
+        for key, shape in shapes.items():
+            arr = getattr(self, key)
+            if arr.shape != shape:
+                raise ReferenceError(f"{where}: {key} must have shape {list(shape)}, got {list(arr.shape)}")
+            if not np.all(np.isfinite(arr)):
+                raise ReferenceError(f"{where}: {key} contains NaN or inf")
+        if self.joint_names != REFERENCE_JOINTS:
+            raise ReferenceError(f"{where}: joint_names differ from adadex.robot.REFERENCE_JOINTS")
+        if not 0 <= self.pregrasp_index < t:
+            raise ReferenceError(f"{where}: pregrasp_index {self.pregrasp_index} outside [0, {t})")
+
+    def save(self, path: str | Path) -> None:
+        with atomic_path(path, suffix=".npz") as tmp:
+            with open(tmp, "wb") as f:
+                np.savez(
+                    f,
+                    name=np.array(self.name),
+                    object_id=np.array(self.object_id),
+                    qpos=self.qpos,
+                    fingertip_rel_obj=self.fingertip_rel_obj,
+                    hand_base_pose=self.hand_base_pose,
+                    object_pose=self.object_pose,
+                    pregrasp_index=np.array(self.pregrasp_index),
+                    fingertip_err=self.fingertip_err,
+                    ik_err_pos=self.ik_err_pos,
+                    ik_err_rot=self.ik_err_rot,
+                    fps=np.array(self.fps),
+                    joint_names=np.array(self.joint_names),
+                    provenance=np.array(json.dumps(self.provenance, sort_keys=True)),
+                )
+
+    @classmethod
+    def load(cls, path: str | Path) -> "RobotReference":
+        path = Path(path)
+        if not path.exists():
+            raise ReferenceError(f"reference file not found: {path}")
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                return cls(
+                    name=str(z["name"]),
+                    object_id=str(z["object_id"]),
+                    qpos=z["qpos"],
+                    fingertip_rel_obj=z["fingertip_rel_obj"],
+                    hand_base_pose=z["hand_base_pose"],
+                    object_pose=z["object_pose"],
+                    pregrasp_index=int(z["pregrasp_index"]),
+                    fingertip_err=z["fingertip_err"],
+                    ik_err_pos=z["ik_err_pos"],
+                    ik_err_rot=z["ik_err_rot"],
+                    fps=float(z["fps"]),
+                    joint_names=tuple(str(s) for s in z["joint_names"]),
+                    provenance=json.loads(str(z["provenance"])),
+                )
+        except ReferenceError:
+            raise
+        except Exception as e:
+            raise ReferenceError(f"cannot read reference {path}: {type(e).__name__}: {e}") from None
