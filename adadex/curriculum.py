@@ -22,3 +22,121 @@ class CurriculumConfig:
     clear_window_on_update: bool = True  # [ours] judge each new sigma only on episodes played at it
     p_max: float = 0.05  # [paper-level, DESIGN] max xy offset (m) at sigma = 1
     theta_max_deg: float = 30.0  # [paper-level, DESIGN] max yaw offset (deg) at sigma = 1
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise ValueError(f"CurriculumConfig.mode must be one of {MODES}, got {self.mode!r}")
+        if not 0.0 < self.zeta < 1.0:
+            raise ValueError(f"CurriculumConfig.zeta must be in (0, 1), got {self.zeta}")
+        if not self.increment > 0.0:
+            raise ValueError(f"CurriculumConfig.increment must be > 0, got {self.increment}")
+        if self.window < 1:
+            raise ValueError(f"CurriculumConfig.window must be >= 1, got {self.window}")
+        if not 0.0 <= self.fixed_fraction <= 1.0:
+            raise ValueError(f"CurriculumConfig.fixed_fraction must be in [0, 1], got {self.fixed_fraction}")
+        if self.min_episodes_between_updates < 0:
+            raise ValueError(f"CurriculumConfig.min_episodes_between_updates must be >= 0, got {self.min_episodes_between_updates}")
+
+
+def _flatten_successes(episode_successes) -> list[bool]:
+    if episode_successes is None:
+        return []
+    if hasattr(episode_successes, "detach"):  # torch tensor (any device): one transfer per call
+        episode_successes = episode_successes.detach().flatten().cpu().tolist()
+    elif hasattr(episode_successes, "tolist"):  # numpy
+        episode_successes = episode_successes.reshape(-1).tolist()
+    return [bool(s) for s in episode_successes]
+
+
+class Curriculum:
+    """Noise factor sigma for the initial object pose.
+
+    Stage 1 (global_step < fixed_fraction * total_steps): sigma = 0. After it, each `update` call
+    where the window is full, at least `min_episodes_between_updates` episodes finished since the
+    last increment, and the window's success rate exceeds zeta raises sigma by `increment` (at most
+    one increment per call, capped at 1). sigma = n_increments * increment, so no float drift.
+    "fixed": sigma = 0 always; "direct": sigma = 1 always. The window is tracked in every mode.
+    """
+
+    def __init__(self, cfg: CurriculumConfig, total_steps: int):
+        if total_steps < 0:
+            raise ValueError(f"total_steps must be >= 0, got {total_steps}")
+        self.cfg = cfg
+        self.total_steps = int(total_steps)
+        self.n_increments = 0
+        self.window: list[bool] = []
+        self.episodes_since_update = 0
+        self.total_episodes = 0
+        self.last_step = 0
+        self.full_step: int | None = 0 if cfg.mode == "direct" else None  # step when sigma first reached 1
+
+    @property
+    def curriculum_start_step(self) -> float:
+        return self.cfg.fixed_fraction * self.total_steps
+
+    @property
+    def sigma(self) -> float:
+        if self.cfg.mode == "direct":
+            return 1.0
+        if self.cfg.mode == "fixed":
+            return 0.0
+        return min(1.0, round(self.n_increments * self.cfg.increment, 12))
+
+    @property
+    def success_rate(self) -> float:
+        """Success rate over the current window (0 when empty)."""
+        return sum(self.window) / len(self.window) if self.window else 0.0
+
+    def pose_noise_bounds(self) -> tuple[float, float]:
+        """(max |xy offset| in m, max |yaw offset| in deg) at the current sigma."""
+        return self.sigma * self.cfg.p_max, self.sigma * self.cfg.theta_max_deg
+
+    def update(self, global_step: int, episode_successes=()) -> float:
+        """Add the successes (bools) of episodes finished since the last call; return the new sigma."""
+        c = self.cfg
+        new = _flatten_successes(episode_successes)
+        self.window.extend(new)
+        if len(self.window) > c.window:
+            del self.window[: len(self.window) - c.window]
+        self.episodes_since_update += len(new)
+        self.total_episodes += len(new)
+        self.last_step = int(global_step)
+        if (
+            c.mode == "curriculum"
+            and self.sigma < 1.0
+            and global_step >= self.curriculum_start_step
+            and len(self.window) >= c.window
+            and self.episodes_since_update >= c.min_episodes_between_updates
+            and self.success_rate > c.zeta
+        ):
+            self.n_increments += 1
+            self.episodes_since_update = 0
+            if c.clear_window_on_update:
+                self.window.clear()
+            if self.sigma >= 1.0 and self.full_step is None:
+                self.full_step = int(global_step)
+        return self.sigma
+
+    def state_dict(self) -> dict:
+        return {
+            "n_increments": self.n_increments,
+            "sigma": self.sigma,
+            "window": list(self.window),
+            "episodes_since_update": self.episodes_since_update,
+            "total_episodes": self.total_episodes,
+            "last_step": self.last_step,
+            "full_step": self.full_step,
+            "total_steps": self.total_steps,
+            "mode": self.cfg.mode,
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        if state.get("mode", self.cfg.mode) != self.cfg.mode:
+            raise ValueError(f"curriculum state is for mode {state['mode']!r}, this curriculum is {self.cfg.mode!r}")
+        self.n_increments = int(state["n_increments"])
+        self.window = [bool(s) for s in state["window"]][-self.cfg.window:]
+        self.episodes_since_update = int(state["episodes_since_update"])
+        self.total_episodes = int(state["total_episodes"])
+        self.last_step = int(state["last_step"])
+        self.full_step = None if state["full_step"] is None else int(state["full_step"])
+        self.total_steps = int(state.get("total_steps", self.total_steps))

@@ -97,7 +97,7 @@ class HumanDemo:
                 )
 
     @classmethod
-    def load(cls, path: str | Path) -> "HumanDemo":
+    def load(cls, path: str | Path) -> HumanDemo:
         path = Path(path)
         if not path.exists():
             raise DemoError(f"demo file not found: {path}")

@@ -91,7 +91,7 @@ class RobotReference:
                 )
 
     @classmethod
-    def load(cls, path: str | Path) -> "RobotReference":
+    def load(cls, path: str | Path) -> RobotReference:
         path = Path(path)
         if not path.exists():
             raise ReferenceError(f"reference file not found: {path}")

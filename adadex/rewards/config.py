@@ -44,13 +44,13 @@ class RewardConfig:
     map_hand_decay: float = 10.0  # [vividex]
     map_hand_rot_weight: float = 0.1  # [ours] e_hand += w * (palm + mean tip rotation angle) / pi
     map_contact_per_group: float = 0.5  # [vividex] per finger group in contact
-    map_contact_groups: str = "thumb_other"  # [ours] "thumb_other": {thumb},{any other} ; "fingers": 5 groups
+    map_contact_groups: str = "fingers"  # [ours] "fingers": each finger a group (max 2.5); "thumb_other": {thumb}, {any other}
     map_obj_scale: float = 10.0  # [vividex] r_obj = scale * exp(-decay * (e_pos + rot_w * e_rot / pi))
     map_obj_decay: float = 50.0  # [vividex]
     map_obj_rot_weight: float = 0.1  # [vividex]
     map_lift_bonus: float = 2.5  # [vividex] paid when lifted ...
     map_lift_height: float = 0.05  # [ours] ... at least this much (m) during the manipulation stage
-    map_obj_needs_contact: bool = True  # [ours] object-motion term paid only with a finger in contact
+    map_obj_needs_contact: bool = False  # [ours] True: object-motion term only with a finger in contact
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:

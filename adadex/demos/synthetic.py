@@ -1,0 +1,577 @@
+"""Synthetic human grasp demonstrations: the project's offline stand-in for DexYCB.
+
+A kinematic 21-keypoint right-hand skeleton (MANO joint order, adult-male bone lengths) approaches an
+object along a minimum-jerk path, closes its fingers until the fingertips reach the object's surface,
+then lifts hand and object together. Everything is deterministic from the demo's seed; a small
+capture jitter is added at the end. Every number here that the paper does not give is a project
+choice (docs/demos.md); the outputs mark themselves `provenance["source"] == "synthetic"`.
+
+Hand-local frame (same as `HumanDemo`'s wrist convention): x from the wrist toward the middle-finger
+knuckle, y the palm normal (out of the palm), z = x cross y toward the thumb. Fingers flex toward +y.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from adadex.demos.human_demo import FINGERTIP_KEYPOINTS, DemoError, HumanDemo
+from adadex.objects import OBJECTS, ObjectSpec
+
+GENERATOR = "adadex.demos.synthetic/1"
+FPS = 30.0  # project choice: DexYCB's frame rate
+LIFT_HEIGHT = 0.25  # m, object rise over the lift phase
+CONTACT_OFFSET = 0.004  # m, fingertip keypoint to surface at contact (skin pad; project choice)
+ROUND_DECIMALS = 9  # stored values rounded to 1e-9 so files are byte-stable across CPUs/libms
+
+# --------------------------------------------------------------------------------------------------
+# rotations (quaternions are wxyz)
+
+
+def rot_axis(axis: np.ndarray | tuple, angle: float) -> np.ndarray:
+    a = np.asarray(axis, dtype=np.float64)
+    a = a / np.linalg.norm(a)
+    k = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+    return np.eye(3) + np.sin(angle) * k + (1.0 - np.cos(angle)) * (k @ k)
+
+
+def rot_z(angle: float) -> np.ndarray:
+    return rot_axis((0.0, 0.0, 1.0), angle)
+
+
+def rotvec_to_matrix(v: np.ndarray) -> np.ndarray:
+    n = float(np.linalg.norm(v))
+    return np.eye(3) if n < 1e-15 else rot_axis(v / n, n)
+
+
+def matrix_to_rotvec(r: np.ndarray) -> np.ndarray:
+    q = matrix_to_quat(r)
+    if q[0] < 0:
+        q = -q
+    s = np.linalg.norm(q[1:])
+    if s < 1e-15:
+        return np.zeros(3)
+    return q[1:] / s * 2.0 * np.arctan2(s, q[0])
+
+
+def matrix_to_quat(r: np.ndarray) -> np.ndarray:
+    """[..., 3, 3] rotation matrices -> [..., 4] wxyz (w >= 0)."""
+    r = np.asarray(r, dtype=np.float64)
+    m = r.reshape(-1, 3, 3)
+    out = np.empty((m.shape[0], 4))
+    for i, a in enumerate(m):
+        tr = a[0, 0] + a[1, 1] + a[2, 2]
+        if tr > 0:
+            s = 2.0 * np.sqrt(tr + 1.0)
+            q = (0.25 * s, (a[2, 1] - a[1, 2]) / s, (a[0, 2] - a[2, 0]) / s, (a[1, 0] - a[0, 1]) / s)
+        elif a[0, 0] > a[1, 1] and a[0, 0] > a[2, 2]:
+            s = 2.0 * np.sqrt(1.0 + a[0, 0] - a[1, 1] - a[2, 2])
+            q = ((a[2, 1] - a[1, 2]) / s, 0.25 * s, (a[0, 1] + a[1, 0]) / s, (a[0, 2] + a[2, 0]) / s)
+        elif a[1, 1] > a[2, 2]:
+            s = 2.0 * np.sqrt(1.0 + a[1, 1] - a[0, 0] - a[2, 2])
+            q = ((a[0, 2] - a[2, 0]) / s, (a[0, 1] + a[1, 0]) / s, 0.25 * s, (a[1, 2] + a[2, 1]) / s)
+        else:
+            s = 2.0 * np.sqrt(1.0 + a[2, 2] - a[0, 0] - a[1, 1])
+            q = ((a[1, 0] - a[0, 1]) / s, (a[0, 2] + a[2, 0]) / s, (a[1, 2] + a[2, 1]) / s, 0.25 * s)
+        q = np.asarray(q)
+        q = q / np.linalg.norm(q)
+        out[i] = -q if q[0] < 0 else q
+    return out.reshape(r.shape[:-2] + (4,))
+
+
+def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    """[..., 4] wxyz -> [..., 3, 3]."""
+    q = np.asarray(q, dtype=np.float64)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        -2,
+    )
+
+
+def quat_continuous(q: np.ndarray) -> np.ndarray:
+    """Flip signs so consecutive quaternions [T, 4] lie in the same hemisphere."""
+    q = np.array(q, dtype=np.float64)
+    for t in range(1, len(q)):
+        if np.dot(q[t], q[t - 1]) < 0:
+            q[t] = -q[t]
+    return q
+
+
+def wrist_rotation_from_keypoints(kp: np.ndarray) -> np.ndarray:
+    """[..., 21, 3] keypoints -> [..., 3, 3] wrist frame (columns x, y, z), HumanDemo's convention.
+
+    x: wrist (0) -> middle knuckle (9); z: the index-knuckle (5) minus little-knuckle (17) direction
+    made orthogonal to x (toward the thumb on a right hand); y = z cross x (palm normal, out of the palm).
+    """
+    kp = np.asarray(kp, dtype=np.float64)
+    x = kp[..., 9, :] - kp[..., 0, :]
+    x = x / np.linalg.norm(x, axis=-1, keepdims=True)
+    a = kp[..., 5, :] - kp[..., 17, :]
+    z = a - np.sum(a * x, axis=-1, keepdims=True) * x
+    z = z / np.linalg.norm(z, axis=-1, keepdims=True)
+    y = np.cross(z, x)
+    return np.stack([x, y, z], axis=-1)
+
+
+def wrist_quat_from_keypoints(kp: np.ndarray) -> np.ndarray:
+    """[T, 21, 3] -> [T, 4] wxyz, sign-continuous over time."""
+    return quat_continuous(matrix_to_quat(wrist_rotation_from_keypoints(kp)))
+
+
+def min_jerk(u: np.ndarray | float) -> np.ndarray:
+    u = np.clip(np.asarray(u, dtype=np.float64), 0.0, 1.0)
+    return u**3 * (10.0 - 15.0 * u + 6.0 * u * u)
+
+
+# --------------------------------------------------------------------------------------------------
+# hand skeleton
+
+
+@dataclass(frozen=True)
+class HandModel:
+    """Right-hand skeleton in the hand-local frame. Lengths in metres (project choice: adult male,
+    hand length wrist-to-middle-tip ~0.195 m; each finger a chain MCP -> PIP -> DIP -> tip)."""
+
+    # knuckle (MCP) positions relative to the wrist keypoint, in the palm plane (y = 0)
+    knuckles: dict[str, tuple[float, float, float]] = field(
+        default_factory=lambda: {
+            "index": (0.094, 0.0, 0.024),
+            "middle": (0.097, 0.0, 0.0),
+            "ring": (0.090, 0.0, -0.019),
+            "little": (0.081, 0.0, -0.037),
+        }
+    )
+    phalanges: dict[str, tuple[float, float, float]] = field(
+        default_factory=lambda: {
+            "index": (0.043, 0.026, 0.021),
+            "middle": (0.047, 0.029, 0.022),
+            "ring": (0.044, 0.028, 0.022),
+            "little": (0.034, 0.020, 0.020),
+        }
+    )
+    splay_deg: dict[str, float] = field(
+        default_factory=lambda: {"index": 4.0, "middle": 0.0, "ring": -4.0, "little": -9.0}
+    )
+    thumb_base: tuple[float, float, float] = (0.024, 0.012, 0.022)  # CMC keypoint (1)
+    thumb_bones: tuple[float, float, float] = (0.045, 0.033, 0.027)  # CMC->MCP, MCP->IP, IP->tip
+    # thumb metacarpal direction, open (opposition 0) and fully opposed (1), hand-local
+    thumb_open_dir: tuple[float, float, float] = (0.50, -0.12, 0.86)
+    thumb_opposed_dir: tuple[float, float, float] = (0.60, 0.70, 0.38)
+    # full-closure joint angles (deg): fingers MCP, PIP (DIP = 2/3 PIP); thumb CMC, MCP, IP
+    finger_max_deg: tuple[float, float] = (85.0, 100.0)
+    thumb_max_deg: tuple[float, float, float] = (15.0, 50.0, 70.0)
+
+    FINGERS = ("index", "middle", "ring", "little")
+
+    def bone_pairs(self) -> list[tuple[int, int]]:
+        pairs = [(0, 1), (1, 2), (2, 3), (3, 4)]
+        for f in range(4):
+            b = 5 + 4 * f
+            pairs += [(0, b), (b, b + 1), (b + 1, b + 2), (b + 2, b + 3)]
+        return pairs
+
+    def local_keypoints(self, finger_s: np.ndarray, thumb_phi: float, thumb_s: float,
+                        profile: tuple[float, float] = (1.0, 1.0)) -> np.ndarray:
+        """[21, 3] keypoints in the hand frame. finger_s: 4 closures in [0, 1] (index..little);
+        thumb_phi: opposition in [0, 1]; thumb_s: thumb closure in [0, 1]; profile scales the MCP and
+        PIP ranges (a wrap flexes the MCP more, a pinch less)."""
+        kp = np.zeros((21, 3))
+        y = np.array([0.0, 1.0, 0.0])
+        mcp_max = np.deg2rad(self.finger_max_deg[0]) * profile[0]
+        pip_max = np.deg2rad(self.finger_max_deg[1]) * profile[1]
+        for i, f in enumerate(self.FINGERS):
+            s = float(finger_s[i])
+            sp = np.deg2rad(self.splay_deg[f]) * (1.0 - 0.6 * s)  # fingers close together as they curl
+            d0 = np.array([np.cos(sp), 0.0, np.sin(sp)])
+            a_mcp, a_pip = s * mcp_max, s * pip_max
+            angles = np.cumsum([a_mcp, a_pip, a_pip * 2.0 / 3.0])
+            p = np.array(self.knuckles[f], dtype=np.float64)
+            b = 5 + 4 * i
+            kp[b] = p
+            for k, (length, ang) in enumerate(zip(self.phalanges[f], angles)):
+                p = p + length * (np.cos(ang) * d0 + np.sin(ang) * y)
+                kp[b + 1 + k] = p
+        # thumb: metacarpal direction blends from open to opposed; joints bend toward the palm/fingers
+        d_open = np.asarray(self.thumb_open_dir) / np.linalg.norm(self.thumb_open_dir)
+        d_opp = np.asarray(self.thumb_opposed_dir) / np.linalg.norm(self.thumb_opposed_dir)
+        d0 = (1.0 - thumb_phi) * d_open + thumb_phi * d_opp
+        d0 = d0 / np.linalg.norm(d0)
+        target = np.array([0.35, 0.55, -0.75])  # toward the fingertips' side of the palm
+        bdir = target - np.dot(target, d0) * d0
+        bdir = bdir / np.linalg.norm(bdir)
+        angles = np.cumsum(np.deg2rad(self.thumb_max_deg) * thumb_s)
+        p = np.array(self.thumb_base, dtype=np.float64)
+        kp[1] = p
+        for k, (length, ang) in enumerate(zip(self.thumb_bones, angles)):
+            p = p + length * (np.cos(ang) * d0 + np.sin(ang) * bdir)
+            kp[2 + k] = p
+        return kp
+
+
+HAND = HandModel()
+
+
+def hand_keypoints(rot: np.ndarray, wrist: np.ndarray, finger_s, thumb_phi, thumb_s, profile=(1.0, 1.0)):
+    return HAND.local_keypoints(np.asarray(finger_s), thumb_phi, thumb_s, profile) @ rot.T + wrist
+
+
+# --------------------------------------------------------------------------------------------------
+# object surfaces
+
+
+def object_sdf(spec: ObjectSpec, p_obj: np.ndarray) -> np.ndarray:
+    """Signed distance (m) of points [..., 3] in the object frame to the object's stand-in surface.
+    Boxes: cuboids of the YCB extents. Bottles: elliptic cylinders of those extents (exact zero set,
+    approximate distance away from it)."""
+    p = np.asarray(p_obj, dtype=np.float64)
+    h = np.asarray(spec.extents) / 2.0
+    if spec.shape == "box":
+        q = np.abs(p) - h
+        outside = np.linalg.norm(np.maximum(q, 0.0), axis=-1)
+        return outside + np.minimum(np.max(q, axis=-1), 0.0)
+    r = h[:2]
+    k0 = np.linalg.norm(p[..., :2] / r, axis=-1)
+    k1 = np.linalg.norm(p[..., :2] / (r * r), axis=-1)
+    d_xy = np.where(k1 > 1e-12, k0 * (k0 - 1.0) / np.maximum(k1, 1e-12), -np.min(r))
+    w = np.stack([d_xy, np.abs(p[..., 2]) - h[2]], axis=-1)
+    return np.linalg.norm(np.maximum(w, 0.0), axis=-1) + np.minimum(np.max(w, axis=-1), 0.0)
+
+
+def world_sdf(spec: ObjectSpec, obj_rot: np.ndarray, obj_pos: np.ndarray, p_world: np.ndarray) -> np.ndarray:
+    return object_sdf(spec, (np.asarray(p_world) - obj_pos) @ obj_rot)
+
+
+def object_corners(spec: ObjectSpec) -> np.ndarray:
+    h = np.asarray(spec.extents) / 2.0
+    return np.array([[sx * h[0], sy * h[1], sz * h[2]] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+
+
+# --------------------------------------------------------------------------------------------------
+# demo specification
+
+
+@dataclass(frozen=True)
+class DemoSpec:
+    name: str
+    object_id: str
+    seed: int
+    grasp_type: str  # side_wrap | top_side_pinch | lying_upright
+    obj_xy: tuple[float, float]
+    obj_yaw_deg: float = 0.0
+    lying: bool = False
+    grasp_height: float = 0.0  # m above the object's centre (standing), along the object's z
+    hand_yaw_deg: float = 0.0  # side_wrap: finger direction about world z, relative to the object yaw
+    hand_pitch_deg: float = 0.0  # fingers tilted down by this much
+    palm_gap: float = 0.03  # m between the palm centre and the surface at the grasp
+    palm_point_x: float = 0.075  # m, where along the palm (from the wrist) the palm touches
+    contact_fingers: tuple[str, ...] = ("thumb", "index", "middle", "ring", "little")
+    profile: tuple[float, float] = (1.0, 1.0)
+    thumb_phi: float = 0.2
+    approach_normal: float = 0.14  # m the start wrist is backed off along the palm normal
+    approach_from: tuple[float, float, float] = (-0.08, 0.0, 0.10)  # extra world offset of the start wrist
+    start_rot_deg: float = 20.0  # start orientation differs by this much (about world z)
+    description: str = ""
+
+
+# Project choices: object placements within |x|, |y| <= 0.12 m of the origin and grasps reachable from
+# the arm base at (-0.55, 0, 0). Two per object plus the three bleach selection skills.
+DEMO_SPECS: dict[str, DemoSpec] = {
+    s.name: s
+    for s in (
+        DemoSpec("mustard_pose1", "mustard", 101, "side_wrap", (0.00, 0.00), 0.0, grasp_height=0.0,
+                 hand_yaw_deg=-20.0, description="wrap the mustard bottle at mid height from the robot side"),
+        DemoSpec("mustard_pose2", "mustard", 102, "side_wrap", (0.06, -0.05), 30.0, grasp_height=0.035,
+                 hand_yaw_deg=-55.0, hand_pitch_deg=10.0, description="wrap the turned mustard bottle high from the front-right"),
+        DemoSpec("bleach_pose1", "bleach", 201, "side_wrap", (0.02, 0.04), 0.0, grasp_height=-0.01,
+                 hand_yaw_deg=-25.0, description="wrap the bleach bottle at mid height"),
+        DemoSpec("bleach_pose2", "bleach", 202, "side_wrap", (-0.03, -0.06), -30.0, grasp_height=0.04,
+                 hand_yaw_deg=-40.0, hand_pitch_deg=8.0, approach_from=(0.0, -0.06, 0.10), description="wrap the turned bleach bottle above mid height"),
+        DemoSpec("cracker_pose1", "cracker", 301, "top_side_pinch", (0.03, 0.00), 0.0, hand_pitch_deg=30.0,
+                 contact_fingers=("thumb", "index", "middle"), profile=(0.8, 0.9), thumb_phi=0.0,
+                 palm_gap=0.025, description="pinch the cracker box across its thickness over the top edge"),
+        DemoSpec("cracker_pose2", "cracker", 302, "side_wrap", (-0.02, 0.05), 15.0, grasp_height=0.02,
+                 hand_yaw_deg=0.0, description="grasp the cracker box's narrow side, fingers round the front"),
+        DemoSpec("sugar_pose1", "sugar", 401, "top_side_pinch", (0.00, 0.03), 0.0, hand_pitch_deg=30.0,
+                 contact_fingers=("thumb", "index", "middle"), profile=(0.8, 0.9), thumb_phi=0.9,
+                 palm_gap=0.015, palm_point_x=0.06, description="pinch the sugar box across its thickness over the top edge"),
+        DemoSpec("sugar_pose2", "sugar", 402, "side_wrap", (0.05, -0.04), -20.0, grasp_height=0.0,
+                 hand_yaw_deg=0.0, description="grasp the turned sugar box's narrow side"),
+        DemoSpec("bleach_bottom", "bleach", 501, "side_wrap", (0.00, 0.00), 0.0, grasp_height=-0.065,
+                 hand_yaw_deg=-25.0, description="grasp the bottom of a standing bleach bottle and lift it"),
+        DemoSpec("bleach_upper_middle", "bleach", 502, "side_wrap", (0.00, 0.00), 0.0, grasp_height=0.045,
+                 hand_yaw_deg=-25.0, description="grasp the upper middle of a standing bleach bottle and lift it"),
+        DemoSpec("bleach_lying", "bleach", 503, "lying_upright", (0.02, 0.00), 0.0, lying=True,
+                 thumb_phi=0.3,
+                 description="grasp a lying bleach bottle from above, rotate it upright and lift it"),
+    )
+}
+DEMO_NAMES: tuple[str, ...] = tuple(DEMO_SPECS)
+
+# frame counts per phase at 30 fps (project choice): approach, closure, hold, lift, final hold
+PHASES = (36, 14, 4, 27, 4)
+
+
+# --------------------------------------------------------------------------------------------------
+# grasp construction
+
+
+def _frame_from(x: np.ndarray, z_hint: np.ndarray) -> np.ndarray:
+    x = x / np.linalg.norm(x)
+    y = np.cross(z_hint, x)
+    y = y / np.linalg.norm(y)
+    z = np.cross(x, y)
+    return np.stack([x, y, z], axis=-1)
+
+
+def _object_initial_pose(spec: DemoSpec, obj: ObjectSpec) -> tuple[np.ndarray, np.ndarray]:
+    yaw = rot_z(np.deg2rad(spec.obj_yaw_deg))
+    if spec.lying:
+        # lying on its largest face: object x up, object z (the cap) toward world +y, object y along +x
+        base = np.stack([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], axis=-1)
+        rot = yaw @ base
+        z = obj.extents[0] / 2.0
+    else:
+        rot = yaw
+        z = obj.extents[2] / 2.0
+    return rot, np.array([spec.obj_xy[0], spec.obj_xy[1], z])
+
+
+def _hand_rotation(spec: DemoSpec, obj_rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Hand rotation (world) and the direction from which the palm closes in (the palm normal)."""
+    yaw = rot_z(np.deg2rad(spec.obj_yaw_deg))
+    pitch = np.deg2rad(spec.hand_pitch_deg)
+    if spec.grasp_type == "side_wrap":
+        psi = np.deg2rad(spec.hand_yaw_deg)
+        x = yaw @ np.array([np.cos(pitch) * np.cos(psi), np.cos(pitch) * np.sin(psi), -np.sin(pitch)])
+        return _frame_from(x, np.array([0.0, 0.0, 1.0])), x
+    if spec.grasp_type in ("top_side_pinch", "lying_upright"):
+        x = yaw @ np.array([np.cos(pitch), 0.0, -np.sin(pitch)])
+        return _frame_from(x, yaw @ np.array([0.0, 1.0, 0.0])), x
+    raise DemoError(f"unknown grasp type {spec.grasp_type!r}")
+
+
+def _bisect(f, lo: float, hi: float, iters: int = 60) -> float:
+    flo = f(lo)
+    for _ in range(iters):
+        mid = 0.5 * (lo + hi)
+        fm = f(mid)
+        if (fm > 0) == (flo > 0):
+            lo, flo = mid, fm
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+def _first_root(f, lo: float, hi: float, steps: int = 80) -> float | None:
+    """Smallest s in [lo, hi] where f changes sign from positive to non-positive."""
+    grid = np.linspace(lo, hi, steps + 1)
+    prev = grid[0]
+    if f(prev) <= 0:
+        return None
+    for s in grid[1:]:
+        if f(s) <= 0:
+            return _bisect(f, prev, s)
+        prev = s
+    return None
+
+
+@dataclass
+class Grasp:
+    rot: np.ndarray
+    wrist: np.ndarray
+    finger_s: np.ndarray
+    thumb_phi: float
+    thumb_s: float
+
+
+OPEN_S = 0.04  # finger closure of the open hand at the pre-grasp
+OPEN_THUMB = (0.1, 0.0)  # thumb opposition, closure at the pre-grasp
+
+
+def _solve_grasp(spec: DemoSpec, obj: ObjectSpec, obj_rot: np.ndarray, obj_pos: np.ndarray) -> Grasp:
+    rot, _ = _hand_rotation(spec, obj_rot)
+    y = rot[:, 1]
+    if spec.grasp_type == "side_wrap":
+        centre = obj_pos + obj_rot @ np.array([0.0, 0.0, spec.grasp_height])
+    elif spec.grasp_type == "top_side_pinch":
+        centre = obj_pos + obj_rot @ np.array([0.0, 0.0, obj.extents[2] / 2.0])
+    else:
+        centre = obj_pos.copy()
+    palm_local = np.array([spec.palm_point_x, 0.0, 0.0])
+
+    def palm_sd(d: float) -> float:
+        return float(world_sdf(obj, obj_rot, obj_pos, centre - d * y)) - spec.palm_gap
+
+    d = _bisect(palm_sd, 0.0, 0.4)
+    wrist = centre - d * y - rot @ palm_local
+
+    def tip_sd(idx: int, fs, phi, ts) -> float:
+        """Closest approach of the finger chain ending at keypoint idx (joints and bone midpoints)."""
+        kp = hand_keypoints(rot, wrist, fs, phi, ts, spec.profile)
+        chain = kp[idx - 2 : idx + 1]
+        pts = np.concatenate([chain, 0.5 * (chain[1:] + chain[:-1])])
+        return float(np.min(world_sdf(obj, obj_rot, obj_pos, pts))) - CONTACT_OFFSET
+
+    finger_s = np.full(4, OPEN_S)
+    for i, f in enumerate(HandModel.FINGERS):
+        def g(s, i=i):
+            fs = finger_s.copy()
+            fs[i] = s
+            return tip_sd(FINGERTIP_KEYPOINTS[1 + i], fs, OPEN_THUMB[0], OPEN_THUMB[1])
+
+        root = _first_root(g, OPEN_S, 1.0)
+        if root is None:
+            if f in spec.contact_fingers:
+                raise DemoError(f"demo {spec.name!r}: the {f} finger cannot reach the object surface")
+            root = 0.55  # a free finger curls loosely
+        finger_s[i] = root
+    # thumb: grid over (opposition, closure); keep poses whose chain stays out of the object and take
+    # the one whose tip lands closest to the contact offset (ties: nearest the preferred opposition)
+    best = None
+    for phi in np.linspace(0.0, 1.0, 21):
+        for ts in np.linspace(0.0, 1.0, 41):
+            kp = hand_keypoints(rot, wrist, finger_s, phi, ts, spec.profile)
+            chain = kp[1:5]
+            pts = np.concatenate([chain, 0.5 * (chain[1:] + chain[:-1])])
+            sd = world_sdf(obj, obj_rot, obj_pos, pts)
+            if np.min(sd) < CONTACT_OFFSET - 0.001:
+                continue
+            score = abs(float(sd[3]) - CONTACT_OFFSET) + 0.002 * abs(phi - spec.thumb_phi)
+            if best is None or score < best[0]:
+                best = (score, float(phi), float(ts), float(sd[3]))
+    if best is None or best[3] > CONTACT_OFFSET + 0.004:
+        raise DemoError(f"demo {spec.name!r}: the thumb cannot reach the object surface")
+    thumb = (best[1], best[2])
+    return Grasp(rot, wrist, finger_s, thumb[0], thumb[1])
+
+
+# --------------------------------------------------------------------------------------------------
+# generation
+
+
+def _slerp_matrix(r0: np.ndarray, r1: np.ndarray, u: float) -> np.ndarray:
+    return r0 @ rotvec_to_matrix(u * matrix_to_rotvec(r0.T @ r1))
+
+
+def generate_demo(name: str) -> HumanDemo:
+    """Build the named synthetic demo (deterministic)."""
+    if name not in DEMO_SPECS:
+        raise DemoError(f"unknown synthetic demo {name!r}; known: {', '.join(DEMO_NAMES)}")
+    spec = DEMO_SPECS[name]
+    obj = OBJECTS[spec.object_id]
+    rng = np.random.default_rng(spec.seed)
+    obj_rot0, obj_pos0 = _object_initial_pose(spec, obj)
+    grasp = _solve_grasp(spec, obj, obj_rot0, obj_pos0)
+
+    n_app, n_close, n_hold, n_lift, n_end = PHASES
+    t_total = sum(PHASES)
+    side = np.asarray(spec.approach_from)  # extra start offset (world), fades out before the palm normal part
+    start_rot = rot_z(np.deg2rad(spec.start_rot_deg)) @ grasp.rot
+
+    if spec.lying:  # rotate upright about world x (cap +y -> up) while lifting
+        obj_rot_end = rot_axis((1.0, 0.0, 0.0), np.pi / 2.0) @ obj_rot0
+        obj_pos_end = obj_pos0 + np.array([0.0, 0.0, LIFT_HEIGHT])
+    else:
+        obj_rot_end = obj_rot0
+        obj_pos_end = obj_pos0 + np.array([0.0, 0.0, LIFT_HEIGHT])
+    hand_in_obj_rot = obj_rot0.T @ grasp.rot
+    hand_in_obj_pos = obj_rot0.T @ (grasp.wrist - obj_pos0)
+
+    kps = np.zeros((t_total, 21, 3))
+    obj_rot = np.zeros((t_total, 3, 3))
+    obj_pos = np.zeros((t_total, 3))
+    for t in range(t_total):
+        if t < n_app:  # approach: the last part runs along the palm normal; fingers open early
+            v = t / (n_app - 1)
+            u = float(min_jerk(v))
+            uf = float(min_jerk(min(1.0, 1.6 * v)))
+            rot = _slerp_matrix(start_rot, grasp.rot, uf)
+            wrist = grasp.wrist - (1.0 - u) * spec.approach_normal * grasp.rot[:, 1] + (1.0 - u) ** 2 * side
+            fs = np.full(4, 0.25 + uf * (OPEN_S - 0.25))
+            phi, ts = 0.1 + uf * (OPEN_THUMB[0] - 0.1), 0.15 * (1.0 - uf)
+            o_r, o_p = obj_rot0, obj_pos0
+        elif t < n_app + n_close:  # closure onto the surface
+            u = float(min_jerk((t - n_app + 1) / n_close))
+            rot, wrist = grasp.rot, grasp.wrist
+            fs = OPEN_S + u * (grasp.finger_s - OPEN_S)
+            phi = OPEN_THUMB[0] + u * (grasp.thumb_phi - OPEN_THUMB[0])
+            ts = OPEN_THUMB[1] + u * (grasp.thumb_s - OPEN_THUMB[1])
+            o_r, o_p = obj_rot0, obj_pos0
+        else:  # hold, then lift: the object moves rigidly with the hand
+            k = t - (n_app + n_close + n_hold)
+            u = float(min_jerk(k / (n_lift - 1))) if k >= 0 else 0.0
+            u_rot = float(min_jerk((k / (n_lift - 1) - 0.25) / 0.75)) if k >= 0 else 0.0  # tilt after clearing
+            o_p = obj_pos0 + u * (obj_pos_end - obj_pos0)
+            o_r = _slerp_matrix(obj_rot0, obj_rot_end, u_rot)
+            rot = o_r @ hand_in_obj_rot
+            wrist = o_p + o_r @ hand_in_obj_pos
+            fs, phi, ts = grasp.finger_s, grasp.thumb_phi, grasp.thumb_s
+        kps[t] = hand_keypoints(rot, wrist, fs, phi, ts, spec.profile)
+        obj_rot[t], obj_pos[t] = o_r, o_p
+
+    _sanity_check(spec, obj, kps, obj_rot, obj_pos, n_app)
+
+    # capture jitter (project choice): rigid hand ~0.6 mm / 0.25 deg, per keypoint ~0.4 mm, object
+    # ~0.4 mm / 0.2 deg; Gaussian, clipped at 2.5 sigma.
+    def clipped(sigma: float, shape) -> np.ndarray:
+        return np.clip(rng.normal(0.0, sigma, shape), -2.5 * sigma, 2.5 * sigma)
+
+    hand_dt = clipped(0.0006, (t_total, 3))
+    hand_dr = clipped(np.deg2rad(0.25) / np.sqrt(3), (t_total, 3))
+    kp_noise = clipped(0.0004, (t_total, 21, 3))
+    obj_dt = clipped(0.0004, (t_total, 3))
+    obj_dr = clipped(np.deg2rad(0.2) / np.sqrt(3), (t_total, 3))
+    for t in range(t_total):
+        c = kps[t, 0]
+        kps[t] = (kps[t] - c) @ rotvec_to_matrix(hand_dr[t]).T + c + hand_dt[t] + kp_noise[t]
+        obj_rot[t] = rotvec_to_matrix(obj_dr[t]) @ obj_rot[t]
+        obj_pos[t] = obj_pos[t] + obj_dt[t]
+
+    kps = np.round(kps, ROUND_DECIMALS)
+    wrist_quat = np.round(wrist_quat_from_keypoints(kps), ROUND_DECIMALS)
+    obj_quat = quat_continuous(matrix_to_quat(obj_rot))
+    object_pose = np.round(np.concatenate([obj_pos, obj_quat], axis=1), ROUND_DECIMALS)
+    provenance: dict[str, Any] = {
+        "source": "synthetic",
+        "generator": GENERATOR,
+        "seed": spec.seed,
+        "grasp_type": spec.grasp_type,
+        "description": spec.description,
+        "pregrasp_frame": n_app - 1,
+        "grasp_frame": n_app + n_close - 1,
+        "lift_start_frame": n_app + n_close + n_hold,
+        "contact_fingers": list(spec.contact_fingers),
+        "lying": spec.lying,
+        "lift_height": LIFT_HEIGHT,
+        "contact_offset": CONTACT_OFFSET,
+        "hand_model": "adult-male 21-keypoint skeleton, hand length 0.195 m",
+    }
+    return HumanDemo(name=name, object_id=spec.object_id, keypoints=kps, wrist_quat=wrist_quat,
+                     object_pose=object_pose, fps=FPS, provenance=provenance)
+
+
+def _sanity_check(spec: DemoSpec, obj: ObjectSpec, kps, obj_rot, obj_pos, n_app: int) -> None:
+    """Fail loudly if a spec puts the hand through the object or the table (noise-free trajectory)."""
+    where = f"synthetic demo {spec.name!r}"
+    pairs = HAND.bone_pairs()
+    mids = 0.5 * (kps[:, [a for a, _ in pairs]] + kps[:, [b for _, b in pairs]])
+    pts = np.concatenate([kps, mids], axis=1)
+    for t in range(len(kps)):
+        sd = world_sdf(obj, obj_rot[t], obj_pos[t], pts[t])
+        limit = 0.0 if t < n_app else -0.004
+        if np.min(sd) < limit:
+            j = int(np.argmin(sd))
+            raise DemoError(f"{where}: hand point {j} penetrates the object by {-np.min(sd) * 1000:.1f} mm at frame {t}")
+        corners = obj_pos[t] + object_corners(obj) @ obj_rot[t].T
+        if np.min(corners[:, 2]) < -1e-6:
+            raise DemoError(f"{where}: object goes below the table at frame {t}")
+    if np.min(pts[..., 2]) < 0.003:
+        raise DemoError(f"{where}: hand goes below the table (z = {np.min(pts[..., 2]):.3f})")
