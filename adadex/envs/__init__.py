@@ -1,1 +1,18 @@
-"""adadex.envs"""
+"""adadex.envs: the ManiSkill3 task `AdaDexGrasp-v0`, the fixed xArm7+Ability agent, object builders.
+
+Importing this package is cheap; mani_skill is imported on first use of make_env or the submodules.
+"""
+
+from adadex.envs.tasks import (
+    ENV_TASKS,
+    SKILL_TASKS,
+    TASKS,
+    make_env,
+    reference_schedule,
+    render_camera_image,
+    task_object,
+)
+
+ENV_ID = "AdaDexGrasp-v0"
+
+__all__ = ["TASKS", "ENV_TASKS", "SKILL_TASKS", "ENV_ID", "make_env", "task_object", "reference_schedule", "render_camera_image"]
