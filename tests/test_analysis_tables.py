@@ -1,0 +1,299 @@
+"""make tables: aggregation, refusal of mixed budgets, missing/failed reporting, LaTeX shape, figures, determinism."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from adadex.analysis import aggregate as agg
+from adadex.analysis import paper, tables
+
+ENVS = list(paper.ENVS)
+
+
+# ------------------------------------------------------------------------------------------ fixtures
+
+
+def write_run(root: Path, sweep: str, exp: str, env: str, seed: int, sr: float, budget: str = "cpu",
+              steps: int = 200_000, curve: bool = True, trace: bool = False, status: str | None = None,
+              zeta: float | None = None, rng: np.random.Generator | None = None) -> Path:
+    d = root / sweep / exp / env / f"seed_{seed}"
+    d.mkdir(parents=True, exist_ok=True)
+    rng = rng or np.random.default_rng(seed)
+    m = dict(exp=exp, env=env, seed=seed, budget=budget, total_steps=steps, test_success_rate=sr, test_episodes=100,
+             wall_clock_s=12.5, git_commit="abc1234def", machine="fixture", versions={"torch": "x"}, config_hash="h", sweep=sweep)
+    if status:
+        m["status"] = status
+        m["error"] = "NaN in simulation"
+    sigma_hit = None
+    if curve:
+        step = np.linspace(0, steps, 41)
+        frac = step / steps
+        if exp == "direct":
+            sigma = np.ones_like(step)
+            succ = np.clip(0.5 * sr * (1 - np.exp(-3 * frac)) + rng.normal(0, 0.02, step.size), 0, 1)
+        else:
+            z = zeta if zeta is not None else 0.5
+            start = 0.4
+            rise = start + (1 - start) * (0.3 + 0.4 * (1 - z))
+            sigma = np.clip((frac - start) / (rise - start), 0, 1)
+            base = np.clip(1.3 * frac / start, 0, 1) * 0.95
+            succ = np.where(frac < start, base, np.where(sigma < 1, z + 0.05, z + (sr - z) * (frac - rise) / (1 - rise + 1e-9)))
+            succ = np.clip(succ + rng.normal(0, 0.02, step.size), 0, 1)
+            hit = step[sigma >= 1]
+            sigma_hit = float(hit[0]) if hit.size else None
+        pd.DataFrame(dict(step=step.astype(int), success_rate=succ, sigma=sigma, demo_progress=np.clip(frac * 1.2, 0, 1),
+                          contact_rate=np.clip(frac, 0, 1))).to_csv(d / "curve.csv", index=False)
+    if sigma_hit is not None:
+        m["sigma_reached_1_step"] = sigma_hit
+    if trace:
+        t = np.arange(80)
+        follow = exp == "ours"
+        dist = 0.25 * np.exp(-t / 12) + (0.04 if follow else 0.07) + (0.05 * (t > 40) if follow else 0.0)
+        height = np.where(t > 40, (0.25 if follow else 0.02) * np.clip((t - 40) / 30, 0, 1), 0.0)
+        pd.DataFrame(dict(step=t, fingertip_dist_pregrasp=dist + rng.normal(0, 0.003, t.size),
+                          obj_height=height + rng.normal(0, 0.002, t.size))).to_csv(d / "episode_trace.csv", index=False)
+    (d / "metrics.json").write_text(json.dumps(m))
+    return d
+
+
+def realistic_tree(root: Path, small: bool = False) -> Path:
+    """Every table and figure's inputs; `small` keeps 2 envs and 2 seeds (faster, same code paths)."""
+    rng = np.random.default_rng(0)
+    envs, nseed = (["bleach_pose1", "sugar_pose2"], 2) if small else (ENVS, 3)
+    for exp, base in (("vividex", 0.01), ("vividex_curriculum", 0.05), ("ours", 0.8)):
+        for env in envs:
+            for seed in range(nseed):
+                write_run(root, "main_table", exp, env, seed, float(np.clip(base + rng.normal(0, 0.05), 0, 1)),
+                          trace=(env == "sugar_pose2" and exp in ("ours", "vividex")), rng=rng)
+    for exp, base in (("ablation_no_traj", 0.02), ("ablation_no_contact", 0.4), ("ablation_no_height", 0.5), ("ablation_full", 0.65)):
+        for env in envs:
+            for seed in range(2):
+                write_run(root, "ablation_table", exp, env, seed, float(np.clip(base + rng.normal(0, 0.1), 0, 1)), rng=rng)
+    for env in paper.CURRICULUM_ENVS:
+        for z in (0.5, 0.7, 0.9):
+            for seed in range(nseed):
+                write_run(root, "curriculum_figure", f"zeta_{z}", env, seed, 0.6 + 0.3 * z, zeta=z, steps=2_000_000, rng=rng)
+        for seed in range(nseed):
+            write_run(root, "curriculum_figure", "direct", env, seed, 0.2, steps=2_000_000, rng=rng)
+    sel = root / "selection"
+    for backend, picks, succ in (("offline", [(7, 18, 0), (25, 0, 0), (0, 25, 0), (0, 0, 25), (0, 0, 25)], [24, 19, 25, 24, 24]),
+                                 ("random", [(8, 9, 8), (9, 8, 8), (8, 8, 9), (9, 8, 8), (8, 9, 8)], [11, 16, 16, 6, 13])):
+        tasks = {f"T{i + 1}": {"trials": 25, "selected": dict(zip(paper.SKILLS, p)), "success": s} for i, (p, s) in enumerate(zip(picks, succ))}
+        (sel / backend).mkdir(parents=True)
+        (sel / backend / "selection.json").write_text(json.dumps({"backend": backend, "tasks": tasks, "budget": "cpu", "git_commit": "abc1234def"}))
+    exp_dir = root / "deploy" / "sugar_pose2"
+    exp_dir.mkdir(parents=True)
+    (exp_dir / "trajectory.csv").write_text("t,j1\n0.0,0.1\n")
+    (exp_dir / "export.json").write_text("{}")
+    return root
+
+
+def run_build(res: Path, out: Path, **kw) -> dict:
+    return tables.build(res, out, sweep_dirs=[], args_line="fixture", **kw)
+
+
+# --------------------------------------------------------------------------------------------- tests
+
+
+def test_paper_csvs_consistent():
+    for spec in paper.ENV_TABLES:
+        ref = paper.env_table(spec)
+        for exp, _ in spec.rows:
+            vals = [ref[(exp, e)] for e in ENVS]
+            assert abs(np.mean(vals) - ref[(exp, "avg")]) < 0.01, (spec.key, exp)
+    assert paper.env_table(paper.TABLE1)[("ours", "sugar_pose2")] == 98.61
+    sk = paper.skill_selection()
+    for t in paper.TASKS:
+        assert sum(sk[(s, t)] for s in paper.SKILLS) == 100
+    assert paper.selection_success()[("vlm", "T2")] == 76
+    rr = paper.real_robot()
+    assert set(rr["note"]) == {"hardware: not reproducible in simulation"}
+
+
+def test_mean_std_count(tmp_path):
+    res = tmp_path / "results"
+    for seed, sr in enumerate([0.5, 0.7, 0.9]):
+        write_run(res, "main_table", "ours", "sugar_pose2", seed, sr, curve=False)
+    write_run(res, "main_table", "ours", "bleach_pose1", 0, 0.25, curve=False)
+    cells = agg.aggregate(agg.load_results(res)).set_index(["exp", "env"])
+    c = cells.loc[("ours", "sugar_pose2")]
+    assert c["mean_pct"] == pytest.approx(70.0)
+    assert c["std_pct"] == pytest.approx(20.0)  # ddof=1: sqrt((400+0+400)/2)
+    assert c["n"] == 3 and c["seeds"] == "0,1,2"
+    one = cells.loc[("ours", "bleach_pose1")]
+    assert one["n"] == 1 and np.isnan(one["std_pct"])
+    assert tables.cell_text(70.0, 20.0, 3) == "70.0 ± 20.0 (3)"
+    assert tables.cell_text(25.0, float("nan"), 1) == "25.0 ± – (1)"
+
+
+def test_mixed_budgets_refused_or_split(tmp_path):
+    res = tmp_path / "results"
+    write_run(res, "main_table", "ours", "sugar_pose2", 0, 0.5, budget="cpu", curve=False)
+    write_run(res, "main_table", "ours", "sugar_pose2", 1, 0.9, budget="paper", curve=False)
+    results = agg.load_results(res)
+    with pytest.raises(agg.MixedBudgetError, match=r"main_table/ours/sugar_pose2 mixes budgets cpu, paper"):
+        agg.aggregate(results, strict_budget=True)
+    cells = agg.aggregate(results)
+    assert sorted(cells["budget"]) == ["cpu", "paper"] and list(cells["n"]) == [1, 1]
+    r = run_build(res, tmp_path / "out")
+    md = (tmp_path / "out" / "table1_main.md").read_text()
+    assert "budget `cpu`" in md and "budget `paper`" in md
+    assert any("mixes budgets" in n for n in r["issues"]["Notes"])
+    assert tables.main(["--results", str(res), "--out", str(tmp_path / "o2"), "--strict-budget", "--quick"]) == 2
+
+
+def test_missing_seed_and_failed_reported(tmp_path):
+    res = tmp_path / "results"
+    for seed in range(3):
+        write_run(res, "main_table", "ours", "sugar_pose2", seed, 0.8, curve=False)
+    for seed in (0, 2):
+        write_run(res, "main_table", "ours", "sugar_pose1", seed, 0.6, curve=False)
+    write_run(res, "main_table", "vividex", "sugar_pose1", 0, 0.0, curve=False, status="failed")
+    dead = res / "main_table" / "vividex" / "sugar_pose2" / "seed_1"
+    dead.mkdir(parents=True)
+    (dead / "FAILED.json").write_text(json.dumps({"error": "worker killed"}))
+    kept = res / "main_table" / "ours" / "sugar_pose2" / "seed_2"
+    (kept / "failed.json").write_text(json.dumps({"status": "failed", "error": "OOM on retry"}))
+    results = agg.load_results(res)
+    assert len(results.failed) == 2
+    missing = agg.missing_report(results, sweep_dirs=[])
+    assert "missing seeds 1 in main_table/ours/sugar_pose1 (budget cpu): 2/3 present" in missing
+    assert any(m.startswith("missing cell main_table/vividex_curriculum/mustard_pose1") for m in missing)
+    failed = agg.failed_report(results)
+    assert any("worker killed" in f and "vividex/sugar_pose2/seed_1" in f for f in failed)
+    assert any("NaN in simulation" in f for f in failed)
+    assert any("later attempt failed in main_table/ours/sugar_pose2/seed_2" in f and "OOM on retry" in f for f in failed)
+    cells = agg.aggregate(results).set_index(["exp", "env"])
+    assert cells.loc[("vividex", "sugar_pose1"), "n"] == 0 and cells.loc[("vividex", "sugar_pose1"), "n_failed"] == 1
+    run_build(res, tmp_path / "out")
+    readme = (tmp_path / "out" / "README.md").read_text()
+    assert "## Failed runs (3)" in readme and "missing seeds 1 in main_table/ours/sugar_pose1" in readme
+    assert "— (0; 1 failed)" in (tmp_path / "out" / "table1_main.md").read_text()
+
+
+def test_sweep_definition_grid(tmp_path):
+    res = tmp_path / "results"
+    write_run(res, "myscan", "ours", "bleach_pose1", 0, 0.5, curve=False)
+    sd = tmp_path / "sweep"
+    sd.mkdir()
+    (sd / "myscan.yaml").write_text("# @package _global_\nhydra:\n  sweeper:\n    params:\n      +exp: ours,direct\n"
+                                    "      env: bleach_pose1\n      seed: range(2)\n")
+    assert agg._parse_values("range(1, 7, 2)") == ["1", "3", "5"] and agg._parse_values([0, 1]) == ["0", "1"]
+    missing = agg.missing_report(agg.load_results(res), sweep_dirs=[sd])
+    assert "missing seeds 1 in myscan/ours/bleach_pose1 (budget cpu): 1/2 present" in missing
+    assert any("myscan/direct/bleach_pose1" in m for m in missing)
+
+
+def _tex_cells(row: str) -> int:
+    n = 0
+    for c in re.split(r"(?<!\\)&", row):
+        m = re.match(r"\\multicolumn\{(\d+)\}", c.strip())
+        n += int(m.group(1)) if m else 1
+    return n
+
+
+def _check_latex(text: str) -> None:
+    begins = re.findall(r"\\begin\{(\w+\*?)\}", text)
+    ends = re.findall(r"\\end\{(\w+\*?)\}", text)
+    assert sorted(begins) == sorted(ends) and begins
+    stack = []
+    for kind, name in re.findall(r"\\(begin|end)\{(\w+\*?)\}", text):
+        if kind == "begin":
+            stack.append(name)
+        else:
+            assert stack.pop() == name
+    assert not stack
+    for block in re.findall(r"\\begin\{tabular\}\{([^}]*)\}(.*?)\\end\{tabular\}", text, re.S):
+        ncol = len(re.sub(r"[^lcr]", "", block[0]))
+        for line in block[1].splitlines():
+            line = line.strip()
+            if line.endswith("\\\\"):
+                assert _tex_cells(line[:-2]) == ncol, line
+    # no unescaped specials outside math/commands
+    body = re.sub(r"\\label\{[^}]*\}", "", re.sub(r"\$[^$]*\$", "", text))
+    assert not re.search(r"(?<!\\)[%_#]", body), "unescaped special character"
+    for cap in re.findall(r"\\caption\{(.*)\}", text):
+        assert not re.search(r"(?<!\\)&", cap)
+
+
+def test_outputs_latex_and_figures(tmp_path):
+    res = realistic_tree(tmp_path / "results")
+    out = tmp_path / "out"
+    r = run_build(res, out)
+    for key in ("table1_main", "table2_ablation", "table3_skill_selection", "table4_selection_success", "table5_real_robot"):
+        assert (out / f"{key}.md").is_file()
+        _check_latex((out / f"{key}.tex").read_text())
+    t1 = (out / "table1_main.md").read_text()
+    assert "Ours (this suite)" in t1 and "Ours (paper)" in t1 and "85.12" in t1 and "git commit abc1234def" in t1
+    assert "budget `cpu`" in t1
+    t3 = (out / "table3_skill_selection.md").read_text()
+    assert "| Skill 1 (bottom), offline (this suite) | 28 (25) |" in t3
+    t4 = (out / "table4_selection_success.md").read_text()
+    assert "Random selection, backend random (this suite) | 44 (25)" in t4
+    t5 = (out / "table5_real_robot.md").read_text()
+    assert "not reproducible in simulation" in t5 and "`deploy/sugar_pose2/`" in t5
+    figs = sorted(p.name for p in (out / "figures").glob("*.png"))
+    assert "curriculum_curriculum_figure_cpu.png" in figs
+    assert "following_vs_mapping_sugar_pose2.png" in figs
+    assert "bars_ours_vs_paper_table1_main_cpu.png" in figs and "curves_main_table_cpu.png" in figs
+    for f in figs:
+        assert (out / "figures" / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    readme = (out / "README.md").read_text()
+    assert "Runs read: 160 (160 ok, 0 failed)" in readme and "figures/curriculum_curriculum_figure_cpu.png" in readme
+    assert r["issues"]["Missing cells and seeds"] == []
+
+
+def test_deterministic(tmp_path):
+    res = realistic_tree(tmp_path / "results", small=True)
+    out = tmp_path / "out"
+    run_build(res, out)
+    first = {p.relative_to(out): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()}
+    run_build(res, out)
+    second = {p.relative_to(out): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()}
+    assert first.keys() == second.keys() and all(first[k] == second[k] for k in first)
+    assert sum(1 for k in first if str(k).endswith(".png")) == 7
+
+
+def test_tensorboard_fallback(tmp_path):
+    from tensorboard.compat.proto import event_pb2, summary_pb2
+    from tensorboard.summary.writer.event_file_writer import EventFileWriter
+
+    res = tmp_path / "results"
+    d = write_run(res, "main_table", "ours", "sugar_pose2", 0, 0.5, curve=False)
+    w = EventFileWriter(str(d / "tb"))
+    for step in (0, 100, 200):
+        for tag, v in (("curve/success_rate", step / 400), ("curve/sigma", 0.0), ("train/loss", 1.0)):
+            s = summary_pb2.Summary(value=[summary_pb2.Summary.Value(tag=tag, simple_value=v)])
+            w.add_event(event_pb2.Event(step=step, wall_time=0.0, summary=s))
+    w.close()
+    c = agg.load_curve(d)
+    assert list(c["step"]) == [0, 100, 200] and c["success_rate"].iloc[-1] == pytest.approx(0.5)
+    assert "loss" not in c.columns
+
+
+def test_empty_results(tmp_path, capsys):
+    res = tmp_path / "results"
+    res.mkdir()
+    out = tmp_path / "out"
+    assert tables.main(["--results", str(res), "--out", str(out)]) == 0
+    assert "no results" in capsys.readouterr().out
+    t1 = (out / "table1_main.md").read_text()
+    assert "(this suite)" not in t1 and "Ours (paper)" in t1 and "paper rows only" in t1
+    _check_latex((out / "table1_main.tex").read_text())
+    assert "Runs read: none." in (out / "README.md").read_text()
+
+
+def test_quick_markdown_only(tmp_path, capsys):
+    res = tmp_path / "make_run"
+    write_run(res, "single", "ours", "sugar_pose2", 0, 0.5)
+    out = tmp_path / "out"
+    assert tables.main(["--results", str(res), "--out", str(out), "--quick"]) == 0
+    printed = capsys.readouterr().out
+    assert "sugar_pose2" in printed and "50.0 ± – (1)" in printed and "98.61" in printed
+    assert {p.suffix for p in out.rglob("*") if p.is_file()} == {".md"}
