@@ -1,0 +1,37 @@
+"""CLI: `python -m adadex.deploy export --skill NAME --object-pose POSE.txt --out DIR` (docs/skills.md)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from adadex.skills.library import SkillError
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m adadex.deploy")
+    sub = p.add_subparsers(dest="cmd", required=True)
+    e = sub.add_parser("export", help="sim rollout from an object pose -> joint trajectory (CSV + npz [+ mp4])")
+    e.add_argument("--skill", required=True, help="skill name from the manifest, e.g. bleach_bottom")
+    e.add_argument("--object-pose", required=True, help="4x4 object pose in the table frame (.txt or .npy)")
+    e.add_argument("--out", required=True)
+    e.add_argument("--executor", choices=("policy", "replay"), default="policy")
+    e.add_argument("--manifest", default=None)
+    e.add_argument("--no-video", action="store_true")
+    e.add_argument("--seed", type=int, default=0)
+    args = p.parse_args(argv)
+    try:
+        from adadex.deploy.export import main_export
+
+        info = main_export(args.skill, args.object_pose, args.out, executor=args.executor, manifest=args.manifest,
+                           video=not args.no_video, seed=args.seed)
+    except SkillError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(json.dumps({k: info[k] for k in ("skill", "executor", "steps", "lifted", "lift_m", "video")} | {"out": args.out}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

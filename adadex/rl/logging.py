@@ -1,0 +1,54 @@
+"""TensorBoard + tqdm for one run. Tag names are stable (docs/experiments.md lists them; tables read them).
+
+curve/success_rate   success (any step) of training episodes finished since the last log row
+curve/sigma          curriculum noise factor in use
+curve/demo_progress  max demo progress (k_max / (T-1)) per finished episode, mean
+curve/contact_rate   fraction of steps with thumb + >= 2 fingers on the object, per finished episode, mean
+curve/episode_return mean return of finished episodes
+train/loss_objective, train/loss_critic, train/loss_entropy, train/entropy, train/kl_approx,
+train/clip_fraction, train/grad_norm, train/lr, train/log_std, train/frames_per_s, train/env_frames_per_s
+reward/<term>        mean per-step value of each reward term in the batch (info reward_terms/<term>)
+test/<metric>        evaluation results at the end
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+
+class RunLogger:
+    def __init__(self, log_dir: Path, tensorboard: bool = True, progress_bar: bool = True,
+                 total: int = 0, initial: int = 0, desc: str = "") -> None:
+        self.writer = None
+        if tensorboard:
+            from torch.utils.tensorboard import SummaryWriter
+
+            self.writer = SummaryWriter(log_dir=str(log_dir), purge_step=initial if initial else None)
+        self.bar = None
+        if progress_bar:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, initial=initial, desc=desc, unit="fr", unit_scale=True, dynamic_ncols=True)
+
+    def scalars(self, step: int, values: dict[str, Any]) -> None:
+        if self.writer is None:
+            return
+        for tag, v in values.items():
+            try:
+                fv = float(v)
+            except (TypeError, ValueError):
+                continue
+            self.writer.add_scalar(tag, fv, step)
+
+    def progress(self, frames: int, postfix: dict[str, Any]) -> None:
+        if self.bar is not None:
+            self.bar.update(frames)
+            self.bar.set_postfix({k: (f"{v:.3g}" if isinstance(v, float) else v) for k, v in postfix.items()}, refresh=False)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+        if self.writer is not None:
+            self.writer.flush()
+            self.writer.close()

@@ -1,0 +1,67 @@
+"""Actor (ProbabilisticActor + TanhNormal) and separate critic (ValueOperator), both behind one
+shared observation normaliser.
+
+Choice: TanhNormal squashes samples into the action bounds (no clipping bias in log-probs); the
+scale is a state-independent learned log-std (common for PPO on continuous control), mapped
+through softplus-free exp with a clamp. Deterministic evaluation uses the distribution's
+deterministic sample (tanh of the mean, rescaled to the bounds).
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict.nn import TensorDictModule
+from torch import nn
+from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
+
+from adadex.rl.normalizer import RunningNorm
+
+
+class _ActorNet(nn.Module):
+    def __init__(self, norm: RunningNorm, obs_dim: int, act_dim: int, hidden: list[int], init_log_std: float) -> None:
+        super().__init__()
+        self.norm = norm
+        self.mlp = MLP(in_features=obs_dim, out_features=act_dim, num_cells=list(hidden), activation_class=nn.Tanh)
+        last = [m for m in self.mlp.modules() if isinstance(m, nn.Linear)][-1]
+        nn.init.uniform_(last.weight, -1e-3, 1e-3)
+        nn.init.zeros_(last.bias)
+        self.log_std = nn.Parameter(torch.full((act_dim,), float(init_log_std)))
+
+    def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        loc = self.mlp(self.norm(obs))
+        scale = self.log_std.clamp(-5.0, 1.0).exp().expand_as(loc)
+        return loc, scale
+
+
+class _CriticNet(nn.Module):
+    def __init__(self, norm: RunningNorm, obs_dim: int, hidden: list[int]) -> None:
+        super().__init__()
+        self.norm = norm
+        self.mlp = MLP(in_features=obs_dim, out_features=1, num_cells=list(hidden), activation_class=nn.Tanh)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.mlp(self.norm(obs))
+
+
+def build_policy(
+    obs_dim: int,
+    action_spec,
+    actor_hidden: list[int],
+    critic_hidden: list[int],
+    init_log_std: float = -0.5,
+    norm_obs: bool = True,
+    device: str | torch.device = "cpu",
+) -> tuple[ProbabilisticActor, ValueOperator, RunningNorm]:
+    act_dim = action_spec.shape[-1]
+    norm = RunningNorm(obs_dim, enabled=norm_obs).to(device)
+    actor_net = _ActorNet(norm, obs_dim, act_dim, actor_hidden, init_log_std).to(device)
+    actor = ProbabilisticActor(
+        TensorDictModule(actor_net, in_keys=["observation"], out_keys=["loc", "scale"]),
+        in_keys=["loc", "scale"],
+        spec=action_spec,
+        distribution_class=TanhNormal,
+        distribution_kwargs={"low": action_spec.space.low[0], "high": action_spec.space.high[0]},
+        return_log_prob=True,
+    )
+    critic = ValueOperator(_CriticNet(norm, obs_dim, critic_hidden).to(device), in_keys=["observation"])
+    return actor, critic, norm

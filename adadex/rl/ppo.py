@@ -1,0 +1,267 @@
+"""PPO trainer: torchrl Collector + GAE + ClipPPOLoss, curriculum hook, checkpoints, resume.
+
+Step accounting: frames_per_batch F = rollout_steps * num_envs, iterations = ceil(total_steps / F),
+so a run always ends at total_steps = iterations * F, also after any number of resumes.
+
+GAE (TorchRL issue 2462): ClipPPOLoss builds its own default value estimator (gamma=0.99,
+lmbda=0.95) when the batch has no "advantage". We call `loss.make_value_estimator(GAE, gamma, lmbda)`
+with our values and compute advantages with `loss.value_estimator` before the epochs, so exactly
+one estimator with our gamma / lambda is used.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from omegaconf import DictConfig
+from torchrl.collectors import Collector
+from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.data.replay_buffers.samplers import SamplerWithoutReplacement
+from torchrl.envs import EnvBase
+from torchrl.objectives import ClipPPOLoss, ValueEstimators
+
+from adadex.curriculum import Curriculum
+from adadex.rl.checkpoint import CKPT_NAME, load_checkpoint, save_checkpoint, set_rng_state
+from adadex.rl.logging import RunLogger
+from adadex.rl.policy import build_policy
+
+
+class ResumeError(RuntimeError):
+    pass
+
+
+class InjectedFailure(RuntimeError):
+    pass
+
+
+@dataclass
+class TrainResult:
+    total_steps: int
+    iterations: int
+    train_wall_s: float
+    frames_per_s: float | None
+    env_frames_per_s: float | None
+    sigma: float
+    sigma_full_step: int | None
+    curve: list[dict[str, Any]] = field(default_factory=list)
+    resumed_from: int | None = None
+
+
+def seed_everything(seed: int) -> None:
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+
+
+def _mean(x: torch.Tensor) -> float:
+    return float(x.float().mean()) if x.numel() else float("nan")
+
+
+class PPOTrainer:
+    def __init__(self, cfg: DictConfig, env: EnvBase, run_dir: Path, curriculum: Curriculum | None = None,
+                 device: str = "cpu", config_hash: str = "") -> None:
+        self.cfg = cfg
+        self.env = env
+        self.run_dir = Path(run_dir)
+        self.device = torch.device(device)
+        self.config_hash = config_hash
+        a = cfg.algo
+        self.n = int(env.batch_size[0])
+        self.frames_per_batch = int(cfg.budget.rollout_steps) * self.n
+        self.iterations = max(1, math.ceil(int(cfg.budget.total_steps) / self.frames_per_batch))
+        self.total_steps = self.iterations * self.frames_per_batch
+        self.curriculum = curriculum
+        obs_dim = env.observation_spec["observation"].shape[-1]
+        self.actor, self.critic, self.norm = build_policy(
+            obs_dim, env.action_spec, list(a.actor_hidden), list(a.critic_hidden),
+            init_log_std=a.init_log_std, norm_obs=a.norm_obs, device=self.device,
+        )
+        self.loss = ClipPPOLoss(
+            self.actor, self.critic, clip_epsilon=a.clip_epsilon, entropy_bonus=a.entropy_coef > 0,
+            entropy_coeff=a.entropy_coef if a.entropy_coef > 0 else None, samples_mc_entropy=a.samples_mc_entropy,
+            critic_coeff=a.critic_coef, loss_critic_type="l2", normalize_advantage=a.normalize_advantage,
+            clip_value=a.clip_value,
+        )
+        self.loss.make_value_estimator(ValueEstimators.GAE, gamma=a.gamma, lmbda=a.lmbda)
+        self.optim = torch.optim.Adam(self.loss.parameters(), lr=a.lr)
+        self.global_step = 0
+        self.iteration = 0
+        self.curve: list[dict[str, Any]] = []
+        self.prev_wall = 0.0
+        self.resumed_from: int | None = None
+
+    # ------------------------------------------------------------------ checkpoints
+    @property
+    def ckpt_path(self) -> Path:
+        return self.run_dir / CKPT_NAME
+
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "actor": self.actor.state_dict(), "critic": self.critic.state_dict(), "optim": self.optim.state_dict(),
+            "norm": self.norm.state_dict(), "global_step": self.global_step, "iteration": self.iteration,
+            "iterations": self.iterations, "frames_per_batch": self.frames_per_batch, "total_steps": self.total_steps,
+            "curriculum": self.curriculum.state_dict() if self.curriculum else None, "curve": self.curve,
+            "wall_s": self.prev_wall + (time.time() - self._t0 if hasattr(self, "_t0") else 0.0),
+            "config_hash": self.config_hash,
+        }
+
+    def save(self) -> None:
+        save_checkpoint(self.ckpt_path, self.state_dict())
+
+    def maybe_resume(self, mode: str) -> bool:
+        mode = str(mode).lower()
+        exists = self.ckpt_path.exists()
+        if mode == "false" or (mode == "auto" and not exists):
+            return False
+        if not exists:
+            raise ResumeError(f"resume=true but no checkpoint at {self.ckpt_path}")
+        st = load_checkpoint(self.ckpt_path, map_location=self.device)
+        if st.get("config_hash") != self.config_hash:
+            raise ResumeError(f"checkpoint {self.ckpt_path} was written by a different config; pass resume=false to start over")
+        if st["frames_per_batch"] != self.frames_per_batch or st["iterations"] != self.iterations:
+            raise ResumeError(f"checkpoint {self.ckpt_path} has a different step plan; pass resume=false to start over")
+        self.actor.load_state_dict(st["actor"])
+        self.critic.load_state_dict(st["critic"])
+        self.norm.load_state_dict(st["norm"])
+        self.optim.load_state_dict(st["optim"])
+        self.global_step, self.iteration = int(st["global_step"]), int(st["iteration"])
+        self.curve = list(st["curve"])
+        self.prev_wall = float(st["wall_s"])
+        if self.curriculum is not None and st["curriculum"] is not None:
+            self.curriculum.load_state_dict(st["curriculum"])
+        set_rng_state(st["rng"])
+        self.resumed_from = self.global_step
+        return True
+
+    # ------------------------------------------------------------------ training
+    def _update(self, data) -> dict[str, float]:
+        a = self.cfg.algo
+        with torch.no_grad():
+            self.loss.value_estimator(data)
+        flat = data.reshape(-1)
+        if getattr(self, "_rb", None) is None:
+            self._rb = TensorDictReplayBuffer(
+                storage=LazyTensorStorage(self.frames_per_batch, device=self.device),
+                sampler=SamplerWithoutReplacement(), batch_size=self.frames_per_batch // a.num_minibatches,
+            )
+        rb = self._rb
+        rb.empty()
+        rb.extend(flat)
+        if a.anneal_lr:
+            for g in self.optim.param_groups:
+                g["lr"] = a.lr * max(0.0, 1.0 - self.iteration / self.iterations)
+        sums: dict[str, float] = {}
+        count = 0
+        for _ in range(a.epochs):
+            for _ in range(a.num_minibatches):
+                batch = rb.sample()
+                out = self.loss(batch)
+                total = out["loss_objective"] + out["loss_critic"]
+                if "loss_entropy" in out.keys():
+                    total = total + out["loss_entropy"]
+                self.optim.zero_grad(set_to_none=True)
+                total.backward()
+                gn = torch.nn.utils.clip_grad_norm_(self.loss.parameters(), a.max_grad_norm)
+                self.optim.step()
+                count += 1
+                for k in ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl_approx", "clip_fraction"):
+                    if k in out.keys():
+                        sums[k] = sums.get(k, 0.0) + float(out[k].detach().mean())
+                sums["grad_norm"] = sums.get("grad_norm", 0.0) + float(gn)
+        self.norm.update(flat["observation"])
+        stats = {f"train/{k}": v / count for k, v in sums.items()}
+        stats["train/lr"] = self.optim.param_groups[0]["lr"]
+        stats["train/log_std"] = float(self.actor.module[0].module.log_std.detach().mean())
+        return stats
+
+    def train(self, logger: RunLogger | None = None) -> TrainResult:
+        cfg = self.cfg
+        env = self.env
+        self._t0 = time.time()
+        sigma = self.curriculum.sigma if self.curriculum else 0.0
+        env.set_pose_noise(sigma)
+        remaining = self.iterations - self.iteration
+        collect_s = train_s = 0.0
+        frames_done = 0
+        if remaining > 0:
+            collector = Collector(
+                env, self.actor, frames_per_batch=self.frames_per_batch,
+                total_frames=-1, device=self.device, storing_device=self.device,
+                auto_register_policy_transforms=False,
+            )  # endless: we stop after `remaining` batches (a finished collector would close our env)
+            pending: dict[str, list[torch.Tensor]] = {k: [] for k in ("succ", "prog", "contact", "ret")}
+            t_last = time.time()
+            try:
+                for data in collector:
+                    if self.iteration >= self.iterations:
+                        break
+                    t_col = time.time()
+                    collect_s += t_col - t_last
+                    self.global_step += self.frames_per_batch
+                    self.iteration += 1
+                    frames_done += self.frames_per_batch
+                    nxt = data["next"]
+                    done = nxt["done"].squeeze(-1)
+                    info = nxt["info"]
+                    succ = info["ep_success_once"].squeeze(-1)[done]
+                    pending["succ"].append(succ)
+                    pending["prog"].append(info["ep_demo_progress"].squeeze(-1)[done])
+                    pending["contact"].append(info["ep_contact_rate"].squeeze(-1)[done])
+                    pending["ret"].append(info["ep_return"].squeeze(-1)[done])
+                    reward_terms = {
+                        f"reward/{k[len('reward_terms.'):]}": _mean(info[k])
+                        for k in info.keys() if isinstance(k, str) and k.startswith("reward_terms.")
+                    }
+                    stats = self._update(data)
+                    if self.curriculum is not None:
+                        sigma = self.curriculum.update(self.global_step, succ > 0.5)
+                        env.set_pose_noise(sigma)
+                    t_last = time.time()
+                    train_s += t_last - t_col
+                    fps = frames_done / max(collect_s + train_s, 1e-9)
+                    env_fps = frames_done / max(collect_s, 1e-9)
+                    if self.iteration % cfg.budget.log_every == 0 or self.iteration == self.iterations:
+                        cat = {k: torch.cat(v) if v else torch.zeros(0) for k, v in pending.items()}
+                        row = {
+                            "step": self.global_step,
+                            "success_rate": _mean(cat["succ"]), "sigma": float(sigma),
+                            "demo_progress": _mean(cat["prog"]), "contact_rate": _mean(cat["contact"]),
+                            "episode_return": _mean(cat["ret"]), "episodes": int(cat["succ"].numel()),
+                            "frames_per_s": fps, "wall_clock_s": self.prev_wall + time.time() - self._t0,
+                            "step_reward": _mean(nxt["reward"]),
+                        }
+                        self.curve.append(row)
+                        pending = {k: [] for k in pending}
+                        if logger is not None:
+                            curve_tags = {f"curve/{k}": row[k] for k in ("success_rate", "sigma", "demo_progress",
+                                                                          "contact_rate", "episode_return", "step_reward")}
+                            logger.scalars(self.global_step, {**curve_tags, **stats, **reward_terms,
+                                                              "train/frames_per_s": fps, "train/env_frames_per_s": env_fps})
+                    if logger is not None:
+                        logger.progress(self.frames_per_batch, {"sigma": float(sigma), "succ": self.curve[-1]["success_rate"] if self.curve else 0.0,
+                                                                "fps": fps})
+                    ce = int(cfg.budget.checkpoint_every)
+                    if self.iteration == self.iterations or (self.global_step // ce) > ((self.global_step - self.frames_per_batch) // ce):
+                        self.save()
+                    if cfg.fail_at_step is not None and self.global_step >= cfg.fail_at_step:
+                        raise InjectedFailure(f"injected failure at step {self.global_step} (fail_at_step)")
+                    t_last = time.time()
+                    if self.iteration >= self.iterations:
+                        break
+            finally:
+                collector.shutdown(close_env=False)
+        wall = time.time() - self._t0
+        return TrainResult(
+            total_steps=self.global_step, iterations=self.iteration, train_wall_s=self.prev_wall + wall,
+            frames_per_s=frames_done / max(collect_s + train_s, 1e-9) if frames_done else None,
+            env_frames_per_s=frames_done / max(collect_s, 1e-9) if frames_done else None,
+            sigma=float(sigma), sigma_full_step=(self.curriculum.full_step if self.curriculum else None),
+            curve=self.curve, resumed_from=self.resumed_from,
+        )

@@ -1,0 +1,326 @@
+"""TorchRL `EnvBase` adapter over a batched ManiSkill3 env (TorchRL has no ManiSkill wrapper).
+
+Conventions (TorchRL's):
+- batch_size = [num_envs]; keys: "observation", "action", ("next", "reward"), done/terminated/truncated.
+- The adapter never auto-resets inside `_step`. TorchRL's `step_and_maybe_reset` (used by the
+  Collector) calls `_reset` with a "_reset" mask for finished sub-envs, so ("next", "observation")
+  holds the *final* observation of a finished episode and the root of the following step holds the
+  reset observation. GAE then bootstraps on `truncated` (time limit) and not on `terminated`.
+- `truncated` = the wrapped env's truncation OR our own step counter reaching `horizon`.
+- Per-step info is copied under ("next", "info", ...): success, demo_progress, contact
+  (thumb + >= 2 other fingers, the R_c gate), obj_lift, reward_terms/<name>, and episode summaries
+  valid where done: ep_success_once (success at any step), ep_success_end, ep_demo_progress
+  (max over the episode), ep_contact_rate (fraction of steps with contact), ep_len, ep_return.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+EP_KEYS = ("ep_success_once", "ep_success_end", "ep_demo_progress", "ep_contact_rate", "ep_len", "ep_return")
+
+
+def _contact_gate(contacts: torch.Tensor, min_other: int = 2) -> torch.Tensor:
+    """contacts [B,5] bool (thumb first) -> bool [B]: thumb and >= min_other other fingers touch."""
+    contacts = contacts.bool()
+    return contacts[:, 0] & (contacts[:, 1:].sum(-1) >= min_other)
+
+
+class ManiSkillTorchRLEnv(EnvBase):
+    """Wrap a ManiSkill env (already built, or a zero-arg factory) as a TorchRL env.
+
+    Args:
+        env: a ManiSkill gym env (any wrappers) or a callable returning one.
+        horizon: episode length in control steps (None: only the wrapped env's own truncation).
+        device: torch device of the sim tensors (cpu for sim_backend=cpu, cuda for physx_cuda).
+        torch_threads: if set, `torch.set_num_threads` in the process that builds the env
+            (ParallelEnv workers: 1 each, so both CPU cores collect without oversubscription).
+    """
+
+    def __init__(
+        self,
+        env: Any | Callable[[], Any],
+        horizon: int | None = None,
+        device: str | torch.device = "cpu",
+        torch_threads: int | None = None,
+        allow_done_after_reset: bool = False,
+    ) -> None:
+        if torch_threads is not None:
+            torch.set_num_threads(torch_threads)
+        self._env = env() if callable(env) and not hasattr(env, "step") else env
+        base = self._env.unwrapped
+        self.num_envs = int(getattr(base, "num_envs", 1))
+        super().__init__(device=device, batch_size=torch.Size([self.num_envs]))
+        self._allow_done_after_reset = allow_done_after_reset
+        self.horizon = horizon
+        act_space = getattr(base, "single_action_space", None) or self._env.action_space
+        low = torch.as_tensor(np.asarray(act_space.low), dtype=torch.float32).reshape(-1)
+        high = torch.as_tensor(np.asarray(act_space.high), dtype=torch.float32).reshape(-1)
+        self.act_dim = low.numel()
+        obs, info = self._env.reset()
+        obs = self._obs_tensor(obs)
+        self.obs_dim = obs.shape[-1]
+        # One probe step discovers the info fields (reward terms appear after a reward computation).
+        zero = torch.zeros(self.num_envs, self.act_dim, device=self.device)
+        _, _, _, _, info = self._env.step(zero)
+        self._info_keys = self._select_info_keys(info)
+        B = self.num_envs
+        info_spec = {}
+        for key, (shape, dtype) in self._info_keys.items():
+            info_spec[key] = Unbounded(shape=(B, *shape), dtype=dtype, device=self.device)
+        for key in EP_KEYS:
+            info_spec[key] = Unbounded(shape=(B, 1), dtype=torch.float32, device=self.device)
+        self.observation_spec = Composite(
+            observation=Unbounded(shape=(B, self.obs_dim), dtype=torch.float32, device=self.device),
+            info=Composite(info_spec, shape=(B,), device=self.device),
+            shape=(B,),
+            device=self.device,
+        )
+        self.action_spec = Bounded(
+            low=low.expand(B, -1).to(self.device),
+            high=high.expand(B, -1).to(self.device),
+            shape=(B, self.act_dim),
+            dtype=torch.float32,
+            device=self.device,
+        )
+        self.reward_spec = Unbounded(shape=(B, 1), dtype=torch.float32, device=self.device)
+        self.done_spec = Composite(
+            {k: Categorical(2, shape=(B, 1), dtype=torch.bool, device=self.device)
+             for k in ("done", "terminated", "truncated")},
+            shape=(B,), device=self.device,
+        )
+        self._pending_seed: int | None = None
+        self._last_obs = obs
+        self._init_episode_stats(torch.ones(B, dtype=torch.bool, device=self.device))
+
+    # ------------------------------------------------------------------ helpers
+    def _obs_tensor(self, obs: Any) -> torch.Tensor:
+        obs = torch.as_tensor(obs, dtype=torch.float32, device=self.device)
+        return obs.reshape(self.num_envs, -1)
+
+    def _select_info_keys(self, info: dict) -> dict[str, tuple[tuple[int, ...], torch.dtype]]:
+        keys: dict[str, tuple[tuple[int, ...], torch.dtype]] = {}
+        for k, v in info.items():
+            if not isinstance(v, torch.Tensor) or v.ndim == 0 or v.shape[0] != self.num_envs:
+                continue
+            if k in ("success", "obj_lift", "demo_progress") or k.startswith("reward_terms/"):
+                if v.ndim > 1:
+                    continue
+                keys[k.replace("/", ".")] = ((1,), torch.float32)
+        if "contacts" in info and isinstance(info["contacts"], torch.Tensor):
+            keys["contacts"] = ((info["contacts"].shape[-1],), torch.float32)
+            keys["contact"] = ((1,), torch.float32)
+        keys.setdefault("success", ((1,), torch.float32))
+        keys.setdefault("demo_progress", ((1,), torch.float32))
+        keys.setdefault("contact", ((1,), torch.float32))
+        return keys
+
+    def _info_td(self, info: dict) -> dict[str, torch.Tensor]:
+        B = self.num_envs
+        out: dict[str, torch.Tensor] = {}
+        for key, (shape, _) in self._info_keys.items():
+            if key == "contact":
+                c = info.get("contacts")
+                val = _contact_gate(c).float() if c is not None else torch.zeros(B, device=self.device)
+            else:
+                val = info.get(key.replace(".", "/"), info.get(key))
+                if val is None:
+                    val = torch.zeros(B, *shape, device=self.device)
+            out[key] = torch.as_tensor(val, device=self.device).float().reshape(B, *shape)
+        return out
+
+    def _init_episode_stats(self, mask: torch.Tensor) -> None:
+        B = self.num_envs
+        if not hasattr(self, "_ep"):
+            self._ep = {k: torch.zeros(B, device=self.device) for k in ("succ", "prog", "contact", "len", "ret")}
+        for v in self._ep.values():
+            v[mask] = 0.0
+
+    # ------------------------------------------------------------------ EnvBase API
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        mask = None
+        if tensordict is not None and "_reset" in tensordict.keys():
+            mask = tensordict.get("_reset").reshape(self.num_envs).to(self.device)
+        seed = self._pending_seed
+        self._pending_seed = None
+        if mask is None or bool(mask.all()) or self.num_envs == 1:
+            obs, _ = self._env.reset(seed=seed) if seed is not None else self._env.reset()
+            mask = torch.ones(self.num_envs, dtype=torch.bool, device=self.device)
+        else:
+            idx = mask.nonzero().reshape(-1)
+            obs, _ = self._env.reset(options={"env_idx": idx})
+        obs = self._obs_tensor(obs)
+        self._init_episode_stats(mask)
+        self._last_obs = obs
+        out = TensorDict(
+            {
+                "observation": obs,
+                "info": self.observation_spec["info"].zero(),
+                "done": torch.zeros(self.num_envs, 1, dtype=torch.bool, device=self.device),
+                "terminated": torch.zeros(self.num_envs, 1, dtype=torch.bool, device=self.device),
+                "truncated": torch.zeros(self.num_envs, 1, dtype=torch.bool, device=self.device),
+            },
+            batch_size=self.batch_size,
+            device=self.device,
+        )
+        return out
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        action = tensordict.get("action").to(self.device)
+        obs, reward, terminated, truncated, info = self._env.step(action)
+        B = self.num_envs
+        obs = self._obs_tensor(obs)
+        reward = torch.as_tensor(reward, device=self.device).float().reshape(B)
+        terminated = torch.as_tensor(terminated, device=self.device).bool().reshape(B)
+        truncated = torch.as_tensor(truncated, device=self.device).bool().reshape(B)
+        infos = self._info_td(info)
+        ep = self._ep
+        ep["len"] += 1
+        ep["ret"] += reward
+        ep["succ"] = torch.maximum(ep["succ"], infos["success"].reshape(B))
+        ep["prog"] = torch.maximum(ep["prog"], infos["demo_progress"].reshape(B))
+        ep["contact"] += infos["contact"].reshape(B)
+        if self.horizon is not None:
+            truncated = truncated | (ep["len"] >= self.horizon)
+        truncated = truncated & ~terminated
+        done = terminated | truncated
+        infos["ep_success_once"] = ep["succ"].clone()
+        infos["ep_success_end"] = infos["success"].reshape(B).clone()
+        infos["ep_demo_progress"] = ep["prog"].clone()
+        infos["ep_contact_rate"] = ep["contact"] / ep["len"].clamp(min=1)
+        infos["ep_len"] = ep["len"].clone()
+        infos["ep_return"] = ep["ret"].clone()
+        for k in EP_KEYS:
+            infos[k] = infos[k].reshape(B, 1)
+        if not torch.isfinite(obs).all():
+            raise FloatingPointError("simulation produced NaN/inf observations")
+        self._last_obs = obs
+        return TensorDict(
+            {
+                "observation": obs,
+                "reward": reward.reshape(B, 1),
+                "done": done.reshape(B, 1),
+                "terminated": terminated.reshape(B, 1),
+                "truncated": truncated.reshape(B, 1),
+                "info": TensorDict(infos, batch_size=self.batch_size, device=self.device),
+            },
+            batch_size=self.batch_size,
+            device=self.device,
+        )
+
+    def _set_seed(self, seed: int | None) -> None:
+        self._pending_seed = None if seed is None else int(seed)
+        if seed is not None:
+            try:
+                self._env.action_space.seed(int(seed))
+            except Exception:  # noqa: BLE001 - some spaces cannot be seeded; harmless
+                pass
+
+    # ------------------------------------------------------------------ project API
+    def set_pose_noise(self, sigma: float) -> bool:
+        """Forward the curriculum noise factor; returns False when the env has no such knob."""
+        fn = getattr(self._env.unwrapped, "set_pose_noise", None)
+        if fn is None:
+            return False
+        fn(float(sigma))
+        return True
+
+    def close(self, *, raise_if_closed: bool = True) -> None:  # noqa: D401
+        try:
+            self._env.close()
+        finally:
+            try:
+                super().close(raise_if_closed=raise_if_closed)
+            except TypeError:
+                super().close()
+
+
+# ---------------------------------------------------------------------- factories
+def build_maniskill_env(
+    task: str,
+    num_envs: int = 1,
+    sim_backend: str = "cpu",
+    reward_cfg: Any = None,
+    horizon: int = 80,
+    control_freq: int = 20,
+    seed: int | None = None,
+    maniskill_id: str | None = None,
+    env_kwargs: dict | None = None,
+) -> Any:
+    """Build the raw ManiSkill env: the project's AdaDexGrasp task, or a built-in id (dev/tests)."""
+    env_kwargs = dict(env_kwargs or {})
+    if maniskill_id:
+        import gymnasium as gym
+        import mani_skill.envs  # noqa: F401  (registers the built-in envs)
+
+        return gym.make(
+            maniskill_id, obs_mode="state", sim_backend=sim_backend, num_envs=num_envs,
+            max_episode_steps=horizon, **env_kwargs,
+        )
+    from adadex.envs import make_env
+
+    return make_env(
+        task, num_envs=num_envs, sim_backend=sim_backend, reward_cfg=reward_cfg, horizon=horizon,
+        control_freq=control_freq, seed=seed, **env_kwargs,
+    )
+
+
+def _worker_env(torch_threads: int | None, horizon: int | None, device: str, kwargs: dict) -> ManiSkillTorchRLEnv:
+    if torch_threads is not None:
+        torch.set_num_threads(torch_threads)
+    return ManiSkillTorchRLEnv(build_maniskill_env(**kwargs), horizon=horizon, device=device)
+
+
+def make_torchrl_env(
+    task: str,
+    num_envs: int,
+    sim_backend: str = "cpu",
+    parallel: bool | None = None,
+    reward_cfg: Any = None,
+    horizon: int = 80,
+    control_freq: int = 20,
+    seed: int | None = None,
+    maniskill_id: str | None = None,
+    env_kwargs: dict | None = None,
+) -> EnvBase:
+    """CPU: `num_envs` single-env ManiSkill sims in a TorchRL ParallelEnv (one process and one torch
+    thread each), or in-process when num_envs == 1 / parallel False. GPU: one batched env."""
+    import functools
+
+    gpu = sim_backend not in ("cpu", "physx_cpu")
+    kw = dict(task=task, sim_backend=sim_backend, reward_cfg=reward_cfg, horizon=horizon,
+              control_freq=control_freq, maniskill_id=maniskill_id, env_kwargs=env_kwargs)
+    if gpu:
+        env = ManiSkillTorchRLEnv(build_maniskill_env(num_envs=num_envs, seed=seed, **kw),
+                                  horizon=horizon, device="cuda")
+    elif num_envs == 1 or parallel is False:
+        if num_envs != 1:
+            from torchrl.envs import SerialEnv
+
+            env = SerialEnv(num_envs, [functools.partial(_worker_env, None, horizon, "cpu",
+                                                         dict(kw, num_envs=1, seed=None if seed is None else seed + i))
+                                       for i in range(num_envs)])
+        else:
+            env = ManiSkillTorchRLEnv(build_maniskill_env(num_envs=1, seed=seed, **kw), horizon=horizon)
+    else:
+        from torchrl.envs import ParallelEnv
+
+        fns = [functools.partial(_worker_env, 1, horizon, "cpu",
+                                 dict(kw, num_envs=1, seed=None if seed is None else seed + i))
+               for i in range(num_envs)]
+        env = ParallelEnv(num_envs, fns, mp_start_method="spawn", num_threads=1)
+    if seed is not None:
+        env.set_seed(seed)
+    return env
+
+
+def set_pose_noise(env: EnvBase, sigma: float) -> None:
+    """Curriculum hook on every sub-env, in-process or inside ParallelEnv/SerialEnv workers."""
+    env.set_pose_noise(float(sigma))

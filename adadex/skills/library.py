@@ -1,0 +1,278 @@
+"""Skill library: a YAML manifest of trained grasp skills with their descriptions and preconditions.
+
+A skill = a policy checkpoint (may be missing until trained) + the reference it was trained on +
+a text description (what the VLM reads) + preconditions (object category, standing | lying).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+DEFAULT_MANIFEST = Path(__file__).with_name("skills.yaml")
+REPO_ROOT = Path(__file__).resolve().parents[2]
+ORIENTATIONS = ("standing", "lying")
+# Project choice: the object stands when its own up-axis (object-frame z) is within 45 deg of world z.
+STANDING_COS = float(np.cos(np.deg2rad(45.0)))
+
+
+class SkillError(ValueError):
+    """A skill, manifest or checkpoint problem; the message names it in one line."""
+
+
+class Policy(Protocol):
+    """What the executors need from a trained policy (adadex.rl provides the real one)."""
+
+    def act(self, obs: Any) -> Any:  # obs: Tensor [B, obs_dim] -> action Tensor [B, 13]
+        ...
+
+
+@dataclass(frozen=True)
+class Preconditions:
+    object: str
+    orientation: str  # "standing" | "lying"
+
+    def check(self, obj: str | None, orientation: str | None) -> str | None:
+        """None when satisfied, else the reason (one phrase)."""
+        if obj is not None and obj != self.object:
+            return f"needs a {self.object}, scene has a {obj}"
+        if orientation is not None and orientation != self.orientation:
+            return f"needs a {self.orientation} {self.object}, the {self.object} is {orientation}"
+        return None
+
+
+@dataclass(frozen=True)
+class Skill:
+    name: str
+    task: str  # env task name for adadex.envs.make_env
+    checkpoint: str | None
+    reference: str
+    description: str
+    preconditions: Preconditions
+    region: str = ""  # "bottom", "upper_middle", "body", ...
+    grasp_height: float | None = None  # 0 = table .. 1 = cap, on the standing object
+    success_rate: float | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def checkpoint_path(self, root: str | os.PathLike | None = None) -> Path | None:
+        if not self.checkpoint:
+            return None
+        p = Path(self.checkpoint).expanduser()
+        if not p.is_absolute():
+            p = Path(root or os.environ.get("ADADEX_SKILLS_ROOT") or REPO_ROOT) / p
+        return p
+
+    def recorded_success(self, root: str | os.PathLike | None = None) -> float | None:
+        """Manifest success_rate, else test_success_rate of metrics.json beside the checkpoint."""
+        if self.success_rate is not None:
+            return float(self.success_rate)
+        p = self.checkpoint_path(root)
+        if p is None:
+            return None
+        for cand in (p / "metrics.json", p.parent / "metrics.json"):
+            if cand.is_file():
+                try:
+                    v = json.loads(cand.read_text()).get("test_success_rate")
+                    return None if v is None else float(v)
+                except (ValueError, OSError, AttributeError):
+                    return None
+        return None
+
+
+_REQUIRED = ("name", "task", "reference", "description", "preconditions")
+
+
+def _parse_skill(d: Any, where: str, default_object: str | None) -> Skill:
+    if not isinstance(d, dict):
+        raise SkillError(f"{where}: each skill must be a mapping, got {type(d).__name__}")
+    missing = [k for k in _REQUIRED if k not in d]
+    if missing:
+        raise SkillError(f"{where}: skill {d.get('name', '?')!r} lacks {', '.join(missing)}")
+    pre = d["preconditions"]
+    if not isinstance(pre, dict) or "orientation" not in pre:
+        raise SkillError(f"{where}: skill {d['name']!r}: preconditions need 'orientation' ({'|'.join(ORIENTATIONS)})")
+    orient = str(pre["orientation"])
+    if orient not in ORIENTATIONS:
+        raise SkillError(f"{where}: skill {d['name']!r}: orientation {orient!r} not in {ORIENTATIONS}")
+    obj = pre.get("object", default_object)
+    if not obj:
+        raise SkillError(f"{where}: skill {d['name']!r}: preconditions need 'object'")
+    known = set(_REQUIRED) | {"checkpoint", "region", "grasp_height", "success_rate"}
+    sr = d.get("success_rate")
+    if sr is not None and not 0.0 <= float(sr) <= 1.0:
+        raise SkillError(f"{where}: skill {d['name']!r}: success_rate {sr} outside [0, 1]")
+    gh = d.get("grasp_height")
+    return Skill(
+        name=str(d["name"]),
+        task=str(d["task"]),
+        checkpoint=None if d.get("checkpoint") in (None, "") else str(d["checkpoint"]),
+        reference=str(d["reference"]),
+        description=str(d["description"]).strip(),
+        preconditions=Preconditions(object=str(obj), orientation=orient),
+        region=str(d.get("region") or ""),
+        grasp_height=None if gh is None else float(gh),
+        success_rate=None if sr is None else float(sr),
+        extra={k: v for k, v in d.items() if k not in known},
+    )
+
+
+@dataclass
+class SkillLibrary:
+    skills: list[Skill]
+    object: str | None = None
+    path: Path | None = None
+
+    @classmethod
+    def load(cls, path: str | os.PathLike | None = None) -> SkillLibrary:
+        import yaml
+
+        path = Path(path) if path is not None else DEFAULT_MANIFEST
+        if not path.is_file():
+            raise SkillError(f"skill manifest not found: {path}")
+        try:
+            data = yaml.safe_load(path.read_text())
+        except yaml.YAMLError as e:
+            first = str(e).splitlines()[0] if str(e) else type(e).__name__
+            raise SkillError(f"skill manifest {path} is not valid YAML: {first}") from None
+        if not isinstance(data, dict) or not isinstance(data.get("skills"), list) or not data["skills"]:
+            raise SkillError(f"skill manifest {path}: needs a non-empty 'skills' list")
+        obj = data.get("object")
+        skills = [_parse_skill(d, str(path), obj) for d in data["skills"]]
+        names = [s.name for s in skills]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise SkillError(f"skill manifest {path}: duplicate skill names {dup}")
+        return cls(skills=skills, object=obj, path=path)
+
+    @property
+    def names(self) -> list[str]:
+        return [s.name for s in self.skills]
+
+    def get(self, name: str) -> Skill:
+        for s in self.skills:
+            if s.name == name:
+                return s
+        raise SkillError(f"unknown skill {name!r}; known: {self.names}")
+
+    def index(self, name: str) -> int:
+        return self.names.index(self.get(name).name)
+
+    def __len__(self) -> int:
+        return len(self.skills)
+
+    def __iter__(self):
+        return iter(self.skills)
+
+    def __getitem__(self, i: int) -> Skill:
+        return self.skills[i]
+
+
+# ---------------------------------------------------------------- scene / orientation helpers
+
+
+def quat_wxyz_to_matrix(q: Any) -> np.ndarray:
+    w, x, y, z = (float(v) for v in np.asarray(q, dtype=np.float64).reshape(4))
+    n = np.sqrt(w * w + x * x + y * y + z * z)
+    if n < 1e-9:
+        raise SkillError("object quaternion has zero norm")
+    w, x, y, z = w / n, x / n, y / n, z / n
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def orientation_from_pose(pose: Any) -> str:
+    """'standing' | 'lying' from an object pose: 7-vector (pos + quat wxyz) or a 4x4 / 3x3 matrix.
+
+    The object's up-axis (its own z, the long axis of a standing bottle) is compared with world z.
+    """
+    a = np.asarray(pose, dtype=np.float64)
+    if a.shape == (7,):
+        rot = quat_wxyz_to_matrix(a[3:])
+    elif a.shape in ((4, 4), (3, 3)):
+        rot = a[:3, :3]
+    else:
+        raise SkillError(f"object pose must be a 7-vector or a 4x4 matrix, got shape {list(a.shape)}")
+    up = rot[:, 2]
+    return "standing" if abs(float(up[2])) / max(np.linalg.norm(up), 1e-9) >= STANDING_COS else "lying"
+
+
+@dataclass(frozen=True)
+class Scene:
+    """What a selector may know about the scene besides the image."""
+
+    orientation: str | None = None  # standing | lying | None (unknown)
+    object: str | None = None
+    source: str = "unknown"  # "flag", "state", "pose"
+
+    @classmethod
+    def coerce(cls, scene: Any) -> Scene:
+        """Accept None, 'standing'/'lying', a dict (orientation / obj_pose / object) or a pose."""
+        if scene is None:
+            return cls()
+        if isinstance(scene, Scene):
+            return scene
+        if isinstance(scene, str):
+            if scene not in ORIENTATIONS:
+                raise SkillError(f"scene must be one of {ORIENTATIONS}, got {scene!r}")
+            return cls(orientation=scene, source="flag")
+        if isinstance(scene, dict):
+            obj = scene.get("object")
+            if scene.get("orientation") is not None:
+                return cls(orientation=cls.coerce(str(scene["orientation"])).orientation, object=obj,
+                           source=str(scene.get("source", "flag")))
+            for key in ("obj_pose", "object_pose", "pose"):
+                if scene.get(key) is not None:
+                    return cls(orientation=orientation_from_pose(_to_numpy(scene[key])), object=obj, source="state")
+            return cls(object=obj)
+        return cls(orientation=orientation_from_pose(_to_numpy(scene)), source="pose")
+
+
+def _to_numpy(x: Any) -> np.ndarray:
+    if hasattr(x, "detach"):
+        x = x.detach().cpu().numpy()
+    a = np.asarray(x, dtype=np.float64)
+    if a.ndim == 2 and a.shape[0] == 1 and a.shape[1] == 7:
+        a = a[0]
+    return a
+
+
+def feasible(skills: list[Skill] | SkillLibrary, scene: Scene) -> list[tuple[int, Skill, str | None]]:
+    """(index, skill, reason-or-None) for every skill; reason None = preconditions hold."""
+    return [(i, s, s.preconditions.check(scene.object, scene.orientation)) for i, s in enumerate(skills)]
+
+
+# ---------------------------------------------------------------- policy loading
+
+
+def load_skill_policy(skill: Skill, device: str = "cpu", root: str | os.PathLike | None = None) -> Policy:
+    """Load the skill's trained policy through adadex.rl; missing checkpoint -> one-line SkillError."""
+    path = skill.checkpoint_path(root)
+    if path is None or not path.exists():
+        raise SkillError(
+            f"skill {skill.name!r}: checkpoint not found: {path} (train it with run.py, or use --executor replay)"
+        )
+    try:
+        from adadex import rl
+    except ImportError as e:  # pragma: no cover - adadex.rl always importable in the package
+        raise SkillError(f"skill {skill.name!r}: cannot import adadex.rl: {e}") from None
+    loader = getattr(rl, "load_policy", None)
+    if loader is None:
+        raise SkillError("adadex.rl.load_policy(path, device) is not available yet; use --executor replay")
+    try:
+        policy = loader(path, device=device)
+    except Exception as e:
+        msg = str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise SkillError(f"skill {skill.name!r}: cannot load checkpoint {path}: {msg}") from None
+    if not hasattr(policy, "act"):
+        raise SkillError(f"adadex.rl.load_policy returned {type(policy).__name__} without an act(obs) method")
+    return policy

@@ -1,0 +1,2 @@
+# PPO (TorchRL ClipPPOLoss + GAE). Defaults in adadex.config.PPOConf.
+name: ppo

@@ -1,0 +1,9 @@
+# @package _global_
+# `make run`: a few minutes on 2 cores including evaluation.
+budget:
+  name: demo
+  total_steps: 16_384
+  rollout_steps: 256
+  eval_episodes: 10
+  checkpoint_every: 8192
+  log_every: 1

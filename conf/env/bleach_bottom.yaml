@@ -1,0 +1,2 @@
+name: bleach_bottom
+task: bleach_bottom

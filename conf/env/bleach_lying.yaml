@@ -1,0 +1,2 @@
+name: bleach_lying
+task: bleach_lying

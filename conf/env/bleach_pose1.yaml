@@ -1,0 +1,2 @@
+name: bleach_pose1
+task: bleach_pose1

@@ -1,0 +1,2 @@
+name: bleach_pose2
+task: bleach_pose2

@@ -1,0 +1,2 @@
+name: bleach_upper_middle
+task: bleach_upper_middle

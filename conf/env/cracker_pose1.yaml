@@ -1,0 +1,2 @@
+name: cracker_pose1
+task: cracker_pose1

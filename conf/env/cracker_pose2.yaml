@@ -1,0 +1,2 @@
+name: cracker_pose2
+task: cracker_pose2

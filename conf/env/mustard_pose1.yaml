@@ -1,0 +1,2 @@
+name: mustard_pose1
+task: mustard_pose1

@@ -1,0 +1,2 @@
+name: mustard_pose2
+task: mustard_pose2

@@ -1,0 +1,2 @@
+name: sugar_pose1
+task: sugar_pose1

@@ -1,0 +1,2 @@
+name: sugar_pose2
+task: sugar_pose2

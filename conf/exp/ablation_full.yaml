@@ -1,0 +1,9 @@
+# @package _global_
+# Table II reference row: full reward, fixed initial pose (train and test at sigma = 0).
+defaults:
+  - override /reward: following
+  - override /curriculum: fixed
+
+exp_name: ablation_full
+eval:
+  sigma: 0.0

@@ -1,0 +1,11 @@
+# @package _global_
+# Table II: no height term (success bonus kept), fixed initial pose.
+defaults:
+  - override /reward: following
+  - override /curriculum: fixed
+
+exp_name: ablation_no_height
+reward:
+  use_height: false
+eval:
+  sigma: 0.0

@@ -1,0 +1,7 @@
+# @package _global_
+# Direct training (curriculum figure): ours' reward, sigma = 1 from the start.
+defaults:
+  - override /reward: following
+  - override /curriculum: direct
+
+exp_name: direct

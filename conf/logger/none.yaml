@@ -1,0 +1,3 @@
+name: none
+tensorboard: false
+progress_bar: false

@@ -1,0 +1,3 @@
+name: tensorboard
+tensorboard: true
+progress_bar: true

@@ -1,0 +1,2 @@
+# ViViDex baseline (trajectory mapping).
+kind: mapping

@@ -1,0 +1,6 @@
+# physx_cuda with one batched env when CUDA is available, else CPU worker processes.
+name: auto
+backend: auto
+num_envs: null
+parallel: false
+device: auto

@@ -1,0 +1,123 @@
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from adadex.deploy import (
+    DeployError,
+    export_trajectory,
+    load_object_pose,
+    load_trajectory,
+    matrix_to_pose7,
+    replay_trajectory,
+)
+from adadex.robot import REFERENCE_JOINTS
+from adadex.skills import SkillLibrary
+from adadex.skills.library import quat_wxyz_to_matrix
+from adadex.skills.protocol import ReplayExecutor
+
+try:
+    from test_skills_fakes import fake_factory, fake_reference
+except ImportError:
+    from tests.test_skills_fakes import fake_factory, fake_reference
+
+LIB = SkillLibrary.load()
+# Real env, replaying exported joint positions as targets (measured 0.15 max, ~0 at the end: PD lag only)
+ROUND_TRIP_TOL = 0.25  # rad, max |replayed - exported| over all joints and steps
+ROUND_TRIP_RMS = 0.06  # rad
+ROUND_TRIP_FINAL = 0.02  # rad, last step
+
+
+def _pose(yaw=0.3, xy=(0.02, -0.01), z=0.125):
+    m = np.eye(4)
+    m[:3, :3] = quat_wxyz_to_matrix([np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)])
+    m[:3, 3] = [*xy, z]
+    return m
+
+
+def test_pose_files(tmp_path):
+    p = tmp_path / "pose.txt"
+    np.savetxt(p, _pose())
+    assert np.allclose(load_object_pose(p), _pose())
+    np.save(tmp_path / "pose.npy", _pose())
+    assert np.allclose(load_object_pose(tmp_path / "pose.npy"), _pose())
+    q = matrix_to_pose7(_pose(yaw=0.3))
+    assert np.allclose(quat_wxyz_to_matrix(q[3:]), _pose(yaw=0.3)[:3, :3]) and q[0] >= 0
+
+
+@pytest.mark.parametrize("content, match", [
+    ("1 0 0\n0 1 0\n0 0 1\n", "4x4"),
+    ("1 0 0 0\n0 1 0 0\n0 0 2 0\n0 0 0 1\n", "not a rotation"),
+    ("1 0 0 0\n0 1 0 0\n0 0 -1 0\n0 0 0 1\n", "not a rotation"),
+    ("1 0 0 0\n0 1 0 0\n0 0 1 0\n0 0 1 1\n", "last row"),
+    ("a b c\n", "cannot read"),
+])
+def test_bad_pose_one_line(tmp_path, content, match):
+    p = tmp_path / "pose.txt"
+    p.write_text(content)
+    with pytest.raises(DeployError, match=match) as e:
+        load_object_pose(p)
+    assert "\n" not in str(e.value)
+
+
+def test_cli_bad_pose(tmp_path):
+    p = tmp_path / "pose.txt"
+    p.write_text("1 2 3\n")
+    out = subprocess.run([sys.executable, "-m", "adadex.deploy", "export", "--skill", "bleach_bottom",
+                          "--object-pose", str(p), "--out", str(tmp_path / "o")], capture_output=True, text=True,
+                         timeout=60)
+    assert out.returncode == 2 and out.stderr.startswith("error:") and out.stderr.strip().count("\n") == 0
+
+
+def test_export_round_trip_fake_env(tmp_path):
+    skill = LIB.get("bleach_bottom")
+    ex = export_trajectory(skill, _pose(), tmp_path, executor=ReplayExecutor(fake_reference),
+                           env_factory=fake_factory, video=True)
+    csv_t = load_trajectory(tmp_path / "trajectory.csv")
+    npz = load_trajectory(tmp_path / "trajectory.npz")
+    assert csv_t["qpos"].shape == (81, 17) and np.allclose(csv_t["t"], np.arange(81) / 20.0)
+    assert np.allclose(csv_t["qpos"], npz["qpos"], atol=1e-5)
+    assert list(npz["joint_names"]) == list(REFERENCE_JOINTS)
+    assert np.allclose(npz["obj_pose"][0][:3], _pose()[:3, 3])
+    meta = json.loads((tmp_path / "export.json").read_text())
+    assert meta["executor"] == "reference-replay" and meta["steps"] == 80 and meta["lifted"]
+    assert meta["video"] == "rollout.mp4" and (tmp_path / "rollout.mp4").stat().st_size > 0
+    # the fake joints lag their targets, so replaying positions as targets reproduces them only approximately
+    ro = replay_trajectory(skill, _pose(), npz["qpos"], env_factory=fake_factory)
+    assert ro.qpos.shape == (81, 17)
+    assert np.abs(ro.qpos - npz["qpos"]).max() < 0.1
+    assert ex.rollout.success
+
+
+@pytest.mark.slow
+def test_export_round_trip_real_env(tmp_path):
+    try:
+        from adadex.skills.protocol import default_env_factory
+
+        default_env_factory("bleach_bottom", seed=0).close()
+    except Exception as e:
+        pytest.skip(f"real env not available: {str(e).splitlines()[0] if str(e) else type(e).__name__}")
+    skill = LIB.get("bleach_bottom")
+    from adadex.skills.protocol import object_pose
+
+    env = default_env_factory("bleach_bottom", seed=0)
+    env.unwrapped.set_pose_noise(0.0)
+    env.reset(seed=0)
+    p7 = object_pose(env)
+    env.close()
+    m = np.eye(4)
+    m[:3, :3] = quat_wxyz_to_matrix(p7[3:])
+    m[:3, 3] = p7[:3] + [0.01, -0.01, 0.0]
+    export_trajectory(skill, m, tmp_path, executor="replay", video=False)
+    traj = load_trajectory(tmp_path / "trajectory.npz")
+    # 1) the commanded PD targets replay exactly (deterministic CPU sim)
+    ro_t = replay_trajectory(skill, m, np.concatenate([traj["qpos"][:1], traj["targets"]]))
+    assert np.abs(ro_t.qpos - traj["qpos"]).max() < 1e-4
+    # 2) the joint positions as targets (what a tracking controller gets) lag by one more PD delay
+    ro = replay_trajectory(skill, m, traj["qpos"])
+    err = np.abs(ro.qpos - traj["qpos"])
+    assert err.max() < ROUND_TRIP_TOL, err.max()
+    assert np.sqrt((err ** 2).mean()) < ROUND_TRIP_RMS
+    assert err[-1].max() < ROUND_TRIP_FINAL

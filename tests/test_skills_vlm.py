@@ -1,0 +1,124 @@
+import socket
+
+import numpy as np
+import pytest
+
+from adadex.skills import RandomSelector, SelectorError, SkillLibrary, make_selector
+from adadex.skills.protocol import TASKS
+from adadex.skills.vlm import VLMConfig, VLMSelector, parse_reply
+
+try:
+    from test_skills_fakes import FakeVLMServer
+except ImportError:  # tests/ as a package
+    from tests.test_skills_fakes import FakeVLMServer
+
+LIB = SkillLibrary.load()
+
+
+@pytest.fixture
+def server():
+    with FakeVLMServer() as s:
+        yield s
+
+
+def vlm(server, **kw):
+    return VLMSelector(VLMConfig.from_env(base_url=server.url, api_key="test-key", model="fake-vlm", timeout=5, **kw))
+
+
+def _img(lying: bool) -> np.ndarray:
+    a = np.zeros((16, 16, 3), np.uint8)
+    a[..., 0 if lying else 1] = 200
+    return a
+
+
+def test_vlm_five_tasks_with_images(server):
+    sel = vlm(server)
+    want = {"T1": "bleach_upper_middle", "T2": "bleach_bottom", "T3": "bleach_upper_middle",
+            "T4": "bleach_lying", "T5": "bleach_lying"}
+    for key, spec in TASKS.items():
+        out = sel.select(_img(spec.scene == "lying"), spec.instruction, LIB.skills)
+        assert out.name == want[key] and out.rationale and out.backend == "vlm"
+    req = server.requests[0]
+    assert req["auth"] == "Bearer test-key" and req["body"]["model"] == "fake-vlm"
+    parts = req["body"]["messages"][1]["content"]
+    assert parts[1]["image_url"]["url"].startswith("data:image/png;base64,")
+    text = parts[0]["text"]
+    for i, s in enumerate(LIB.skills):
+        assert f"{i + 1}. {s.description}" in text
+    assert "JSON" in req["body"]["messages"][0]["content"]
+
+
+def test_vlm_without_image_gets_state_text(server):
+    out = vlm(server).select(None, "grasp the bottom", LIB.skills, scene="lying")
+    assert out.name == "bleach_lying"
+    assert "is lying" in server.requests[-1]["body"]["messages"][1]["content"][0]["text"]
+
+
+def test_malformed_then_retry(server):
+    server.script = ["I am not sure what you mean.", 500, "Skill 1, because the bottom was asked for."]
+    out = vlm(server, max_retries=2).select(_img(False), "x", LIB.skills)
+    assert out.name == "bleach_bottom" and out.details["attempts"] == 3
+    assert len(server.requests) == 3
+
+
+def test_always_malformed_is_one_line_error(server):
+    server.script = ["no idea"] * 3
+    with pytest.raises(SelectorError, match="after 3 attempts") as e:
+        vlm(server, max_retries=2).select(None, "x", LIB.skills, scene="standing")
+    assert "\n" not in str(e.value)
+
+
+def test_no_key_and_no_server(monkeypatch):
+    for k in ("OPENAI_API_KEY", "ADADEX_VLM_API_KEY", "ADADEX_VLM_BASE_URL", "OPENAI_BASE_URL", "ADADEX_VLM_MODEL"):
+        monkeypatch.delenv(k, raising=False)
+    with pytest.raises(SelectorError, match="no API key"):
+        make_selector("vlm").select(None, "x", LIB.skills, scene="standing")
+    monkeypatch.setenv("OPENAI_API_KEY", "k")
+    with pytest.raises(SelectorError, match="no server"):
+        make_selector("vlm").select(None, "x", LIB.skills, scene="standing")
+
+
+def test_env_config_and_unreachable_server(monkeypatch):
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]  # closed once the block ends: nothing listens there
+    monkeypatch.setenv("ADADEX_VLM_BASE_URL", f"http://127.0.0.1:{port}/v1")
+    monkeypatch.setenv("ADADEX_VLM_MODEL", "m1")
+    monkeypatch.setenv("OPENAI_API_KEY", "k")
+    sel = make_selector("vlm", timeout=2, max_retries=1)
+    assert sel.config.model == "m1" and sel.config.base_url.endswith(f"{port}/v1")
+    with pytest.raises(SelectorError, match="cannot reach") as e:
+        sel.select(None, "x", LIB.skills, scene="standing")
+    assert "\n" not in str(e.value)
+
+
+@pytest.mark.parametrize("text, idx", [
+    ('{"skill": 2, "rationale": "Upper grasp."}', 1),
+    ('```json\n{"skill": "3", "rationale": "Lying."}\n```', 2),
+    ('Sure! {"skill_number": 1, "reason": "a. b. c. d."}', 0),
+    ("Skill 2", 1),
+    ("I choose skill #3 since it is lying.", 2),
+    ("2", 1),
+    (" 1. The base grasp fits.", 0),
+])
+def test_parse_reply(text, idx):
+    i, why = parse_reply(text, 3)
+    assert i == idx
+    assert why.count(".") <= 3
+
+
+@pytest.mark.parametrize("text", ["", "no idea", '{"skill": 7}', "Skill 9", '{"rationale": "x"}'])
+def test_parse_reply_malformed(text):
+    with pytest.raises(ValueError):
+        parse_reply(text, 3)
+
+
+def test_random_is_seeded_and_ignores_inputs():
+    a = [RandomSelector(seed=3).select(None, "grasp the top", LIB.skills).name for _ in range(1)]
+    s1, s2 = RandomSelector(seed=3), RandomSelector(seed=3)
+    seq1 = [s1.select(None, "grasp the top", LIB.skills, scene="lying").name for _ in range(60)]
+    seq2 = [s2.select(_img(True), "whatever", LIB.skills).name for _ in range(60)]
+    assert seq1 == seq2 and seq1[0] == a[0]
+    assert set(seq1) == set(LIB.names)
+    seq3 = [RandomSelector(seed=4).select(None, "", LIB.skills).name for _ in range(1)]
+    assert isinstance(seq3[0], str)
