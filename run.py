@@ -23,6 +23,7 @@ import hydra
 from omegaconf import DictConfig, OmegaConf
 
 from adadex.config import (
+    COMPOSED,
     ConfigError,
     config_hash,
     curriculum_config,
@@ -37,7 +38,7 @@ from adadex.config import (
 register_configs()
 
 _FAILED_JOBS: list[str] = []
-_JOB_STARTED = [False]  # set once Hydra has composed a config and calls the task function
+_JOB_STARTED = COMPOSED  # set once Hydra has composed the config (callback) or calls the task function
 
 
 def _one_line(exc: BaseException) -> str:

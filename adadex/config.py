@@ -231,3 +231,21 @@ def config_hash(cfg: DictConfig) -> str:
     assert isinstance(d, dict)
     d = {k: v for k, v in d.items() if k not in _HASH_EXCLUDE and k != "hydra"}
     return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+# Set by Hydra (hydra.callbacks in conf/config.yaml) once the primary config composed: run.py's
+# cli() condenses errors raised before this point (compose/override errors) to one line.
+COMPOSED = [False]
+
+try:
+    from hydra.experimental.callback import Callback as _HydraCallback
+except Exception:  # noqa: BLE001  pragma: no cover
+    _HydraCallback = object  # type: ignore[misc,assignment]
+
+
+class ComposedCallback(_HydraCallback):  # type: ignore[misc,valid-type]
+    def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
+        COMPOSED[0] = True
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        COMPOSED[0] = True

@@ -19,6 +19,9 @@ runs_dir: runs
 resume: auto
 
 hydra:
+  callbacks:
+    composed:
+      _target_: adadex.config.ComposedCallback
   run:
     dir: ${run_dir}
   sweep:

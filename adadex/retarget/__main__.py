@@ -36,7 +36,7 @@ def build(names: list[str], force: bool) -> int:
         rows.append(_row(name, ref, cached))
         if ref.ik_err_pos.max() >= 5e-3 or np.degrees(ref.ik_err_rot.max()) >= 2.0:
             bad.append(name)
-    print(HEADER + "   (tip err mm = mean over fingers; IK = max over frames)")
+    print(HEADER + "   (tip: per-frame mean over the 5 fingers, mean/max over frames, mm; IK: max over frames)")
     print("\n".join(rows))
     if bad:
         print(f"IK residual over 5 mm / 2 deg on some frame of: {', '.join(bad)}")

@@ -23,7 +23,7 @@ def robot_tips_world(ref: RobotReference) -> np.ndarray:
     return out
 
 
-def plot_reference(ref: RobotReference, demo: HumanDemo, out: str | Path, dpi: int = 72) -> Path:
+def plot_reference(ref: RobotReference, demo: HumanDemo, out: str | Path, dpi: int = 60) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -50,15 +50,20 @@ def plot_reference(ref: RobotReference, demo: HumanDemo, out: str | Path, dpi: i
         a.grid(alpha=0.3)
     for a in axes[1]:
         a.set_xlabel("time (s)")
-    axes.flat[0].legend(fontsize=8, ncol=5, loc="best", title="solid: robot, dashed: human", title_fontsize=8)
-    ax.legend(fontsize=7, ncol=2, loc="upper right")
+    from matplotlib.lines import Line2D
+
+    handles = [Line2D([], [], color=c, lw=2) for c in COLORS]
+    handles += [Line2D([], [], color="k", ls="-"), Line2D([], [], color="k", ls="--"),
+                Line2D([], [], color="k", ls=":"), Line2D([], [], color="k", ls="-.")]
+    labels = list(FINGERS) + ["robot", "human", "IK pos err (mm)", "IK rot err (0.1 deg)"]
+    fig.legend(handles, labels, loc="upper center", ncol=9, fontsize=8, bbox_to_anchor=(0.5, 0.955), frameon=False)
     fig.suptitle(
         f"{ref.name}: fingertip err mean {1e3 * ref.fingertip_err.mean():.1f} mm, "
         f"max IK err {1e3 * ref.ik_err_pos.max():.2f} mm / {np.degrees(ref.ik_err_rot.max()):.2f} deg "
         f"(grey line: pre-grasp frame {ref.pregrasp_index})",
         fontsize=10,
     )
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.92))
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=dpi)

@@ -1,0 +1,119 @@
+"""Compose every +exp preset and every sweep; bad configs fail with one line (exit 2)."""
+
+from __future__ import annotations
+
+import itertools
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+from omegaconf import OmegaConf
+
+from adadex.config import ConfigError, config_hash, register_configs, validate
+
+ROOT = Path(__file__).resolve().parents[1]
+CONF = ROOT / "conf"
+EXPS = sorted(p.stem for p in (CONF / "exp").glob("*.yaml"))
+SWEEPS = sorted(p.stem for p in (CONF / "sweep").glob("*.yaml"))
+ENVS = sorted(p.stem for p in (CONF / "env").glob("*.yaml"))
+
+
+@pytest.fixture(scope="module")
+def hydra_ctx():
+    register_configs()
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        yield
+    GlobalHydra.instance().clear()
+
+
+def test_groups_present():
+    assert {"ours", "vividex", "vividex_curriculum", "direct", "ablation_no_traj", "ablation_no_contact",
+            "ablation_no_height"} <= set(EXPS)
+    from adadex.curriculum import ZETA_GRID
+
+    assert {f"zeta_{z}" for z in ZETA_GRID} <= set(EXPS)
+    assert {"main_table", "ablation_table", "curriculum_figure", "skills"} <= set(SWEEPS)
+    from adadex.envs import TASKS
+
+    assert set(TASKS) <= set(ENVS)
+    assert {p.stem for p in (CONF / "budget").glob("*.yaml")} >= {"paper", "cpu", "demo", "smoke"}
+
+
+@pytest.mark.parametrize("exp", EXPS)
+def test_compose_exp(hydra_ctx, exp):
+    cfg = compose("config", overrides=[f"+exp={exp}"])
+    assert cfg.exp_name == exp
+    validate(cfg)
+    if exp.startswith("ablation"):
+        assert cfg.curriculum.mode == "fixed" and cfg.eval.sigma == 0.0
+    else:
+        assert cfg.eval.sigma == 1.0
+    if exp.startswith("vividex"):
+        assert cfg.reward.kind == "mapping"
+    if exp.startswith("zeta_"):
+        assert cfg.curriculum.zeta == float(exp.split("_")[1]) and cfg.curriculum.mode == "curriculum"
+
+
+def test_paper_budget(hydra_ctx):
+    cfg = compose("config", overrides=["+exp=ours", "budget=paper"])
+    assert cfg.budget.total_steps == 200_000_000 and cfg.curriculum.fixed_fraction == 0.4
+
+
+def _expand(value: str) -> list[str]:
+    value = str(value)
+    if value.startswith("range("):
+        return [str(i) for i in range(*map(int, value[6:-1].split(",")))]
+    return value.split(",")
+
+
+@pytest.mark.parametrize("sweep", SWEEPS)
+def test_compose_sweep(hydra_ctx, sweep):
+    cfg = compose("config", overrides=[f"+sweep={sweep}"], return_hydra_config=True)
+    params = OmegaConf.to_container(cfg.hydra.sweeper.params)
+    assert cfg.sweep_name == sweep
+    grid = {k: _expand(v) for k, v in params.items()}
+    expected = {"main_table": 120, "ablation_table": 160, "curriculum_figure": 60, "skills": 15}[sweep]
+    assert len(list(itertools.product(*grid.values()))) == expected
+    # every (exp, env) cell composes and validates (seeds do not change composition)
+    for exp, env in itertools.product(grid["+exp"], grid["env"]):
+        job = compose("config", overrides=[f"+sweep={sweep}", f"+exp={exp}", f"env={env}", "seed=1"])
+        validate(job)
+        assert job.sweep_name == sweep and job.exp_name == exp and job.env.name == env
+    if sweep == "ablation_table":
+        assert all(e.startswith("ablation") for e in grid["+exp"])
+
+
+def test_validate_ranges(hydra_ctx):
+    for bad in (["curriculum.zeta=1.0"], ["curriculum.zeta=0"], ["eval.sigma=2"], ["algo.gamma=1.5"],
+                ["budget.total_steps=0"], ["resume=maybe"], ["curriculum.mode=sometimes"], ["env.task=nope"]):
+        cfg = compose("config", overrides=bad)
+        with pytest.raises(ConfigError) as e:
+            validate(cfg)
+        assert "\n" not in str(e.value)
+
+
+def test_config_hash_ignores_paths(hydra_ctx):
+    a = compose("config", overrides=["results_dir=/a", "runs_dir=/b"])
+    b = compose("config", overrides=["results_dir=/c"])
+    c = compose("config", overrides=["seed=3"])
+    assert config_hash(a) == config_hash(b) != config_hash(c)
+
+
+@pytest.mark.parametrize("override,needle", [
+    ("nosuchkey=1", "nosuchkey"),
+    ("algo.lr=abc", "algo.lr"),
+    ("curriculum.zeta=1.5", "zeta"),
+    ("+exp=nosuchexp", "nosuchexp"),
+])
+def test_cli_bad_config_one_line(tmp_path, override, needle):
+    r = subprocess.run([sys.executable, str(ROOT / "run.py"), override, "budget=smoke", f"results_dir={tmp_path}/r",
+                        f"runs_dir={tmp_path}/runs", "logger=none"], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2, r.stderr
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip() and "WARNING" not in ln and "UserWarning" not in ln
+             and not ln.startswith("  warnings.warn")]
+    assert len(lines) == 1, lines
+    assert needle in lines[0] and "Traceback" not in r.stderr

@@ -1,0 +1,119 @@
+"""TorchRL adapter conventions, GAE bootstrapping / gamma-lambda (TorchRL issue 2462), normaliser."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from tensordict import TensorDict
+from torchrl.data import Bounded
+from torchrl.envs.utils import check_env_specs
+from torchrl.objectives import ClipPPOLoss, ValueEstimators
+
+from adadex.rl.normalizer import RunningNorm
+from adadex.rl.policy import build_policy
+from adadex.rl.torchrl_env import make_torchrl_env
+
+
+@pytest.fixture(scope="module")
+def pick_env():
+    env = make_torchrl_env("pickcube", 1, horizon=5, maniskill_id="PickCube-v1", seed=0)
+    yield env
+    env.close()
+
+
+def test_specs_and_truncation(pick_env):
+    env = pick_env
+    check_env_specs(env)
+    td = env.reset()
+    steps = []
+    for _ in range(7):
+        td["action"] = env.action_spec.rand()
+        out, td = env.step_and_maybe_reset(td)
+        steps.append((out, td.clone()))
+    out4, root5 = steps[4]
+    # episode of 5 steps: truncated (time limit), not terminated -> GAE bootstraps from the final obs
+    assert out4["next", "truncated"].all() and out4["next", "done"].all() and not out4["next", "terminated"].any()
+    assert out4["next", "info", "ep_len"].item() == 5
+    # "next" keeps the final observation; the root of the following step holds the reset observation
+    assert not torch.allclose(out4["next", "observation"], root5["observation"])
+    assert not steps[3][0]["next", "done"].any()
+    assert steps[5][0]["next", "info", "ep_len"].item() == 1
+    for k in ("success", "demo_progress", "contact", "ep_success_once", "ep_demo_progress", "ep_contact_rate"):
+        assert k in out4["next", "info"].keys()
+
+
+def test_adadex_env_info_and_pose_noise():
+    from adadex.rewards.config import RewardConfig
+
+    env = make_torchrl_env("sugar_pose2", 1, reward_cfg=RewardConfig(), horizon=4, seed=0)
+    try:
+        assert env.set_pose_noise(0.5) is True
+        td = env.reset()
+        td["action"] = env.action_spec.zero()
+        out, _ = env.step_and_maybe_reset(td)
+        info = out["next", "info"]
+        assert "contacts" in info.keys() and info["contacts"].shape[-1] == 5
+        assert any(k.startswith("reward_terms.") for k in info.keys())
+        assert torch.isfinite(out["next", "observation"]).all()
+    finally:
+        env.close()
+
+
+def _manual_gae(r, v, v_next, term, done, gamma, lmbda):
+    T = len(r)
+    adv = np.zeros(T)
+    last = 0.0
+    for t in reversed(range(T)):
+        nonterm = 1.0 - term[t]
+        delta = r[t] + gamma * v_next[t] * nonterm - v[t]
+        last = delta + gamma * lmbda * (1.0 - done[t]) * last
+        adv[t] = last
+    return adv
+
+
+def test_gae_uses_our_gamma_lambda_and_bootstraps_on_truncation():
+    spec = Bounded(low=-torch.ones(1, 2), high=torch.ones(1, 2), shape=(1, 2))
+    actor, critic, _ = build_policy(3, spec, [8], [8])
+    loss = ClipPPOLoss(actor, critic)
+    gamma, lmbda = 0.9, 0.7
+    loss.make_value_estimator(ValueEstimators.GAE, gamma=gamma, lmbda=lmbda)
+    assert float(loss.value_estimator.gamma) == pytest.approx(gamma)
+    assert float(loss.value_estimator.lmbda) == pytest.approx(lmbda)
+    T = 6
+    torch.manual_seed(0)
+    obs = torch.randn(1, T, 3)
+    nobs = torch.randn(1, T, 3)
+    term = torch.zeros(1, T, 1, dtype=torch.bool)
+    trunc = torch.zeros(1, T, 1, dtype=torch.bool)
+    trunc[0, 2] = True  # time limit: bootstrap from the final observation
+    term[0, 4] = True  # true termination: no bootstrap
+    done = term | trunc
+    r = torch.randn(1, T, 1)
+    td = TensorDict({"observation": obs, "action": torch.zeros(1, T, 2),
+                     "next": {"observation": nobs, "reward": r, "done": done, "terminated": term, "truncated": trunc}},
+                    batch_size=[1, T])
+    with torch.no_grad():
+        loss.value_estimator(td)
+        v = critic(td.select("observation").clone())["state_value"].reshape(-1).numpy()
+        vn = critic(TensorDict({"observation": nobs}, [1, T]))["state_value"].reshape(-1).numpy()
+    ref = _manual_gae(r.reshape(-1).numpy(), v, vn, term.reshape(-1).float().numpy(),
+                      done.reshape(-1).float().numpy(), gamma, lmbda)
+    np.testing.assert_allclose(td["advantage"].reshape(-1).numpy(), ref, rtol=1e-4, atol=1e-5)
+
+
+def test_running_norm_matches_numpy():
+    rng = np.random.default_rng(0)
+    norm = RunningNorm(3)
+    xs = [rng.normal(2.0, 3.0, size=(n, 3)).astype(np.float32) for n in (5, 17, 1, 40)]
+    for x in xs:
+        norm.update(torch.from_numpy(x))
+    allx = np.concatenate(xs)
+    np.testing.assert_allclose(norm.mean.numpy(), allx.mean(0), rtol=1e-4)
+    np.testing.assert_allclose(norm.var.numpy(), allx.var(0), rtol=1e-3)
+    y = norm(torch.from_numpy(allx)).numpy()
+    np.testing.assert_allclose(y.mean(0), 0.0, atol=1e-4)
+    sd = norm.state_dict()
+    other = RunningNorm(3)
+    other.load_state_dict(sd)
+    assert torch.equal(other.mean, norm.mean) and other.count.item() == len(allx)

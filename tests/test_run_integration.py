@@ -1,0 +1,119 @@
+"""Integration: the real run.py (subprocess) with budget=smoke into a temp results_dir."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+EXPS = sorted(p.stem for p in (ROOT / "conf" / "exp").glob("*.yaml"))
+REQUIRED = ("exp", "env", "seed", "budget", "total_steps", "test_success_rate", "test_episodes", "wall_clock_s",
+            "git_commit", "machine", "versions", "config_hash")
+COLUMNS = ("step", "success_rate", "sigma", "demo_progress", "contact_rate")
+ENV = "sugar_pose2"
+
+
+def _run(args, tmp_path, timeout=600, **kw):
+    cmd = [sys.executable, str(ROOT / "run.py"), *args, "budget=smoke", f"results_dir={tmp_path}/results",
+           f"runs_dir={tmp_path}/runs", "logger=none"]
+    return subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout, **kw)
+
+
+def _metrics(tmp_path, exp, sweep="single", seed=0, env=ENV):
+    return json.loads((tmp_path / "results" / sweep / exp / env / f"seed_{seed}" / "metrics.json").read_text())
+
+
+def _check_result(tmp_path, exp, sweep="single", seed=0, env=ENV):
+    d = tmp_path / "results" / sweep / exp / env / f"seed_{seed}"
+    m = json.loads((d / "metrics.json").read_text())
+    for k in REQUIRED:
+        assert k in m, k
+    assert m["status"] == "ok" and m["exp"] == exp and m["env"] == env and m["seed"] == seed
+    assert m["budget"] == "smoke" and m["total_steps"] == 192 and m["test_episodes"] == 2
+    assert 0.0 <= m["test_success_rate"] <= 1.0
+    rows = list(csv.DictReader((d / "curve.csv").open()))
+    assert rows and all(c in rows[0] for c in COLUMNS)
+    assert int(rows[-1]["step"]) == 192
+    assert not list(d.glob(".*"))  # no temp files left behind
+    return m
+
+
+@pytest.mark.slow
+def test_every_preset_multirun(tmp_path):
+    r = _run(["-m", f"+exp={','.join(EXPS)}", f"env={ENV}"], tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    for exp in EXPS:
+        m = _check_result(tmp_path, exp)
+        if exp.startswith("ablation"):
+            assert m["eval_sigma"] == 0.0 and m["curriculum_mode"] == "fixed"
+        else:
+            assert m["eval_sigma"] == 1.0
+        if exp in ("direct", "vividex"):
+            assert m["final_sigma"] == 1.0
+
+
+def test_sweep_reduced_grid_and_failed_job_does_not_stop_others(tmp_path):
+    # main_table narrowed to one env / seed (3 jobs) plus a job that fails validation
+    r = _run(["-m", "+sweep=main_table", f"env={ENV}", "seed=0,1", "budget.total_steps=192,0"], tmp_path)
+    assert r.returncode == 1  # failures are recorded and reported by the exit code ...
+    for exp in ("vividex", "vividex_curriculum", "ours"):
+        for seed in (0, 1):
+            m = _metrics(tmp_path, exp, "main_table", seed)
+            assert m["status"] == "ok"  # ... but every later (and good) job ran: seed 1 of total_steps=192
+    assert "config error" in r.stderr
+
+
+def test_failed_run_keeps_good_result_and_resume(tmp_path):
+    # 1) a run that dies at step 64 after a checkpoint at 64: status failed, exit 1, one line
+    r = _run(["+exp=ours", f"env={ENV}", "fail_at_step=64"], tmp_path)
+    assert r.returncode == 1
+    m = _metrics(tmp_path, "ours")
+    assert m["status"] == "failed" and "injected failure" in m["error"]
+    # 2) resume=auto continues from the checkpoint to the same total_steps
+    r = _run(["+exp=ours", f"env={ENV}"], tmp_path)
+    assert r.returncode == 0, r.stderr[-2000:]
+    m = _check_result(tmp_path, "ours")
+    assert m["resumed_from"] == 64
+    good = m
+    # 3) a later failed rerun does not destroy the good result
+    r = _run(["+exp=ours", f"env={ENV}", "resume=false", "fail_at_step=32"], tmp_path)
+    assert r.returncode == 1
+    assert _metrics(tmp_path, "ours") == good
+    d = tmp_path / "results" / "single" / "ours" / ENV / "seed_0"
+    assert json.loads((d / "failed.json").read_text())["status"] == "failed"
+
+
+@pytest.mark.slow
+def test_sigkill_mid_run_then_resume(tmp_path):
+    args = ["+exp=ours", f"env={ENV}", "budget.total_steps=1024", "budget.checkpoint_every=64"]
+    cmd = [sys.executable, str(ROOT / "run.py"), *args, "budget=smoke", f"results_dir={tmp_path}/results",
+           f"runs_dir={tmp_path}/runs", "logger=none"]
+    ckpt = tmp_path / "runs" / "single" / "ours" / ENV / "seed_0" / "checkpoint.pt"
+    p = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        t0 = time.time()
+        while not ckpt.exists() and time.time() - t0 < 240 and p.poll() is None:
+            time.sleep(0.2)
+        time.sleep(0.5)
+        assert p.poll() is None, "run finished before it could be killed"
+        os.killpg(p.pid, signal.SIGKILL)
+        p.wait(timeout=30)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+    assert not (tmp_path / "results" / "single" / "ours" / ENV / "seed_0" / "metrics.json").exists()
+    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    m = _metrics(tmp_path, "ours")
+    assert m["status"] == "ok" and m["total_steps"] == 1024
+    assert m["resumed_from"] is not None and 0 < m["resumed_from"] < 1024
+    rows = list(csv.DictReader((tmp_path / "results" / "single" / "ours" / ENV / "seed_0" / "curve.csv").open()))
+    assert [int(r["step"]) for r in rows] == list(range(32, 1025, 32))
