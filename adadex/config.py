@@ -59,7 +59,7 @@ class PPOConf:
 class SimConf:
     name: str = "auto"
     backend: str = "auto"  # auto | cpu | physx_cuda (auto: physx_cuda when CUDA is available)
-    num_envs: int | None = None  # sub-envs (CPU: worker processes; GPU: one batched sim); None: 2 / 4096
+    num_envs: int | None = None  # sub-envs (CPU: worker processes; GPU: one batched sim); None: 1 (cpu) / 4096 (gpu)
     parallel: bool = False  # CPU: ParallelEnv worker processes (True) or in-process SerialEnv (False)
     device: str = "auto"  # policy / learner device (auto: the sim's device)
 
@@ -211,7 +211,7 @@ def num_envs(cfg: DictConfig) -> int:
         return int(cfg.budget.num_envs)
     if cfg.sim.num_envs is not None:
         return int(cfg.sim.num_envs)
-    return 4096 if sim_backend(cfg) == "physx_cuda" else 2
+    return 4096 if sim_backend(cfg) == "physx_cuda" else 1
 
 
 def reward_config(cfg: DictConfig) -> RewardConfig:

@@ -117,3 +117,14 @@ def test_sigkill_mid_run_then_resume(tmp_path):
     assert m["resumed_from"] is not None and 0 < m["resumed_from"] < 1024
     rows = list(csv.DictReader((tmp_path / "results" / "single" / "ours" / ENV / "seed_0" / "curve.csv").open()))
     assert [int(r["step"]) for r in rows] == list(range(32, 1025, 32))
+
+
+@pytest.mark.gpu
+def test_gpu_smoke(tmp_path):
+    torch = pytest.importorskip("torch")
+    if not torch.cuda.is_available():
+        pytest.skip("needs CUDA")
+    r = _run(["+exp=ours", f"env={ENV}", "sim=gpu", "budget.num_envs=16"], tmp_path)
+    assert r.returncode == 0, r.stderr[-2000:]
+    m = _metrics(tmp_path, "ours")
+    assert m["status"] == "ok" and m["sim_backend"] == "physx_cuda" and m["total_steps"] == 512  # one batch of 32 x 16

@@ -216,6 +216,80 @@ class XArm7AbilityFixed(BaseAgent):
             qpos=rest_qpos17()[self.reference_to_sapien.cpu().numpy()], pose=sapien.Pose(p=[-0.55, 0.0, 0.0])
         )
 
+    # ---- lean control path (docs/performance.md) -------------------------------------------------
+    # `fast` is set by the env (AdaDexGraspEnv(fast=True), the default). It replaces ManiSkill's
+    # CombinedController -> 2 x PDJointPosController -> 13 x ArticulationJoint.set_drive_target chain
+    # (a to_tensor per joint) by one clamp over all 13 joints and one drive-target write. The targets
+    # are the same float32 numbers, so the simulation is unchanged (tests/test_envs_fastpath.py).
+    fast: bool = False
+
+    def setup_fast_control(self) -> None:
+        """Cache the 13-joint bounds and the PhysX joints; call after the controllers exist."""
+        c = self.controller.controllers
+        arm, hand = c["arm"], c["hand"]
+        assert not arm.config.interpolate and not hand.config.interpolate  # before_simulation_step is a no-op
+        self._n_arm = len(arm.joints)
+        self._act_lo13 = torch.cat([arm._act_lo, hand._act_lo])
+        self._act_hi13 = torch.cat([arm._act_hi, hand._act_hi])
+        self._tgt_lo13 = torch.cat([arm._tgt_lo, hand._tgt_lo])
+        self._tgt_hi13 = torch.cat([arm._tgt_hi, hand._tgt_hi])
+        self._joints13 = list(arm.joints) + list(hand.joints)
+        self._px_joints13 = None if self.scene.gpu_sim_enabled else [j._objs[0] for j in self._joints13]
+        if self._px_joints13 is not None and self.device.type != "cpu":
+            self._px_joints13 = None  # CPU physics with tensors elsewhere: the torch path
+        self._np_act_lo, self._np_act_hi, self._np_tgt_lo, self._np_tgt_hi = (
+            x.cpu().numpy() for x in (self._act_lo13, self._act_hi13, self._tgt_lo13, self._tgt_hi13)
+        )
+        self._np13 = None  # (target [1,13] numpy, arm view, hand view) of the last fast set_action
+
+    def set_action(self, action) -> None:
+        if not self.fast:
+            return super().set_action(action)
+        c = self.controller.controllers
+        arm, hand = c["arm"], c["hand"]
+        n = self.scene.num_envs
+        if self._px_joints13 is not None:  # CPU, one sub-env: numpy (a fraction of torch's per-op cost)
+            if isinstance(action, torch.Tensor):
+                a = action.numpy() if action.device.type == "cpu" and not action.requires_grad else action.detach().cpu().numpy()
+            else:
+                a = np.asarray(action)
+            a = a.astype(np.float32, copy=False)
+            assert a.shape == (1, 13), (a.shape, (1, 13))
+            if np.isnan(a).any():  # same rule as BaseAgent.set_action on CPU
+                raise ValueError("Action cannot be NaN. Environment received:", action)
+            prev = self._np13
+            if prev is None or arm._target_qpos is not prev[1] or hand._target_qpos is not prev[2]:
+                prev = (np.concatenate([arm._target_qpos.numpy(), hand._target_qpos.numpy()], -1),)
+            a = np.minimum(np.maximum(a, self._np_act_lo), self._np_act_hi)
+            target = np.minimum(np.maximum(prev[0] + a, self._np_tgt_lo), self._np_tgt_hi)
+            t = torch.from_numpy(target)
+            arm._target_qpos, hand._target_qpos = t[:, : self._n_arm], t[:, self._n_arm :]
+            self._np13 = (target, arm._target_qpos, hand._target_qpos)
+            arm._step = hand._step = 0
+            for joint, value in zip(self._px_joints13, target[0].tolist()):
+                joint.set_drive_target(value)
+            return
+        if not isinstance(action, torch.Tensor) or action.dtype != torch.float32 or action.device != self.device:
+            action = torch.as_tensor(action, dtype=torch.float32, device=self.device)
+        assert action.shape == (n, 13), (action.shape, (n, 13))
+        action = torch.clamp(torch.nan_to_num(action, nan=0.0), self._act_lo13, self._act_hi13)
+        target = torch.clamp(torch.cat([arm._target_qpos, hand._target_qpos], -1) + action, self._tgt_lo13, self._tgt_hi13)
+        arm._target_qpos, hand._target_qpos = target[:, : self._n_arm], target[:, self._n_arm :]
+        arm._step = hand._step = 0
+        self.write_drive_targets(target)
+
+    def write_drive_targets(self, target13: torch.Tensor) -> None:
+        """All 13 PD targets in one pass (CPU: PhysX joints directly; GPU: one indexed write)."""
+        if self._px_joints13 is None:
+            self.robot.set_joint_drive_targets(target13, self._joints13)
+        else:
+            for joint, value in zip(self._px_joints13, target13[0].tolist()):
+                joint.set_drive_target(value)
+
+    def before_simulation_step(self) -> None:
+        if not self.fast:  # the fast controllers do not interpolate: nothing to do per sub-step
+            super().before_simulation_step()
+
     def qpos17_to_sapien(self, qpos17: torch.Tensor) -> torch.Tensor:
         """[..., 17] REFERENCE_JOINTS order -> [..., 17] SAPIEN active-joint order."""
         return qpos17[..., self.reference_to_sapien]

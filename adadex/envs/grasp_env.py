@@ -14,7 +14,7 @@ import sapien
 import torch
 from mani_skill.envs.sapien_env import BaseEnv
 from mani_skill.sensors.camera import CameraConfig
-from mani_skill.utils import sapien_utils
+from mani_skill.utils import common, sapien_utils
 from mani_skill.utils.registration import register_env
 from mani_skill.utils.scene_builder.table import TableSceneBuilder
 from mani_skill.utils.structs.pose import Pose
@@ -38,37 +38,134 @@ REST_CLEARANCE = 1e-4  # m above the table at reset (the object settles onto it,
 NAN_POLICIES = ("raise", "terminate")
 
 
+def _quat_mul_table(conj_a: bool) -> torch.Tensor:
+    """[16, 4] M with (a (x) b) = (a[..., :, None] * b[..., None, :]).reshape(..., 16) @ M (Hamilton, wxyz)."""
+    m = torch.zeros(4, 4, 4)  # [j (a), k (b), i (out)]
+    for i, terms in enumerate(
+        (((0, 0, 1), (1, 1, -1), (2, 2, -1), (3, 3, -1)),
+         ((0, 1, 1), (1, 0, 1), (2, 3, 1), (3, 2, -1)),
+         ((0, 2, 1), (1, 3, -1), (2, 0, 1), (3, 1, 1)),
+         ((0, 3, 1), (1, 2, 1), (2, 1, -1), (3, 0, 1)))
+    ):
+        for j, k, sign in terms:
+            m[j, k, i] = -sign if (conj_a and j > 0) else sign
+    return m.reshape(16, 4)
+
+
+def _quat_rot_table() -> torch.Tensor:
+    """[16, 9] M with R(q) = (q[..., :, None] * q[..., None, :]).reshape(..., 16) @ M (unit q, wxyz)."""
+    m = torch.zeros(4, 4, 3, 3)
+    w, x, y, z = range(4)
+    diag = {0: (1, 1, -1, -1), 1: (1, -1, 1, -1), 2: (1, -1, -1, 1)}
+    for i, signs in diag.items():
+        for k, sg in enumerate(signs):
+            m[k, k, i, i] = sg
+    for (i, j), (a, b, c, d, sign) in {
+        (0, 1): (x, y, w, z, -1), (1, 0): (x, y, w, z, 1),
+        (0, 2): (x, z, w, y, 1), (2, 0): (x, z, w, y, -1),
+        (1, 2): (y, z, w, x, -1), (2, 1): (y, z, w, x, 1),
+    }.items():
+        m[a, b, i, j] = m[b, a, i, j] = 1.0  # 2 * a * b
+        m[c, d, i, j] = m[d, c, i, j] = sign  # 2 * sign * c * d
+    return m.reshape(16, 9)
+
+
+_TABLES: dict = {}
+_TABLE_MAKERS = {
+    "mul": lambda: _quat_mul_table(False),
+    # L(f) with conj(f) (x) q = q @ L(f): [4 (f), 16 (k*4 + i)]
+    "conj_left": lambda: _quat_mul_table(True).reshape(4, 16),
+    "rot": _quat_rot_table,
+}
+
+
+def _table(name: str, ref):
+    """The constant table on ref's device / dtype (torch) or as float32 numpy (numpy ref)."""
+    if isinstance(ref, np.ndarray):
+        key = (name, "numpy")
+        if key not in _TABLES:
+            _TABLES[key] = _TABLE_MAKERS[name]().numpy().astype(np.float32)
+    else:
+        key = (name, ref.device, ref.dtype)
+        if key not in _TABLES:
+            _TABLES[key] = _TABLE_MAKERS[name]().to(device=ref.device, dtype=ref.dtype)
+    return _TABLES[key]
+
+
+def _outer16(a, b):
+    return (a[..., :, None] * b[..., None, :]).reshape(a.shape[:-1] + (16,))
+
+
+def _cat(xs, axis: int = -1):
+    return np.concatenate(xs, axis) if isinstance(xs[0], np.ndarray) else torch.cat(xs, axis)
+
+
 def _quat_mul(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    aw, ax, ay, az = a.unbind(-1)
-    bw, bx, by, bz = b.unbind(-1)
-    return torch.stack(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ],
-        -1,
-    )
+    """Hamilton product a (x) b (wxyz, broadcasting)."""
+    a, b = torch.broadcast_tensors(a, b)
+    return _outer16(a, b) @ _table("mul", a)
 
 
-def _quat_conj(q: torch.Tensor) -> torch.Tensor:
-    return torch.cat([q[..., :1], -q[..., 1:]], -1)
+def quat_to_matrix(q):
+    """[..., 4] unit quaternions (wxyz) -> [..., 3, 3] rotation matrices (torch or numpy)."""
+    return (_outer16(q, q) @ _table("rot", q)).reshape(q.shape[:-1] + (3, 3))
 
 
-def _quat_apply(q: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
-    w, xyz = q[..., :1], q[..., 1:]
-    t = 2.0 * torch.cross(xyz, v, dim=-1)
-    return v + w * t + torch.cross(xyz, t, dim=-1)
+def frame_inverse_ops(frames):
+    """frames [N,7] -> (R [N,3,3], L [N,4,4]) with R^T v = v @ R and conj(q_frame) (x) q = q @ L.
+
+    A handful of batched ops (torch, or numpy for the CPU fast path): with one sub-env on CPU the
+    per-op dispatch cost, not the arithmetic, is what a control step pays for.
+    """
+    q = frames[:, 3:]
+    n = q.shape[0]
+    rot = (_outer16(q, q) @ _table("rot", q)).reshape(n, 3, 3)
+    left = (q @ _table("conj_left", q)).reshape(n, 4, 4)
+    return rot, left
+
+
+def apply_frame_inverse(frame, rot, left, pose):
+    """pose [N,K,7] (world) -> pose [N,K,7] in `frame` [N,7] given frame_inverse_ops(frame)."""
+    p = (pose[..., :3] - frame[:, None, :3]) @ rot
+    q = pose[..., 3:] @ left
+    return _cat([p, q], -1)
+
+
+def relative_state(bodies, obj_vel):
+    """bodies [B,8,7] (5 tips, hand base, object, arm base; world), obj_vel [B,6] ->
+    (rel_obj [B,6,7]: tips + hand base in the object frame, rel_base [B,7,7]: tips, hand base,
+    object in the arm-base frame, vel_base [B,6]: object lin + ang velocity in the arm-base frame).
+    Both frames in one broadcast pass (torch or numpy)."""
+    b = bodies.shape[0]
+    frames = bodies[:, 6:8]  # object, arm base
+    rot, left = frame_inverse_ops(frames.reshape(2 * b, 7))
+    rot, left = rot.reshape(b, 2, 3, 3), left.reshape(b, 2, 4, 4)
+    x = bodies[:, None, :7]  # [B,1,7,7]
+    rel = _cat([(x[..., :3] - frames[:, :, None, :3]) @ rot, x[..., 3:] @ left], -1)  # [B,2,7,7]
+    vel_base = (obj_vel.reshape(b, 2, 3) @ rot[:, 1]).reshape(b, 6)  # R^T v
+    return rel[:, 0, :6], rel[:, 1], vel_base
 
 
 def pose_in_frame(frame: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:
     """frame [B,7], pose [B,7] or [B,K,7] (world, pos + wxyz) -> pose expressed in frame."""
-    if pose.ndim == 3:
-        frame = frame[:, None, :].expand_as(pose)
-    qi = _quat_conj(frame[..., 3:])
-    p = _quat_apply(qi, pose[..., :3] - frame[..., :3])
-    return torch.cat([p, _quat_mul(qi, pose[..., 3:])], -1)
+    flat = pose.ndim == 2
+    if flat:
+        pose = pose[:, None]
+    rot, left = frame_inverse_ops(frame)
+    out = apply_frame_inverse(frame, rot, left, pose)
+    return out[:, 0] if flat else out
+
+
+class _CpuState(dict):
+    """The CPU fast fetch: the less used entries are views made on first access."""
+
+    def __missing__(self, key):
+        qq, rest = self["qq"], self["rest"]
+        self.update(
+            qpos=qq[:, :17], qvel=qq[:, 17:], bodies=rest[:, :56].view(1, 8, 7), obj_vel=rest[:, 56:62],
+            force=rest[:, 62:67], rel_base=rest[:, 67:116].view(1, 7, 7), vel_base=rest[:, 116 - 6 + 6 - 6 : 116],
+        )
+        return dict.__getitem__(self, key)
 
 
 class NonFiniteStateError(RuntimeError):
@@ -96,6 +193,7 @@ class AdaDexGraspEnv(BaseEnv):
         nan_policy: str = "raise",
         use_ycb: bool | None = None,
         robot_uids: str = AGENT_UID,
+        fast: bool = True,
         **kwargs,
     ):
         from adadex.envs.tasks import resolve_task
@@ -118,7 +216,8 @@ class AdaDexGraspEnv(BaseEnv):
         self.reward = None
         self._sigma_value: float | torch.Tensor = 0.0
         self._contact_query = None
-        self._pose_cache = None
+        self._state_cache = None
+        self.fast = bool(fast)
         super().__init__(*args, robot_uids=robot_uids, **kwargs)
 
     # ---- configuration ------------------------------------------------------------------------
@@ -171,6 +270,8 @@ class AdaDexGraspEnv(BaseEnv):
         )
         self._finger_links = [self.agent.finger_links[f] for f in FINGERS]
         self._contact_query = None
+        self._state_cache = None
+        self._setup_fast_path()
         if self.reward_cfg is not None and self.reward is None:
             from adadex.rewards import build_reward  # lazy: envs work without the rewards package
 
@@ -224,34 +325,185 @@ class AdaDexGraspEnv(BaseEnv):
             if self.reward is not None:
                 self.reward.reset(env_idx)
 
+    # ---- per-step state: one fetch ------------------------------------------------------------
+    # Body rows of `bodies`: 5 fingertips (thumb..pinky), hand base, object, arm base (robot root).
+    _N_BODIES = 8
+
+    def _setup_fast_path(self) -> None:
+        """Cache the PhysX handles / index tensors the lean path reads (after every reconfigure)."""
+        self.agent.fast = self.fast
+        self.agent.setup_fast_control()
+        links = [lk for pair in self._finger_links for lk in pair]  # 10 links, finger-major
+        robot = self.agent.robot
+        self._body_structs = [*self.agent.tip_links, self.agent.hand_base, self.obj, robot.root]
+        if self.gpu_sim_enabled:
+            self._gpu_body_idx = torch.stack([x._body_data_index for x in self._body_structs], 1)  # [B, 8]
+            self._cpu_pose_src = None
+        else:
+            self._gpu_body_idx = None
+            # Link poses: the link component's entity_pose; the object: its entity's pose (as ManiSkill reads them).
+            self._cpu_pose_src = [x._objs[0] for x in self._body_structs]
+            self._cpu_pose_is_entity = [x is self.obj for x in self._body_structs]
+            self._cpu_art = robot._objs[0]
+            self._cpu_obj_body = self.obj._bodies[0]
+            self._cpu_perm = self._sapien_to_reference.cpu().numpy()
+            self._cpu_link_index = {lk._bodies[0]: i for i, lk in enumerate(links)}
+        self._fast_step_ok = self.fast and all(
+            getattr(type(self), h) is getattr(BaseEnv, h) for h in ("_before_simulation_step", "_after_simulation_step")
+        )
+
+    def _fetch_state(self) -> dict[str, Any]:
+        """World-frame state, read once per step and cached until the next evaluate():
+        qpos / qvel [B,17] (REFERENCE_JOINTS order), bodies [B,8,7], obj_vel [B,6] (lin, ang),
+        force [B,5] (finger-object contact force, N), finite (True when known finite, else None)."""
+        if self._state_cache is None:
+            if not self.fast or (self.gpu_sim_enabled and self.scene.parallel_in_single_scene):
+                self._state_cache = self._fetch_state_plain()
+            elif self.gpu_sim_enabled:
+                self._state_cache = self._fetch_state_gpu()
+            else:
+                self._state_cache = self._fetch_state_cpu()
+        return self._state_cache
+
+    def _fetch_state_plain(self) -> dict[str, Any]:
+        """Through ManiSkill's struct wrappers (the reference path, fast=False)."""
+        robot = self.agent.robot
+        bodies = torch.stack([x.pose.raw_pose for x in self._body_structs[:7]] + [robot.pose.raw_pose], 1)
+        perm = self._sapien_to_reference
+        return dict(
+            qpos=robot.get_qpos()[:, perm], qvel=robot.get_qvel()[:, perm], bodies=bodies,
+            obj_vel=torch.cat([self.obj.linear_velocity, self.obj.angular_velocity], -1),
+            force=self.finger_contact_forces(), finite=None,
+        )
+
+    def _fetch_state_gpu(self) -> dict[str, Any]:
+        """One gather from PhysX's GPU rigid-body buffer (pose 0:7, linear 7:10, angular 10:13)."""
+        data = self.scene.px.cuda_rigid_body_data.torch()[self._gpu_body_idx]  # [B, 8, 13]
+        robot = self.agent.robot
+        perm = self._sapien_to_reference
+        return dict(
+            qpos=robot.get_qpos()[:, perm], qvel=robot.get_qvel()[:, perm], bodies=data[..., :7],
+            obj_vel=data[:, 6, 7:13], force=self.finger_contact_forces(), finite=None,
+        )
+
+    def _fetch_state_cpu(self) -> dict[str, Any]:
+        """CPU, one sub-env: all PhysX reads, the frame changes, info and the extra observation in
+        numpy (its per-op cost is a fraction of torch's), then one torch.from_numpy per dtype.
+        A non-finite state falls back to the torch path (nan_to_num, NaN policy) on the same numbers."""
+        art, perm = self._cpu_art, self._cpu_perm
+        poses = np.array(
+            [(src.pose if is_entity else src.entity_pose).__getstate__()  # (x, y, z, qw, qx, qy, qz)
+             for src, is_entity in zip(self._cpu_pose_src, self._cpu_pose_is_entity)],
+            dtype=np.float32,
+        )[None]  # [1, 8, 7]
+        body = self._cpu_obj_body
+        vel = np.concatenate([body.linear_velocity, body.angular_velocity]).astype(np.float32)[None]
+        qpos, qvel = art.get_qpos()[perm], art.get_qvel()[perm]
+        force = self._cpu_finger_forces()
+        finite = bool(np.isfinite(qpos).all() and np.isfinite(poses[0, 6]).all())
+        rel_obj, rel_base, vel_base = relative_state(poses, vel)
+        lift = poses[0, 6, 2:3] - self.obj_init_pose.numpy()[0, 2:3]
+        contacts = force > np.float32(self.contact_force_threshold)
+        success = lift >= np.float32(self.success_lift)
+        rb = rel_base[0]
+        progress = np.float32(self._elapsed_steps.numpy()[0]) / np.float32(self.horizon)
+        buf = np.concatenate([  # [qpos qvel | extra obs (77, _get_obs_extra's order) | rel_obj 42 | rest]
+            qpos, qvel,
+            rb[self._HAND_TIPS_OBJ].reshape(49), vel_base[0], (rb[:5, :3] - rb[6:7, :3]).reshape(15),
+            contacts.astype(np.float32), lift, np.full(1, progress, np.float32),
+            rel_obj.reshape(42), poses.reshape(56), vel[0], force, rel_base.reshape(49), vel_base[0],
+            success.astype(np.float32),  # the sparse reward (success - fail; fail is False here)
+        ]).astype(np.float32, copy=False)  # fresh each step: the returned tensors view it
+        t = torch.from_numpy(buf)[None]
+        qq, extra, ro, rest = t.split((34, 77, 42, 117), -1)
+        st = _CpuState(qq=qq, rest=rest, extra_flat=extra, rel_obj=ro.view(1, 6, 7), finite=finite)
+        if finite:
+            flags = torch.from_numpy(np.concatenate([success, np.zeros(1, bool), contacts]))[None]
+            st["sparse_reward"] = rest[:, 116]
+            st["info"] = dict(
+                success=flags[:, 0], fail=flags[:, 1], obj_lift=extra[:, 75], contacts=flags[:, 2:],
+                tip_rel_obj=st["rel_obj"][:, :5], palm_rel_obj=st["rel_obj"][:, 5], obj_pose=rest[:, 42:49],
+            )
+        else:
+            st.pop("extra_flat")
+        return st
+
+    _HAND_TIPS_OBJ = np.array([5, 0, 1, 2, 3, 4, 6])  # rel_base rows in obs order: hand, 5 tips, object
+
+    def _cpu_finger_forces(self) -> np.ndarray:
+        """[5] largest |F| between each finger's L1/L2 links and the object, from one get_contacts()."""
+        index, obj_body = self._cpu_link_index, self._cpu_obj_body
+        acc = None
+        for c in self.scene.px.get_contacts():
+            b0, b1 = c.bodies
+            if b0 is obj_body:
+                i, sign = index.get(b1), -1.0
+            elif b1 is obj_body:
+                i, sign = index.get(b0), 1.0
+            else:
+                continue
+            if i is None:
+                continue
+            if acc is None:
+                acc = np.zeros((10, 3))
+            for pt in c.points:
+                acc[i] += sign * pt.impulse
+        if acc is None:  # no finger touches the object (most steps)
+            return np.zeros(5, np.float32)
+        force = np.linalg.norm(acc.astype(np.float32), axis=-1) / np.float32(self.scene.px.timestep)
+        return force.reshape(5, 2).max(axis=1)
+
     # ---- observations -------------------------------------------------------------------------
+    _EXTRA_KEYS = (("hand_pose", 7), ("tip_poses", 35), ("obj_pose", 7), ("obj_vel", 6), ("tip_to_obj", 15),
+                   ("contacts", 5), ("obj_lift", 1), ("progress", 1))
+
+    def _flat_state_obs(self) -> torch.Tensor | None:
+        """[1, 124] flattened state observation straight from the CPU fast fetch (None elsewhere)."""
+        st = self._fetch_state()
+        extra = st.get("extra_flat")
+        if extra is None:
+            return None
+        return torch.cat([st["qq"], self.agent.actuated_targets(), extra], -1)
+
+    def _get_obs_state_dict(self, info: dict):
+        flat = self._flat_state_obs()
+        if flat is None:
+            return super()._get_obs_state_dict(info)
+        parts = flat.split((17, 17, 13) + tuple(n for _, n in self._EXTRA_KEYS), -1)
+        return dict(
+            agent=dict(zip(("qpos", "qvel", "target"), parts[:3])),
+            extra={k: p for (k, _), p in zip(self._EXTRA_KEYS, parts[3:])},
+        )
+
     def _get_obs_agent(self):
-        qpos = self.agent.robot.get_qpos()[:, self._sapien_to_reference]
-        qvel = self.agent.robot.get_qvel()[:, self._sapien_to_reference]
-        return dict(qpos=qpos, qvel=qvel, target=self.agent.actuated_targets())
+        st = self._fetch_state()
+        return dict(qpos=st["qpos"], qvel=st["qvel"], target=self.agent.actuated_targets())
 
     def _world_poses(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """(tips [B,5,7], hand base [B,7], object [B,7]) world poses, read once per step."""
-        if self._pose_cache is None:
-            tips = torch.stack([lk.pose.raw_pose for lk in self.agent.tip_links], 1)
-            self._pose_cache = (tips, self.agent.hand_base.pose.raw_pose, self.obj.pose.raw_pose)
-        return self._pose_cache
+        bodies = self._fetch_state()["bodies"]
+        return bodies[:, :5], bodies[:, 5], bodies[:, 6]
+
+    def _relative(self) -> dict[str, torch.Tensor]:
+        """Frame changes of the step's state, batched: rel_obj [B,6,7] (tips, hand base in the object
+        frame), rel_base [B,7,7] (tips, hand base, object in the arm-base frame), vel_base [B,6]."""
+        st = self._fetch_state()
+        if "rel_obj" not in st:
+            st["rel_obj"], st["rel_base"], st["vel_base"] = relative_state(st["bodies"], st["obj_vel"])
+        return st
 
     def _get_obs_extra(self, info: dict):
-        base = self.agent.robot.pose.raw_pose  # the fixed arm base, [B,7]
-        tips_w, hand_w, obj_w = self._world_poses()
-        tips = pose_in_frame(base, tips_w)
-        obj = pose_in_frame(base, obj_w)
-        qi = _quat_conj(base[:, 3:])
-        lin = _quat_apply(qi, self.obj.linear_velocity)
-        ang = _quat_apply(qi, self.obj.angular_velocity)
-        b = obj.shape[0]
+        st = self._relative()
+        rel = st["rel_base"]
+        vel = st["vel_base"]
+        b = rel.shape[0]
+        tips, obj = rel[:, :5], rel[:, 6]
         return dict(
-            hand_pose=pose_in_frame(base, hand_w),
-            tip_poses=tips.reshape(b, -1),
+            hand_pose=rel[:, 5],
+            tip_poses=tips.reshape(b, 35),
             obj_pose=obj,
-            obj_vel=torch.cat([lin, ang], -1),
-            tip_to_obj=(tips[..., :3] - obj[:, None, :3]).reshape(b, -1),
+            obj_vel=vel,
+            tip_to_obj=(tips[..., :3] - obj[:, None, :3]).reshape(b, 15),
             contacts=info["contacts"].float(),
             obj_lift=info["obj_lift"][:, None],
             progress=(info["elapsed_steps"].float() / self.horizon).reshape(b, 1),
@@ -263,6 +515,7 @@ class AdaDexGraspEnv(BaseEnv):
         links = [lk for pair in self._finger_links for lk in pair]  # 10 links, finger-major
         n = self.num_envs
         if self.gpu_sim_enabled:
+            # One PhysX GPU pair query (10 links x object, every sub-env), built once per reconfigure.
             px = self.scene.px
             if self._contact_query is None:
                 pairs = [p for lk in links for p in zip(lk._bodies, self.obj._bodies)]
@@ -288,7 +541,9 @@ class AdaDexGraspEnv(BaseEnv):
         return force.reshape(5, 2, n).amax(dim=1).T
 
     # ---- evaluation / reward ------------------------------------------------------------------
-    def _check_finite(self, obj_pose: torch.Tensor, qpos: torch.Tensor) -> torch.Tensor:
+    def _check_finite(self, obj_pose: torch.Tensor, qpos: torch.Tensor, known_finite: bool | None = None) -> torch.Tensor:
+        if known_finite:
+            return torch.zeros(obj_pose.shape[0], dtype=torch.bool, device=obj_pose.device)
         bad = ~(torch.isfinite(obj_pose).all(-1) & torch.isfinite(qpos).all(-1))
         if self.nan_policy == "raise" and bool(bad.any()):
             idx = torch.nonzero(bad).flatten().tolist()
@@ -299,26 +554,74 @@ class AdaDexGraspEnv(BaseEnv):
         return bad
 
     def evaluate(self) -> dict[str, Any]:
-        self._pose_cache = None
-        tips_w, hand_w, obj_pose = self._world_poses()
-        qpos = self.agent.robot.get_qpos()
-        bad = self._check_finite(obj_pose, qpos)
-        tip_rel = pose_in_frame(obj_pose, tips_w)
-        palm_rel = pose_in_frame(obj_pose, hand_w)
+        self._state_cache = None
+        st = self._fetch_state()
+        if "info" in st:  # CPU fast path, finite state: computed in the fetch
+            return dict(st["info"], obj_init_pose=self.obj_init_pose.clone(), elapsed_steps=self._elapsed_steps.clone())
+        bodies = st["bodies"]
+        obj_pose = bodies[:, 6]
+        bad = self._check_finite(obj_pose, st["qpos"], st["finite"])
+        rel = self._relative()["rel_obj"]  # tips + hand base in the object frame
         lift = obj_pose[:, 2] - self.obj_init_pose[:, 2]
-        contacts = self.finger_contact_forces() > self.contact_force_threshold
+        if not st["finite"]:
+            rel, lift = torch.nan_to_num(rel), torch.nan_to_num(lift)
         info = dict(
             success=(lift >= self.success_lift) & ~bad,
             fail=bad,
-            obj_lift=torch.nan_to_num(lift),
-            contacts=contacts,
-            tip_rel_obj=torch.nan_to_num(tip_rel),
-            palm_rel_obj=torch.nan_to_num(palm_rel),
+            obj_lift=lift,
+            contacts=st["force"] > self.contact_force_threshold,
+            tip_rel_obj=rel[:, :5],
+            palm_rel_obj=rel[:, 5],
             obj_pose=obj_pose,
             obj_init_pose=self.obj_init_pose.clone(),
             elapsed_steps=self._elapsed_steps.clone(),
         )
         return info
+
+    # ---- lean step ----------------------------------------------------------------------------
+    def step(self, action):
+        """BaseEnv.step with the same semantics, minus its generic plumbing (fast=True, state obs).
+
+        Same order as ManiSkill 3.0.1: set action -> sim sub-steps -> elapsed += 1 -> info -> obs ->
+        reward -> flatten; terminated = success | fail. Anything else (dict / None actions, other obs
+        modes, fast=False) goes through BaseEnv.step.
+        """
+        if not (self._fast_step_ok and self._obs_mode in ("state", "state_dict") and isinstance(action, (torch.Tensor, np.ndarray))):
+            return super().step(action)
+        if not isinstance(action, torch.Tensor) or action.device != self.device or action.dtype == torch.float64:
+            action = common.to_tensor(action, device=self.device)
+        if self.num_envs == 1 and action.shape == self._orig_single_action_space.shape:
+            action = action[None]
+        self.agent.set_action(action)
+        px = self.scene.px
+        if self.gpu_sim_enabled:
+            px.gpu_apply_articulation_target_position()
+        self._before_control_step()
+        for _ in range(self._sim_steps_per_control):
+            px.step()
+        self._after_control_step()
+        if self.gpu_sim_enabled:
+            self.scene._gpu_fetch_all()
+        self._elapsed_steps += 1
+        info = self.get_info()
+        flat = self._flat_state_obs() if self._obs_mode == "state" else None
+        if flat is not None:  # CPU fast path: the reward terms read info only
+            obs = flat
+            reward = self.get_reward(obs=obs, action=action, info=info)
+        else:
+            obs = self._get_obs_state_dict(info)
+            reward = self.get_reward(obs=obs, action=action, info=info)
+            if self._obs_mode == "state":
+                obs = torch.cat([*obs["agent"].values(), *obs["extra"].values()], -1)
+        terminated = torch.logical_or(info["success"], info["fail"])
+        self._last_obs = obs
+        return obs, reward, terminated, torch.zeros(self.num_envs, dtype=torch.bool, device=self.device), info
+
+    def compute_sparse_reward(self, obs: Any, action: torch.Tensor, info: dict):
+        st = self._state_cache
+        if st is not None and "sparse_reward" in st and info.get("success") is st["info"]["success"]:
+            return st["sparse_reward"]  # CPU fast path: success - fail, computed in the fetch
+        return super().compute_sparse_reward(obs=obs, action=action, info=info)
 
     def compute_dense_reward(self, obs: Any, action: torch.Tensor, info: dict):
         if self.reward is None:

@@ -1,9 +1,9 @@
 # @package _global_
-# What 2 CPU cores do in about half an hour (2 ParallelEnv workers; wall time measured in docs/experiments.md).
+# About half an hour on 2 shared CPU cores (1 in-process env at ~130-160 frames/s incl. PPO; measured, docs/experiments.md).
 budget:
   name: cpu
-  total_steps: 100_000
+  total_steps: 240_000
   rollout_steps: 256
   eval_episodes: 20
-  checkpoint_every: 20_000
+  checkpoint_every: 25_000
   log_every: 1

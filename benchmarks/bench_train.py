@@ -1,0 +1,92 @@
+"""Training throughput vs env-only throughput on the same env setup (budget=cpu settings, short).
+
+Prints one JSON line: {"bench": "train", "frames_per_s", "env_only_frames_per_s", "ratio", ...}.
+    python benchmarks/bench_train.py [--steps 2048] [--env sugar_pose2] [--parallel] [--num-envs 2] [--sim cpu]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--steps", type=int, default=2048)
+    ap.add_argument("--env", default="sugar_pose2")
+    ap.add_argument("--sim", default="cpu")
+    ap.add_argument("--num-envs", type=int, default=None)
+    ap.add_argument("--parallel", action="store_true")
+    args = ap.parse_args()
+
+    import torch
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from adadex.config import (
+        config_hash,
+        curriculum_config,
+        learner_device,
+        num_envs,
+        register_configs,
+        reward_config,
+        sim_backend,
+    )
+    from adadex.curriculum import Curriculum
+    from adadex.rl.ppo import PPOTrainer, seed_everything
+    from adadex.rl.torchrl_env import make_torchrl_env
+
+    register_configs()
+    overrides = ["+exp=ours", f"env={args.env}", "budget=cpu", f"sim={args.sim}", f"budget.total_steps={args.steps}",
+                 f"budget.checkpoint_every={10 ** 12}"]
+    if args.num_envs:
+        overrides.append(f"sim.num_envs={args.num_envs}")
+    if args.parallel:
+        overrides.append("sim.parallel=true")
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose("config", overrides=overrides)
+    device = learner_device(cfg)
+    if device == "cpu":
+        torch.set_num_threads(1)
+    seed_everything(0)
+    n = num_envs(cfg)
+    env = make_torchrl_env(cfg.env.task, n, sim_backend=sim_backend(cfg), parallel=cfg.sim.parallel,
+                           reward_cfg=reward_config(cfg), horizon=cfg.env.horizon, control_freq=cfg.env.control_freq,
+                           seed=0, maniskill_id=cfg.env.maniskill_id,
+                           env_kwargs=OmegaConf.to_container(cfg.env.kwargs, resolve=True))
+    try:
+        # env only: random actions, same number of frames
+        td = env.reset()
+        frames = 0
+        t0 = time.time()
+        while frames < args.steps:
+            td["action"] = env.action_spec.rand()
+            _, td = env.step_and_maybe_reset(td)
+            frames += n
+        env_fps = frames / (time.time() - t0)
+        with tempfile.TemporaryDirectory() as tmp:
+            tr = PPOTrainer(cfg, env, Path(tmp), device=device, config_hash=config_hash(cfg))
+            tr.curriculum = Curriculum(curriculum_config(cfg), tr.total_steps)
+            t1 = time.time()
+            res = tr.train(None)
+            wall = time.time() - t1
+    finally:
+        env.close()
+    out = {
+        "bench": "train", "env": args.env, "sim": sim_backend(cfg), "num_envs": n, "parallel": bool(cfg.sim.parallel),
+        "frames": res.total_steps, "frames_per_batch": tr.frames_per_batch,
+        "frames_per_s": res.total_steps / wall, "collect_frames_per_s": res.env_frames_per_s,
+        "env_only_frames_per_s": env_fps, "ratio": (res.total_steps / wall) / env_fps,
+    }
+    print(json.dumps(out), flush=True)
+
+
+if __name__ == "__main__":
+    main()
