@@ -117,3 +117,17 @@ def test_running_norm_matches_numpy():
     other = RunningNorm(3)
     other.load_state_dict(sd)
     assert torch.equal(other.mean, norm.mean) and other.count.item() == len(allx)
+
+
+def test_parallel_env_workers_and_dispatch():
+    env = make_torchrl_env("pickcube", 2, parallel=True, horizon=3, maniskill_id="PickCube-v1", seed=0)
+    try:
+        assert env.batch_size.numel() == 2  # [2, 1]: two workers of one sub-env each
+        assert env.set_pose_noise(0.3) == [False, False]  # dispatched to both workers (PickCube has no knob)
+        td = env.reset()
+        for _ in range(3):
+            td["action"] = env.action_spec.rand()
+            out, td = env.step_and_maybe_reset(td)
+        assert out["next", "truncated"].all() and out["next", "info", "ep_len"].reshape(-1).tolist() == [3.0, 3.0]
+    finally:
+        env.close()

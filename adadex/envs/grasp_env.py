@@ -163,7 +163,7 @@ class _CpuState(dict):
         qq, rest = self["qq"], self["rest"]
         self.update(
             qpos=qq[:, :17], qvel=qq[:, 17:], bodies=rest[:, :56].view(1, 8, 7), obj_vel=rest[:, 56:62],
-            force=rest[:, 62:67], rel_base=rest[:, 67:116].view(1, 7, 7), vel_base=rest[:, 116 - 6 + 6 - 6 : 116],
+            force=rest[:, 62:67], rel_base=rest[:, 67:116].view(1, 7, 7), vel_base=rest[:, 116:122],
         )
         return dict.__getitem__(self, key)
 
@@ -415,11 +415,11 @@ class AdaDexGraspEnv(BaseEnv):
             success.astype(np.float32),  # the sparse reward (success - fail; fail is False here)
         ]).astype(np.float32, copy=False)  # fresh each step: the returned tensors view it
         t = torch.from_numpy(buf)[None]
-        qq, extra, ro, rest = t.split((34, 77, 42, 117), -1)
+        qq, extra, ro, rest = t.split((34, 77, 42, 123), -1)
         st = _CpuState(qq=qq, rest=rest, extra_flat=extra, rel_obj=ro.view(1, 6, 7), finite=finite)
         if finite:
             flags = torch.from_numpy(np.concatenate([success, np.zeros(1, bool), contacts]))[None]
-            st["sparse_reward"] = rest[:, 116]
+            st["sparse_reward"] = rest[:, 122]
             st["info"] = dict(
                 success=flags[:, 0], fail=flags[:, 1], obj_lift=extra[:, 75], contacts=flags[:, 2:],
                 tip_rel_obj=st["rel_obj"][:, :5], palm_rel_obj=st["rel_obj"][:, 5], obj_pose=rest[:, 42:49],

@@ -17,7 +17,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 @torch.no_grad()
 def evaluate(env: EnvBase, actor, episodes: int, sigma: float, deterministic: bool = True,
              seed: int | None = None, max_steps: int = 10_000) -> dict[str, float]:
-    n = int(env.batch_size[0]) if len(env.batch_size) else 1
+    n = int(torch.Size(env.batch_size).numel())  # [N] or [N, 1] (ParallelEnv of 1-env sims)
     env.set_pose_noise(float(sigma))
     if seed is not None:
         env.set_seed(int(seed))

@@ -73,7 +73,7 @@ class PPOTrainer:
         self.device = torch.device(device)
         self.config_hash = config_hash
         a = cfg.algo
-        self.n = int(env.batch_size[0])
+        self.n = int(torch.Size(env.batch_size).numel())  # ParallelEnv of 1-env sims: batch [N, 1]
         self.frames_per_batch = int(cfg.budget.rollout_steps) * self.n
         self.iterations = max(1, math.ceil(int(cfg.budget.total_steps) / self.frames_per_batch))
         self.total_steps = self.iterations * self.frames_per_batch
