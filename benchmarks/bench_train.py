@@ -26,6 +26,8 @@ def main() -> None:
     ap.add_argument("--parallel", action="store_true")
     args = ap.parse_args()
 
+    import logging
+
     import torch
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
@@ -43,6 +45,7 @@ def main() -> None:
     from adadex.rl.ppo import PPOTrainer, seed_everything
     from adadex.rl.torchrl_env import make_torchrl_env
 
+    logging.getLogger("torchrl").setLevel(logging.WARNING)  # keep stdout pure JSON lines
     register_configs()
     overrides = ["+exp=ours", f"env={args.env}", "budget=cpu", f"sim={args.sim}", f"budget.total_steps={args.steps}",
                  f"budget.checkpoint_every={10 ** 12}"]
