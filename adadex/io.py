@@ -58,3 +58,26 @@ def _json_default(o: Any) -> Any:
     if isinstance(o, Path):
         return str(o)
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def save_npz_atomic(path: str | os.PathLike, arrays: dict[str, Any]) -> None:
+    """np.savez into `path` atomically (same bytes for the same arrays in the same order)."""
+    import numpy as np
+
+    with atomic_path(path, suffix=".npz") as tmp:
+        with open(tmp, "wb") as f:
+            np.savez(f, **arrays)
+
+
+def read_npz(path: str | os.PathLike, error: type[Exception], what: str) -> dict[str, Any]:
+    """All arrays of an npz file; a missing, truncated or corrupt file raises `error` in one line."""
+    import numpy as np
+
+    path = Path(path)
+    if not path.exists():
+        raise error(f"{what} file not found: {path}")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return {k: z[k] for k in z.files}
+    except Exception as e:
+        raise error(f"cannot read {what} {path}: {type(e).__name__}: {e}") from None

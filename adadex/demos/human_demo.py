@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from adadex.io import atomic_path
+from adadex.io import read_npz, save_npz_atomic
 from adadex.objects import OBJECTS
 
 FINGERTIP_KEYPOINTS = (4, 8, 12, 16, 20)
@@ -83,36 +83,32 @@ class HumanDemo:
 
     def save(self, path: str | Path) -> None:
         """Write as npz atomically; byte-identical for identical content."""
-        with atomic_path(path, suffix=".npz") as tmp:
-            with open(tmp, "wb") as f:
-                np.savez(
-                    f,
-                    name=np.array(self.name),
-                    object_id=np.array(self.object_id),
-                    keypoints=self.keypoints,
-                    wrist_quat=self.wrist_quat,
-                    object_pose=self.object_pose,
-                    fps=np.array(self.fps),
-                    provenance=np.array(json.dumps(self.provenance, sort_keys=True)),
-                )
+        save_npz_atomic(
+            path,
+            dict(
+                name=np.array(self.name),
+                object_id=np.array(self.object_id),
+                keypoints=self.keypoints,
+                wrist_quat=self.wrist_quat,
+                object_pose=self.object_pose,
+                fps=np.array(self.fps),
+                provenance=np.array(json.dumps(self.provenance, sort_keys=True)),
+            ),
+        )
 
     @classmethod
     def load(cls, path: str | Path) -> HumanDemo:
-        path = Path(path)
-        if not path.exists():
-            raise DemoError(f"demo file not found: {path}")
+        z = read_npz(path, DemoError, "demo")
         try:
-            with np.load(path, allow_pickle=False) as z:
-                return cls(
-                    name=str(z["name"]),
-                    object_id=str(z["object_id"]),
-                    keypoints=z["keypoints"],
-                    wrist_quat=z["wrist_quat"],
-                    object_pose=z["object_pose"],
-                    fps=float(z["fps"]),
-                    provenance=json.loads(str(z["provenance"])),
-                )
-        except DemoError:
-            raise
-        except Exception as e:  # corrupt or truncated npz, missing keys
-            raise DemoError(f"cannot read demo {path}: {type(e).__name__}: {e}") from None
+            fields = dict(
+                name=str(z["name"]),
+                object_id=str(z["object_id"]),
+                keypoints=z["keypoints"],
+                wrist_quat=z["wrist_quat"],
+                object_pose=z["object_pose"],
+                fps=float(z["fps"]),
+                provenance=json.loads(str(z["provenance"])),
+            )
+        except KeyError as e:
+            raise DemoError(f"demo file {path} lacks the array {e}") from None
+        return cls(**fields)

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from adadex.io import atomic_path
+from adadex.io import read_npz, save_npz_atomic
 from adadex.robot import REFERENCE_JOINTS
 
 
@@ -71,48 +71,44 @@ class RobotReference:
             raise ReferenceError(f"{where}: pregrasp_index {self.pregrasp_index} outside [0, {t})")
 
     def save(self, path: str | Path) -> None:
-        with atomic_path(path, suffix=".npz") as tmp:
-            with open(tmp, "wb") as f:
-                np.savez(
-                    f,
-                    name=np.array(self.name),
-                    object_id=np.array(self.object_id),
-                    qpos=self.qpos,
-                    fingertip_rel_obj=self.fingertip_rel_obj,
-                    hand_base_pose=self.hand_base_pose,
-                    object_pose=self.object_pose,
-                    pregrasp_index=np.array(self.pregrasp_index),
-                    fingertip_err=self.fingertip_err,
-                    ik_err_pos=self.ik_err_pos,
-                    ik_err_rot=self.ik_err_rot,
-                    fps=np.array(self.fps),
-                    joint_names=np.array(self.joint_names),
-                    provenance=np.array(json.dumps(self.provenance, sort_keys=True)),
-                )
+        save_npz_atomic(
+            path,
+            dict(
+                name=np.array(self.name),
+                object_id=np.array(self.object_id),
+                qpos=self.qpos,
+                fingertip_rel_obj=self.fingertip_rel_obj,
+                hand_base_pose=self.hand_base_pose,
+                object_pose=self.object_pose,
+                pregrasp_index=np.array(self.pregrasp_index),
+                fingertip_err=self.fingertip_err,
+                ik_err_pos=self.ik_err_pos,
+                ik_err_rot=self.ik_err_rot,
+                fps=np.array(self.fps),
+                joint_names=np.array(self.joint_names),
+                provenance=np.array(json.dumps(self.provenance, sort_keys=True)),
+            ),
+        )
 
     @classmethod
     def load(cls, path: str | Path) -> RobotReference:
-        path = Path(path)
-        if not path.exists():
-            raise ReferenceError(f"reference file not found: {path}")
+        z = read_npz(path, ReferenceError, "reference")
         try:
-            with np.load(path, allow_pickle=False) as z:
-                return cls(
-                    name=str(z["name"]),
-                    object_id=str(z["object_id"]),
-                    qpos=z["qpos"],
-                    fingertip_rel_obj=z["fingertip_rel_obj"],
-                    hand_base_pose=z["hand_base_pose"],
-                    object_pose=z["object_pose"],
-                    pregrasp_index=int(z["pregrasp_index"]),
-                    fingertip_err=z["fingertip_err"],
-                    ik_err_pos=z["ik_err_pos"],
-                    ik_err_rot=z["ik_err_rot"],
-                    fps=float(z["fps"]),
-                    joint_names=tuple(str(s) for s in z["joint_names"]),
-                    provenance=json.loads(str(z["provenance"])),
-                )
-        except ReferenceError:
-            raise
-        except Exception as e:
-            raise ReferenceError(f"cannot read reference {path}: {type(e).__name__}: {e}") from None
+            fields = dict(
+                name=str(z["name"]),
+                object_id=str(z["object_id"]),
+                qpos=z["qpos"],
+                fingertip_rel_obj=z["fingertip_rel_obj"],
+                hand_base_pose=z["hand_base_pose"],
+                object_pose=z["object_pose"],
+                pregrasp_index=int(z["pregrasp_index"]),
+                fingertip_err=z["fingertip_err"],
+                ik_err_pos=z["ik_err_pos"],
+                ik_err_rot=z["ik_err_rot"],
+                fps=float(z["fps"]),
+                joint_names=tuple(str(s) for s in z["joint_names"]),
+                provenance=json.loads(str(z["provenance"])),
+            )
+        except KeyError as e:
+            raise ReferenceError(f"reference file {path} lacks the array {e}") from None
+        return cls(**fields)
