@@ -16,7 +16,10 @@ def main(argv: list[str] | None = None) -> int:
     e.add_argument("--skill", required=True, help="skill name from the manifest, e.g. bleach_bottom")
     e.add_argument("--object-pose", required=True, help="4x4 object pose in the table frame (.txt or .npy)")
     e.add_argument("--out", required=True)
-    e.add_argument("--executor", choices=("policy", "replay"), default="policy")
+    e.add_argument("--executor", choices=("policy", "replay"), default="policy",
+                   help="policy: the skill's trained checkpoint (adadex.rl.load_policy); replay: its reference, open loop")
+    e.add_argument("--runs-dir", default=None, help="root of the manifest's relative checkpoints (default: its runs_dir)")
+    e.add_argument("--device", default="cpu")
     e.add_argument("--manifest", default=None)
     e.add_argument("--no-video", action="store_true")
     e.add_argument("--seed", type=int, default=0)
@@ -25,11 +28,11 @@ def main(argv: list[str] | None = None) -> int:
         from adadex.deploy.export import main_export
 
         info = main_export(args.skill, args.object_pose, args.out, executor=args.executor, manifest=args.manifest,
-                           video=not args.no_video, seed=args.seed)
+                           video=not args.no_video, seed=args.seed, runs_dir=args.runs_dir, device=args.device)
     except SkillError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    print(json.dumps({k: info[k] for k in ("skill", "executor", "steps", "lifted", "lift_m", "video")} | {"out": args.out}))
+    print(json.dumps({k: info[k] for k in ("skill", "executor", "policies", "steps", "lifted", "lift_m", "video")} | {"out": args.out}))
     return 0
 
 

@@ -159,8 +159,18 @@ def export_trajectory(
                      obj_pose=ro.obj_pose, object_pose_matrix=m, skill=np.array(skill.name),
                      executor=np.array(ex.label), control_freq=np.array(CONTROL_FREQ))
     vid = _write_video(out / "rollout.mp4", ro.frames) if video and ro.frames else None
+    kind = getattr(ex, "kind", None)
+    if kind == "replay":
+        note = ("reference replay: the skill's retargeted demonstration (adadex.retarget reference) played open loop "
+                "as joint targets from this object pose; NOT a trained policy, it does not adapt to the pose")
+    elif kind == "policy":
+        note = "trained policy (adadex.rl.load_policy), deterministic action, closed loop in sim"
+    else:
+        note = ""
     write_json_atomic(out / "export.json", {
-        "skill": skill.name, "task": skill.task, "executor": ex.label, "steps": int(ro.qpos.shape[0] - 1),
+        "skill": skill.name, "task": skill.task, "executor": ex.label, "executor_kind": kind,
+        "policies": ex.label, "note": note, "checkpoint": (getattr(ex, "checkpoints", {}) or {}).get(skill.name),
+        "seed": seed, "horizon": horizon, "steps": int(ro.qpos.shape[0] - 1),
         "control_freq": CONTROL_FREQ, "joint_names": list(REFERENCE_JOINTS), "lifted": ro.success,
         "lift_m": round(ro.lift, 4), "object_pose_matrix": m.tolist(), "video": vid.name if vid else None,
         "git_commit": git_commit(),
@@ -193,7 +203,12 @@ def replay_trajectory(skill: Skill, pose: np.ndarray, qpos: np.ndarray, env_fact
 
 
 def main_export(skill_name: str, pose_file: str, out_dir: str, executor: str = "policy",
-                manifest: str | None = None, video: bool = True, seed: int = 0) -> dict[str, Any]:
+                manifest: str | None = None, video: bool = True, seed: int = 0, runs_dir: str | None = None,
+                device: str = "cpu") -> dict[str, Any]:
     skill = SkillLibrary.load(manifest).get(skill_name)
-    ex = export_trajectory(skill, load_object_pose(pose_file), out_dir, executor=executor, video=video, seed=seed)
+    if executor == "none":
+        raise DeployError("export needs an executor that runs the skill: policy or replay")
+    kw = {"device": device, "root": runs_dir} if executor == "policy" else {}
+    ex = export_trajectory(skill, load_object_pose(pose_file), out_dir, executor=executor, video=video, seed=seed,
+                           executor_kwargs=kw)
     return json.loads((ex.out_dir / "export.json").read_text())

@@ -325,6 +325,50 @@ class AdaDexGraspEnv(BaseEnv):
             if self.reward is not None:
                 self.reward.reset(env_idx)
 
+    def set_object_pose(self, pose7: torch.Tensor, env_idx: torch.Tensor | None = None) -> None:
+        """Put the object at `pose7` (world, pos + quat wxyz; [7] or [len(env_idx) | 1, 7]) at rest.
+
+        For those sub-envs (default all) `obj_init_pose` becomes the new pose (the lift is measured from
+        it) and the reward's per-episode state is reset, as at the start of an episode. The robot and the
+        step counter are left as they are. Call get_obs() afterwards for the observation.
+        """
+        n = self.num_envs
+        idx = (torch.arange(n, device=self.device) if env_idx is None
+               else torch.as_tensor(env_idx, dtype=torch.long, device=self.device).reshape(-1))
+        pose = torch.as_tensor(pose7, dtype=torch.float32, device=self.device)
+        pose = pose.reshape(1, 7) if pose.shape == (7,) else pose
+        if pose.ndim != 2 or pose.shape[1] != 7 or pose.shape[0] not in (1, len(idx)):
+            raise ValueError(f"set_object_pose: pose must be [7] or [{len(idx)}, 7], got {list(pose.shape)}")
+        if len(idx) == 0:
+            return
+        if bool(((idx < 0) | (idx >= n)).any()):
+            raise ValueError(f"set_object_pose: env_idx out of range [0, {n})")
+        qn = pose[:, 3:].norm(dim=-1, keepdim=True)
+        if not (torch.isfinite(pose).all() and bool((qn > 1e-6).all())):
+            raise ValueError("set_object_pose: pose must be finite with a non-zero quaternion")
+        pose = torch.cat([pose[:, :3], pose[:, 3:] / qn], -1).expand(len(idx), 7).clone()
+        zeros = torch.zeros(len(idx), 3, device=self.device)
+        if self.gpu_sim_enabled:  # write only the chosen sub-envs' rows (as Actor.set_state does)
+            prev = self.scene._reset_mask.clone()
+            self.scene._reset_mask[:] = False
+            self.scene._reset_mask[idx] = True
+            try:
+                self.obj.set_pose(Pose.create(pose))
+                self.obj.set_linear_velocity(zeros)
+                self.obj.set_angular_velocity(zeros)
+            finally:
+                self.scene._reset_mask = prev
+            self.scene._gpu_apply_all()
+            self.scene._gpu_fetch_all()
+        else:
+            self.obj.set_pose(Pose.create(pose))
+            self.obj.set_linear_velocity(zeros)
+            self.obj.set_angular_velocity(zeros)
+        self.obj_init_pose[idx] = pose
+        if self.reward is not None:
+            self.reward.reset(idx)
+        self._state_cache = None
+
     # ---- per-step state: one fetch ------------------------------------------------------------
     # Body rows of `bodies`: 5 fingertips (thumb..pinky), hand base, object, arm base (robot root).
     _N_BODIES = 8

@@ -110,6 +110,22 @@ class PPOTrainer:
             "curriculum": self.curriculum.state_dict() if self.curriculum else None, "curve": self.curve,
             "wall_s": self.prev_wall + (time.time() - self._t0 if hasattr(self, "_t0") else 0.0),
             "config_hash": self.config_hash,
+            "policy_spec": self.policy_spec(),
+        }
+
+    def policy_spec(self) -> dict[str, Any]:
+        """What adadex.rl.inference.load_policy needs to rebuild the actor without an env (extra key,
+        ignored by resume; older checkpoints lack it and are read from their tensor shapes)."""
+        a, env_cfg = self.cfg.algo, self.cfg.get("env", {})
+        spec = self.env.action_spec.space
+        return {
+            "version": 1, "obs_dim": int(self.env.observation_spec["observation"].shape[-1]),
+            "act_dim": int(self.env.action_spec.shape[-1]),
+            "actor_hidden": [int(h) for h in a.actor_hidden], "critic_hidden": [int(h) for h in a.critic_hidden],
+            "init_log_std": float(a.init_log_std), "norm_obs": bool(a.norm_obs), "norm_clip": float(self.norm.clip),
+            "action_low": spec.low.reshape(-1, spec.low.shape[-1])[0].cpu().tolist(),
+            "action_high": spec.high.reshape(-1, spec.high.shape[-1])[0].cpu().tolist(),
+            "env": {k: env_cfg.get(k) for k in ("name", "task", "horizon", "control_freq")},
         }
 
     def save(self) -> None:

@@ -33,7 +33,12 @@ def main(argv: list[str] | None = None) -> int:
     s.add_argument("--scene", choices=("standing", "lying"), default=None)
     s.add_argument("--image", default=None, help="camera image (PNG)")
     r = sub.add_parser("protocol", parents=[common], help="run the T1..T5 selection protocol")
-    r.add_argument("--executor", choices=("policy", "replay"), default="policy")
+    r.add_argument("--executor", choices=("policy", "replay", "none"), default="policy",
+                   help="policy: trained checkpoints (adadex.rl.load_policy); replay: reference open loop; "
+                        "none: selection only (success fields null)")
+    r.add_argument("--runs-dir", default=None, help="root of the manifest's relative checkpoints (default: its runs_dir)")
+    r.add_argument("--results-dir", default=None, help="run.py results_dir for recorded success rates")
+    r.add_argument("--device", default="cpu", help="torch device for the policies")
     r.add_argument("--trials", type=int, default=25)
     r.add_argument("--tasks", default=None, help="comma-separated subset, e.g. T1,T4")
     r.add_argument("--out", default="results/selection")
@@ -41,7 +46,10 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     try:
         lib = SkillLibrary.load(args.manifest)
-        selector = make_selector(args.backend, seed=args.seed, **_vlm_cfg(args))
+        cfg = _vlm_cfg(args)
+        if args.backend == "offline" and args.cmd == "protocol":
+            cfg = {"success_root": args.runs_dir, "results_root": args.results_dir}
+        selector = make_selector(args.backend, seed=args.seed, **cfg)
         if args.cmd == "select":
             if args.image is None and args.scene is None and args.backend != "random":
                 raise SkillError("give --scene standing|lying and/or --image PNG")
@@ -50,14 +58,15 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         from adadex.skills.protocol import make_executor, run_protocol
 
-        res = run_protocol(selector, lib, make_executor(args.executor), trials=args.trials, seed=args.seed,
+        ex_kw = {"device": args.device, "root": args.runs_dir} if args.executor == "policy" else {}
+        res = run_protocol(selector, lib, make_executor(args.executor, **ex_kw), trials=args.trials, seed=args.seed,
                            tasks=args.tasks.split(",") if args.tasks else None, out_dir=args.out,
                            backend=args.backend, use_images=not args.no_images,
                            log=lambda m: print(m, file=sys.stderr))
         summary = {k: {"selected": v["selected"], "success": v["success"], "trials": v["trials"]}
                    for k, v in res["tasks"].items()}
-        print(json.dumps({"out": f"{args.out}/{args.backend}/selection.json", "policies": res["policies"],
-                          "tasks": summary}))
+        print(json.dumps({"out": f"{args.out}/{args.backend}/selection.json", "executor": res["executor"],
+                          "policies": res["policies"], "tasks": summary}))
         return 0
     except SkillError as e:
         print(f"error: {e}", file=sys.stderr)

@@ -19,6 +19,15 @@ REPO_ROOT = Path(__file__).resolve().parents[2]
 ORIENTATIONS = ("standing", "lying")
 # Project choice: the object stands when its own up-axis (object-frame z) is within 45 deg of world z.
 STANDING_COS = float(np.cos(np.deg2rad(45.0)))
+# run.py's defaults (conf/config.yaml): checkpoints under runs/, metrics under results/, both at
+# <sweep>/<exp>/<env>/seed_<k>/; a manifest's checkpoint is that sub-path (relative to runs_dir).
+DEFAULT_RUNS_DIR = "runs"
+DEFAULT_RESULTS_DIR = "results"
+
+
+def _repo_path(p: str | os.PathLike) -> Path:
+    q = Path(p).expanduser()
+    return q if q.is_absolute() else REPO_ROOT / q
 
 
 class SkillError(ValueError):
@@ -58,23 +67,41 @@ class Skill:
     grasp_height: float | None = None  # 0 = table .. 1 = cap, on the standing object
     success_rate: float | None = None
     extra: dict[str, Any] = field(default_factory=dict)
+    runs_dir: str = DEFAULT_RUNS_DIR  # manifest `runs_dir`: root of relative checkpoint paths (run.py's runs_dir)
+    results_dir: str = DEFAULT_RESULTS_DIR  # manifest `results_dir`: where run.py put metrics.json (same sub-path)
 
     def checkpoint_path(self, root: str | os.PathLike | None = None) -> Path | None:
+        """Absolute checkpoint path. A relative one resolves against `root` (CLI --runs-dir), else
+        $ADADEX_SKILLS_ROOT, else the manifest's runs_dir (relative to the repo root)."""
         if not self.checkpoint:
             return None
         p = Path(self.checkpoint).expanduser()
         if not p.is_absolute():
-            p = Path(root or os.environ.get("ADADEX_SKILLS_ROOT") or REPO_ROOT) / p
+            p = Path(root or os.environ.get("ADADEX_SKILLS_ROOT") or _repo_path(self.runs_dir)) / p
         return p
 
-    def recorded_success(self, root: str | os.PathLike | None = None) -> float | None:
-        """Manifest success_rate, else test_success_rate of metrics.json beside the checkpoint."""
+    def metrics_path(self, results_root: str | os.PathLike | None = None) -> Path | None:
+        """run.py's metrics.json for this checkpoint: <results_dir>/<checkpoint sub-path>/metrics.json."""
+        if not self.checkpoint or Path(self.checkpoint).expanduser().is_absolute():
+            return None
+        return Path(results_root or _repo_path(self.results_dir)) / self.checkpoint / "metrics.json"
+
+    def recorded_success(self, root: str | os.PathLike | None = None,
+                         results_root: str | os.PathLike | None = None) -> float | None:
+        """Manifest success_rate, else test_success_rate of metrics.json beside the checkpoint, else of
+        the run's metrics.json under results_dir (looked up there only when `results_root` is given or
+        neither `root` nor $ADADEX_SKILLS_ROOT redirects the checkpoints)."""
         if self.success_rate is not None:
             return float(self.success_rate)
         p = self.checkpoint_path(root)
         if p is None:
             return None
-        for cand in (p / "metrics.json", p.parent / "metrics.json"):
+        cands = [p / "metrics.json", p.parent / "metrics.json"]
+        if results_root is not None or (root is None and not os.environ.get("ADADEX_SKILLS_ROOT")):
+            m = self.metrics_path(results_root)
+            if m is not None:
+                cands.append(m)
+        for cand in cands:
             if cand.is_file():
                 try:
                     v = json.loads(cand.read_text()).get("test_success_rate")
@@ -87,7 +114,8 @@ class Skill:
 _REQUIRED = ("name", "task", "reference", "description", "preconditions")
 
 
-def _parse_skill(d: Any, where: str, default_object: str | None) -> Skill:
+def _parse_skill(d: Any, where: str, default_object: str | None, runs_dir: str = DEFAULT_RUNS_DIR,
+                 results_dir: str = DEFAULT_RESULTS_DIR) -> Skill:
     if not isinstance(d, dict):
         raise SkillError(f"{where}: each skill must be a mapping, got {type(d).__name__}")
     missing = [k for k in _REQUIRED if k not in d]
@@ -102,7 +130,7 @@ def _parse_skill(d: Any, where: str, default_object: str | None) -> Skill:
     obj = pre.get("object", default_object)
     if not obj:
         raise SkillError(f"{where}: skill {d['name']!r}: preconditions need 'object'")
-    known = set(_REQUIRED) | {"checkpoint", "region", "grasp_height", "success_rate"}
+    known = set(_REQUIRED) | {"checkpoint", "region", "grasp_height", "success_rate", "runs_dir", "results_dir"}
     sr = d.get("success_rate")
     if sr is not None and not 0.0 <= float(sr) <= 1.0:
         raise SkillError(f"{where}: skill {d['name']!r}: success_rate {sr} outside [0, 1]")
@@ -118,6 +146,8 @@ def _parse_skill(d: Any, where: str, default_object: str | None) -> Skill:
         grasp_height=None if gh is None else float(gh),
         success_rate=None if sr is None else float(sr),
         extra={k: v for k, v in d.items() if k not in known},
+        runs_dir=str(d.get("runs_dir") or runs_dir),
+        results_dir=str(d.get("results_dir") or results_dir),
     )
 
 
@@ -126,6 +156,8 @@ class SkillLibrary:
     skills: list[Skill]
     object: str | None = None
     path: Path | None = None
+    runs_dir: str = DEFAULT_RUNS_DIR
+    results_dir: str = DEFAULT_RESULTS_DIR
 
     @classmethod
     def load(cls, path: str | os.PathLike | None = None) -> SkillLibrary:
@@ -142,12 +174,14 @@ class SkillLibrary:
         if not isinstance(data, dict) or not isinstance(data.get("skills"), list) or not data["skills"]:
             raise SkillError(f"skill manifest {path}: needs a non-empty 'skills' list")
         obj = data.get("object")
-        skills = [_parse_skill(d, str(path), obj) for d in data["skills"]]
+        runs_dir = str(data.get("runs_dir") or DEFAULT_RUNS_DIR)
+        results_dir = str(data.get("results_dir") or DEFAULT_RESULTS_DIR)
+        skills = [_parse_skill(d, str(path), obj, runs_dir, results_dir) for d in data["skills"]]
         names = [s.name for s in skills]
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
             raise SkillError(f"skill manifest {path}: duplicate skill names {dup}")
-        return cls(skills=skills, object=obj, path=path)
+        return cls(skills=skills, object=obj, path=path, runs_dir=runs_dir, results_dir=results_dir)
 
     @property
     def names(self) -> list[str]:
@@ -257,19 +291,19 @@ def feasible(skills: list[Skill] | SkillLibrary, scene: Scene) -> list[tuple[int
 def load_skill_policy(skill: Skill, device: str = "cpu", root: str | os.PathLike | None = None) -> Policy:
     """Load the skill's trained policy through adadex.rl; missing checkpoint -> one-line SkillError."""
     path = skill.checkpoint_path(root)
+    if path is not None and path.is_dir():
+        path = path / "checkpoint.pt"  # adadex.rl.checkpoint.CKPT_NAME (run.py's run_dir layout)
     if path is None or not path.exists():
         raise SkillError(
-            f"skill {skill.name!r}: checkpoint not found: {path} (train it with run.py, or use --executor replay)"
+            f"skill {skill.name!r}: checkpoint not found: {path} (train it with `python run.py -m +sweep=skills`, "
+            "pass --runs-dir, or use --executor replay|none)"
         )
     try:
-        from adadex import rl
+        from adadex.rl import load_policy
     except ImportError as e:  # pragma: no cover - adadex.rl always importable in the package
         raise SkillError(f"skill {skill.name!r}: cannot import adadex.rl: {e}") from None
-    loader = getattr(rl, "load_policy", None)
-    if loader is None:
-        raise SkillError("adadex.rl.load_policy(path, device) is not available yet; use --executor replay")
     try:
-        policy = loader(path, device=device)
+        policy = load_policy(path, device=device)
     except Exception as e:
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
         raise SkillError(f"skill {skill.name!r}: cannot load checkpoint {path}: {msg}") from None

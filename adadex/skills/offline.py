@@ -118,11 +118,12 @@ _PHRASE = {"bottom": "the bottom", "top": "the top", "middle": "the middle"}
 class OfflineSelector:
     name = "offline"
 
-    def __init__(self, success_root: str | None = None) -> None:
-        self.success_root = success_root
+    def __init__(self, success_root: str | None = None, results_root: str | None = None) -> None:
+        self.success_root = success_root  # runs root (as --runs-dir): metrics.json beside the checkpoint
+        self.results_root = results_root  # run.py's results_dir (as --results-dir)
 
     def _default(self, cands: list[tuple[int, Skill]]) -> tuple[tuple[int, Skill], str]:
-        rated = [(c, c[1].recorded_success(self.success_root)) for c in cands]
+        rated = [(c, c[1].recorded_success(self.success_root, self.results_root)) for c in cands]
         rated = [(c, r) for c, r in rated if r is not None]
         if rated:
             best = max(rated, key=lambda cr: cr[1])  # max keeps the first on ties (manifest order)

@@ -78,25 +78,15 @@ def object_pose(env: Any) -> np.ndarray:
 
 
 def set_object_pose(env: Any, pose7: Any) -> Any:
-    """Put the object at `pose7` (world, pos + quat wxyz), at rest; return the fresh observation."""
+    """Put the object at `pose7` (world, pos + quat wxyz), at rest, through the env's public
+    `set_object_pose` (which also resets obj_init_pose and the reward's episode state); return the
+    fresh observation."""
     import torch
 
     u = env.unwrapped
-    pose = torch.as_tensor(np.asarray(pose7, dtype=np.float32).reshape(1, 7))
-    if hasattr(u, "set_object_pose"):
-        u.set_object_pose(pose)
-    else:
-        actor = next((getattr(u, a) for a in ("obj", "object", "target_object") if hasattr(u, a)), None)
-        if actor is None:
-            raise SkillError("env has neither set_object_pose(pose) nor an obj/object actor to place")
-        from mani_skill.utils.structs.pose import Pose
-
-        actor.set_pose(Pose.create_from_pq(pose[:, :3], pose[:, 3:]))
-        for f in ("set_linear_velocity", "set_angular_velocity"):
-            if hasattr(actor, f):
-                getattr(actor, f)(torch.zeros(1, 3))
-        if hasattr(u, "obj_init_pose"):  # the env's lift is measured from here
-            u.obj_init_pose[:] = pose.to(u.obj_init_pose.device)
+    if not hasattr(u, "set_object_pose"):
+        raise SkillError(f"env {type(u).__name__} has no set_object_pose(pose7, env_idx=None)")
+    u.set_object_pose(torch.as_tensor(np.asarray(pose7, dtype=np.float32).reshape(1, 7)))
     return u.get_obs()
 
 
@@ -239,6 +229,7 @@ class ReplayExecutor:
     """Open-loop replay of the skill's reference as joint targets (no trained policy; labelled so)."""
 
     label = "reference-replay"
+    kind = "replay"
 
     def __init__(self, reference_loader: Callable[[str], np.ndarray] | None = None) -> None:
         self._cache: dict[str, np.ndarray] = {}
@@ -258,13 +249,21 @@ class ReplayExecutor:
 
 
 class PolicyExecutor:
-    """The skill's trained policy, acting deterministically on the env's observation."""
+    """The skill's trained policy (adadex.rl.load_policy), acting deterministically on the env's observation."""
 
     label = "trained"
+    kind = "policy"
 
     def __init__(self, device: str = "cpu", root: str | None = None) -> None:
-        self.device, self.root = device, root
+        self.device, self.root = device, root  # root: runs dir for relative manifest checkpoints (--runs-dir)
         self._cache: dict[str, Any] = {}
+
+    @property
+    def checkpoints(self) -> dict[str, Any]:
+        """Provenance of the policies loaded so far: skill -> {checkpoint, global_step, train_task, train_horizon}."""
+        return {n: {"checkpoint": str(getattr(p, "path", "")), "global_step": getattr(p, "global_step", None),
+                    "train_task": getattr(p, "task", None), "train_horizon": getattr(p, "horizon", None)}
+                for n, p in self._cache.items()}
 
     def __call__(self, env: Any, skill: Skill, obs: Any, horizon: int = HORIZON, render: bool = False) -> Rollout:
         import torch
@@ -274,11 +273,26 @@ class PolicyExecutor:
         policy = self._cache[skill.name]
 
         def step(t: int, o: Any) -> Any:
-            with torch.no_grad():
+            try:
                 a = policy.act(torch.as_tensor(o, dtype=torch.float32).reshape(1, -1))
+            except ValueError as e:  # e.g. observation size differs from the checkpoint's
+                raise SkillError(f"skill {skill.name!r}: {str(e).splitlines()[0]}") from None
             return env.step(a)[0], None
 
         return rollout(env, obs, step, horizon=horizon, render=render)
+
+
+class NoExecutor:
+    """Selection only: nothing is executed (Table III, P(skill | task), without trained policies)."""
+
+    label = "none"
+    kind = "none"
+
+    def __call__(self, *a: Any, **kw: Any) -> Rollout:
+        raise SkillError("executor 'none' runs no skill (selection only)")
+
+
+EXECUTORS = ("policy", "replay", "none")
 
 
 def make_executor(kind: str, **kw: Any) -> Any:
@@ -286,16 +300,22 @@ def make_executor(kind: str, **kw: Any) -> Any:
         return ReplayExecutor(**kw)
     if kind == "policy":
         return PolicyExecutor(**kw)
-    raise SkillError(f"unknown executor {kind!r}; known: policy, replay")
+    if kind == "none":
+        return NoExecutor()
+    raise SkillError(f"unknown executor {kind!r}; known: {', '.join(EXECUTORS)}")
 
 
 # ---------------------------------------------------------------- protocol
 
 
 def git_commit() -> str:
+    """HEAD, with a `-dirty` suffix when tracked files are modified (as adadex.rl.results.git_commit)."""
     try:
         out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO_ROOT, capture_output=True, text=True, timeout=10)
-        return out.stdout.strip() or "unknown"
+        sha = out.stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=REPO_ROOT,
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+        return (sha + ("-dirty" if dirty else "")) if sha else "unknown"
     except (OSError, subprocess.SubprocessError):
         return "unknown"
 
@@ -352,11 +372,17 @@ def run_protocol(
             raise SkillError(f"unknown task {k!r}; known: {list(TASKS)}")
     envs = _Envs(env_factory, seed, env_cache)
     t0 = time.time()
-    result: dict[str, Any] = {"backend": backend, "tasks": {}, "policies": getattr(executor, "label", "trained"),
+    kind = getattr(executor, "kind", "policy")
+    execute = kind != "none"
+    result: dict[str, Any] = {"backend": backend, "tasks": {}, "executor": kind,
+                              "policies": getattr(executor, "label", "trained"),
                               "budget": f"trials={trials}", "trials_per_task": trials, "horizon": horizon,
                               "seed": seed, "git_commit": git_commit(), "skills": lib.names,
                               "success_definition": f"lift >= {SUCCESS_LIFT} m at episode end AND selected skill "
                                                     "in the task's accepted set"}
+    if not execute:
+        result["note"] = ("selection only (--executor none): no skill was executed, so success, executed_success "
+                          "and the per-trial lifted/lift_m/success are null; P(skill | task) = selected / trials")
     images_used = 0
     try:
         for ti, key in enumerate(keys):
@@ -375,27 +401,35 @@ def run_protocol(
                                       scene={"obj_pose": pose, "object": lib.object or "bleach"})
                 skill = lib.get(sel.name)
                 counts[skill.name] += 1
-                env = envs.get(skill.task)
-                env.unwrapped.set_pose_noise(0.0)
-                env.reset(seed=trial_seed)
-                obs = set_object_pose(env, pose)
-                ro = executor(env, skill, obs, horizon=horizon)
                 accepted = spec.accepted is None or skill.name in spec.accepted
-                ok = bool(ro.success and accepted)
-                n_exec += ro.success
-                n_success += ok
-                per_trial.append({"seed": trial_seed, "obj_pose": [round(float(v), 5) for v in pose],
-                                  "skill": skill.name, "lifted": ro.success, "lift_m": round(ro.lift, 4),
-                                  "success": ok, "rationale": sel.rationale})
+                trial = {"seed": trial_seed, "obj_pose": [round(float(v), 5) for v in pose], "skill": skill.name,
+                         "accepted": accepted, "lifted": None, "lift_m": None, "success": None,
+                         "rationale": sel.rationale}
+                if execute:
+                    env = envs.get(skill.task)
+                    env.unwrapped.set_pose_noise(0.0)
+                    env.reset(seed=trial_seed)
+                    obs = set_object_pose(env, pose)
+                    ro = executor(env, skill, obs, horizon=horizon)
+                    ok = bool(ro.success and accepted)
+                    n_exec += ro.success
+                    n_success += ok
+                    trial.update(lifted=ro.success, lift_m=round(ro.lift, 4), success=ok)
+                per_trial.append(trial)
                 if log:
-                    log(f"{key} trial {k + 1}/{trials}: {skill.name} lifted={ro.success} success={ok}")
+                    log(f"{key} trial {k + 1}/{trials}: {skill.name} accepted={accepted} "
+                        f"lifted={trial['lifted']} success={trial['success']}")
             result["tasks"][key] = {"trials": trials, "instruction": spec.instruction, "scene": spec.scene,
                                     "preference": spec.preference,
                                     "accepted": list(spec.accepted) if spec.accepted else "any",
-                                    "selected": counts, "success": n_success, "executed_success": n_exec,
+                                    "selected": counts, "selected_accepted": sum(p["accepted"] for p in per_trial),
+                                    "success": n_success if execute else None,
+                                    "executed_success": n_exec if execute else None,
                                     "per_trial": per_trial}
     finally:
         envs.close()
+    if hasattr(executor, "checkpoints"):
+        result["checkpoints"] = executor.checkpoints
     result["images"] = images_used
     result["wall_clock_s"] = round(time.time() - t0, 2)
     if out_dir is not None:

@@ -1,16 +1,22 @@
 # AdaDex skill library manifest (docs/skills.md describes every field).
 # The three bleach-cleanser skills of the paper's selection experiment (S1..S3).
-# checkpoint: a trained policy written by run.py (file or run directory), relative to the repo
-#   root unless absolute; it may be missing until the skill is trained.
+# runs_dir: where run.py writes checkpoints (its `runs_dir`, relative to the repo root unless
+#   absolute; CLI --runs-dir or $ADADEX_SKILLS_ROOT override it). results_dir: run.py's `results_dir`.
+# checkpoint: a trained policy (run directory holding checkpoint.pt, or the file), relative to
+#   runs_dir unless absolute: run.py puts it at <runs_dir>/<sweep>/<exp>/<env>/seed_<k>/checkpoint.pt,
+#   here the `skills` sweep (conf/sweep/skills.yaml: sweep_name skills, +exp=ours, seed 0), and its
+#   metrics.json at <results_dir>/<same sub-path>/. It may be missing until the skill is trained.
 # grasp_height: where along the standing bottle the hand closes, 0 = table, 1 = cap (project
 #   choice, read by the offline selector to order "bottom" .. "top" requests).
 # success_rate: recorded test success (0..1) or null; null -> read metrics.json beside the checkpoint.
 version: 1
 object: bleach
+runs_dir: runs
+results_dir: results
 skills:
   - name: bleach_bottom
     task: bleach_bottom
-    checkpoint: results/skills/ours/bleach_bottom/seed_0
+    checkpoint: skills/ours/bleach_bottom/seed_0
     reference: bleach_bottom
     description: Grip an upright bottle low, near its base, and raise it off the table.
     region: bottom
@@ -21,7 +27,7 @@ skills:
       orientation: standing
   - name: bleach_upper_middle
     task: bleach_upper_middle
-    checkpoint: results/skills/ours/bleach_upper_middle/seed_0
+    checkpoint: skills/ours/bleach_upper_middle/seed_0
     reference: bleach_upper_middle
     description: Grip an upright bottle on the upper part of its body, below the cap, and raise it off the table.
     region: upper_middle
@@ -32,7 +38,7 @@ skills:
       orientation: standing
   - name: bleach_lying
     task: bleach_lying
-    checkpoint: results/skills/ours/bleach_lying/seed_0
+    checkpoint: skills/ours/bleach_lying/seed_0
     reference: bleach_lying
     description: Grip a bottle lying on its side, turn it to stand upright, and raise it off the table.
     region: body

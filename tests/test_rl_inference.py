@@ -1,0 +1,100 @@
+"""adadex.rl.load_policy on a smoke-trained checkpoint: same deterministic action as the suite's evaluation."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from adadex.rl import PolicyLoadError, load_policy
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory) -> Path:
+    tmp = tmp_path_factory.mktemp("rl_inference")
+    cmd = [sys.executable, str(ROOT / "run.py"), "+exp=ours", "env=bleach_bottom", "budget=smoke",
+           f"results_dir={tmp}/results", f"runs_dir={tmp}/runs", "logger=none"]
+    out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    d = tmp / "runs" / "single" / "ours" / "bleach_bottom" / "seed_0"
+    assert (d / "checkpoint.pt").is_file()
+    return d
+
+
+def _eval_actions(run_dir: Path):
+    """Rebuild the trainer's actor as PPOTrainer does (the env's own specs) and record, through
+    adadex.rl.evaluate.evaluate, the observations and the deterministic actions it takes."""
+    from omegaconf import OmegaConf
+
+    from adadex.rl.checkpoint import load_checkpoint
+    from adadex.rl.evaluate import evaluate
+    from adadex.rl.policy import build_policy
+    from adadex.rl.torchrl_env import make_torchrl_env
+
+    cfg = OmegaConf.load(run_dir / "config.yaml")
+    env = make_torchrl_env(cfg.env.task, 1, sim_backend="cpu", reward_cfg=None, horizon=int(cfg.env.horizon),
+                           control_freq=int(cfg.env.control_freq), seed=0)
+    try:
+        actor, _, norm = build_policy(env.observation_spec["observation"].shape[-1], env.action_spec,
+                                      list(cfg.algo.actor_hidden), list(cfg.algo.critic_hidden))
+        st = load_checkpoint(run_dir / "checkpoint.pt")
+        actor.load_state_dict(st["actor"])
+        norm.load_state_dict(st["norm"])
+        rec: list[tuple[torch.Tensor, torch.Tensor]] = []
+
+        def recording(td):
+            td = actor(td)
+            rec.append((td["observation"].clone(), td["action"].clone()))
+            return td
+
+        evaluate(env, recording, episodes=1, sigma=1.0, seed=1_000_003)
+        low, high = env.action_spec.space.low[0], env.action_spec.space.high[0]
+    finally:
+        env.close()
+    return torch.cat([o for o, _ in rec]), torch.cat([a for _, a in rec]), low, high
+
+
+def test_load_policy_matches_evaluation(run_dir):
+    pol = load_policy(run_dir)
+    assert pol.spec["version"] == 1 and pol.obs_dim == 124 and pol.act_dim == 13
+    assert pol.spec["actor_hidden"] == [32, 32] and pol.task == "bleach_bottom" and pol.horizon == 16
+    assert float(pol.norm.count) > 0  # the trained normaliser statistics came back
+    obs, act, low, high = _eval_actions(run_dir)
+    assert obs.shape[0] == 16 and not torch.equal(act[0], act[-1])
+    got = pol.act(obs)
+    assert got.shape == act.shape == (16, 13)
+    assert torch.allclose(got, act, rtol=0, atol=1e-7)
+    assert torch.allclose(pol.act(obs[3]), act[3], rtol=0, atol=1e-7)  # unbatched [obs_dim] -> [13]
+    assert torch.equal(torch.tensor(pol.spec["action_low"]), low)
+    assert torch.equal(torch.tensor(pol.spec["action_high"]), high)
+    # the file path works too, and the normaliser matters (raw observations give another action)
+    assert torch.equal(load_policy(run_dir / "checkpoint.pt").act(obs), got)
+    raw = pol.actor.module[0].module.mlp(obs)
+    assert not torch.allclose(torch.tanh(raw) * high, got, atol=1e-9)
+    with pytest.raises(ValueError, match="expects observations of size 124"):
+        pol.act(torch.zeros(2, 100))
+
+
+def test_legacy_checkpoint_without_spec(run_dir, tmp_path):
+    st = torch.load(run_dir / "checkpoint.pt", weights_only=False)
+    st.pop("policy_spec")
+    torch.save(st, tmp_path / "checkpoint.pt")
+    obs = torch.randn(5, 124) * 0.1
+    old, new = load_policy(tmp_path), load_policy(run_dir)
+    assert old.spec["version"] == 0 and old.spec["actor_hidden"] == [32, 32]
+    assert torch.equal(old.act(obs), new.act(obs))
+
+
+def test_bad_paths_one_line(tmp_path):
+    (tmp_path / "junk.pt").write_text("not a checkpoint")
+    torch.save({"foo": 1}, tmp_path / "other.pt")
+    for p, match in ((tmp_path / "missing", "not found"), (tmp_path, "no checkpoint.pt"),
+                     (tmp_path / "junk.pt", "cannot read"), (tmp_path / "other.pt", "not an adadex PPO")):
+        with pytest.raises(PolicyLoadError, match=match) as e:
+            load_policy(p)
+        assert "\n" not in str(e.value)
