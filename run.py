@@ -56,6 +56,13 @@ def _is_multirun() -> bool:
         return False
 
 
+def _env_kwargs(cfg: DictConfig) -> dict:
+    kwargs = OmegaConf.to_container(cfg.env.kwargs, resolve=True)
+    if not cfg.env.maniskill_id:  # the AdaDex task knows the NaN policy; built-in ManiSkill envs do not
+        kwargs.setdefault("nan_policy", cfg.env.nan_policy)
+    return kwargs
+
+
 def run_job(cfg: DictConfig) -> dict:
     """Train + evaluate + write results for one (exp, env, seed). Returns the metrics dict."""
     import torch
@@ -88,7 +95,7 @@ def run_job(cfg: DictConfig) -> dict:
             cfg.env.task, n, sim_backend=backend, parallel=cfg.sim.parallel,
             reward_cfg=None if cfg.sparse_reward else reward_config(cfg), horizon=cfg.env.horizon,
             control_freq=cfg.env.control_freq, seed=int(cfg.seed), maniskill_id=cfg.env.maniskill_id,
-            env_kwargs=OmegaConf.to_container(cfg.env.kwargs, resolve=True),
+            env_kwargs=_env_kwargs(cfg),
         )
         trainer = PPOTrainer(cfg, env, run_dir, device=device, config_hash=base["config_hash"])
         trainer.curriculum = Curriculum(curriculum_config(cfg), trainer.total_steps)
@@ -102,8 +109,9 @@ def run_job(cfg: DictConfig) -> dict:
             res = trainer.train(logger)
             t_eval = time.time()
             episodes = cfg.eval.episodes if cfg.eval.episodes is not None else cfg.budget.eval_episodes
+            trace: list[dict] = []
             test = evaluate(env, trainer.actor, int(episodes), float(cfg.eval.sigma),
-                            deterministic=cfg.eval.deterministic, seed=int(cfg.seed) + 1_000_003)
+                            deterministic=cfg.eval.deterministic, seed=int(cfg.seed) + 1_000_003, trace=trace)
             eval_s = time.time() - t_eval
             logger.scalars(res.total_steps, {f"test/{k}": v for k, v in test.items()})
         finally:
@@ -117,7 +125,7 @@ def run_job(cfg: DictConfig) -> dict:
             "reward_kind": cfg.reward.kind, "curriculum_mode": cfg.curriculum.mode,
             "eval_sigma": float(cfg.eval.sigma), "run_dir": str(run_dir),
         }
-        write_results(out_dir, metrics, res.curve)
+        write_results(out_dir, metrics, res.curve, trace=trace)
         (out_dir / "failed.json").unlink(missing_ok=True)
         print(f"[run] {cfg.exp_name}/{cfg.env.name}/seed_{cfg.seed}: test_success_rate={metrics['test_success_rate']:.3f} "
               f"steps={res.total_steps} wall={metrics['wall_clock_s']:.1f}s -> {out_dir}", flush=True)

@@ -31,6 +31,9 @@ class EnvConf:
     horizon: int = 80  # control steps per episode
     control_freq: int = 20  # Hz
     kwargs: dict[str, Any] = field(default_factory=dict)  # extra make_env keyword arguments
+    # Project choice: a sub-env whose physics blows up ends its episode as a failure and is counted
+    # (train/nan_resets, test_nan_resets) instead of killing the run; "raise" stops at the first one.
+    nan_policy: str = "terminate"
 
 
 @dataclass
@@ -156,6 +159,8 @@ def validate(cfg: DictConfig) -> None:
         raise ConfigError(f"algo.lr must be > 0, got {a.lr}")
     if a.epochs < 1 or a.num_minibatches < 1:
         raise ConfigError("algo.epochs and algo.num_minibatches must be >= 1")
+    if cfg.env.nan_policy not in ("raise", "terminate"):
+        raise ConfigError(f"env.nan_policy must be 'raise' or 'terminate', got {cfg.env.nan_policy!r}")
     b = cfg.budget
     if b.total_steps < 1:
         raise ConfigError(f"budget.total_steps must be >= 1, got {b.total_steps}")

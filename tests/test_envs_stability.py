@@ -83,3 +83,68 @@ def test_delta_targets_clamped_to_range(long_env):
     lo, hi = actuated_limits()
     assert np.all(t <= hi + 1e-5) and np.all(t >= lo - 1e-5)
     assert _finite(env)
+
+
+def _bang_bang(env, k: int, steps: int) -> float:
+    """Scripted policy-like pattern that blew up the shipped hand drives (force limit 50 N m): hold a
+    random max-rate arm pattern for 10 steps while the fingers mostly close at max rate, so the arm
+    presses the closing fingers into the table. Returns the largest |qvel| seen (inf when NaN)."""
+    hi = env.action_space.high
+    rng = np.random.default_rng(k)
+    env.reset(seed=k)
+    vmax = 0.0
+    for t in range(steps):
+        if t % 10 == 0:
+            a = (rng.choice([-1.0, 0.0, 1.0], size=13) * hi).astype(np.float32)
+            a[7:] = np.where(rng.random(6) < 0.7, hi[7:] * np.sign(rng.random(6) - 0.2), a[7:])
+        obs, *_ = env.step(a)
+        v = obs[0, 17:34].abs().max().item()
+        vmax = max(vmax, v if np.isfinite(v) else float("inf"))
+    return vmax
+
+
+def test_fingers_pressed_into_table_stay_finite():
+    """Regression (docs/envs.md, "NaN under learned policies"): with HAND_FORCE_LIMIT = 50 and no
+    hand-joint armature (as shipped) this
+    sequence (k = 19) blows up at step 56 (|qvel| ~ 1e15, NaN a few steps later); with the URDF effort
+    (6 N m) it stays finite and calm."""
+    env = make_env("sugar_pose2", horizon=200, seed=0, nan_policy="terminate")
+    vmax = _bang_bang(env, 19, 70)
+    assert env.unwrapped.nan_resets == 0 and vmax < 300.0, vmax
+    env.close()
+
+
+def test_nan_policy_terminate_counts_and_sanitises(monkeypatch):
+    """Under nan_policy="terminate" a blown-up sub-env ends its episode, is counted and flagged in
+    info["nan_reset"], gives a finite, bounded observation and reward 0, and is whole after reset.
+    The blow-up is produced with the old (unstable) hand force limit."""
+    import adadex.envs.agent as agent_mod
+
+    monkeypatch.setattr(agent_mod, "HAND_FORCE_LIMIT", 50.0)  # the shipped, unstable hand drives
+    monkeypatch.setattr(agent_mod, "HAND_JOINT_ARMATURE", 0.0)
+    env = make_env("sugar_pose2", horizon=200, seed=0, nan_policy="terminate")
+    u = env.unwrapped
+    hi = env.action_space.high
+    rng = np.random.default_rng(19)
+    obs, _ = env.reset(seed=19)
+    prev = obs
+    for t in range(120):
+        if t % 10 == 0:
+            a = (rng.choice([-1.0, 0.0, 1.0], size=13) * hi).astype(np.float32)
+            a[7:] = np.where(rng.random(6) < 0.7, hi[7:] * np.sign(rng.random(6) - 0.2), a[7:])
+        obs, rew, term, trunc, info = env.step(a)
+        if bool(info["nan_reset"][0]):
+            break
+        prev = obs
+    else:
+        pytest.fail("the old force limit no longer blows up this sequence: pick another k")
+    assert bool(term[0]) and bool(info["fail"][0]) and not bool(info["success"][0])
+    assert u.nan_resets == 1
+    assert torch.isfinite(obs).all() and torch.equal(obs, prev)  # last good observation
+    assert float(rew[0]) == 0.0
+    obs, _ = env.reset(seed=3)
+    assert torch.isfinite(obs).all() and _finite(env)
+    for _ in range(10):
+        obs, rew, term, trunc, info = env.step(np.zeros(13, np.float32))
+    assert torch.isfinite(obs).all() and obs[0, 17:34].abs().max() < 50 and not bool(info["nan_reset"][0])
+    env.close()

@@ -42,6 +42,10 @@ def _check_result(tmp_path, exp, sweep="single", seed=0, env=ENV):
     rows = list(csv.DictReader((d / "curve.csv").open()))
     assert rows and all(c in rows[0] for c in COLUMNS)
     assert int(rows[-1]["step"]) == 192
+    assert "nan_resets" in rows[0] and m["test_nan_resets"] == 0
+    trace = list(csv.DictReader((d / "episode_trace.csv").open()))  # first test episode, step by step
+    assert [int(r["step"]) for r in trace] == list(range(1, len(trace) + 1)) and len(trace) >= 1
+    assert all(float(r["fingertip_dist_pregrasp"]) > 0 for r in trace)
     assert not list(d.glob(".*"))  # no temp files left behind
     return m
 

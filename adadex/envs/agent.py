@@ -54,8 +54,13 @@ AGENT_UID = "xarm7_ability_fixed"
 ARM_DELTA = 0.05  # rad per control step (20 Hz -> at most 1 rad/s per arm joint)
 HAND_DELTA = 0.10  # rad per control step (2 rad/s per hand joint)
 ARM_STIFFNESS, ARM_DAMPING, ARM_FORCE_LIMIT = 1e3, 1e2, 500.0  # as shipped
-HAND_STIFFNESS, HAND_DAMPING, HAND_FORCE_LIMIT = 1e3, 1e2, 50.0  # as shipped
+HAND_STIFFNESS, HAND_DAMPING = 1e3, 1e2  # as shipped
+HAND_FORCE_LIMIT = 6.0  # N m: the URDF effort of the finger joints (shipped controller: 50 -> NaN, docs/envs.md)
 FINGER_FRICTION = dict(static_friction=2.0, dynamic_friction=1.5, restitution=0.0)  # as shipped
+# Stability (docs/envs.md "NaN under learned policies"): set on every actuated hand joint / every joint.
+HAND_JOINT_ARMATURE = 1e-3  # kg m^2 reflected rotor inertia on the hand joints (PhysX default 0; measured, docs/envs.md)
+MAX_JOINT_VELOCITY = 100.0  # rad/s PhysX joint velocity clamp (PhysX default 100)
+HAND_MAX_DEPENETRATION_VELOCITY = None  # m/s on hand links (PhysX default 1e32, unlimited)
 HAND_SELF_COLLISION_BIT = 29  # collision group 2 bit shared by all hand links -> no hand-hand contacts
 # Arm rest configuration of the shipped keyframe; the hand open (q1 = 0, mimic q2 = 0.7235).
 REST_ARM = np.array([0.0, -0.4, 0.0, 0.5, 0.0, 0.9, -3.0])
@@ -187,6 +192,16 @@ class XArm7AbilityFixed(BaseAgent):
                 lim = np.array(j.limit, dtype=np.float64).reshape(1, 2)
                 lim[0, 1] = min(lim[0, 1], FINGER_Q1_CAP)
                 j.limit = lim
+        hand_joints = set(HAND_ACTUATED) | set(MIMIC_JOINTS)
+        for joint in self.robot.active_joints:
+            for j in joint._objs:
+                if HAND_JOINT_ARMATURE and joint.name in hand_joints:
+                    j.set_armature(np.array([HAND_JOINT_ARMATURE]))
+                j.set_max_velocity(MAX_JOINT_VELOCITY)
+        if HAND_MAX_DEPENETRATION_VELOCITY is not None:
+            for name in self.hand_link_names():
+                for b in self.robot.links_map[name]._bodies:
+                    b.max_depenetration_velocity = HAND_MAX_DEPENETRATION_VELOCITY
         # No contacts between hand links (nor between the hand and the wrist links 6/7 it is mounted
         # on): one shared group-2 bit on all of them.
         for name in self.hand_link_names() + ["link6", "link7"]:

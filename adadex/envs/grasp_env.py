@@ -36,6 +36,10 @@ POS_NOISE_MAX = 0.05  # m, P_max (paper: U(-sigma 5 cm, +sigma 5 cm))
 YAW_NOISE_MAX_DEG = 30.0  # deg, Theta_max (paper)
 REST_CLEARANCE = 1e-4  # m above the table at reset (the object settles onto it, < 1 mm)
 NAN_POLICIES = ("raise", "terminate")
+# A joint speed above this (rad/s) counts as a blown-up state, like NaN: an exploding PhysX state runs
+# through finite 1e5..1e30 values for a step or two before it turns NaN (docs/envs.md). Normal
+# contact transients stay below ~150 rad/s.
+QVEL_GUARD = 1e3
 
 
 def _quat_mul_table(conj_a: bool) -> torch.Tensor:
@@ -277,9 +281,14 @@ class AdaDexGraspEnv(BaseEnv):
 
             self.reward = build_reward(self.reward_cfg, self.reference, num_envs=n, device=dev, horizon=self.horizon)
 
+    nan_resets: int = 0  # sub-env episodes ended by the NaN policy "terminate" (cumulative)
+    _last_good_obs = None
+
     def reset(self, seed=None, options=None):
         try:
-            return super().reset(seed=seed, options=options)
+            obs, info = super().reset(seed=seed, options=options)
+            self._last_good_obs = obs
+            return obs, info
         finally:
             if getattr(self, "scene", None) is not None:
                 self.scene.adadex_reset_idx = None
@@ -444,7 +453,7 @@ class AdaDexGraspEnv(BaseEnv):
         vel = np.concatenate([body.linear_velocity, body.angular_velocity]).astype(np.float32)[None]
         qpos, qvel = art.get_qpos()[perm], art.get_qvel()[perm]
         force = self._cpu_finger_forces()
-        finite = bool(np.isfinite(qpos).all() and np.isfinite(poses[0, 6]).all())
+        finite = bool(np.isfinite(qpos).all() and np.isfinite(poses[0, 6]).all() and np.abs(qvel).max() < QVEL_GUARD)
         rel_obj, rel_base, vel_base = relative_state(poses, vel)
         lift = poses[0, 6, 2:3] - self.obj_init_pose.numpy()[0, 2:3]
         contacts = force > np.float32(self.contact_force_threshold)
@@ -585,10 +594,14 @@ class AdaDexGraspEnv(BaseEnv):
         return force.reshape(5, 2, n).amax(dim=1).T
 
     # ---- evaluation / reward ------------------------------------------------------------------
-    def _check_finite(self, obj_pose: torch.Tensor, qpos: torch.Tensor, known_finite: bool | None = None) -> torch.Tensor:
+    def _check_finite(self, obj_pose: torch.Tensor, qpos: torch.Tensor, known_finite: bool | None = None,
+                      qvel: torch.Tensor | None = None) -> torch.Tensor:
+        """[B] bool: sub-envs whose state is NaN/inf or blown up (|qvel| >= QVEL_GUARD)."""
         if known_finite:
             return torch.zeros(obj_pose.shape[0], dtype=torch.bool, device=obj_pose.device)
         bad = ~(torch.isfinite(obj_pose).all(-1) & torch.isfinite(qpos).all(-1))
+        if qvel is not None:
+            bad = bad | ~(qvel.abs() < QVEL_GUARD).all(-1)  # NaN compares False: counted too
         if self.nan_policy == "raise" and bool(bad.any()):
             idx = torch.nonzero(bad).flatten().tolist()
             step = self._elapsed_steps.reshape(-1)[idx[0]].item()
@@ -601,14 +614,20 @@ class AdaDexGraspEnv(BaseEnv):
         self._state_cache = None
         st = self._fetch_state()
         if "info" in st:  # CPU fast path, finite state: computed in the fetch
-            return dict(st["info"], obj_init_pose=self.obj_init_pose.clone(), elapsed_steps=self._elapsed_steps.clone())
+            info = dict(st["info"], obj_init_pose=self.obj_init_pose.clone(), elapsed_steps=self._elapsed_steps.clone())
+            info["tip_dist_pregrasp"] = self._tip_dist_pregrasp(info["tip_rel_obj"])
+            return info
         bodies = st["bodies"]
         obj_pose = bodies[:, 6]
-        bad = self._check_finite(obj_pose, st["qpos"], st["finite"])
+        bad = self._check_finite(obj_pose, st["qpos"], st["finite"], st["qvel"])
         rel = self._relative()["rel_obj"]  # tips + hand base in the object frame
         lift = obj_pose[:, 2] - self.obj_init_pose[:, 2]
         if not st["finite"]:
             rel, lift = torch.nan_to_num(rel), torch.nan_to_num(lift)
+            if bool(bad.any()):  # blown-up rows: finite but huge numbers -> zeros as well
+                rel, lift = rel.clone(), lift.clone()
+                rel[bad], lift[bad] = 0.0, 0.0
+                obj_pose = torch.where(bad[:, None], self.obj_init_pose, obj_pose)
         info = dict(
             success=(lift >= self.success_lift) & ~bad,
             fail=bad,
@@ -620,10 +639,58 @@ class AdaDexGraspEnv(BaseEnv):
             obj_init_pose=self.obj_init_pose.clone(),
             elapsed_steps=self._elapsed_steps.clone(),
         )
+        info["tip_dist_pregrasp"] = self._tip_dist_pregrasp(info["tip_rel_obj"])
         return info
+
+    def _tip_dist_pregrasp(self, tip_rel_obj: torch.Tensor) -> torch.Tensor:
+        """[B] sum over the 5 fingertips of the distance (m, object frame) to the reference's pre-grasp
+        fingertips: the quantity of the paper's trajectory-following vs mapping figure."""
+        ref = getattr(self, "_pregrasp_tips", None)
+        if ref is None or ref.device != tip_rel_obj.device:
+            r = self.reference
+            ref = torch.as_tensor(r.fingertip_rel_obj[r.pregrasp_index, :, :3], dtype=tip_rel_obj.dtype,
+                                  device=tip_rel_obj.device)
+            self._pregrasp_tips = ref
+        return (tip_rel_obj[..., :3] - ref).norm(dim=-1).sum(-1)
 
     # ---- lean step ----------------------------------------------------------------------------
     def step(self, action):
+        """One control step; then the NaN policy "terminate" (docs/envs.md): a sub-env whose state went
+        non-finite / blew up is terminated (info["fail"]), its observation row is replaced by its last
+        good observation and its reward by 0 (nothing non-finite or huge reaches the learner), it is
+        counted in `self.nan_resets` and flagged in info["nan_reset"] ([B] bool, every step, also under
+        "raise" where it is always False). Its next reset restores the whole sub-env state."""
+        obs, reward, terminated, truncated, info = self._step_impl(action)
+        bad = info["fail"]
+        info["nan_reset"] = bad
+        if self.nan_policy == "terminate" and bool(bad.any()):
+            self.nan_resets += int(bad.sum())
+            obs = self._sanitize_obs(obs, bad)
+            reward = torch.where(bad, torch.zeros_like(reward), torch.nan_to_num(reward, nan=0.0, posinf=0.0, neginf=0.0))
+            self._last_obs = obs
+        self._last_good_obs = obs
+        return obs, reward, terminated, truncated, info
+
+    def _sanitize_obs(self, obs, bad: torch.Tensor):
+        """obs with the `bad` rows replaced by the previous good observation (zeros if none)."""
+        prev = self._last_good_obs
+        if isinstance(obs, dict):
+            return {k: self._sanitize_obs_leaf(v, bad, prev.get(k) if isinstance(prev, dict) else None) for k, v in obs.items()}
+        return self._sanitize_obs_leaf(obs, bad, prev)
+
+    def _sanitize_obs_leaf(self, x, bad: torch.Tensor, prev):
+        if isinstance(x, dict):
+            return {k: self._sanitize_obs_leaf(v, bad, prev.get(k) if isinstance(prev, dict) else None) for k, v in x.items()}
+        if not isinstance(x, torch.Tensor) or x.ndim == 0 or x.shape[0] != bad.shape[0]:
+            return x
+        x = x.clone()
+        if isinstance(prev, torch.Tensor) and prev.shape == x.shape and bool(torch.isfinite(prev[bad]).all()):
+            x[bad] = prev[bad].to(x.dtype)
+        else:
+            x[bad] = 0
+        return x
+
+    def _step_impl(self, action):
         """BaseEnv.step with the same semantics, minus its generic plumbing (fast=True, state obs).
 
         Same order as ManiSkill 3.0.1: set action -> sim sub-steps -> elapsed += 1 -> info -> obs ->

@@ -16,13 +16,16 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 @torch.no_grad()
 def evaluate(env: EnvBase, actor, episodes: int, sigma: float, deterministic: bool = True,
-             seed: int | None = None, max_steps: int = 10_000) -> dict[str, float]:
+             seed: int | None = None, max_steps: int = 10_000, trace: list | None = None) -> dict[str, float]:
+    """Run the protocol; when `trace` is a list, append the first episode's per-step rows to it
+    (step, fingertip_dist_pregrasp, obj_height = lift above the initial pose) for the figure."""
     n = int(torch.Size(env.batch_size).numel())  # [N] or [N, 1] (ParallelEnv of 1-env sims)
     env.set_pose_noise(float(sigma))
     if seed is not None:
         env.set_seed(int(seed))
     keys = ("ep_success_once", "ep_success_end", "ep_demo_progress", "ep_contact_rate", "ep_return", "ep_len")
     acc: dict[str, list[float]] = {k: [] for k in keys}
+    nan_resets = 0
     rounds = math.ceil(episodes / n)
     etype = ExplorationType.DETERMINISTIC if deterministic else ExplorationType.RANDOM
     with set_exploration_type(etype):
@@ -31,10 +34,17 @@ def evaluate(env: EnvBase, actor, episodes: int, sigma: float, deterministic: bo
             td = env.reset()
             got = torch.zeros(n, dtype=torch.bool)
             stats = {k: torch.zeros(n) for k in keys}
-            for _ in range(max_steps):
+            for t in range(max_steps):
                 td = actor(td)
                 out, td = env.step_and_maybe_reset(td)
                 done = out["next", "done"].reshape(n).cpu()
+                info = out["next", "info"]
+                if "nan_reset" in info.keys():
+                    nan_resets += int(((info["nan_reset"].reshape(n).cpu() > 0.5) & ~got).sum())
+                if trace is not None and r == 0 and not bool(got[0]) and "tip_dist_pregrasp" in info.keys():
+                    trace.append({"step": t + 1,
+                                  "fingertip_dist_pregrasp": float(info["tip_dist_pregrasp"].reshape(n)[0]),
+                                  "obj_height": float(info["obj_lift"].reshape(n)[0])})
                 first = done & ~got
                 if first.any():
                     for k in keys:
@@ -54,4 +64,5 @@ def evaluate(env: EnvBase, actor, episodes: int, sigma: float, deterministic: bo
         "test_episode_len": mean["ep_len"],
         "test_episodes": len(acc["ep_success_once"]),
         "test_sigma": float(sigma),
+        "test_nan_resets": nan_resets,
     }

@@ -212,7 +212,7 @@ class PPOTrainer:
                 total_frames=-1, device=self.device, storing_device=self.device,
                 auto_register_policy_transforms=False,
             )  # endless: we stop after `remaining` batches (a finished collector would close our env)
-            pending: dict[str, list[torch.Tensor]] = {k: [] for k in ("succ", "prog", "contact", "ret")}
+            pending: dict[str, list[torch.Tensor]] = {k: [] for k in ("succ", "prog", "contact", "ret", "nan")}
             t_last = time.time()
             try:
                 for data in collector:
@@ -236,6 +236,10 @@ class PPOTrainer:
                         for k in info.keys() if isinstance(k, str) and k.startswith("reward_terms.")
                     }
                     stats = self._update(data)
+                    if "nan_reset" in info.keys():
+                        nan_resets = float(info["nan_reset"].sum())
+                        stats["train/nan_resets"] = nan_resets
+                        pending["nan"].append(torch.tensor([nan_resets]))
                     if self.curriculum is not None:
                         sigma = self.curriculum.update(self.global_step, succ > 0.5)
                         env.set_pose_noise(sigma)
@@ -252,6 +256,7 @@ class PPOTrainer:
                             "episode_return": _mean(cat["ret"]), "episodes": int(cat["succ"].numel()),
                             "frames_per_s": fps, "wall_clock_s": self.prev_wall + time.time() - self._t0,
                             "step_reward": _mean(nxt["reward"]),
+                            "nan_resets": int(cat["nan"].sum()),
                         }
                         self.curve.append(row)
                         pending = {k: [] for k in pending}

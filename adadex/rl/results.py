@@ -61,8 +61,11 @@ def versions() -> dict[str, str]:
     return out
 
 
-def curve_csv(rows: list[dict[str, Any]]) -> str:
-    cols = list(CURVE_COLUMNS)
+TRACE_COLUMNS = ("step", "fingertip_dist_pregrasp", "obj_height")
+
+
+def curve_csv(rows: list[dict[str, Any]], columns: tuple[str, ...] = CURVE_COLUMNS) -> str:
+    cols = list(columns)
     for r in rows:
         for k in r:
             if k not in cols:
@@ -84,12 +87,17 @@ def _clean(v: Any) -> Any:
     return v
 
 
-def write_results(out_dir: Path, metrics: dict[str, Any], rows: list[dict[str, Any]]) -> None:
+def write_results(out_dir: Path, metrics: dict[str, Any], rows: list[dict[str, Any]],
+                  trace: list[dict[str, Any]] | None = None) -> None:
+    """metrics.json + curve.csv (+ episode_trace.csv: one evaluation episode, step by step, for the
+    trajectory-following vs mapping figure). metrics.json is written last: its presence marks a whole run."""
     metrics = _clean(metrics)
     missing = [k for k in METRICS_REQUIRED if k not in metrics]
     if missing:
         raise KeyError(f"metrics missing contract keys: {missing}")
     write_text_atomic(out_dir / "curve.csv", curve_csv(rows))
+    if trace:
+        write_text_atomic(out_dir / "episode_trace.csv", curve_csv(trace, TRACE_COLUMNS))
     write_json_atomic(out_dir / "metrics.json", metrics)
 
 

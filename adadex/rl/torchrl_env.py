@@ -8,7 +8,8 @@ Conventions (TorchRL's):
   reset observation. GAE then bootstraps on `truncated` (time limit) and not on `terminated`.
 - `truncated` = the wrapped env's truncation OR our own step counter reaching `horizon`.
 - Per-step info is copied under ("next", "info", ...): success, demo_progress, contact
-  (thumb + >= 2 other fingers, the R_c gate), obj_lift, reward_terms/<name>, and episode summaries
+  (thumb + >= 2 other fingers, the R_c gate), obj_lift, nan_reset, tip_dist_pregrasp,
+  reward_terms/<name>, and episode summaries
   valid where done: ep_success_once (success at any step), ep_success_end, ep_demo_progress
   (max over the episode), ep_contact_rate (fraction of steps with contact), ep_len, ep_return.
 """
@@ -110,7 +111,7 @@ class ManiSkillTorchRLEnv(EnvBase):
         for k, v in info.items():
             if not isinstance(v, torch.Tensor) or v.ndim == 0 or v.shape[0] != self.num_envs:
                 continue
-            if k in ("success", "obj_lift", "demo_progress") or k.startswith("reward_terms/"):
+            if k in ("success", "obj_lift", "demo_progress", "nan_reset", "tip_dist_pregrasp") or k.startswith("reward_terms/"):
                 if v.ndim > 1:
                     continue
                 keys[k.replace("/", ".")] = ((1,), torch.float32)
