@@ -7,7 +7,7 @@ BENCH ?=
 ARGS ?=
 PYTEST_WORKERS ?= 2
 
-.PHONY: setup test lint run tables bench bench-gpu demos references clean-cache help
+.PHONY: setup test lint run tables bench bench-gpu demos references videos help
 
 help:
 	@echo "make setup | test | lint | run | tables | bench [BENCH=name] | bench-gpu | demos | references"
@@ -43,3 +43,8 @@ demos: $(STAMP)
 
 references: $(STAMP)
 	$(PY) -m adadex.retarget build-all
+
+# The robot replaying each reference open-loop (ManiSkill's recorder; needs a render device).
+videos: setup
+	@for t in $$($(PY) -c "from adadex.envs import TASKS; print(' '.join(TASKS))"); do \
+		$(PY) -m adadex.envs replay $$t --video docs/videos | tail -n 1; done

@@ -11,34 +11,11 @@ import argparse
 import json
 
 import numpy as np
-import torch
-
-
-def replay(env, ref, horizon: int) -> tuple[bool, float, float]:
-    from adadex.envs import reference_schedule
-    from adadex.robot import ACTUATED_JOINTS, REFERENCE_JOINTS
-
-    u = env.unwrapped
-    idx = [REFERENCE_JOINTS.index(j) for j in ACTUATED_JOINTS]
-    sched = reference_schedule(ref, horizon)
-    lo, hi = env.action_space.low, env.action_space.high
-    success, max_lift, tip_err = False, 0.0, float("nan")
-    for t in range(horizon):
-        target = torch.tensor(ref.qpos[sched[t], idx], dtype=torch.float32)
-        a = np.clip((target - u.agent.actuated_targets()[0].cpu()).numpy(), lo, hi)
-        _, _, term, trunc, info = env.step(a)
-        max_lift = max(max_lift, float(info["obj_lift"][0]))
-        if sched[t] == ref.pregrasp_index or (np.isnan(tip_err) and sched[t] > ref.pregrasp_index):
-            d = info["tip_rel_obj"][0, :, :3].cpu().numpy() - ref.fingertip_rel_obj[ref.pregrasp_index, :, :3]
-            tip_err = float(np.linalg.norm(d, axis=-1).mean())
-        success = success or bool(info["success"][0])
-        if bool(term[0]) or bool(trunc[0]):
-            break
-    return success, max_lift, tip_err
 
 
 def main() -> None:
     from adadex.envs import TASKS, make_env
+    from adadex.envs.replay import replay_reference
     from adadex.retarget import load_reference
 
     ap = argparse.ArgumentParser()
@@ -65,7 +42,8 @@ def main() -> None:
             res = []
             for ep in range(args.episodes):
                 env.reset(seed=1000 + ep)
-                res.append(replay(env, ref, args.horizon))
+                r = replay_reference(env, ref, args.horizon)
+                res.append((r.success, r.max_lift, r.pregrasp_tip_err))
             s, lift, err = (np.array(x, dtype=float) for x in zip(*res))
             print(json.dumps({
                 "bench": "replay", "env": task, "sigma": sigma, "episodes": args.episodes,
