@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import tempfile
 import time
@@ -87,6 +88,7 @@ def main() -> None:
         "frames": res.total_steps, "frames_per_batch": tr.frames_per_batch,
         "frames_per_s": res.total_steps / wall, "collect_frames_per_s": res.env_frames_per_s,
         "env_only_frames_per_s": env_fps, "ratio": (res.total_steps / wall) / env_fps,
+        "torch_threads": torch.get_num_threads(), "loadavg_1m": os.getloadavg()[0],
     }
     print(json.dumps(out), flush=True)
 

@@ -10,8 +10,10 @@ deterministic sample (tanh of the mean, rescaled to the bounds).
 from __future__ import annotations
 
 import torch
-from tensordict.nn import TensorDictModule
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModule, TensorDictModuleBase
 from torch import nn
+from torchrl.envs.utils import ExplorationType, exploration_type
 from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
 
 from adadex.rl.normalizer import RunningNorm
@@ -65,3 +67,35 @@ def build_policy(
     )
     critic = ValueOperator(_CriticNet(norm, obs_dim, critic_hidden).to(device), in_keys=["observation"])
     return actor, critic, norm
+
+
+class FastCollectPolicy(TensorDictModuleBase):
+    """The actor's exploration forward without the TensorDictModule / ProbabilisticActor layers
+    (about 0.5 ms of Python per call at batch 1, a third of a sim step).
+
+    Same network, same `TanhNormal(loc, scale, low, high)`, same `rsample_and_log_prob` draw from the
+    global RNG, so the keys it writes ("loc", "scale", "action", "action_log_prob") are bit-identical
+    to `actor(td)` under `ExplorationType.RANDOM` (tests/test_rl_core.py). Any other exploration
+    type (evaluation's DETERMINISTIC) is handed to the wrapped actor.
+    """
+
+    def __init__(self, actor: ProbabilisticActor) -> None:
+        super().__init__()
+        self.actor = actor
+        self.net = actor.module[0].module
+        prob = actor.module[-1]
+        self.dist_kwargs = dict(prob.distribution_kwargs)
+        self.log_prob_key = prob.log_prob_key
+        self.in_keys = ["observation"]
+        self.out_keys = ["loc", "scale", "action", self.log_prob_key]
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        if exploration_type() not in (ExplorationType.RANDOM, None):
+            return self.actor(tensordict)
+        loc, scale = self.net(tensordict.get("observation"))
+        action, log_prob = TanhNormal(loc, scale, **self.dist_kwargs).rsample_and_log_prob()
+        tensordict.set("loc", loc)
+        tensordict.set("scale", scale)
+        tensordict.set("action", action)
+        tensordict.set(self.log_prob_key, log_prob)
+        return tensordict

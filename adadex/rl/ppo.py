@@ -22,15 +22,13 @@ import numpy as np
 import torch
 from omegaconf import DictConfig
 from torchrl.collectors import Collector
-from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
-from torchrl.data.replay_buffers.samplers import SamplerWithoutReplacement
 from torchrl.envs import EnvBase
 from torchrl.objectives import ClipPPOLoss, ValueEstimators
 
 from adadex.curriculum import Curriculum
 from adadex.rl.checkpoint import CKPT_NAME, load_checkpoint, save_checkpoint, set_rng_state
 from adadex.rl.logging import RunLogger
-from adadex.rl.policy import build_policy
+from adadex.rl.policy import FastCollectPolicy, build_policy
 
 
 class ResumeError(RuntimeError):
@@ -87,10 +85,11 @@ class PPOTrainer:
             self.actor, self.critic, clip_epsilon=a.clip_epsilon, entropy_bonus=a.entropy_coef > 0,
             entropy_coeff=a.entropy_coef if a.entropy_coef > 0 else None, samples_mc_entropy=a.samples_mc_entropy,
             critic_coeff=a.critic_coef, loss_critic_type="l2", normalize_advantage=a.normalize_advantage,
-            clip_value=a.clip_value,
-        )
+            clip_value=a.clip_value, functional=False,
+        )  # functional=False: same maths, no per-call parameter swapping (to_module) on every forward
         self.loss.make_value_estimator(ValueEstimators.GAE, gamma=a.gamma, lmbda=a.lmbda)
-        self.optim = torch.optim.Adam(self.loss.parameters(), lr=a.lr)
+        # foreach: one multi-tensor kernel per Adam op instead of a Python loop over the 16 parameters
+        self.optim = torch.optim.Adam(self.loss.parameters(), lr=a.lr, foreach=True)
         self.global_step = 0
         self.iteration = 0
         self.curve: list[dict[str, Any]] = []
@@ -158,44 +157,60 @@ class PPOTrainer:
 
     # ------------------------------------------------------------------ training
     def _update(self, data) -> dict[str, float]:
+        """GAE, then `epochs` x `num_minibatches` ClipPPOLoss steps on minibatches drawn without
+        replacement (one fresh permutation per epoch).
+
+        The minibatch draws replay `TensorDictReplayBuffer(SamplerWithoutReplacement())` exactly: the
+        sampler draws `torch.randperm(F)` at the first sample and again right after handing out the
+        last minibatch of each permutation (so epochs + 1 draws per update, the last one unused),
+        from the global torch RNG. Indexing a TensorDict of only the loss's input keys is what makes
+        it cheaper; tests/test_rl_core.py checks parameters against the replay-buffer path.
+        """
         a = self.cfg.algo
         with torch.no_grad():
             self.loss.value_estimator(data)
         flat = data.reshape(-1)
-        if getattr(self, "_rb", None) is None:
-            self._rb = TensorDictReplayBuffer(
-                storage=LazyTensorStorage(self.frames_per_batch, device=self.device),
-                sampler=SamplerWithoutReplacement(), batch_size=self.frames_per_batch // a.num_minibatches,
-            )
-        rb = self._rb
-        rb.empty()
-        rb.extend(flat)
+        keys = [k for k in self._loss_keys() if k in flat.keys(include_nested=True)]
+        slim = flat.select(*keys)
+        F = slim.shape[0]
+        mb = F // a.num_minibatches
         if a.anneal_lr:
             for g in self.optim.param_groups:
                 g["lr"] = a.lr * max(0.0, 1.0 - self.iteration / self.iterations)
-        sums: dict[str, float] = {}
-        count = 0
+        log_keys = ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl_approx", "clip_fraction")
+        sums: dict[str, list[torch.Tensor]] = {}
+        params = list(self.loss.parameters())
+        perm = torch.randperm(F, device=self.device)
+        pos = 0
         for _ in range(a.epochs):
             for _ in range(a.num_minibatches):
-                batch = rb.sample()
-                out = self.loss(batch)
+                idx = perm[pos:pos + mb]
+                pos += mb
+                if pos >= F:  # the sampler re-draws as soon as a permutation is used up
+                    perm = torch.randperm(F, device=self.device)
+                    pos = 0
+                out = self.loss(slim[idx])
                 total = out["loss_objective"] + out["loss_critic"]
                 if "loss_entropy" in out.keys():
                     total = total + out["loss_entropy"]
                 self.optim.zero_grad(set_to_none=True)
                 total.backward()
-                gn = torch.nn.utils.clip_grad_norm_(self.loss.parameters(), a.max_grad_norm)
+                gn = torch.nn.utils.clip_grad_norm_(params, a.max_grad_norm)
                 self.optim.step()
-                count += 1
-                for k in ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl_approx", "clip_fraction"):
+                for k in log_keys:
                     if k in out.keys():
-                        sums[k] = sums.get(k, 0.0) + float(out[k].detach().mean())
-                sums["grad_norm"] = sums.get("grad_norm", 0.0) + float(gn)
+                        sums.setdefault(k, []).append(out[k].detach().mean())
+                sums.setdefault("grad_norm", []).append(gn.detach())
         self.norm.update(flat["observation"])
-        stats = {f"train/{k}": v / count for k, v in sums.items()}
+        stats = {f"train/{k}": float(torch.stack(v).float().mean()) for k, v in sums.items()}
         stats["train/lr"] = self.optim.param_groups[0]["lr"]
         stats["train/log_std"] = float(self.actor.module[0].module.log_std.detach().mean())
         return stats
+
+    def _loss_keys(self) -> list:
+        """The batch keys ClipPPOLoss reads (its in_keys plus the GAE outputs)."""
+        tk = self.loss.tensor_keys
+        return list(dict.fromkeys([*self.loss.in_keys, tk.advantage, tk.value_target, tk.value]))
 
     def train(self, logger: RunLogger | None = None) -> TrainResult:
         cfg = self.cfg
@@ -208,7 +223,7 @@ class PPOTrainer:
         frames_done = 0
         if remaining > 0:
             collector = Collector(
-                env, self.actor, frames_per_batch=self.frames_per_batch,
+                env, FastCollectPolicy(self.actor), frames_per_batch=self.frames_per_batch,
                 total_frames=-1, device=self.device, storing_device=self.device,
                 auto_register_policy_transforms=False,
             )  # endless: we stop after `remaining` batches (a finished collector would close our env)
