@@ -2,8 +2,8 @@
 
 - FastCollectPolicy (collection actor without the TensorDictModule layers) writes bit-identical
   loc/scale/action/log-prob and leaves the RNG in the same state as `actor(td)`.
-- PPOTrainer._update (functional=False ClipPPOLoss, foreach Adam, direct minibatch indexing that
-  replays SamplerWithoutReplacement's permutations) gives the same parameters and stats as the
+- PPOTrainer._update (functional=False ClipPPOLoss, foreach Adam, a replay buffer holding only the
+  loss's keys) gives the same parameters and stats as the
   original TensorDictReplayBuffer + functional ClipPPOLoss + for-loop Adam update.
 """
 

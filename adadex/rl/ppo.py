@@ -22,6 +22,8 @@ import numpy as np
 import torch
 from omegaconf import DictConfig
 from torchrl.collectors import Collector
+from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.data.replay_buffers.samplers import SamplerWithoutReplacement
 from torchrl.envs import EnvBase
 from torchrl.objectives import ClipPPOLoss, ValueEstimators
 
@@ -158,38 +160,30 @@ class PPOTrainer:
     # ------------------------------------------------------------------ training
     def _update(self, data) -> dict[str, float]:
         """GAE, then `epochs` x `num_minibatches` ClipPPOLoss steps on minibatches drawn without
-        replacement (one fresh permutation per epoch).
-
-        The minibatch draws replay `TensorDictReplayBuffer(SamplerWithoutReplacement())` exactly: the
-        sampler draws `torch.randperm(F)` at the first sample and again right after handing out the
-        last minibatch of each permutation (so epochs + 1 draws per update, the last one unused),
-        from the global torch RNG. Indexing a TensorDict of only the loss's input keys is what makes
-        it cheaper; tests/test_rl_core.py checks parameters against the replay-buffer path.
-        """
+        replacement from a TensorDictReplayBuffer (SamplerWithoutReplacement: a fresh permutation per
+        epoch). The buffer holds only the loss's input keys, which keeps its indexing cheap."""
         a = self.cfg.algo
         with torch.no_grad():
             self.loss.value_estimator(data)
         flat = data.reshape(-1)
         keys = [k for k in self._loss_keys() if k in flat.keys(include_nested=True)]
-        slim = flat.select(*keys)
-        F = slim.shape[0]
-        mb = F // a.num_minibatches
+        if getattr(self, "_rb", None) is None:
+            self._rb = TensorDictReplayBuffer(
+                storage=LazyTensorStorage(self.frames_per_batch, device=self.device),
+                sampler=SamplerWithoutReplacement(), batch_size=self.frames_per_batch // a.num_minibatches,
+            )
+        rb = self._rb
+        rb.empty()
+        rb.extend(flat.select(*keys))
         if a.anneal_lr:
             for g in self.optim.param_groups:
                 g["lr"] = a.lr * max(0.0, 1.0 - self.iteration / self.iterations)
         log_keys = ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl_approx", "clip_fraction")
         sums: dict[str, list[torch.Tensor]] = {}
         params = list(self.loss.parameters())
-        perm = torch.randperm(F, device=self.device)
-        pos = 0
         for _ in range(a.epochs):
             for _ in range(a.num_minibatches):
-                idx = perm[pos:pos + mb]
-                pos += mb
-                if pos >= F:  # the sampler re-draws as soon as a permutation is used up
-                    perm = torch.randperm(F, device=self.device)
-                    pos = 0
-                out = self.loss(slim[idx])
+                out = self.loss(rb.sample())
                 total = out["loss_objective"] + out["loss_critic"]
                 if "loss_entropy" in out.keys():
                     total = total + out["loss_entropy"]
