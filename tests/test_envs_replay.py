@@ -19,7 +19,7 @@ def test_shipped_reference_replay_reaches_pregrasp(task):
     res = replay_reference(env, ref, env.unwrapped.horizon)
     env.close()
     assert res.pregrasp_tip_err < 0.02  # mean fingertip distance to the pre-grasp frame at sigma = 0 (m)
-    assert res.max_lift < 0.2 or res.success
+    assert res.success == (res.max_lift >= 0.2)  # success is the 0.20 m lift, nothing else
 
 
 def test_replay_cli_rejects_bad_sigma():
