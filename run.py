@@ -134,6 +134,9 @@ def run_job(cfg: DictConfig) -> dict:
         line = _one_line(exc)
         if isinstance(exc, ConfigError):
             line = f"config error: {exc}"
+            if not _is_multirun():  # a single run with a bad config is no run: nothing goes to results/
+                print(line, file=sys.stderr, flush=True)
+                sys.exit(2)
         metrics = {**base, "status": "failed", "error": line, "total_steps": 0, "test_success_rate": None,
                    "test_episodes": 0, "wall_clock_s": time.time() - t0}
         metrics.setdefault("config_hash", "unknown")
@@ -146,8 +149,6 @@ def run_job(cfg: DictConfig) -> dict:
         print(f"[run] FAILED {cfg.exp_name}/{cfg.env.name}/seed_{cfg.seed}: {line} (recorded in {where})",
               file=sys.stderr, flush=True)
         _FAILED_JOBS.append(line)
-        if isinstance(exc, ConfigError) and not _is_multirun():
-            sys.exit(2)
         if not _is_multirun():
             sys.exit(1)
         return metrics
@@ -174,6 +175,14 @@ def _compose_error_line(text: str) -> str:
     if not lines:
         return "config error"
     first = re.sub(r"\s+", " ", lines[0])
+    if any(ln.startswith("Available options") for ln in lines):  # a missing group option: name them
+        start = next(i for i, ln in enumerate(lines) if ln.startswith("Available options")) + 1
+        options = []
+        for ln in lines[start:]:
+            if not re.fullmatch(r"[\w.\-]+", ln):
+                break
+            options.append(ln)
+        return f"config error: {first} (available: {', '.join(options)})"
     detail = next((ln for ln in lines[1:] if ln != first), "")
     return f"config error: {first}" + (f" ({detail})" if detail and len(first) < 60 else "")
 

@@ -117,3 +117,4 @@ def test_cli_bad_config_one_line(tmp_path, override, needle):
              and not ln.startswith("  warnings.warn")]
     assert len(lines) == 1, lines
     assert needle in lines[0] and "Traceback" not in r.stderr
+    assert not (tmp_path / "r").exists()  # a rejected config writes no (failure) result
