@@ -235,7 +235,7 @@ def test_outputs_latex_and_figures(tmp_path):
     t3 = (out / "table3_skill_selection.md").read_text()
     assert "| Skill 1 (bottom), offline (this suite) | 28 (25) |" in t3
     t4 = (out / "table4_selection_success.md").read_text()
-    assert "Random selection, backend random (this suite) | 44 (25)" in t4
+    assert "Random selection (this suite) | 44 (25)" in t4
     t5 = (out / "table5_real_robot.md").read_text()
     assert "not reproducible in simulation" in t5 and "`deploy/sugar_pose2/`" in t5
     figs = sorted(p.name for p in (out / "figures").glob("*.png"))

@@ -219,6 +219,11 @@ def skill_table(sel: dict[str, dict], paper_dir: Path | None = None) -> tuple[st
     return md, tex
 
 
+# Suite rows say which selector made them: the offline selector stands in the VLM group but is no VLM.
+_SUITE_SELECTOR_LABELS = {"random": "Random selection", "vlm": "VLM-based selection",
+                          "offline": "Offline selector (rule-based, no VLM)"}
+
+
 def selection_table(sel: dict[str, dict], paper_dir: Path | None = None) -> tuple[str, str]:
     ref = paper.selection_success(paper_dir)
     md_rows, tex_rows = [], []
@@ -232,8 +237,9 @@ def selection_table(sel: dict[str, dict], paper_dir: Path | None = None) -> tupl
             for t in paper.TASKS:
                 r = m[m["task"] == t]
                 row.append(f"{r['success_pct'].iloc[0]:.0f} ({int(r['trials'].iloc[0])})" if len(r) and np.isfinite(r["success_pct"].iloc[0]) else DASH_MD)
-            md_rows.append([f"{plab}, backend {b} (this suite)"] + row)
-            tex_rows.append([tex_escape(f"{plab}, backend {b} (this suite)")] + [tex_escape(c) for c in row])
+            lab = _SUITE_SELECTOR_LABELS.get(b, f"{plab}, backend {b}")
+            md_rows.append([f"{lab} (this suite)"] + row)
+            tex_rows.append([tex_escape(f"{lab} (this suite)")] + [tex_escape(c) for c in row])
         pv = [ref.get((pkey, t)) for t in paper.TASKS]
         md_rows.append([f"{plab} (paper)"] + [f"{v:.0f}" if v is not None else DASH_MD for v in pv])
         tex_rows.append([tex_escape(f"{plab} (paper)")] + [f"{v:.0f}" if v is not None else DASH_TEX for v in pv])
