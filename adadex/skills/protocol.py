@@ -13,7 +13,6 @@ above its start at the end of the episode) AND the selected skill is in the task
 
 from __future__ import annotations
 
-import subprocess
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -23,8 +22,9 @@ from typing import Any
 import numpy as np
 
 from adadex.io import write_json_atomic
+from adadex.rl.results import git_commit
 from adadex.robot import ACTUATED_JOINTS, REFERENCE_JOINTS
-from adadex.skills.library import REPO_ROOT, Skill, SkillError, SkillLibrary, load_skill_policy
+from adadex.skills.library import Skill, SkillError, SkillLibrary, load_skill_policy
 from adadex.skills.selectors import Selector
 
 SUCCESS_LIFT = 0.20  # m, as the env's success (contract)
@@ -183,19 +183,9 @@ def _commanded17(env: Any, fallback: Any) -> Any:
     return np.concatenate([t13[:7], expand_hand(t13[7:])])
 
 
-def resample_targets(qpos: np.ndarray, horizon: int = HORIZON) -> np.ndarray:
-    """[T, 17] -> [horizon, 17]: target for control step t is frame round((t + 1) (T - 1) / horizon)."""
-    qpos = np.asarray(qpos, dtype=np.float64)
-    idx = np.rint((np.arange(horizon) + 1) * (qpos.shape[0] - 1) / horizon).astype(int)
-    return qpos[np.clip(idx, 0, qpos.shape[0] - 1)]
-
-
 def reference_targets(qpos: np.ndarray, horizon: int = HORIZON) -> np.ndarray:
-    """Per-step targets from a reference: the env's own frame schedule when it has one, else resample_targets."""
-    try:
-        from adadex.envs import reference_schedule
-    except ImportError:
-        return resample_targets(qpos, horizon)
+    """Per-step absolute targets [horizon, 17] from a reference, on the env's own frame schedule."""
+    from adadex.envs import reference_schedule
 
     class _Ref:  # reference_schedule only reads num_frames
         num_frames = int(np.asarray(qpos).shape[0])
@@ -215,13 +205,8 @@ def track(env: Any, obs: Any, targets: np.ndarray, render: bool = False) -> Roll
 
 
 def load_reference_qpos(name: str) -> np.ndarray:
-    try:
-        from adadex.retarget import load_reference  # contract: builds + caches if missing
-    except ImportError:
-        from adadex.retarget.reference import RobotReference
+    from adadex.retarget import load_reference  # builds + caches if missing
 
-        path = REPO_ROOT / "adadex" / "data" / "references" / f"{name}.npz"
-        return RobotReference.load(path).qpos
     return load_reference(name).qpos
 
 
@@ -306,18 +291,6 @@ def make_executor(kind: str, **kw: Any) -> Any:
 
 
 # ---------------------------------------------------------------- protocol
-
-
-def git_commit() -> str:
-    """HEAD, with a `-dirty` suffix when tracked files are modified (as adadex.rl.results.git_commit)."""
-    try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO_ROOT, capture_output=True, text=True, timeout=10)
-        sha = out.stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=REPO_ROOT,
-                               capture_output=True, text=True, timeout=10).stdout.strip()
-        return (sha + ("-dirty" if dirty else "")) if sha else "unknown"
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
 
 
 class _Envs:
