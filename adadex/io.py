@@ -81,3 +81,17 @@ def read_npz(path: str | os.PathLike, error: type[Exception], what: str) -> dict
             return {k: z[k] for k in z.files}
     except Exception as e:
         raise error(f"cannot read {what} {path}: {type(e).__name__}: {e}") from None
+
+
+def read_yaml(path: str | os.PathLike, error: type[Exception], what: str) -> Any:
+    """The parsed YAML of `path`; a missing or unparsable file raises `error` in one line."""
+    import yaml
+
+    path = Path(path)
+    if not path.is_file():
+        raise error(f"{what} not found: {path}")
+    try:
+        return yaml.safe_load(path.read_text())
+    except yaml.YAMLError as e:
+        first = str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise error(f"{what} {path} is not valid YAML: {first}") from None

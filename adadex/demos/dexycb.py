@@ -20,10 +20,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from adadex.demos.human_demo import DemoError, HumanDemo
 from adadex.demos.synthetic import matrix_to_quat, quat_continuous, quat_to_matrix, wrist_quat_from_keypoints
+from adadex.io import read_yaml
 from adadex.objects import DEXYCB_ID_TO_NAME
 
 DEXYCB_FPS = 30.0
@@ -32,13 +32,7 @@ _INVALID_POSE_Y = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
 
 
 def _load_yaml(path: Path) -> dict:
-    if not path.exists():
-        raise DemoError(f"DexYCB file not found: {path}")
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as e:
-        first = str(e).splitlines()[0] if str(e) else type(e).__name__
-        raise DemoError(f"cannot parse {path}: {first}") from None
+    data = read_yaml(path, DemoError, "DexYCB file")
     if not isinstance(data, dict):
         raise DemoError(f"cannot parse {path}: expected a mapping")
     return data

@@ -14,6 +14,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from adadex.io import read_yaml
+
 DEFAULT_MANIFEST = Path(__file__).with_name("skills.yaml")
 REPO_ROOT = Path(__file__).resolve().parents[2]
 ORIENTATIONS = ("standing", "lying")
@@ -161,16 +163,8 @@ class SkillLibrary:
 
     @classmethod
     def load(cls, path: str | os.PathLike | None = None) -> SkillLibrary:
-        import yaml
-
         path = Path(path) if path is not None else DEFAULT_MANIFEST
-        if not path.is_file():
-            raise SkillError(f"skill manifest not found: {path}")
-        try:
-            data = yaml.safe_load(path.read_text())
-        except yaml.YAMLError as e:
-            first = str(e).splitlines()[0] if str(e) else type(e).__name__
-            raise SkillError(f"skill manifest {path} is not valid YAML: {first}") from None
+        data = read_yaml(path, SkillError, "skill manifest")
         if not isinstance(data, dict) or not isinstance(data.get("skills"), list) or not data["skills"]:
             raise SkillError(f"skill manifest {path}: needs a non-empty 'skills' list")
         obj = data.get("object")
