@@ -91,6 +91,16 @@ def run_job(cfg: DictConfig) -> dict:
         if device == "cpu":
             torch.set_num_threads(1)
         seed_everything(int(cfg.seed))
+        if cfg.algo.name == "edit_search":  # beyond the paper: no PPO, a CEM over one reference edit
+            from adadex.rl.edit_search import run_edit_search
+
+            found, rows = run_edit_search(cfg, run_dir, env_kwargs=_env_kwargs(cfg))
+            metrics = {**base, **found}
+            write_results(out_dir, metrics, rows)
+            (out_dir / "failed.json").unlink(missing_ok=True)
+            print(f"[run] {cfg.exp_name}/{cfg.env.name}/seed_{cfg.seed}: test_success_rate={metrics['test_success_rate']:.3f} "
+                  f"steps={metrics['total_steps']} first_success={metrics['first_success_step']} -> {out_dir}", flush=True)
+            return metrics
         env = make_torchrl_env(
             cfg.env.task, n, sim_backend=backend, parallel=cfg.sim.parallel,
             reward_cfg=None if cfg.sparse_reward else reward_config(cfg), horizon=cfg.env.horizon,

@@ -17,6 +17,10 @@ from omegaconf import MISSING, DictConfig, OmegaConf
 
 from adadex.curriculum import MODES, CurriculumConfig
 from adadex.rewards.config import RewardConfig
+from adadex.rl.edit_search import EditSearchConf
+
+
+ALGOS = ("ppo", "edit_search")
 
 
 class ConfigError(ValueError):
@@ -103,6 +107,7 @@ class RunConfig:
     budget: BudgetConf = field(default_factory=BudgetConf)
     eval: EvalConf = field(default_factory=EvalConf)
     logger: LoggerConf = field(default_factory=LoggerConf)
+    search: EditSearchConf = field(default_factory=EditSearchConf)  # algo=edit_search (beyond the paper)
     exp_name: str = "ours"
     sweep_name: str = "single"
     seed: int = 0
@@ -149,6 +154,18 @@ def validate(cfg: DictConfig) -> None:
     if c.window < 1:
         raise ConfigError(f"curriculum.window must be >= 1, got {c.window}")
     a = cfg.algo
+    if a.name not in ALGOS:
+        raise ConfigError(f"algo.name must be one of {ALGOS}, got {a.name!r}")
+    if a.name == "edit_search":
+        sc = cfg.search
+        if not 1 <= sc.elites <= sc.population:
+            raise ConfigError(f"search.elites must be in [1, search.population], got {sc.elites} / {sc.population}")
+        if sc.episodes_per_candidate < 1:
+            raise ConfigError(f"search.episodes_per_candidate must be >= 1, got {sc.episodes_per_candidate}")
+        from adadex.rl.edit_search import PARAMS
+
+        if len(sc.lower) != len(PARAMS) or len(sc.upper) != len(PARAMS) or any(h <= lo for lo, h in zip(sc.lower, sc.upper)):
+            raise ConfigError(f"search.lower / search.upper must be {len(PARAMS)} values ({', '.join(PARAMS)}) with upper > lower")
     if not 0.0 < a.gamma <= 1.0:
         raise ConfigError(f"algo.gamma must be in (0, 1], got {a.gamma}")
     if not 0.0 <= a.lmbda <= 1.0:

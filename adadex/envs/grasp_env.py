@@ -36,6 +36,9 @@ POS_NOISE_MAX = 0.05  # m, P_max (paper: U(-sigma 5 cm, +sigma 5 cm))
 YAW_NOISE_MAX_DEG = 30.0  # deg, Theta_max (paper)
 REST_CLEARANCE = 1e-4  # m above the table at reset (the object settles onto it, < 1 mm)
 NAN_POLICIES = ("raise", "terminate")
+# "delta": the action moves the PD targets (paper); "residual" (beyond the paper, docs/beyond_paper.md):
+# target = the reference's joints at this step + residual_scale * action, so a zero action replays the reference.
+ACTION_MODES = ("delta", "residual")
 # A joint speed above this (rad/s) counts as a blown-up state, like NaN: an exploding PhysX state runs
 # through finite 1e5..1e30 values for a step or two before it turns NaN (docs/envs.md). Normal
 # contact transients stay below ~150 rad/s.
@@ -198,16 +201,29 @@ class AdaDexGraspEnv(BaseEnv):
         use_ycb: bool | None = None,
         robot_uids: str = AGENT_UID,
         fast: bool = True,
+        reference_edit: dict | None = None,
+        object_centric: bool = False,
+        action_mode: str = "delta",
+        residual_scale: float = 1.0,
         **kwargs,
     ):
         from adadex.envs.tasks import resolve_task
 
         if nan_policy not in NAN_POLICIES:
             raise ValueError(f"nan_policy must be one of {NAN_POLICIES}, got {nan_policy!r}")
+        if action_mode not in ACTION_MODES:
+            raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {action_mode!r}")
         if SIM_FREQ % control_freq != 0:
             raise ValueError(f"control_freq {control_freq} must divide the sim frequency {SIM_FREQ} Hz")
         self.task = task
         self.object_name, self.reference = resolve_task(task, reference)
+        if reference_edit:  # beyond the paper: a searched grasp correction (adadex.retarget.edit)
+            from adadex.retarget.edit import ReferenceEdit, edit_reference
+
+            self.reference = edit_reference(self.reference, ReferenceEdit(**dict(reference_edit)))
+        self.object_centric = bool(object_centric)
+        self.action_mode = action_mode
+        self.residual_scale = float(residual_scale)
         self.reward_cfg = reward_cfg
         self.horizon = int(horizon)
         self._control_freq = int(control_freq)
@@ -275,6 +291,14 @@ class AdaDexGraspEnv(BaseEnv):
         self._finger_links = [self.agent.finger_links[f] for f in FINGERS]
         self._contact_query = None
         self._state_cache = None
+        # The reference's actuated joints at each control step ([B, horizon, 13]): the residual action's
+        # base; per sub-env because the object-centric reference moves with each object's initial pose.
+        from adadex.envs.tasks import reference_schedule
+
+        idx13 = [REFERENCE_JOINTS.index(j) for j in ACTUATED_JOINTS]
+        sched = np.asarray(ref.qpos)[reference_schedule(ref, self.horizon)][:, idx13]
+        self._ref_targets0 = torch.tensor(sched, dtype=torch.float32, device=dev)
+        self._ref_targets = self._ref_targets0.expand(n, -1, -1).clone()
         self._setup_fast_path()
         if self.reward_cfg is not None and self.reward is None:
             from adadex.rewards import build_reward  # lazy: envs work without the rewards package
@@ -333,6 +357,29 @@ class AdaDexGraspEnv(BaseEnv):
             self.obj_init_pose[env_idx] = pose
             if self.reward is not None:
                 self.reward.reset(env_idx)
+            if self.object_centric:
+                self._move_reference(env_idx, pose)
+
+    def _move_reference(self, env_idx: torch.Tensor, pose: torch.Tensor) -> None:
+        """Object-centric reference: the per-sub-env joint targets of the reference moved rigidly with
+        each object's initial pose (arm IK per reset, ~20 ms on CPU; adadex.retarget.edit)."""
+        from adadex.envs.tasks import reference_schedule
+        from adadex.retarget.edit import object_shift, transform_reference
+
+        idx13 = [REFERENCE_JOINTS.index(j) for j in ACTUATED_JOINTS]
+        sched = reference_schedule(self.reference, self.horizon)
+        for row, i in enumerate(env_idx.tolist()):
+            dxy, yaw = object_shift(self.reference, pose[row].cpu().numpy().astype(np.float64))
+            if np.abs(dxy).max() < 1e-6 and abs(yaw) < 1e-6:
+                self._ref_targets[i] = self._ref_targets0
+                continue
+            moved = transform_reference(self.reference, dxy, yaw)
+            self._ref_targets[i] = torch.as_tensor(moved.qpos[sched][:, idx13], dtype=torch.float32, device=self.device)
+
+    def reference_targets(self) -> torch.Tensor:
+        """[B, 13] the (object-centric, when enabled) reference's actuated joints at the current step."""
+        t = self._elapsed_steps.reshape(-1).long().clamp(0, self.horizon - 1).to(self._ref_targets.device)
+        return self._ref_targets[torch.arange(self.num_envs, device=t.device), t]
 
     def set_object_pose(self, pose7: torch.Tensor, env_idx: torch.Tensor | None = None) -> None:
         """Put the object at `pose7` (world, pos + quat wxyz; [7] or [len(env_idx) | 1, 7]) at rest.
@@ -660,6 +707,8 @@ class AdaDexGraspEnv(BaseEnv):
         good observation and its reward by 0 (nothing non-finite or huge reaches the learner), it is
         counted in `self.nan_resets` and flagged in info["nan_reset"] ([B] bool, every step, also under
         "raise" where it is always False). Its next reset restores the whole sub-env state."""
+        if self.action_mode == "residual" and isinstance(action, (torch.Tensor, np.ndarray)):
+            action = self._residual_to_delta(action)
         obs, reward, terminated, truncated, info = self._step_impl(action)
         bad = info["fail"]
         info["nan_reset"] = bad
@@ -670,6 +719,16 @@ class AdaDexGraspEnv(BaseEnv):
             self._last_obs = obs
         self._last_good_obs = obs
         return obs, reward, terminated, truncated, info
+
+    def _residual_to_delta(self, action) -> torch.Tensor:
+        """Residual action a -> the delta that moves the PD targets to reference(t) + residual_scale * a
+        (the controller then clips it to its per-step bounds, as for any delta action)."""
+        if getattr(self, "_act_bounds", None) is None:
+            space = self.single_action_space
+            self._act_bounds = tuple(torch.as_tensor(b, dtype=torch.float32, device=self.device) for b in (space.low, space.high))
+        a = torch.as_tensor(action, dtype=torch.float32, device=self.device).reshape(self.num_envs, -1)
+        a = torch.clamp(torch.nan_to_num(a, nan=0.0), *self._act_bounds)
+        return self.reference_targets() + self.residual_scale * a - self.agent.actuated_targets()
 
     def _sanitize_obs(self, obs, bad: torch.Tensor):
         """obs with the `bad` rows replaced by the previous good observation (zeros if none)."""

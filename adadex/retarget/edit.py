@@ -1,0 +1,156 @@
+"""Edits of a `RobotReference` in task space, re-solved with the arm IK (docs/beyond_paper.md).
+
+Two uses, both beyond the paper:
+- `edit_reference`: a grasp correction applied to the whole reference from its pre-grasp on (the hand
+  base moved toward / beside / above the object, the finger flexors closed further). The retargeted
+  closure of a human demo stops at the object's surface, so tracking it gives no grip force; a few
+  millimetres closer and a squeeze turn it into a grasp. `adadex.skills.edit_search` picks the edit.
+- `transform_reference`: the object-centric reference. The whole hand trajectory moves rigidly with the
+  object's initial pose (planar shift + yaw about the object's centre), so a curriculum's pose noise
+  does not leave the reference grasping empty air.
+
+Both keep the hand joints (plus the squeeze), re-solve the 7 arm joints frame by frame (CLIK warm started
+from the reference's own arm joints) and recompute every FK-derived field, so rewards built on the
+edited reference (fingertips in the object frame) stay consistent with its joints.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, replace
+
+import numpy as np
+import pinocchio as pin
+
+from adadex.retarget.arm import ArmSettings, clik, pose_error
+from adadex.retarget.kinematics import hand_bounds, matrix_from_quat_wxyz, pose_to_se3, robot_kinematics, se3_to_pose
+from adadex.retarget.reference import RobotReference
+from adadex.robot import FINGER_Q1_CAP, expand_hand
+
+# Warm-started per-frame IK: small task-space changes converge in a handful of iterations.
+EDIT_IK = ArmSettings(max_iters=40, nullspace_gain=0.0)
+SQUEEZE_JOINTS = (1, 2, 3, 4, 5)  # HAND_ACTUATED indices closed by `squeeze`: thumb flexor + 4 finger flexors
+
+
+@dataclass(frozen=True)
+class ReferenceEdit:
+    """A grasp correction (project's parametrisation). Offsets in the *approach frame*: x = the horizontal
+    direction from the hand base to the object at the pre-grasp frame, z = world up, y = z cross x."""
+
+    approach: float = 0.0  # m, toward the object
+    lateral: float = 0.0  # m, sideways
+    height: float = 0.0  # m, up
+    squeeze: float = 0.0  # rad added to the thumb + finger flexors after the pre-grasp (capped)
+    extra_lift: float = 0.0  # m: the hand rises this much more by the last frame (fades in after the squeeze)
+    ramp: int = 8  # frames: the offset fades in over the `ramp` frames up to the pre-grasp, the squeeze after it
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+    @property
+    def is_identity(self) -> bool:
+        return not any((self.approach, self.lateral, self.height, self.squeeze, self.extra_lift))
+
+
+def _smooth_step(u: np.ndarray) -> np.ndarray:
+    u = np.clip(u, 0.0, 1.0)
+    return u * u * u * (10 - 15 * u + 6 * u * u)  # minimum-jerk profile
+
+
+def approach_frame(ref: RobotReference) -> np.ndarray:
+    """[3, 3] columns x (hand base -> object, horizontal), y, z (world up) at the pre-grasp frame."""
+    k = ref.pregrasp_index
+    d = ref.object_pose[k, :3] - ref.hand_base_pose[k, :3]
+    d[2] = 0.0
+    n = np.linalg.norm(d)
+    x = d / n if n > 1e-6 else np.array([1.0, 0.0, 0.0])
+    z = np.array([0.0, 0.0, 1.0])
+    return np.stack([x, np.cross(z, x), z], axis=1)
+
+
+def _resolve(ref: RobotReference, base_targets: list[pin.SE3], hand13: np.ndarray, object_pose: np.ndarray,
+             name: str, provenance: dict) -> RobotReference:
+    """IK of the arm to `base_targets` (warm started from ref's arm joints), FK of every derived field."""
+    k = robot_kinematics()
+    T = ref.num_frames
+    arm = np.empty((T, 7))
+    q = ref.qpos[0, :7].copy()
+    for t in range(T):
+        q, _, _, _ = clik(base_targets[t], ref.qpos[t, :7] if t == 0 else q, EDIT_IK, EDIT_IK.max_iters_first if t == 0 else EDIT_IK.max_iters)
+        arm[t] = q
+    lo, hi = hand_bounds()
+    hand = np.clip(hand13, lo, hi)
+    qpos = np.concatenate([arm, expand_hand(hand)], axis=1)
+    base_pose = np.empty((T, 7))
+    tips_rel = np.empty((T, 5, 7))
+    ik_pos, ik_rot = np.empty(T), np.empty(T)
+    for t in range(T):
+        base, tips = k.fk(qpos[t])
+        base_pose[t] = se3_to_pose(base)
+        ik_pos[t], ik_rot[t] = pose_error(base, base_targets[t])
+        inv = pose_to_se3(object_pose[t]).inverse()
+        for i, tip in enumerate(tips):
+            tips_rel[t, i] = se3_to_pose(inv * tip)
+    return replace(
+        ref, name=name, qpos=qpos, fingertip_rel_obj=tips_rel, hand_base_pose=base_pose,
+        object_pose=object_pose, ik_err_pos=ik_pos, ik_err_rot=ik_rot, provenance=provenance,
+    )
+
+
+def edit_reference(ref: RobotReference, edit: ReferenceEdit) -> RobotReference:
+    """The reference with `edit` applied (see ReferenceEdit); identity edits return `ref` itself."""
+    if edit.is_identity:
+        return ref
+    T, pre = ref.num_frames, ref.pregrasp_index
+    frames = np.arange(T)
+    ramp = max(int(edit.ramp), 1)
+    w_pos = _smooth_step((frames - (pre - ramp)) / ramp)  # 0 before the ramp, 1 from the pre-grasp on
+    w_sq = _smooth_step((frames - pre) / ramp)  # the squeeze starts at the pre-grasp
+    lift_start = min(pre + ramp, T - 1)
+    w_lift = _smooth_step((frames - lift_start) / max(T - 1 - lift_start, 1))  # after the squeeze, to the end
+    offset = approach_frame(ref) @ np.array([edit.approach, edit.lateral, edit.height])
+    up = np.array([0.0, 0.0, edit.extra_lift])
+    targets = []
+    for t in range(T):
+        base = pose_to_se3(ref.hand_base_pose[t])
+        targets.append(pin.SE3(base.rotation, base.translation + w_pos[t] * offset + w_lift[t] * up))
+    hand = ref.qpos[:, 7:][:, [0, 1, 2, 4, 6, 8]].copy()  # HAND_JOINTS -> HAND_ACTUATED
+    sq = np.zeros(6)
+    sq[list(SQUEEZE_JOINTS)] = edit.squeeze
+    hand = hand + w_sq[:, None] * sq
+    hand[:, 2:] = np.minimum(hand[:, 2:], FINGER_Q1_CAP)
+    prov = dict(ref.provenance, edit=edit.as_dict(), edited_from=ref.name)
+    return _resolve(ref, targets, hand, ref.object_pose.copy(), ref.name, prov)
+
+
+def yaw_about(center: np.ndarray, dxy: np.ndarray, yaw: float) -> pin.SE3:
+    """World transform: rotate by `yaw` about the vertical axis through `center`, then shift by dxy."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    p = np.asarray(center, dtype=np.float64)
+    shift = np.array([dxy[0], dxy[1], 0.0])
+    return pin.SE3(R, p - R @ p + shift)
+
+
+def object_shift(reference, obj_init_pose: np.ndarray) -> tuple[np.ndarray, float]:
+    """(dxy [2], yaw) of the object's initial pose relative to the reference's first object pose."""
+    r0 = matrix_from_quat_wxyz(np.asarray(reference.object_pose[0, 3:], dtype=np.float64))
+    r1 = matrix_from_quat_wxyz(np.asarray(obj_init_pose[3:], dtype=np.float64))
+    d = r1 @ r0.T
+    yaw = float(np.arctan2(d[1, 0], d[0, 0]))
+    return np.asarray(obj_init_pose[:2] - reference.object_pose[0, :2], dtype=np.float64), yaw
+
+
+def transform_reference(ref: RobotReference, dxy: np.ndarray, yaw: float) -> RobotReference:
+    """The object-centric reference for an object placed at the reference's initial pose shifted by
+    dxy (m, world) and turned by yaw (rad, about world z through its centre): the hand trajectory and
+    the object trajectory move with it; fingertips in the object frame are unchanged up to IK error."""
+    D = yaw_about(ref.object_pose[0, :3], np.asarray(dxy, dtype=np.float64), float(yaw))
+    T = ref.num_frames
+    targets = [D * pose_to_se3(ref.hand_base_pose[t]) for t in range(T)]
+    obj = np.empty_like(ref.object_pose)
+    for t in range(T):
+        obj[t] = se3_to_pose(D * pose_to_se3(ref.object_pose[t]))
+    hand = ref.qpos[:, 7:][:, [0, 1, 2, 4, 6, 8]].copy()
+    prov = dict(ref.provenance, object_shift=[float(dxy[0]), float(dxy[1]), float(yaw)])
+    return _resolve(ref, targets, hand, obj, ref.name, prov)
+

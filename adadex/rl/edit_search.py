@@ -1,0 +1,274 @@
+"""Demonstration editing as a single-step decision, solved by the cross-entropy method (beyond the paper).
+
+The decision is one `ReferenceEdit` (hand base moved toward / beside / above the object, finger flexors
+closed further) for the whole reference; the edited reference is then replayed open loop (optionally
+object-centric: moved with the object's initial pose). The return of the decision is the episode's
+binary success, plus a lift-shaped partial credit below success (project choice; DemoGrasp, arXiv
+2509.22149, trains the same kind of decision with RL on the binary reward). Every simulated control step
+of every candidate's rollout counts toward the budget, as PPO's frames do.
+
+Each iteration (one CEM generation) appends a curve row, evaluates the current mean edit on held-out
+poses (test_success_rate; not counted as training steps, as PPO's evaluation is not) and checkpoints the
+search state atomically, so a killed search resumes at its last generation.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from adadex.io import write_json_atomic
+
+if TYPE_CHECKING:  # the config schema (adadex.config) imports this module: heavy imports stay lazy
+    from adadex.curriculum import Curriculum
+    from adadex.retarget.edit import ReferenceEdit
+
+PARAMS = ("approach", "lateral", "height", "squeeze", "extra_lift")
+
+
+@dataclass
+class EditSearchConf:
+    """CEM settings and the edit's box (project choices, docs/beyond_paper.md)."""
+
+    population: int = 16  # candidates per generation
+    elites: int = 4  # best candidates that define the next mean / std
+    episodes_per_candidate: int = 2  # rollouts (object poses) per candidate
+    lower: list[float] = field(default_factory=lambda: [-0.02, -0.05, -0.08, 0.0, 0.0])  # m, m, m, rad, m
+    upper: list[float] = field(default_factory=lambda: [0.08, 0.05, 0.04, 1.2, 0.10])
+    init_std_fraction: float = 0.35  # initial std as a fraction of the box width
+    min_std_fraction: float = 0.03  # floor on the std (keeps exploring)
+    lift_credit: float = 0.5  # score of a failure = lift_credit * max_lift / success_lift (< lift_credit)
+    object_centric: bool = True  # replay the reference moved with the object's initial pose
+    test_episodes: int = 10  # held-out poses for the mean edit after each generation
+    ramp: int = 8  # ReferenceEdit.ramp (frames)
+
+
+def rollout(env, reference, object_centric: bool, horizon: int) -> tuple[bool, float, int]:
+    """One open-loop episode of `reference` in `env` (already reset). Returns (success, max lift, steps)."""
+    from adadex.envs.replay import replay_reference
+    from adadex.retarget.edit import object_shift, transform_reference
+
+    ref = reference
+    if object_centric:
+        pose = env.unwrapped.obj_init_pose[0].cpu().numpy().astype(np.float64)
+        dxy, yaw = object_shift(reference, pose)
+        if np.abs(dxy).max() > 1e-6 or abs(yaw) > 1e-6:
+            ref = transform_reference(reference, dxy, yaw)
+    res = replay_reference(env, ref, horizon)
+    return res.success, res.max_lift, int(env.unwrapped.elapsed_steps.reshape(-1)[0])
+
+
+@dataclass
+class SearchState:
+    mean: list[float]
+    std: list[float]
+    step: int = 0
+    generation: int = 0
+    first_success_step: int | None = None
+    rng: dict | None = None
+    curriculum: dict | None = None
+    rows: list[dict] = field(default_factory=list)
+
+
+class EditSearch:
+    """CEM over ReferenceEdit for one task; `run(total_steps)` returns the final SearchState."""
+
+    def __init__(self, env, reference, cfg: EditSearchConf, curriculum: Curriculum, seed: int, horizon: int,
+                 eval_sigma: float, state_path: Path | None = None):
+        self.env, self.reference, self.cfg, self.curriculum = env, reference, cfg, curriculum
+        self.horizon, self.eval_sigma, self.seed = int(horizon), float(eval_sigma), int(seed)
+        self.lo, self.hi = np.asarray(cfg.lower, dtype=np.float64), np.asarray(cfg.upper, dtype=np.float64)
+        if self.lo.shape != (len(PARAMS),) or self.hi.shape != (len(PARAMS),) or not np.all(self.hi > self.lo):
+            raise ValueError(f"edit search: lower/upper must be {len(PARAMS)} values ({', '.join(PARAMS)}) with upper > lower")
+        if not 1 <= cfg.elites <= cfg.population:
+            raise ValueError(f"edit search: need 1 <= elites <= population, got {cfg.elites} / {cfg.population}")
+        self.rng = np.random.default_rng(self.seed)
+        width = self.hi - self.lo
+        start = np.clip(np.zeros(len(PARAMS)), self.lo, self.hi)  # the unedited reference
+        self.state = SearchState(mean=start.tolist(), std=(cfg.init_std_fraction * width).tolist())
+        self.state_path = state_path
+        if state_path is not None and state_path.exists():
+            self._load(state_path)
+
+    # ---- state -----------------------------------------------------------------------------
+    def _save(self) -> None:
+        if self.state_path is None:
+            return
+        self.state.rng = self.rng.bit_generator.state
+        self.state.curriculum = self.curriculum.state_dict()
+        write_json_atomic(self.state_path, asdict(self.state))
+
+    def _load(self, path: Path) -> None:
+        data = json.loads(path.read_text())
+        self.state = SearchState(**data)
+        if self.state.rng is not None:
+            self.rng.bit_generator.state = self.state.rng
+        if self.state.curriculum is not None:
+            self.curriculum.load_state_dict(self.state.curriculum)
+
+    # ---- evaluation ------------------------------------------------------------------------
+    def edit_of(self, x: np.ndarray) -> ReferenceEdit:
+        from adadex.retarget.edit import ReferenceEdit
+
+        return ReferenceEdit(**{k: float(v) for k, v in zip(PARAMS, x)}, ramp=self.cfg.ramp)
+
+    def _episodes(self, ref, sigma: float, n: int, seed0: int) -> list[tuple[bool, float, int]]:
+        u = self.env.unwrapped
+        u.set_pose_noise(float(sigma))
+        out = []
+        for i in range(n):
+            self.env.reset(seed=seed0 + i)
+            out.append(rollout(self.env, ref, self.cfg.object_centric, self.horizon))
+        return out
+
+    def test(self, x: np.ndarray, episodes: int, sigma: float, seed: int) -> dict:
+        from adadex.retarget.edit import edit_reference
+
+        ref = edit_reference(self.reference, self.edit_of(x))
+        res = self._episodes(ref, sigma, episodes, seed)
+        succ = np.array([r[0] for r in res], dtype=float)
+        return {"test_success_rate": float(succ.mean()) if len(succ) else float("nan"),
+                "test_max_lift": float(np.mean([r[1] for r in res])) if res else float("nan"),
+                "test_episodes": len(res), "test_sigma": float(sigma)}
+
+    # ---- one generation --------------------------------------------------------------------
+    def generation(self) -> dict:
+        from adadex.retarget.edit import edit_reference
+
+        c, st = self.cfg, self.state
+        t0 = time.time()
+        sigma = self.curriculum.sigma
+        mean, std = np.asarray(st.mean), np.asarray(st.std)
+        xs = np.clip(mean + std * self.rng.standard_normal((c.population, len(PARAMS))), self.lo, self.hi)
+        xs[0] = np.clip(mean, self.lo, self.hi)  # the current mean is always one of the candidates
+        scores, successes, steps = [], [], 0
+        success_lift = float(self.env.unwrapped.success_lift)
+        for i, x in enumerate(xs):
+            ref = edit_reference(self.reference, self.edit_of(x))
+            # distinct, resume-safe reset seeds: (seed, generation, candidate, episode)
+            seed0 = 1_000_000 * (self.seed + 1) + (st.generation * c.population + i) * c.episodes_per_candidate
+            res = self._episodes(ref, sigma, c.episodes_per_candidate, seed0)
+            s = [float(r[0]) for r in res]
+            partial = [0.0 if r[0] else c.lift_credit * min(max(r[1], 0.0) / success_lift, 1.0) for r in res]
+            scores.append(float(np.mean(np.add(s, partial))))
+            successes.extend(bool(r[0]) for r in res)
+            for r in res:
+                steps += r[2]
+                if r[0] and st.first_success_step is None:
+                    st.first_success_step = st.step + steps
+        st.step += steps
+        self.curriculum.update(st.step, successes)
+        order = np.argsort(-np.asarray(scores), kind="stable")
+        elite = xs[order[: c.elites]]
+        width = self.hi - self.lo
+        st.mean = elite.mean(0).tolist()
+        st.std = np.maximum(elite.std(0), c.min_std_fraction * width).tolist()
+        st.generation += 1
+        test = self.test(np.asarray(st.mean), c.test_episodes, self.eval_sigma, seed=5_000_000 + self.seed * 1000)
+        wall = time.time() - t0
+        row = {
+            "step": st.step, "success_rate": float(np.mean(successes)), "sigma": sigma,
+            "demo_progress": "", "contact_rate": "", "episode_return": float(np.mean(scores)),
+            "episodes": len(successes), "frames_per_s": steps / max(wall, 1e-9),
+            "wall_clock_s": (st.rows[-1]["wall_clock_s"] if st.rows else 0.0) + wall,
+            "generation": st.generation, "best_score": float(np.max(scores)),
+            **{f"mean_{k}": float(v) for k, v in zip(PARAMS, st.mean)},
+            **{f"std_{k}": float(v) for k, v in zip(PARAMS, st.std)},
+            **test,
+        }
+        st.rows.append(row)
+        self._save()
+        return row
+
+    def run(self, total_steps: int, progress=None) -> SearchState:
+        while self.state.step < total_steps:
+            before = self.state.step
+            row = self.generation()
+            if progress is not None:
+                progress(row, self.state.step - before)
+        return self.state
+
+
+def search_env(task: str, horizon: int, control_freq: int, seed: int, env_kwargs: dict | None = None):
+    """The (sparse-reward) env the search replays in: one CPU sub-env."""
+    import torch
+
+    from adadex.envs import make_env
+
+    torch.set_num_threads(1)
+    return make_env(task, horizon=horizon, control_freq=control_freq, seed=seed, **(env_kwargs or {}))
+
+
+def steps_to(rows: list[dict], key: str, threshold: float) -> int | None:
+    """First curve step at which rows[key] >= threshold (None if never)."""
+    for r in rows:
+        v = r.get(key)
+        if isinstance(v, (int, float)) and v == v and v >= threshold:
+            return int(r["step"])
+    return None
+
+
+def run_edit_search(cfg, run_dir: Path, env_kwargs: dict | None = None) -> tuple[dict, list[dict]]:
+    """The `algo=edit_search` job of run.py: search, then the test protocol on the final mean edit.
+    Returns (metrics without the run.py base keys, curve rows)."""
+    from omegaconf import OmegaConf
+
+    from adadex.curriculum import Curriculum
+    from adadex.retarget import load_reference
+    from adadex.rl.logging import RunLogger
+
+    sc = EditSearchConf(**OmegaConf.to_container(cfg.search, resolve=True))
+    from adadex.config import curriculum_config
+
+    total = int(cfg.budget.total_steps)
+    ref = load_reference(cfg.env.task)
+    env = search_env(cfg.env.task, int(cfg.env.horizon), int(cfg.env.control_freq), int(cfg.seed), env_kwargs)
+    try:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        search = EditSearch(env, ref, sc, Curriculum(curriculum_config(cfg), total), int(cfg.seed),
+                            int(cfg.env.horizon), float(cfg.eval.sigma), state_path=run_dir / "search_state.json")
+        resumed_from = search.state.step if search.state.step else None
+        logger = RunLogger(run_dir / "tb", tensorboard=cfg.logger.tensorboard, progress_bar=cfg.logger.progress_bar,
+                           total=total, initial=search.state.step, desc=f"{cfg.exp_name}/{cfg.env.name}/seed_{cfg.seed}")
+        t0 = time.time()
+        try:
+            def progress(row: dict, new_steps: int) -> None:
+                logger.scalars(row["step"], {f"search/{k}": v for k, v in row.items() if isinstance(v, (int, float))})
+                logger.progress(new_steps, {"success": row["success_rate"], "test": row["test_success_rate"],
+                                            "sigma": row["sigma"]})
+
+            state = search.run(total, progress)
+        finally:
+            logger.close()
+        train_wall = time.time() - t0
+        episodes = cfg.eval.episodes if cfg.eval.episodes is not None else cfg.budget.eval_episodes
+        t1 = time.time()
+        mean = np.asarray(state.mean)
+        test = search.test(mean, int(episodes), float(cfg.eval.sigma), seed=int(cfg.seed) + 1_000_003)
+        eval_s = time.time() - t1
+        edit = search.edit_of(mean).as_dict()
+        write_json_atomic(run_dir / "edit.json", {"task": cfg.env.task, "edit": edit})
+        rows = state.rows
+        frames = sum(r["episodes"] for r in rows)
+        metrics = {
+            "status": "ok", "total_steps": state.step, **test, "success_at_end": None,
+            "wall_clock_s": train_wall + eval_s, "train_wall_s": train_wall, "eval_wall_s": eval_s,
+            "frames_per_s": state.step / max(sum(r["wall_clock_s"] - (rows[i - 1]["wall_clock_s"] if i else 0.0)
+                                                 for i, r in enumerate(rows)), 1e-9) if rows else None,
+            "final_sigma": search.curriculum.sigma, "sigma_full_step": search.curriculum.full_step,
+            "iterations": state.generation, "resumed_from": resumed_from, "num_envs": 1, "sim_backend": "cpu",
+            "reward_kind": "binary_success", "curriculum_mode": cfg.curriculum.mode, "eval_sigma": float(cfg.eval.sigma),
+            "run_dir": str(run_dir), "algo": "edit_search", "edit": edit, "train_episodes": frames,
+            "first_success_step": state.first_success_step,
+            "steps_to_test_80": steps_to(rows, "test_success_rate", 0.8),
+            "object_centric": sc.object_centric,
+        }
+        return metrics, rows
+    finally:
+        env.close()

@@ -1,0 +1,12 @@
+# @package _global_
+# Beyond the paper: pick one edit of the retargeted reference (hand base offset + finger squeeze) by
+# CEM on the binary success of open-loop replays, at the fixed initial pose; tested at sigma = 0.
+defaults:
+  - override /algo: edit_search
+  - override /curriculum: fixed
+
+exp_name: demo_edit
+search:
+  object_centric: false
+eval:
+  sigma: 0.0

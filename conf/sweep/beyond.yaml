@@ -1,0 +1,11 @@
+# @package _global_
+# Beyond the paper (README "Beyond the paper"): the edit search, fixed pose and object-centric at
+# sigma = 1, on one bottle and one box, 3 seeds (12 runs, ~1 h on one CPU core).
+#   python run.py -m +sweep=beyond budget=search
+sweep_name: beyond
+hydra:
+  sweeper:
+    params:
+      +exp: demo_edit,demo_edit_oc
+      env: mustard_pose1,sugar_pose1
+      seed: range(3)
