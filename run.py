@@ -94,13 +94,18 @@ def run_job(cfg: DictConfig) -> dict:
         if cfg.algo.name == "edit_search":  # beyond the paper: no PPO, a CEM over one reference edit
             from adadex.rl.edit_search import run_edit_search
 
-            found, rows = run_edit_search(cfg, run_dir, env_kwargs=_env_kwargs(cfg))
+            found, rows = run_edit_search(cfg, run_dir, env_kwargs=_env_kwargs(cfg), config_hash=base["config_hash"])
             metrics = {**base, **found}
             write_results(out_dir, metrics, rows)
             (out_dir / "failed.json").unlink(missing_ok=True)
             print(f"[run] {cfg.exp_name}/{cfg.env.name}/seed_{cfg.seed}: test_success_rate={metrics['test_success_rate']:.3f} "
                   f"steps={metrics['total_steps']} first_success={metrics['first_success_step']} -> {out_dir}", flush=True)
             return metrics
+        edit_spec = _env_kwargs(cfg).get("reference_edit")
+        if edit_spec:  # a searched reference edit: its search steps count toward this variant's budget
+            from adadex.retarget.edit import load_edit
+
+            base["pretrain_steps"] = load_edit(edit_spec)[1]
         env = make_torchrl_env(
             cfg.env.task, n, sim_backend=backend, parallel=cfg.sim.parallel,
             reward_cfg=None if cfg.sparse_reward else reward_config(cfg), horizon=cfg.env.horizon,

@@ -164,6 +164,8 @@ def validate(cfg: DictConfig) -> None:
             raise ConfigError(f"search.episodes_per_candidate must be >= 1, got {sc.episodes_per_candidate}")
         from adadex.rl.edit_search import PARAMS
 
+        if len(sc.init_mean) != len(PARAMS):
+            raise ConfigError(f"search.init_mean must be {len(PARAMS)} values ({', '.join(PARAMS)})")
         if len(sc.lower) != len(PARAMS) or len(sc.upper) != len(PARAMS) or any(h <= lo for lo, h in zip(sc.lower, sc.upper)):
             raise ConfigError(f"search.lower / search.upper must be {len(PARAMS)} values ({', '.join(PARAMS)}) with upper > lower")
     if not 0.0 < a.gamma <= 1.0:

@@ -14,7 +14,11 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-EXPS = sorted(p.stem for p in (ROOT / "conf" / "exp").glob("*.yaml"))
+ALL_EXPS = sorted(p.stem for p in (ROOT / "conf" / "exp").glob("*.yaml"))
+# PPO presets self-contained at budget=smoke (the edit search and the residual preset built on its
+# result have their own test below)
+SEARCH_EXPS = ("demo_edit", "demo_edit_oc")
+EXPS = [e for e in ALL_EXPS if e not in SEARCH_EXPS and e != "residual_edit_oc"]
 REQUIRED = ("exp", "env", "seed", "budget", "total_steps", "test_success_rate", "test_episodes", "wall_clock_s",
             "git_commit", "machine", "versions", "config_hash")
 COLUMNS = ("step", "success_rate", "sigma", "demo_progress", "contact_rate")
@@ -132,3 +136,25 @@ def test_gpu_smoke(tmp_path):
     assert r.returncode == 0, r.stderr[-2000:]
     m = _metrics(tmp_path, "ours")
     assert m["status"] == "ok" and m["sim_backend"] == "physx_cuda" and m["total_steps"] == 512  # one batch of 32 x 16
+
+
+def test_edit_search_then_residual_ppo(tmp_path):
+    """+exp=demo_edit_oc (CEM, counted steps, edit recorded), then +exp=residual_edit_oc on its result."""
+    r = _run(["+exp=demo_edit_oc", f"env={ENV}", "sweep_name=beyond", "search.population=4", "search.elites=2",
+              "search.episodes_per_candidate=1", "search.test_episodes=1"], tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    m = _metrics(tmp_path, "demo_edit_oc", sweep="beyond")
+    for k in REQUIRED:
+        assert k in m, k
+    assert m["status"] == "ok" and m["algo"] == "edit_search" and m["eval_sigma"] == 1.0
+    assert m["total_steps"] >= 192 and m["test_episodes"] == 2 and set(m["edit"]) >= {"approach", "squeeze"}
+    d = tmp_path / "results" / "beyond" / "demo_edit_oc" / ENV / "seed_0"
+    rows = list(csv.DictReader((d / "curve.csv").open()))
+    assert rows and int(rows[-1]["step"]) == m["total_steps"] and "test_success_rate" in rows[0]
+    r = _run(["+exp=residual_edit_oc", f"env={ENV}"], tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    m2 = _check_result(tmp_path, "residual_edit_oc")
+    assert m2["pretrain_steps"] == m["total_steps"] and m2["eval_sigma"] == 1.0
+    # without the search result the residual preset fails in one line naming the missing file
+    r = _run(["+exp=residual_edit_oc", "env=mustard_pose1"], tmp_path)
+    assert r.returncode == 1 and "run the edit search first" in r.stderr

@@ -201,7 +201,7 @@ class AdaDexGraspEnv(BaseEnv):
         use_ycb: bool | None = None,
         robot_uids: str = AGENT_UID,
         fast: bool = True,
-        reference_edit: dict | None = None,
+        reference_edit: dict | str | None = None,
         object_centric: bool = False,
         action_mode: str = "delta",
         residual_scale: float = 1.0,
@@ -218,9 +218,9 @@ class AdaDexGraspEnv(BaseEnv):
         self.task = task
         self.object_name, self.reference = resolve_task(task, reference)
         if reference_edit:  # beyond the paper: a searched grasp correction (adadex.retarget.edit)
-            from adadex.retarget.edit import ReferenceEdit, edit_reference
+            from adadex.retarget.edit import edit_reference, load_edit
 
-            self.reference = edit_reference(self.reference, ReferenceEdit(**dict(reference_edit)))
+            self.reference = edit_reference(self.reference, load_edit(reference_edit)[0])
         self.object_centric = bool(object_centric)
         self.action_mode = action_mode
         self.residual_scale = float(residual_scale)

@@ -154,3 +154,26 @@ def transform_reference(ref: RobotReference, dxy: np.ndarray, yaw: float) -> Rob
     prov = dict(ref.provenance, object_shift=[float(dxy[0]), float(dxy[1]), float(yaw)])
     return _resolve(ref, targets, hand, obj, ref.name, prov)
 
+
+
+def load_edit(spec) -> tuple[ReferenceEdit, int]:
+    """(ReferenceEdit, steps spent finding it) from a dict of ReferenceEdit fields (0 steps) or a path to
+    an edit search's metrics.json / edit.json (its "edit" entry; steps = its "total_steps", 0 if absent)."""
+    import json
+    from pathlib import Path
+
+    if isinstance(spec, (str, Path)):
+        path = Path(spec)
+        if not path.exists():
+            raise FileNotFoundError(f"reference edit {path} does not exist (run the edit search first: +exp=demo_edit_oc)")
+        try:
+            data = json.loads(path.read_text())
+            fields, steps = data["edit"], int(data.get("total_steps", 0))
+        except (ValueError, KeyError, TypeError) as e:
+            raise ValueError(f"reference edit {path}: no readable 'edit' entry ({type(e).__name__})") from None
+    else:
+        fields, steps = dict(spec), 0
+    try:
+        return ReferenceEdit(**fields), steps
+    except TypeError as e:
+        raise ValueError(f"reference edit: {e}") from None

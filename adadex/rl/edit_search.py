@@ -36,14 +36,18 @@ PARAMS = ("approach", "lateral", "height", "squeeze", "extra_lift")
 class EditSearchConf:
     """CEM settings and the edit's box (project choices, docs/beyond_paper.md)."""
 
-    population: int = 16  # candidates per generation
-    elites: int = 4  # best candidates that define the next mean / std
+    population: int = 24  # candidates per generation
+    elites: int = 6  # best candidates that define the next mean / std
+    smoothing: float = 0.5  # new mean / std = smoothing * elite statistic + (1 - smoothing) * old
     episodes_per_candidate: int = 2  # rollouts (object poses) per candidate
     lower: list[float] = field(default_factory=lambda: [-0.02, -0.05, -0.08, 0.0, 0.0])  # m, m, m, rad, m
     upper: list[float] = field(default_factory=lambda: [0.08, 0.05, 0.04, 1.2, 0.10])
+    init_mean: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0, 0.6, 0.03])  # a squeeze is always needed
+    uniform_generations: int = 2  # the first generations sample the whole box uniformly (global exploration)
     init_std_fraction: float = 0.35  # initial std as a fraction of the box width
-    min_std_fraction: float = 0.03  # floor on the std (keeps exploring)
-    lift_credit: float = 0.5  # score of a failure = lift_credit * max_lift / success_lift (< lift_credit)
+    min_std_fraction: float = 0.1  # floor on the std (keeps exploring)
+    lift_credit: float = 0.5  # score of a failure = lift_credit * max_lift / success_lift (< lift_credit) ...
+    lift_floor: float = 0.02  # m ... when the object rose at least this much (a push or a tilt scores 0)
     object_centric: bool = True  # replay the reference moved with the object's initial pose
     test_episodes: int = 10  # held-out poses for the mean edit after each generation
     ramp: int = 8  # ReferenceEdit.ramp (frames)
@@ -73,6 +77,7 @@ class SearchState:
     first_success_step: int | None = None
     rng: dict | None = None
     curriculum: dict | None = None
+    config_hash: str | None = None
     rows: list[dict] = field(default_factory=list)
 
 
@@ -80,7 +85,8 @@ class EditSearch:
     """CEM over ReferenceEdit for one task; `run(total_steps)` returns the final SearchState."""
 
     def __init__(self, env, reference, cfg: EditSearchConf, curriculum: Curriculum, seed: int, horizon: int,
-                 eval_sigma: float, state_path: Path | None = None):
+                 eval_sigma: float, state_path: Path | None = None, config_hash: str | None = None,
+                 resume: str = "auto"):
         self.env, self.reference, self.cfg, self.curriculum = env, reference, cfg, curriculum
         self.horizon, self.eval_sigma, self.seed = int(horizon), float(eval_sigma), int(seed)
         self.lo, self.hi = np.asarray(cfg.lower, dtype=np.float64), np.asarray(cfg.upper, dtype=np.float64)
@@ -90,11 +96,20 @@ class EditSearch:
             raise ValueError(f"edit search: need 1 <= elites <= population, got {cfg.elites} / {cfg.population}")
         self.rng = np.random.default_rng(self.seed)
         width = self.hi - self.lo
-        start = np.clip(np.zeros(len(PARAMS)), self.lo, self.hi)  # the unedited reference
-        self.state = SearchState(mean=start.tolist(), std=(cfg.init_std_fraction * width).tolist())
+        start = np.clip(np.asarray(cfg.init_mean, dtype=np.float64), self.lo, self.hi)
+        if start.shape != (len(PARAMS),):
+            raise ValueError(f"edit search: init_mean must be {len(PARAMS)} values ({', '.join(PARAMS)})")
+        self.state = SearchState(mean=start.tolist(), std=(cfg.init_std_fraction * width).tolist(),
+                                 config_hash=config_hash)
         self.state_path = state_path
-        if state_path is not None and state_path.exists():
+        resume = str(resume).lower()
+        exists = state_path is not None and state_path.exists()
+        if resume == "true" and not exists:
+            raise RuntimeError(f"resume=true but no search state at {state_path}")
+        if exists and resume != "false":
             self._load(state_path)
+            if self.state.config_hash != config_hash:
+                raise RuntimeError(f"search state {state_path} was written by a different config; pass resume=false to start over")
 
     # ---- state -----------------------------------------------------------------------------
     def _save(self) -> None:
@@ -145,7 +160,10 @@ class EditSearch:
         t0 = time.time()
         sigma = self.curriculum.sigma
         mean, std = np.asarray(st.mean), np.asarray(st.std)
-        xs = np.clip(mean + std * self.rng.standard_normal((c.population, len(PARAMS))), self.lo, self.hi)
+        if st.generation < c.uniform_generations:
+            xs = self.lo + (self.hi - self.lo) * self.rng.random((c.population, len(PARAMS)))
+        else:
+            xs = np.clip(mean + std * self.rng.standard_normal((c.population, len(PARAMS))), self.lo, self.hi)
         xs[0] = np.clip(mean, self.lo, self.hi)  # the current mean is always one of the candidates
         scores, successes, steps = [], [], 0
         success_lift = float(self.env.unwrapped.success_lift)
@@ -155,7 +173,8 @@ class EditSearch:
             seed0 = 1_000_000 * (self.seed + 1) + (st.generation * c.population + i) * c.episodes_per_candidate
             res = self._episodes(ref, sigma, c.episodes_per_candidate, seed0)
             s = [float(r[0]) for r in res]
-            partial = [0.0 if r[0] else c.lift_credit * min(max(r[1], 0.0) / success_lift, 1.0) for r in res]
+            partial = [0.0 if r[0] or r[1] < c.lift_floor else c.lift_credit * min(r[1] / success_lift, 1.0)
+                       for r in res]
             scores.append(float(np.mean(np.add(s, partial))))
             successes.extend(bool(r[0]) for r in res)
             for r in res:
@@ -164,11 +183,13 @@ class EditSearch:
                     st.first_success_step = st.step + steps
         st.step += steps
         self.curriculum.update(st.step, successes)
-        order = np.argsort(-np.asarray(scores), kind="stable")
+        tie_break = self.rng.permutation(len(scores))  # equal scores (e.g. all 0): unbiased elites
+        order = tie_break[np.argsort(-np.asarray(scores)[tie_break], kind="stable")]
         elite = xs[order[: c.elites]]
         width = self.hi - self.lo
-        st.mean = elite.mean(0).tolist()
-        st.std = np.maximum(elite.std(0), c.min_std_fraction * width).tolist()
+        a = c.smoothing if st.generation >= c.uniform_generations else 1.0  # a uniform generation sets the Gaussian
+        st.mean = (a * elite.mean(0) + (1 - a) * mean).tolist()
+        st.std = np.maximum(a * elite.std(0) + (1 - a) * std, c.min_std_fraction * width).tolist()
         st.generation += 1
         test = self.test(np.asarray(st.mean), c.test_episodes, self.eval_sigma, seed=5_000_000 + self.seed * 1000)
         wall = time.time() - t0
@@ -214,7 +235,8 @@ def steps_to(rows: list[dict], key: str, threshold: float) -> int | None:
     return None
 
 
-def run_edit_search(cfg, run_dir: Path, env_kwargs: dict | None = None) -> tuple[dict, list[dict]]:
+def run_edit_search(cfg, run_dir: Path, env_kwargs: dict | None = None, config_hash: str | None = None
+                    ) -> tuple[dict, list[dict]]:
     """The `algo=edit_search` job of run.py: search, then the test protocol on the final mean edit.
     Returns (metrics without the run.py base keys, curve rows)."""
     from omegaconf import OmegaConf
@@ -232,7 +254,8 @@ def run_edit_search(cfg, run_dir: Path, env_kwargs: dict | None = None) -> tuple
     try:
         run_dir.mkdir(parents=True, exist_ok=True)
         search = EditSearch(env, ref, sc, Curriculum(curriculum_config(cfg), total), int(cfg.seed),
-                            int(cfg.env.horizon), float(cfg.eval.sigma), state_path=run_dir / "search_state.json")
+                            int(cfg.env.horizon), float(cfg.eval.sigma), state_path=run_dir / "search_state.json",
+                            config_hash=config_hash, resume=str(cfg.resume))
         resumed_from = search.state.step if search.state.step else None
         logger = RunLogger(run_dir / "tb", tensorboard=cfg.logger.tensorboard, progress_bar=cfg.logger.progress_bar,
                            total=total, initial=search.state.step, desc=f"{cfg.exp_name}/{cfg.env.name}/seed_{cfg.seed}")

@@ -6,6 +6,6 @@ sweep_name: beyond
 hydra:
   sweeper:
     params:
-      +exp: demo_edit,demo_edit_oc
+      +exp: demo_edit_oc,demo_edit
       env: mustard_pose1,sugar_pose1
       seed: range(3)

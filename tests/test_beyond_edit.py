@@ -1,0 +1,161 @@
+"""Beyond the paper: reference edits, the object-centric transform, residual actions, the edit search."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from adadex.retarget import load_reference
+from adadex.retarget.edit import (
+    ReferenceEdit,
+    approach_frame,
+    edit_reference,
+    load_edit,
+    object_shift,
+    transform_reference,
+    yaw_about,
+)
+from adadex.retarget.kinematics import pose_to_se3, se3_to_pose
+from adadex.robot import FINGER_Q1_CAP
+
+TASK = "mustard_pose1"
+
+
+@pytest.fixture(scope="module")
+def ref():
+    return load_reference(TASK)
+
+
+def test_identity_edit_is_the_reference(ref):
+    assert edit_reference(ref, ReferenceEdit()) is ref
+
+
+def test_offset_moves_the_hand_base_from_the_pregrasp_on(ref):
+    e = ReferenceEdit(approach=0.02, lateral=-0.01, height=0.015, ramp=6)
+    out = edit_reference(ref, e)
+    want = approach_frame(ref) @ np.array([0.02, -0.01, 0.015])
+    pre = ref.pregrasp_index
+    d = out.hand_base_pose[:, :3] - ref.hand_base_pose[:, :3]
+    assert np.allclose(d[pre:], want, atol=2e-4)  # the whole offset from the pre-grasp on (IK within 0.2 mm)
+    assert np.allclose(d[: pre - 6], 0.0, atol=2e-4)  # untouched before the ramp
+    assert out.ik_err_pos.max() < 2e-4 and out.ik_err_rot.max() < 2e-3
+    # fingertips in the object frame follow the hand (FK recomputed, not copied)
+    assert not np.allclose(out.fingertip_rel_obj[pre:], ref.fingertip_rel_obj[pre:], atol=1e-3)
+    assert np.allclose(out.qpos[:, 7:], ref.qpos[:, 7:])  # hand joints untouched without a squeeze
+
+
+def test_squeeze_and_extra_lift(ref):
+    out = edit_reference(ref, ReferenceEdit(squeeze=0.5, extra_lift=0.05))
+    pre = ref.pregrasp_index
+    flex = [2, 4, 6, 8]  # index..pinky q1 in HAND_JOINTS
+    assert np.allclose(out.qpos[:pre, 7:], ref.qpos[:pre, 7:])
+    assert np.all(out.qpos[-1, 7:][flex] >= ref.qpos[-1, 7:][flex] + 0.5 - 1e-9) or np.any(
+        np.isclose(out.qpos[-1, 7:][flex], FINGER_Q1_CAP))
+    assert np.all(out.qpos[:, 7:][:, flex] <= FINGER_Q1_CAP + 1e-9)
+    assert out.hand_base_pose[-1, 2] - ref.hand_base_pose[-1, 2] == pytest.approx(0.05, abs=3e-4)
+    assert np.allclose(out.hand_base_pose[: pre + 1, :3], ref.hand_base_pose[: pre + 1, :3], atol=2e-4)
+
+
+def test_transform_is_object_centric(ref):
+    dxy, yaw = np.array([0.04, -0.03]), 0.4
+    out = transform_reference(ref, dxy, yaw)
+    assert np.allclose(out.fingertip_rel_obj[..., :3], ref.fingertip_rel_obj[..., :3], atol=3e-4)
+    D = yaw_about(ref.object_pose[0, :3], dxy, yaw)
+    for t in (0, ref.pregrasp_index, ref.num_frames - 1):
+        want = se3_to_pose(D * pose_to_se3(ref.hand_base_pose[t]))
+        assert np.allclose(out.hand_base_pose[t, :3], want[:3], atol=2e-4)
+    got_dxy, got_yaw = object_shift(ref, out.object_pose[0])
+    assert np.allclose(got_dxy, dxy, atol=1e-9) and got_yaw == pytest.approx(yaw, abs=1e-9)
+
+
+def test_load_edit(tmp_path):
+    e, steps = load_edit({"approach": 0.01, "squeeze": 0.2})
+    assert e.approach == 0.01 and steps == 0
+    p = tmp_path / "metrics.json"
+    p.write_text(json.dumps({"edit": {"height": -0.02, "ramp": 5}, "total_steps": 1234}))
+    e, steps = load_edit(str(p))
+    assert e.height == -0.02 and e.ramp == 5 and steps == 1234
+    with pytest.raises(FileNotFoundError, match="run the edit search first"):
+        load_edit(str(tmp_path / "missing.json"))
+    p.write_text("{}")
+    with pytest.raises(ValueError, match="no readable 'edit' entry"):
+        load_edit(str(p))
+    with pytest.raises(ValueError, match="unexpected keyword"):
+        load_edit({"bogus": 1.0})
+
+
+def _run_zero(env, steps=80):
+    lifts = []
+    for _ in range(steps):
+        _, _, term, _, info = env.step(np.zeros(13, np.float32))
+        lifts.append(float(info["obj_lift"][0]))
+        if bool(term[0]):
+            break
+    return env.unwrapped.agent.robot.get_qpos()[0].numpy().copy(), lifts
+
+
+def test_residual_zero_action_replays_the_reference(ref):
+    """residual mode, zero action == the open-loop replay of the same reference (bit for bit)."""
+    from adadex.envs import make_env
+    from adadex.envs.replay import replay_reference
+
+    edit = {"approach": 0.01, "squeeze": 0.3}
+    edited = edit_reference(ref, ReferenceEdit(**edit))
+    a = make_env(TASK, reference=edited, horizon=40)
+    a.reset(seed=3)
+    replay_reference(a, edited, 40)
+    qa = a.unwrapped.agent.robot.get_qpos()[0].numpy().copy()
+    b = make_env(TASK, horizon=40, reference_edit=edit, action_mode="residual")
+    b.reset(seed=3)
+    qb, _ = _run_zero(b, 40)
+    assert np.array_equal(qa, qb)
+    with pytest.raises(ValueError, match="action_mode"):
+        make_env(TASK, horizon=10, action_mode="absolute")
+    a.close()
+    b.close()
+
+
+def test_object_centric_targets_move_with_the_object(ref):
+    from adadex.envs import make_env
+
+    env = make_env(TASK, horizon=20, action_mode="residual", object_centric=True)
+    u = env.unwrapped
+    env.reset(seed=0)  # sigma 0: the reference itself
+    base = u.reference_targets().clone()
+    assert np.allclose(base[0].numpy(), u._ref_targets0[0].numpy())
+    u.set_pose_noise(1.0)
+    env.reset(seed=5)
+    dxy, yaw = object_shift(u.reference, u.obj_init_pose[0].numpy().astype(np.float64))
+    assert np.abs(dxy).max() > 1e-3 or abs(yaw) > 1e-3
+    moved = transform_reference(u.reference, dxy, yaw)
+    from adadex.envs.tasks import reference_schedule
+
+    sched = reference_schedule(u.reference, 20)
+    want = moved.qpos[sched[0]][[0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 11, 13, 15]]
+    assert np.allclose(u.reference_targets()[0].numpy(), want, atol=1e-5)
+    env.close()
+
+
+def test_edit_search_counts_steps_and_resumes(tmp_path, ref):
+    from adadex.curriculum import Curriculum, CurriculumConfig
+    from adadex.rl.edit_search import EditSearch, EditSearchConf, search_env, steps_to
+
+    cfg = EditSearchConf(population=3, elites=1, episodes_per_candidate=1, test_episodes=1, object_centric=True)
+    env = search_env(TASK, 12, 20, 0)
+    state = tmp_path / "search_state.json"
+    s = EditSearch(env, ref, cfg, Curriculum(CurriculumConfig(mode="direct"), 100), 0, 12, 1.0, state_path=state)
+    s.run(30)  # 3 candidates x 12 steps per generation
+    assert s.state.generation == 1 and s.state.step == 36 and state.exists()
+    row = s.state.rows[-1]
+    assert row["episodes"] == 3 and row["sigma"] == 1.0 and 0.0 <= row["test_success_rate"] <= 1.0
+    # a new search on the same state file resumes after the saved generation, with the same RNG stream
+    s2 = EditSearch(env, ref, cfg, Curriculum(CurriculumConfig(mode="direct"), 100), 0, 12, 1.0, state_path=state)
+    assert s2.state.step == 36 and s2.state.mean == s.state.mean
+    s2.run(60)
+    assert s2.state.generation == 2 and s2.state.step == 72 and len(s2.state.rows) == 2
+    assert steps_to(s2.state.rows, "step", 50) == 72 and steps_to(s2.state.rows, "step", 1e9) is None
+    with pytest.raises(ValueError, match="elites"):
+        EditSearch(env, ref, EditSearchConf(population=2, elites=3), Curriculum(CurriculumConfig(), 1), 0, 12, 0.0)
+    env.close()
