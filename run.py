@@ -105,7 +105,8 @@ def run_job(cfg: DictConfig) -> dict:
         if edit_spec:  # a searched reference edit: its search steps count toward this variant's budget
             from adadex.retarget.edit import load_edit
 
-            base["pretrain_steps"] = load_edit(edit_spec)[1]
+            info = load_edit(edit_spec)[1]
+            base["pretrain_steps"], base["pretrain_first_success_step"] = info["steps"], info["first_success_step"]
         env = make_torchrl_env(
             cfg.env.task, n, sim_backend=backend, parallel=cfg.sim.parallel,
             reward_cfg=None if cfg.sparse_reward else reward_config(cfg), horizon=cfg.env.horizon,

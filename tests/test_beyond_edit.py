@@ -71,12 +71,12 @@ def test_transform_is_object_centric(ref):
 
 
 def test_load_edit(tmp_path):
-    e, steps = load_edit({"approach": 0.01, "squeeze": 0.2})
-    assert e.approach == 0.01 and steps == 0
+    e, info = load_edit({"approach": 0.01, "squeeze": 0.2})
+    assert e.approach == 0.01 and info["steps"] == 0
     p = tmp_path / "metrics.json"
-    p.write_text(json.dumps({"edit": {"height": -0.02, "ramp": 5}, "total_steps": 1234}))
-    e, steps = load_edit(str(p))
-    assert e.height == -0.02 and e.ramp == 5 and steps == 1234
+    p.write_text(json.dumps({"edit": {"height": -0.02, "ramp": 5}, "total_steps": 1234, "first_success_step": 99}))
+    e, info = load_edit(str(p))
+    assert e.height == -0.02 and e.ramp == 5 and info == {"steps": 1234, "first_success_step": 99}
     with pytest.raises(FileNotFoundError, match="run the edit search first"):
         load_edit(str(tmp_path / "missing.json"))
     p.write_text("{}")

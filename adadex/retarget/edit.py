@@ -156,24 +156,27 @@ def transform_reference(ref: RobotReference, dxy: np.ndarray, yaw: float) -> Rob
 
 
 
-def load_edit(spec) -> tuple[ReferenceEdit, int]:
-    """(ReferenceEdit, steps spent finding it) from a dict of ReferenceEdit fields (0 steps) or a path to
-    an edit search's metrics.json / edit.json (its "edit" entry; steps = its "total_steps", 0 if absent)."""
+def load_edit(spec) -> tuple[ReferenceEdit, dict]:
+    """(ReferenceEdit, provenance) from a dict of ReferenceEdit fields or a path to an edit search's
+    metrics.json / edit.json (its "edit" entry). provenance: {"steps": the search's total_steps (0 for a
+    dict), "first_success_step": the search's first success (None if unknown)}."""
     import json
     from pathlib import Path
 
+    info = {"steps": 0, "first_success_step": None}
     if isinstance(spec, (str, Path)):
         path = Path(spec)
         if not path.exists():
             raise FileNotFoundError(f"reference edit {path} does not exist (run the edit search first: +exp=demo_edit_oc)")
         try:
             data = json.loads(path.read_text())
-            fields, steps = data["edit"], int(data.get("total_steps", 0))
+            fields = data["edit"]
+            info = {"steps": int(data.get("total_steps", 0)), "first_success_step": data.get("first_success_step")}
         except (ValueError, KeyError, TypeError) as e:
             raise ValueError(f"reference edit {path}: no readable 'edit' entry ({type(e).__name__})") from None
     else:
-        fields, steps = dict(spec), 0
+        fields = dict(spec)
     try:
-        return ReferenceEdit(**fields), steps
+        return ReferenceEdit(**fields), info
     except TypeError as e:
         raise ValueError(f"reference edit: {e}") from None

@@ -1,0 +1,178 @@
+"""The "Beyond the paper" table and curves: sample efficiency of each variant of results/<sweep>/ (default "beyond").
+
+Per run: steps to the first successful episode (training), steps to 80 % success and the final test
+success. Every simulated control step counts: a variant built on an edit search (`pretrain_steps` in its
+metrics) is charged the search's steps too, and its curve is shifted by them.
+
+Two 80 % measures, because the variants are evaluated differently while they learn:
+- "test": the edit search tests its current edit on held-out poses after every generation, so the first
+  step with test success >= 0.8 is known; PPO runs are tested once, at the end ("<= N" when that test
+  reached 0.8, "-" otherwise).
+- "train": the first curve row whose training episodes succeed >= 80 % (PPO: its stochastic policy;
+  the search: its sampled population, a lower bound on what its mean edit does).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pandas as pd
+
+from adadex.analysis import aggregate as agg
+
+SWEEP = "beyond"
+# display order and labels; anything else found in the sweep is listed after these
+LABELS = {
+    "ours_fixed": "ours (paper), fixed pose",
+    "ours": "ours (paper), curriculum",
+    "demo_edit": "edit search (CEM), fixed pose",
+    "demo_edit_oc": "edit search (CEM), object-centric, sigma = 1",
+    "residual_edit_oc": "edit search + residual PPO, object-centric, sigma = 1",
+}
+
+
+def _first_step(curve: pd.DataFrame | None, col: str, threshold: float, strict: bool = False) -> float:
+    if curve is None or col not in curve.columns:
+        return math.nan
+    v = pd.to_numeric(curve[col], errors="coerce")
+    hit = curve["step"][(v > threshold) if strict else (v >= threshold)]
+    return float(hit.iloc[0]) if len(hit) else math.nan
+
+
+def run_table(results: agg.Results, sweep: str = SWEEP) -> pd.DataFrame:
+    """One row per ok run of `sweep`: exp, env, seed, steps (incl. pretrain), first success, 80 % steps, test."""
+    import json
+
+    rows = []
+    ok = results.ok
+    for r in ok[ok["sweep"] == sweep].itertuples():
+        run_dir = results.root / r.run_dir
+        m = json.loads((run_dir / "metrics.json").read_text())
+        pre = float(m.get("pretrain_steps") or 0)
+        curve = agg.load_curve(run_dir)
+        first = m.get("first_success_step")  # the edit search records it exactly
+        first = float(first) if first is not None else _first_step(curve, "success_rate", 0.0, strict=True) + pre
+        if m.get("pretrain_first_success_step") is not None:  # the search this run builds on succeeded first
+            first = min(float(m["pretrain_first_success_step"]), first) if not math.isnan(first) else float(m["pretrain_first_success_step"])
+        test80 = m.get("steps_to_test_80")
+        if test80 is not None:
+            test80_text = f"{(float(test80) + pre) / 1e3:.0f}k"
+        elif m.get("test_success_rate") is not None and float(m["test_success_rate"]) >= 0.8:
+            test80_text = f"<= {(float(m['total_steps']) + pre) / 1e3:.0f}k"
+        else:
+            test80_text = "-"
+        train80 = _first_step(curve, "success_rate", 0.8) + pre
+        rows.append({
+            "exp": r.exp, "env": r.env, "seed": int(r.seed), "budget": r.budget,
+            "total_steps": float(m["total_steps"]) + pre, "pretrain_steps": pre,
+            "first_success_step": first, "steps_to_80_test": test80_text, "steps_to_80_train": train80,
+            "test_success_rate": float(m["test_success_rate"]), "test_sigma": m.get("test_sigma", m.get("eval_sigma")),
+            "test_episodes": int(m.get("test_episodes", 0)),
+        })
+    return pd.DataFrame(rows)
+
+
+def _order(exps) -> list[str]:
+    known = [e for e in LABELS if e in set(exps)]
+    return known + sorted(set(exps) - set(known))
+
+
+def _k(x: float) -> str:
+    return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x / 1e3:.0f}k"
+
+
+def table_md(runs: pd.DataFrame) -> str:
+    """Markdown: per env and variant, seeds, median steps to first success / 80 %, test success mean +- std."""
+    if runs.empty:
+        return "_No runs in the beyond-the-paper sweep yet (`python run.py -m +sweep=beyond budget=search`)._\n"
+    head = ["env", "variant", "seeds", "steps used", "first success (median)", "80 % test (per seed)",
+            "80 % train (median)", "test success", "test sigma"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for env in sorted(runs["env"].unique()):
+        sub = runs[runs["env"] == env]
+        for exp in _order(sub["exp"].unique()):
+            g = sub[sub["exp"] == exp].sort_values("seed")
+            s = g["test_success_rate"]
+            std = f" +- {100 * s.std(ddof=1):.0f}" if len(s) > 1 else ""
+            firsts = g["first_success_step"]
+            n_first = int(firsts.notna().sum())
+            first = _k(float(firsts.median())) if n_first else "-"
+            if 0 < n_first < len(g):
+                first += f" ({n_first}/{len(g)} seeds)"
+            tr = g["steps_to_80_train"]
+            train = _k(float(tr.median())) if tr.notna().all() else (f"{_k(float(tr.median()))} ({int(tr.notna().sum())}/{len(g)})"
+                                                                     if tr.notna().any() else "-")
+            lines.append("| " + " | ".join([
+                env, LABELS.get(exp, exp), str(len(g)), _k(float(g["total_steps"].median())), first,
+                ", ".join(g["steps_to_80_test"]), train, f"{100 * s.mean():.0f}{std} %", str(g["test_sigma"].iloc[0]),
+            ]) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def curves_figure(results: agg.Results, runs: pd.DataFrame, out: Path, name: str = "beyond_curves.png") -> Path | None:
+    """Success vs environment steps, one panel per env: training success of every variant (mean over seeds,
+    seeds thin) and the edit search's held-out test success (dashed)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if runs.empty:
+        return None
+    envs = sorted(runs["env"].unique())
+    fig, axes = plt.subplots(1, len(envs), figsize=(5.2 * len(envs), 3.6), squeeze=False)
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    ok = results.ok
+    for ax, env in zip(axes[0], envs):
+        sub = ok[(ok["sweep"] == SWEEP) & (ok["env"] == env)]
+        for i, exp in enumerate(_order(sub["exp"].unique())):
+            c = colors[i % len(colors)]
+            for j, r in enumerate(sub[sub["exp"] == exp].itertuples()):
+                run_dir = results.root / r.run_dir
+                curve = agg.load_curve(run_dir)
+                if curve is None:
+                    continue
+                pre = float(runs[(runs["exp"] == exp) & (runs["env"] == env) & (runs["seed"] == r.seed)]["pretrain_steps"].iloc[0])
+                x = (curve["step"] + pre) / 1e3
+                y = pd.to_numeric(curve["success_rate"], errors="coerce").rolling(3, min_periods=1).mean()
+                ax.plot(x, y, color=c, lw=1.0, alpha=0.8, label=LABELS.get(exp, exp) + " (train)" if j == 0 else None)
+                if "test_success_rate" in curve.columns:
+                    ax.plot(x, pd.to_numeric(curve["test_success_rate"], errors="coerce"), color=c, lw=0.8, ls="--",
+                            alpha=0.7, label=LABELS.get(exp, exp) + " (held-out test)" if j == 0 else None)
+        ax.set_title(env)
+        ax.set_xlabel("environment steps (thousands, every simulated control step)")
+        ax.set_ylabel("success rate")
+        ax.set_ylim(-0.03, 1.03)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6.5, loc="center right")
+    fig.tight_layout()
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / name
+    fig.savefig(path, dpi=110, metadata={"Software": None})
+    plt.close(fig)
+    return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m adadex.analysis.beyond", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--results", default="results")
+    ap.add_argument("--out", default="paper_tables/generated", help="folder for beyond_paper.md and figures/")
+    a = ap.parse_args(argv)
+    results = agg.load_results(a.results)
+    runs = run_table(results)
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    md = table_md(runs)
+    (out / "beyond_paper.md").write_text(md, encoding="utf-8")
+    fig = curves_figure(results, runs, out / "figures")
+    print(md)
+    if fig is not None:
+        print(f"figure: {fig}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
