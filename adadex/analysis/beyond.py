@@ -154,6 +154,42 @@ def curves_figure(results: agg.Results, runs: pd.DataFrame, out: Path, name: str
     return path
 
 
+def diagnosis_figure(results: agg.Results, out: Path, name: str = "beyond_diagnosis_ours.png") -> Path | None:
+    """The paper's method at the CPU budget, every run of exp ours / ours_fixed in any sweep: training
+    success, demo progress and contact rate vs steps (why it does not succeed within the budget)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ok = results.ok
+    sel = ok[ok["exp"].isin(["ours", "ours_fixed"])]
+    if sel.empty:
+        return None
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.4))
+    for r in sel.itertuples():
+        curve = agg.load_curve(results.root / r.run_dir)
+        if curve is None:
+            continue
+        label = f"{r.exp} {r.env} seed {r.seed} ({r.sweep}, {r.budget})"
+        for ax, col in zip(axes, ("success_rate", "demo_progress", "contact_rate")):
+            if col in curve.columns:
+                y = pd.to_numeric(curve[col], errors="coerce").rolling(10, min_periods=1).mean()
+                ax.plot(curve["step"] / 1e3, y, lw=1.0, label=label)
+    for ax, title in zip(axes, ("training success rate", "demo progress (best k / T)", "contact rate (thumb + 2 fingers)")):
+        ax.set_title(title)
+        ax.set_xlabel("environment steps (thousands)")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylim(-0.03, 1.03)
+    axes[-1].legend(fontsize=6.5)
+    fig.tight_layout()
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / name
+    fig.savefig(path, dpi=110, metadata={"Software": None})
+    plt.close(fig)
+    return path
+
+
 def main(argv: list[str] | None = None) -> int:
     import argparse
 
@@ -167,10 +203,11 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     md = table_md(runs)
     (out / "beyond_paper.md").write_text(md, encoding="utf-8")
-    fig = curves_figure(results, runs, out / "figures")
+    figs = [curves_figure(results, runs, out / "figures"), diagnosis_figure(results, out / "figures")]
     print(md)
-    if fig is not None:
-        print(f"figure: {fig}")
+    for fig in figs:
+        if fig is not None:
+            print(f"figure: {fig}")
     return 0
 
 
