@@ -257,7 +257,7 @@ def test_deterministic(tmp_path):
     run_build(res, out)
     second = {p.relative_to(out): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()}
     assert first.keys() == second.keys() and all(first[k] == second[k] for k in first)
-    assert sum(1 for k in first if str(k).endswith(".png")) == 7
+    assert sum(1 for k in first if str(k).endswith(".png")) == 8  # 7 paper figures + the diagnosis of `ours`
 
 
 def test_tensorboard_fallback(tmp_path):
@@ -297,3 +297,37 @@ def test_quick_markdown_only(tmp_path, capsys):
     printed = capsys.readouterr().out
     assert "sugar_pose2" in printed and "50.0 ± – (1)" in printed and "98.61" in printed
     assert {p.suffix for p in out.rglob("*") if p.is_file()} == {".md"}
+
+
+def test_beyond_table_charges_pretrain_steps(tmp_path):
+    """The beyond-the-paper table: exact first success / 80 % steps of the search, pretrain steps charged to
+    the residual variant, PPO's test-only 80 % as an upper bound."""
+    import json
+
+    from adadex.analysis import beyond
+
+    res = tmp_path / "results"
+    d = res / "beyond" / "demo_edit_oc" / "mustard_pose1" / "seed_0"
+    d.mkdir(parents=True)
+    rows = pd.DataFrame(dict(step=[4000, 8000, 12000], success_rate=[0.1, 0.5, 0.9], sigma=[1.0] * 3,
+                             demo_progress=[""] * 3, contact_rate=[""] * 3, test_success_rate=[0.3, 0.8, 0.9]))
+    rows.to_csv(d / "curve.csv", index=False)
+    base = dict(env="mustard_pose1", seed=0, test_episodes=20, wall_clock_s=1.0, git_commit="x", machine="m",
+                versions={}, config_hash="h", sweep="beyond", status="ok")
+    (d / "metrics.json").write_text(json.dumps(dict(base, exp="demo_edit_oc", budget="search", total_steps=12000,
+                                                    test_success_rate=0.85, first_success_step=1500,
+                                                    steps_to_test_80=8000, eval_sigma=1.0, algo="edit_search")))
+    d2 = write_run(res, "beyond", "residual_edit_oc", "mustard_pose1", 0, 0.9, budget="residual", steps=6000)
+    m = json.loads((d2 / "metrics.json").read_text())
+    m.update(pretrain_steps=12000, pretrain_first_success_step=1500, test_sigma=1.0)
+    (d2 / "metrics.json").write_text(json.dumps(m))
+    write_run(res, "beyond", "ours_fixed", "mustard_pose1", 0, 0.0, steps=5000)
+    runs = beyond.run_table(agg.load_results(res)).set_index("exp")
+    assert runs.loc["demo_edit_oc", "first_success_step"] == 1500
+    assert runs.loc["demo_edit_oc", "steps_to_80_test"] == "8k" and runs.loc["demo_edit_oc", "steps_to_80_train"] == 12000
+    assert runs.loc["residual_edit_oc", "total_steps"] == 18000 and runs.loc["residual_edit_oc", "first_success_step"] == 1500
+    assert runs.loc["residual_edit_oc", "steps_to_80_test"] == "<= 18k"
+    assert runs.loc["ours_fixed", "steps_to_80_test"] == "-"
+    md = beyond.table_md(runs.reset_index())
+    assert "edit search (CEM), object-centric" in md and "85 %" in md
+    assert beyond.curves_figure(agg.load_results(res), runs.reset_index(), tmp_path / "fig").is_file()

@@ -370,6 +370,11 @@ def build(results_dir: str | Path, out_dir: str | Path, quick: bool = False, str
     out.add("summary.md", summary_md(summ), "every cell (sweep, exp, env, budget) with the paper's value", n_runs)
     if not quick:
         out.add("summary.csv", summ.to_csv(index=False, float_format="%.4f", lineterminator="\n"), "every cell, machine-readable", n_runs)
+    from adadex.analysis import beyond
+
+    beyond_runs = beyond.run_table(results)
+    out.add("beyond_paper.md", beyond.table_md(beyond_runs), "Beyond the paper: sample efficiency of the new variants",
+            len(beyond_runs))
     out_dir.mkdir(parents=True, exist_ok=True)
     _clean(out_dir)
     figs: list[tuple[str, str, int]] = []
@@ -377,6 +382,12 @@ def build(results_dir: str | Path, out_dir: str | Path, quick: bool = False, str
         from adadex.analysis import figures
 
         figs = figures.all_figures(results, cells, out_dir, issues["Notes"])
+        for path, what in ((beyond.curves_figure(results, beyond_runs, out_dir / figures.FIG_DIR),
+                            "Beyond the paper: success vs steps, new variants beside ours"),
+                           (beyond.diagnosis_figure(results, out_dir / figures.FIG_DIR),
+                            "Diagnosis: ours at the CPU budget (success, demo progress, contact rate)")):
+            if path is not None:
+                figs.append((path.relative_to(out_dir).as_posix(), what, len(beyond_runs)))
     args_line = args_line or f"python -m adadex.analysis.tables --results {results_dir} --out {out_dir}" + (" --quick" if quick else "")
     out.files["README.md"] = _readme(args_line, results, out, figs, issues)
     for rel, text in sorted(out.files.items()):
