@@ -13,7 +13,7 @@ import torch
 
 from adadex.envs import make_env, reference_schedule
 from adadex.envs.agent import HAND_DELTA
-from adadex.envs.grasp_env import pose_in_frame, relative_state
+from adadex.envs.grasp_env import pose_in_frame, relative_state, relative_state_np1
 from adadex.robot import ACTUATED_JOINTS, REFERENCE_JOINTS
 
 STEPS = 55
@@ -106,6 +106,24 @@ def test_state_dict_obs_matches_flat(envs):
     assert [k for k in d["extra"]] == ["hand_pose", "tip_poses", "obj_pose", "obj_vel", "tip_to_obj", "contacts", "obj_lift", "progress"]
 
 
+def test_obs_sees_targets_set_outside_step(envs):
+    """The flat observation carries the drive targets read in the fetch; targets set after it
+    (set_actuated_targets, reset) must still be the ones observed, as on the plain path."""
+    fast = envs[0][True]
+    fast.reset(seed=2)
+    u = fast.unwrapped
+    fast.step(np.zeros(13, np.float32))
+    new = u.agent.actuated_targets() + 0.01
+    u.set_actuated_targets(new)
+    obs = u._flat_state_obs()
+    assert torch.equal(obs[:, 34:47], u.agent.actuated_targets())
+    obs2, *_ = fast.step(np.zeros(13, np.float32))
+    assert torch.equal(obs2[:, 34:47], u.agent.actuated_targets())
+    info = u.get_info()
+    assert info["obj_init_pose"].data_ptr() != u.obj_init_pose.data_ptr()  # a copy, as on the plain path
+    assert info["elapsed_steps"].data_ptr() != u._elapsed_steps.data_ptr()
+
+
 def test_nan_action_rejected_on_cpu_like_maniskill(envs):
     for e in envs[0].values():
         e.reset(seed=0)
@@ -138,5 +156,7 @@ def test_pose_math_matches_maniskill_pose():
     n_out = relative_state(bodies.numpy(), vel.numpy())
     for a, b in zip(t_out, n_out):
         assert torch.allclose(a, torch.from_numpy(np.ascontiguousarray(b)), atol=1e-5)
+    for a, b in zip(n_out, relative_state_np1(bodies.numpy()[0], vel.numpy()[0])):
+        assert np.allclose(a[0], b, atol=1e-6)
     assert torch.allclose(t_out[0], pose_in_frame(bodies[:, 6], bodies[:, :6]), atol=1e-6)
     assert torch.allclose(t_out[1], pose_in_frame(bodies[:, 7], bodies[:, :7]), atol=1e-6)

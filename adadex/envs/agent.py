@@ -309,6 +309,16 @@ class XArm7AbilityFixed(BaseAgent):
         """[..., 17] REFERENCE_JOINTS order -> [..., 17] SAPIEN active-joint order."""
         return qpos17[..., self.reference_to_sapien]
 
+    def numpy_targets(self) -> tuple[np.ndarray, tuple[torch.Tensor, torch.Tensor]]:
+        """([1, 13] float32 numpy copy-free view of the current targets where possible, (arm, hand)
+        target tensors it was read from) for the CPU fast path (one sub-env, CPU tensors)."""
+        c = self.controller.controllers
+        arm_t, hand_t = c["arm"]._target_qpos, c["hand"]._target_qpos
+        prev = self._np13
+        if prev is not None and arm_t is prev[1] and hand_t is prev[2]:
+            return prev[0], (arm_t, hand_t)
+        return np.concatenate([arm_t.numpy(), hand_t.numpy()], -1), (arm_t, hand_t)
+
     def actuated_targets(self) -> torch.Tensor:
         """[B, 13] current accumulated drive targets (ACTUATED_JOINTS order)."""
         c = self.controller.controllers

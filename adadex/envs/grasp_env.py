@@ -153,6 +153,20 @@ def relative_state(bodies, obj_vel):
     return rel[:, 0, :6], rel[:, 1], vel_base
 
 
+def relative_state_np1(poses: np.ndarray, vel: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """relative_state for one sub-env in numpy with fewer ops (the CPU fast path): poses [8,7],
+    vel [6] float32 -> (rel_obj [6,7], rel_base [7,7], vel_base [6]); same maths, same tables."""
+    frames = poses[6:8]  # object, arm base
+    q = frames[:, 3:]
+    rot = ((q[:, :, None] * q[:, None, :]).reshape(2, 16) @ _table("rot", q)).reshape(2, 3, 3)
+    left = (q @ _table("conj_left", q)).reshape(2, 4, 4)
+    x = poses[:7]
+    pos = (x[None, :, :3] - frames[:, None, :3]) @ rot  # [2,7,3]
+    quat = x[:, 3:] @ left  # [2,7,4]
+    rel = np.concatenate([pos, quat], -1)
+    return rel[0, :6], rel[1], (vel.reshape(2, 3) @ rot[1]).reshape(6)
+
+
 def pose_in_frame(frame: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:
     """frame [B,7], pose [B,7] or [B,K,7] (world, pos + wxyz) -> pose expressed in frame."""
     flat = pose.ndim == 2
@@ -163,16 +177,37 @@ def pose_in_frame(frame: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:
     return out[:, 0] if flat else out
 
 
+# CPU fast fetch: one float32 buffer per step; every tensor handed out is a torch.from_numpy view of
+# a slice of it (a numpy slice + from_numpy costs a third of a torch slice). Offsets of its parts:
+_CPU_LAYOUT = (("qpos", 17), ("qvel", 17), ("target", 13), ("extra", 77), ("rel_obj", 42), ("bodies", 56),
+               ("obj_vel", 6), ("force", 5), ("rel_base", 49), ("vel_base", 6), ("obj_init_pose", 7),
+               ("tip_dist_pregrasp", 1), ("sparse_reward", 1))
+_CPU_OFF: dict[str, tuple[int, int]] = {}
+_o = 0
+for _k, _n in _CPU_LAYOUT:
+    _CPU_OFF[_k] = (_o, _o + _n)
+    _o += _n
+_CPU_LEN = _o
+_CPU_SHAPES = {"bodies": (1, 8, 7), "rel_obj": (1, 6, 7), "rel_base": (1, 7, 7)}
+
+
 class _CpuState(dict):
-    """The CPU fast fetch: the less used entries are views made on first access."""
+    """The CPU fast fetch: entries are views of the step's buffer, made on first access."""
 
     def __missing__(self, key):
-        qq, rest = self["qq"], self["rest"]
-        self.update(
-            qpos=qq[:, :17], qvel=qq[:, 17:], bodies=rest[:, :56].view(1, 8, 7), obj_vel=rest[:, 56:62],
-            force=rest[:, 62:67], rel_base=rest[:, 67:116].view(1, 7, 7), vel_base=rest[:, 116:122],
-        )
-        return dict.__getitem__(self, key)
+        if key == "qq":
+            a, b = 0, 34
+        elif key in _CPU_OFF:
+            a, b = _CPU_OFF[key]
+        else:
+            raise KeyError(key)
+        x = dict.__getitem__(self, "buf")[:, a:b]
+        x = torch.from_numpy(x.reshape(_CPU_SHAPES[key]) if key in _CPU_SHAPES else x)
+        self[key] = x
+        return x
+
+    def __contains__(self, key) -> bool:
+        return dict.__contains__(self, key) or key in _CPU_OFF or key == "qq"
 
 
 class NonFiniteStateError(RuntimeError):
@@ -446,7 +481,12 @@ class AdaDexGraspEnv(BaseEnv):
             self._cpu_pose_is_entity = [x is self.obj for x in self._body_structs]
             self._cpu_art = robot._objs[0]
             self._cpu_obj_body = self.obj._bodies[0]
-            self._cpu_perm = self._sapien_to_reference.cpu().numpy()
+            perm = self._sapien_to_reference.cpu().numpy()
+            self._cpu_perm2 = np.concatenate([perm, perm + len(perm)])  # over get_qpos | get_qvel
+            r = self.reference
+            self._pregrasp_tips_np = np.asarray(r.fingertip_rel_obj[r.pregrasp_index, :, :3], dtype=np.float32)
+            self._cpu_const = dict(contact=np.float32(self.contact_force_threshold), lift=np.float32(self.success_lift),
+                                   horizon=np.float32(self.horizon), false=np.zeros(1, bool))
             self._cpu_link_index = {lk._bodies[0]: i for i, lk in enumerate(links)}
         self._fast_step_ok = self.fast and all(
             getattr(type(self), h) is getattr(BaseEnv, h) for h in ("_before_simulation_step", "_after_simulation_step")
@@ -487,45 +527,51 @@ class AdaDexGraspEnv(BaseEnv):
         )
 
     def _fetch_state_cpu(self) -> dict[str, Any]:
-        """CPU, one sub-env: all PhysX reads, the frame changes, info and the extra observation in
-        numpy (its per-op cost is a fraction of torch's), then one torch.from_numpy per dtype.
+        """CPU, one sub-env: all PhysX reads, the frame changes, info, the flat observation and the
+        sparse reward in numpy (its per-op cost is a fraction of torch's), written into one fresh
+        float32 buffer (layout _CPU_LAYOUT) and one bool buffer; every tensor handed out views them.
         A non-finite state falls back to the torch path (nan_to_num, NaN policy) on the same numbers."""
-        art, perm = self._cpu_art, self._cpu_perm
+        art, k = self._cpu_art, self._cpu_const
         poses = np.array(
             [(src.pose if is_entity else src.entity_pose).__getstate__()  # (x, y, z, qw, qx, qy, qz)
              for src, is_entity in zip(self._cpu_pose_src, self._cpu_pose_is_entity)],
             dtype=np.float32,
-        )[None]  # [1, 8, 7]
+        )  # [8, 7]
         body = self._cpu_obj_body
-        vel = np.concatenate([body.linear_velocity, body.angular_velocity]).astype(np.float32)[None]
-        qpos, qvel = art.get_qpos()[perm], art.get_qvel()[perm]
+        vel = np.concatenate([body.linear_velocity, body.angular_velocity]).astype(np.float32)
+        qq = np.concatenate([art.get_qpos(), art.get_qvel()])[self._cpu_perm2]  # qpos | qvel, REFERENCE order
         force = self._cpu_finger_forces()
-        finite = bool(np.isfinite(qpos).all() and np.isfinite(poses[0, 6]).all() and np.abs(qvel).max() < QVEL_GUARD)
-        rel_obj, rel_base, vel_base = relative_state(poses, vel)
-        lift = poses[0, 6, 2:3] - self.obj_init_pose.numpy()[0, 2:3]
-        contacts = force > np.float32(self.contact_force_threshold)
-        success = lift >= np.float32(self.success_lift)
-        rb = rel_base[0]
-        progress = np.float32(self._elapsed_steps.numpy()[0]) / np.float32(self.horizon)
-        buf = np.concatenate([  # [qpos qvel | extra obs (77, _get_obs_extra's order) | rel_obj 42 | rest]
-            qpos, qvel,
-            rb[self._HAND_TIPS_OBJ].reshape(49), vel_base[0], (rb[:5, :3] - rb[6:7, :3]).reshape(15),
-            contacts.astype(np.float32), lift, np.full(1, progress, np.float32),
-            rel_obj.reshape(42), poses.reshape(56), vel[0], force, rel_base.reshape(49), vel_base[0],
-            success.astype(np.float32),  # the sparse reward (success - fail; fail is False here)
-        ]).astype(np.float32, copy=False)  # fresh each step: the returned tensors view it
-        t = torch.from_numpy(buf)[None]
-        qq, extra, ro, rest = t.split((34, 77, 42, 123), -1)
-        st = _CpuState(qq=qq, rest=rest, extra_flat=extra, rel_obj=ro.view(1, 6, 7), finite=finite)
+        finite = bool(np.isfinite(qq[:17]).all() and np.isfinite(poses[6]).all() and np.abs(qq[17:]).max() < QVEL_GUARD)
+        target, target_src = self.agent.numpy_targets()
+        rel_obj, rb, vel_base = relative_state_np1(poses, vel)
+        init = self.obj_init_pose.numpy()[0]
+        lift = poses[6, 2:3] - init[2:3]
+        contacts = force > k["contact"]
+        success = lift >= k["lift"]
+        elapsed = self._elapsed_steps.numpy().copy()
+        tips = rel_obj[:5, :3] - self._pregrasp_tips_np
+        buf = np.concatenate([  # _CPU_LAYOUT; the first 124: the flat state observation
+            qq, target[0], rb[self._HAND_TIPS_OBJ].reshape(49), vel_base, (rb[:5, :3] - rb[6, :3]).reshape(15),
+            contacts, lift, elapsed.astype(np.float32) / k["horizon"],
+            rel_obj.reshape(42), poses.reshape(56), vel, force, rb.reshape(49), vel_base,
+            init, np.sqrt((tips * tips).sum(-1)).sum(keepdims=True),
+            success,  # the sparse reward (success - fail; fail is False here)
+        ], dtype=np.float32)[None]  # fresh each step: the returned tensors view it
+        st = _CpuState(buf=buf, finite=finite)
         if finite:
-            flags = torch.from_numpy(np.concatenate([success, np.zeros(1, bool), contacts]))[None]
-            st["sparse_reward"] = rest[:, 122]
-            st["info"] = dict(
-                success=flags[:, 0], fail=flags[:, 1], obj_lift=extra[:, 75], contacts=flags[:, 2:],
-                tip_rel_obj=st["rel_obj"][:, :5], palm_rel_obj=st["rel_obj"][:, 5], obj_pose=rest[:, 42:49],
+            fn = torch.from_numpy
+            # success, fail, terminated (= success | fail), truncated, contacts[5]: separate views, no aliasing
+            flags = np.concatenate([success, k["false"], success, k["false"], contacts])[None]
+            ro = buf[:, 124:166].reshape(1, 6, 7)
+            st.update(
+                obs=fn(buf[:, :124]), target_src=target_src, sparse_reward=fn(buf[:, 296]),
+                terminated=fn(flags[:, 2]), truncated=fn(flags[:, 3]),
             )
-        else:
-            st.pop("extra_flat")
+            st["info"] = dict(
+                success=fn(flags[:, 0]), fail=fn(flags[:, 1]), obj_lift=fn(buf[:, 122]), contacts=fn(flags[:, 4:]),
+                tip_rel_obj=fn(ro[:, :5]), palm_rel_obj=fn(ro[:, 5]), obj_pose=fn(buf[:, 208:215]),
+                obj_init_pose=fn(buf[:, 288:295]), elapsed_steps=fn(elapsed), tip_dist_pregrasp=fn(buf[:, 295]),
+            )
         return st
 
     _HAND_TIPS_OBJ = np.array([5, 0, 1, 2, 3, 4, 6])  # rel_base rows in obs order: hand, 5 tips, object
@@ -560,10 +606,14 @@ class AdaDexGraspEnv(BaseEnv):
     def _flat_state_obs(self) -> torch.Tensor | None:
         """[1, 124] flattened state observation straight from the CPU fast fetch (None elsewhere)."""
         st = self._fetch_state()
-        extra = st.get("extra_flat")
-        if extra is None:
+        obs = st.get("obs")
+        if obs is None:
             return None
-        return torch.cat([st["qq"], self.agent.actuated_targets(), extra], -1)
+        c = self.agent.controller.controllers
+        src = st["target_src"]
+        if src[0] is not c["arm"]._target_qpos or src[1] is not c["hand"]._target_qpos:  # targets set since
+            return torch.cat([obs[:, :34], self.agent.actuated_targets(), obs[:, 47:]], -1)
+        return obs
 
     def _get_obs_state_dict(self, info: dict):
         flat = self._flat_state_obs()
@@ -661,9 +711,7 @@ class AdaDexGraspEnv(BaseEnv):
         self._state_cache = None
         st = self._fetch_state()
         if "info" in st:  # CPU fast path, finite state: computed in the fetch
-            info = dict(st["info"], obj_init_pose=self.obj_init_pose.clone(), elapsed_steps=self._elapsed_steps.clone())
-            info["tip_dist_pregrasp"] = self._tip_dist_pregrasp(info["tip_rel_obj"])
-            return info
+            return dict(st["info"])
         bodies = st["bodies"]
         obj_pose = bodies[:, 6]
         bad = self._check_finite(obj_pose, st["qpos"], st["finite"], st["qvel"])
@@ -783,13 +831,18 @@ class AdaDexGraspEnv(BaseEnv):
             reward = self.get_reward(obs=obs, action=action, info=info)
             if self._obs_mode == "state":
                 obs = torch.cat([*obs["agent"].values(), *obs["extra"].values()], -1)
-        terminated = torch.logical_or(info["success"], info["fail"])
+        st = self._state_cache
+        if flat is not None and st is not None and info.get("success") is st["info"]["success"]:
+            terminated, truncated = st["terminated"], st["truncated"]  # CPU fast path: success | False, False
+        else:
+            terminated = torch.logical_or(info["success"], info["fail"])
+            truncated = torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
         self._last_obs = obs
-        return obs, reward, terminated, torch.zeros(self.num_envs, dtype=torch.bool, device=self.device), info
+        return obs, reward, terminated, truncated, info
 
     def compute_sparse_reward(self, obs: Any, action: torch.Tensor, info: dict):
         st = self._state_cache
-        if st is not None and "sparse_reward" in st and info.get("success") is st["info"]["success"]:
+        if st is not None and "info" in st and info.get("success") is st["info"]["success"]:
             return st["sparse_reward"]  # CPU fast path: success - fail, computed in the fetch
         return super().compute_sparse_reward(obs=obs, action=action, info=info)
 
