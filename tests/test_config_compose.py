@@ -48,10 +48,11 @@ def test_compose_exp(hydra_ctx, exp):
     cfg = compose("config", overrides=[f"+exp={exp}"])
     assert cfg.exp_name == exp
     validate(cfg)
-    if exp.startswith("ablation"):
+    if exp.startswith("ablation") or exp == "demo_edit":
         assert cfg.curriculum.mode == "fixed" and cfg.eval.sigma == 0.0
     else:
         assert cfg.eval.sigma == 1.0
+    assert cfg.algo.name == ("edit_search" if exp.startswith("demo_edit") else "ppo")
     if exp.startswith("vividex"):
         assert cfg.reward.kind == "mapping"
     if exp.startswith("zeta_"):
@@ -74,9 +75,10 @@ def _expand(value: str) -> list[str]:
 def test_compose_sweep(hydra_ctx, sweep):
     cfg = compose("config", overrides=[f"+sweep={sweep}"], return_hydra_config=True)
     params = OmegaConf.to_container(cfg.hydra.sweeper.params)
-    assert cfg.sweep_name == sweep
+    assert cfg.sweep_name == ("beyond" if sweep == "beyond_envs" else sweep)  # both fill results/beyond/
     grid = {k: _expand(v) for k, v in params.items()}
-    expected = {"main_table": 120, "ablation_table": 160, "curriculum_figure": 60, "skills": 15}[sweep]
+    expected = {"main_table": 120, "ablation_table": 160, "curriculum_figure": 60, "skills": 15, "beyond": 12,
+                "beyond_envs": 6}[sweep]
     assert len(list(itertools.product(*grid.values()))) == expected
     # every (exp, env) cell composes and validates (seeds do not change composition)
     for exp, env in itertools.product(grid["+exp"], grid["env"]):
@@ -89,7 +91,9 @@ def test_compose_sweep(hydra_ctx, sweep):
 
 def test_validate_ranges(hydra_ctx):
     for bad in (["curriculum.zeta=1.0"], ["curriculum.zeta=0"], ["eval.sigma=2"], ["algo.gamma=1.5"],
-                ["budget.total_steps=0"], ["resume=maybe"], ["curriculum.mode=sometimes"], ["env.task=nope"]):
+                ["budget.total_steps=0"], ["resume=maybe"], ["curriculum.mode=sometimes"], ["env.task=nope"],
+                ["algo.name=sac"], ["+exp=demo_edit", "search.elites=99"], ["+exp=demo_edit", "search.lower=[0,0]"],
+                ["+exp=demo_edit_oc", "search.episodes_per_candidate=0"], ["+exp=demo_edit", "search.init_mean=[0]"]):
         cfg = compose("config", overrides=bad)
         with pytest.raises(ConfigError) as e:
             validate(cfg)
