@@ -2,6 +2,7 @@
 
 Prints one JSON line: {"bench": "train", "frames_per_s", "env_only_frames_per_s", "ratio", ...}.
     python benchmarks/bench_train.py [--steps 2048] [--env sugar_pose2] [--parallel] [--num-envs 2] [--sim cpu]
+        [--override algo.num_minibatches=4 ...]   (extra Hydra overrides; reported in "overrides")
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ def main() -> None:
     ap.add_argument("--sim", default="cpu")
     ap.add_argument("--num-envs", type=int, default=None)
     ap.add_argument("--parallel", action="store_true")
+    ap.add_argument("--override", nargs="*", default=[], help="extra Hydra overrides (what-if runs, e.g. algo.num_minibatches=4)")
     args = ap.parse_args()
 
     import logging
@@ -54,6 +56,7 @@ def main() -> None:
         overrides.append(f"sim.num_envs={args.num_envs}")
     if args.parallel:
         overrides.append("sim.parallel=true")
+    overrides += list(args.override)
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
         cfg = compose("config", overrides=overrides)
     device = learner_device(cfg)
@@ -88,7 +91,8 @@ def main() -> None:
         "frames": res.total_steps, "frames_per_batch": tr.frames_per_batch,
         "frames_per_s": res.total_steps / wall, "collect_frames_per_s": res.env_frames_per_s,
         "env_only_frames_per_s": env_fps, "ratio": (res.total_steps / wall) / env_fps,
-        "torch_threads": torch.get_num_threads(), "loadavg_1m": os.getloadavg()[0],
+        "torch_threads": torch.get_num_threads(), "loadavg_1m": round(os.getloadavg()[0], 2),
+        "epochs": int(cfg.algo.epochs), "num_minibatches": int(cfg.algo.num_minibatches), "overrides": list(args.override),
     }
     print(json.dumps(out), flush=True)
 

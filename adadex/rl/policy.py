@@ -75,8 +75,12 @@ class FastCollectPolicy(TensorDictModuleBase):
 
     Same network, same `TanhNormal(loc, scale, low, high)`, same `rsample_and_log_prob` draw from the
     global RNG, so the keys it writes ("loc", "scale", "action", "action_log_prob") are bit-identical
-    to `actor(td)` under `ExplorationType.RANDOM` (tests/test_rl_core.py). Any other exploration
+    to `actor(td)` under `ExplorationType.RANDOM` (tests/test_rl_fastpath.py). Any other exploration
     type (evaluation's DETERMINISTIC) is handed to the wrapped actor.
+
+    The TanhNormal is built once per batch shape and then re-pointed at each step's loc / scale with
+    TorchRL's own `TanhNormal.update` (the transforms depend only on low / high): constructing it
+    cost about 0.3 ms per step at batch 1.
     """
 
     def __init__(self, actor: ProbabilisticActor) -> None:
@@ -88,12 +92,21 @@ class FastCollectPolicy(TensorDictModuleBase):
         self.log_prob_key = prob.log_prob_key
         self.in_keys = ["observation"]
         self.out_keys = ["loc", "scale", "action", self.log_prob_key]
+        self._dist: TanhNormal | None = None
+
+    def _distribution(self, loc: torch.Tensor, scale: torch.Tensor) -> TanhNormal:
+        d = self._dist
+        if d is None or d.loc.shape != loc.shape or d.loc.dtype != loc.dtype or d.loc.device != loc.device:
+            d = self._dist = TanhNormal(loc, scale, **self.dist_kwargs)
+        else:
+            d.update(loc, scale)
+        return d
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         if exploration_type() not in (ExplorationType.RANDOM, None):
             return self.actor(tensordict)
         loc, scale = self.net(tensordict.get("observation"))
-        action, log_prob = TanhNormal(loc, scale, **self.dist_kwargs).rsample_and_log_prob()
+        action, log_prob = self._distribution(loc, scale).rsample_and_log_prob()
         tensordict.set("loc", loc)
         tensordict.set("scale", scale)
         tensordict.set("action", action)

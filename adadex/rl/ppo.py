@@ -91,7 +91,7 @@ class PPOTrainer:
         )  # functional=False: same maths, no per-call parameter swapping (to_module) on every forward
         self.loss.make_value_estimator(ValueEstimators.GAE, gamma=a.gamma, lmbda=a.lmbda)
         # foreach: one multi-tensor kernel per Adam op instead of a Python loop over the 16 parameters
-        self.optim = torch.optim.Adam(self.loss.parameters(), lr=a.lr, foreach=True)
+        self.optim = torch.optim.Adam(self.loss.parameters(), lr=a.lr, fused=True)
         self.global_step = 0
         self.iteration = 0
         self.curve: list[dict[str, Any]] = []
