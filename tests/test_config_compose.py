@@ -84,7 +84,7 @@ def test_compose_sweep(hydra_ctx, sweep):
     for exp, env in itertools.product(grid["+exp"], grid["env"]):
         job = compose("config", overrides=[f"+sweep={sweep}", f"+exp={exp}", f"env={env}", "seed=1"])
         validate(job)
-        assert job.sweep_name == sweep and job.exp_name == exp and job.env.name == env
+        assert job.sweep_name == cfg.sweep_name and job.exp_name == exp and job.env.name == env
     if sweep == "ablation_table":
         assert all(e.startswith("ablation") for e in grid["+exp"])
 
