@@ -19,7 +19,6 @@ from adadex.curriculum import MODES, CurriculumConfig
 from adadex.rewards.config import RewardConfig
 from adadex.rl.edit_search import EditSearchConf
 
-
 ALGOS = ("ppo", "edit_search")
 
 
