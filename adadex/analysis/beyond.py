@@ -73,6 +73,17 @@ def run_table(results: agg.Results, sweep: str = SWEEP) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def _save(fig, out: Path, name: str) -> Path:
+    """Deterministic PNG (the figures module's DPI / metadata) at out/name."""
+    from adadex.analysis.figures import DPI, SAVE_METADATA, plt
+
+    fig.tight_layout()
+    out.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out / name, dpi=DPI, metadata=SAVE_METADATA)
+    plt.close(fig)
+    return out / name
+
+
 def _order(exps) -> list[str]:
     known = [e for e in LABELS if e in set(exps)]
     return known + sorted(set(exps) - set(known))
@@ -113,10 +124,7 @@ def table_md(runs: pd.DataFrame) -> str:
 def curves_figure(results: agg.Results, runs: pd.DataFrame, out: Path, name: str = "beyond_curves.png") -> Path | None:
     """Success vs environment steps, one panel per env: training success of every variant (mean over seeds,
     seeds thin) and the edit search's held-out test success (dashed)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from adadex.analysis.figures import plt
 
     if runs.empty:
         return None
@@ -146,21 +154,13 @@ def curves_figure(results: agg.Results, runs: pd.DataFrame, out: Path, name: str
         ax.set_ylim(-0.03, 1.03)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=6.5, loc="center right")
-    fig.tight_layout()
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / name
-    fig.savefig(path, dpi=110, metadata={"Software": None})
-    plt.close(fig)
-    return path
+    return _save(fig, out, name)
 
 
 def diagnosis_figure(results: agg.Results, out: Path, name: str = "beyond_diagnosis_ours.png") -> Path | None:
     """The paper's method at the CPU budget, every run of exp ours / ours_fixed in any sweep: training
     success, demo progress and contact rate vs steps (why it does not succeed within the budget)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from adadex.analysis.figures import plt
 
     ok = results.ok
     sel = ok[ok["exp"].isin(["ours", "ours_fixed"])]
@@ -182,12 +182,7 @@ def diagnosis_figure(results: agg.Results, out: Path, name: str = "beyond_diagno
         ax.grid(alpha=0.3)
     axes[0].set_ylim(-0.03, 1.03)
     axes[-1].legend(fontsize=6.5)
-    fig.tight_layout()
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / name
-    fig.savefig(path, dpi=110, metadata={"Software": None})
-    plt.close(fig)
-    return path
+    return _save(fig, out, name)
 
 
 def main(argv: list[str] | None = None) -> int:
