@@ -151,6 +151,13 @@ def test_edit_search_then_residual_ppo(tmp_path):
     d = tmp_path / "results" / "beyond" / "demo_edit_oc" / ENV / "seed_0"
     rows = list(csv.DictReader((d / "curve.csv").open()))
     assert rows and int(rows[-1]["step"]) == m["total_steps"] and "test_success_rate" in rows[0]
+    assert m["horizon"] == 16 and m["control_freq"] == 20
+    # the retest utility re-runs the final test on held-out seeds and keeps the previous numbers
+    r = subprocess.run([sys.executable, "-m", "adadex.rl.edit_search", "retest", str(d)], cwd=ROOT, capture_output=True,
+                       text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    m_re = json.loads((d / "metrics.json").read_text())
+    assert m_re["retest"]["previous"]["test_success_rate"] == m["test_success_rate"] and m_re["test_episodes"] == 2
     r = _run(["+exp=residual_edit_oc", f"env={ENV}"], tmp_path)
     assert r.returncode == 0, r.stderr[-3000:]
     m2 = _check_result(tmp_path, "residual_edit_oc")

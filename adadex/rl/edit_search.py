@@ -29,6 +29,19 @@ if TYPE_CHECKING:  # the config schema (adadex.config) imports this module: heav
     from adadex.retarget.edit import ReferenceEdit
 
 PARAMS = ("approach", "lateral", "height", "squeeze", "extra_lift")
+# Reset seeds of the three kinds of episodes never meet: training rollouts use
+# 1e6 * (seed + 1) + (generation * population + candidate) * episodes_per_candidate + episode (< 1e6 per seed
+# for any budget below ~1e8 steps), the per-generation held-out test and the final test protocol their own bases.
+HELDOUT_SEED_BASE = 900_000_000
+FINAL_TEST_SEED_BASE = 950_000_000
+
+
+def heldout_seed(seed: int) -> int:
+    return HELDOUT_SEED_BASE + 1000 * int(seed)
+
+
+def final_test_seed(seed: int) -> int:
+    return FINAL_TEST_SEED_BASE + 1000 * int(seed)
 
 
 @dataclass
@@ -190,7 +203,7 @@ class EditSearch:
         st.mean = (a * elite.mean(0) + (1 - a) * mean).tolist()
         st.std = np.maximum(a * elite.std(0) + (1 - a) * std, c.min_std_fraction * width).tolist()
         st.generation += 1
-        test = self.test(np.asarray(st.mean), c.test_episodes, self.eval_sigma, seed=5_000_000 + self.seed * 1000)
+        test = self.test(np.asarray(st.mean), c.test_episodes, self.eval_sigma, seed=heldout_seed(self.seed))
         wall = time.time() - t0
         row = {
             "step": st.step, "success_rate": float(np.mean(successes)), "sigma": sigma,
@@ -272,7 +285,7 @@ def run_edit_search(cfg, run_dir: Path, env_kwargs: dict | None = None, config_h
         episodes = cfg.eval.episodes if cfg.eval.episodes is not None else cfg.budget.eval_episodes
         t1 = time.time()
         mean = np.asarray(state.mean)
-        test = search.test(mean, int(episodes), float(cfg.eval.sigma), seed=int(cfg.seed) + 1_000_003)
+        test = search.test(mean, int(episodes), float(cfg.eval.sigma), seed=final_test_seed(int(cfg.seed)))
         eval_s = time.time() - t1
         edit = search.edit_of(mean).as_dict()
         write_json_atomic(run_dir / "edit.json", {"task": cfg.env.task, "edit": edit})
@@ -289,8 +302,52 @@ def run_edit_search(cfg, run_dir: Path, env_kwargs: dict | None = None, config_h
             "run_dir": str(run_dir), "algo": "edit_search", "edit": edit, "train_episodes": frames,
             "first_success_step": state.first_success_step,
             "steps_to_test_80": steps_to(rows, "test_success_rate", 0.8),
-            "object_centric": sc.object_centric,
+            "object_centric": sc.object_centric, "horizon": int(cfg.env.horizon),
+            "control_freq": int(cfg.env.control_freq),
         }
         return metrics, rows
     finally:
         env.close()
+
+
+def retest(result_dir: Path, episodes: int | None = None) -> dict:
+    """Re-run the final test protocol of a finished search (its recorded edit, task, horizon, sigma) with
+    the held-out seeds of `final_test_seed` and rewrite its metrics.json test fields, recording the old
+    ones under "retest". For results written before the final-test seeds were separated from training's."""
+    from adadex.curriculum import Curriculum, CurriculumConfig
+    from adadex.retarget import load_reference
+    from adadex.retarget.edit import ReferenceEdit
+
+    path = Path(result_dir) / "metrics.json"
+    m = json.loads(path.read_text())
+    if m.get("algo") != "edit_search":
+        raise ValueError(f"{path}: not an edit-search result")
+    task, seed, sigma = m["env"], int(m["seed"]), float(m["eval_sigma"])
+    horizon, freq = int(m.get("horizon", 80)), int(m.get("control_freq", 20))
+    edit = ReferenceEdit(**m["edit"])
+    env = search_env(task, horizon, freq, seed)
+    try:
+        sc = EditSearchConf(object_centric=bool(m["object_centric"]), ramp=edit.ramp)
+        search = EditSearch(env, load_reference(task), sc, Curriculum(CurriculumConfig(), 1), seed, horizon, sigma)
+        new = search.test(np.array([getattr(edit, k) for k in PARAMS]), int(episodes or m["test_episodes"]),
+                          sigma, seed=final_test_seed(seed))
+    finally:
+        env.close()
+    m["retest"] = {"previous": {k: m.get(k) for k in new}, "seed_base": final_test_seed(seed),
+                   "why": "final test re-run on seeds disjoint from the training rollouts'"}
+    m.update(new)
+    write_json_atomic(path, m)
+    return m
+
+
+if __name__ == "__main__":
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m adadex.rl.edit_search", description="edit-search utilities")
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    r = sub.add_parser("retest", help=retest.__doc__.split(".")[0])
+    r.add_argument("result_dirs", nargs="+")
+    a = ap.parse_args()
+    for d in a.result_dirs:
+        out = retest(Path(d))
+        print(f"{d}: test_success_rate {out['retest']['previous']['test_success_rate']} -> {out['test_success_rate']}")
