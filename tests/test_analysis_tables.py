@@ -324,7 +324,7 @@ def test_beyond_table_charges_pretrain_steps(tmp_path):
     write_run(res, "beyond", "ours_fixed", "mustard_pose1", 0, 0.0, steps=5000)
     runs = beyond.run_table(agg.load_results(res)).set_index("exp")
     assert runs.loc["demo_edit_oc", "first_success_step"] == 1500
-    assert runs.loc["demo_edit_oc", "steps_to_80_test"] == "8k" and runs.loc["demo_edit_oc", "steps_to_80_train"] == 12000
+    assert runs.loc["demo_edit_oc", "steps_to_80_test"] == "8.0k" and runs.loc["demo_edit_oc", "steps_to_80_train"] == 12000
     assert runs.loc["residual_edit_oc", "total_steps"] == 18000 and runs.loc["residual_edit_oc", "first_success_step"] == 1500
     assert runs.loc["residual_edit_oc", "steps_to_80_test"] == "<= 18k"
     assert runs.loc["ours_fixed", "steps_to_80_test"] == "-"

@@ -9,7 +9,7 @@ Two 80 % measures, because the variants are evaluated differently while they lea
   step with test success >= 0.8 is known; PPO runs are tested once, at the end ("<= N" when that test
   reached 0.8, "-" otherwise).
 - "train": the first curve row whose training episodes succeed >= 80 % (PPO: its stochastic policy;
-  the search: its sampled population, a lower bound on what its mean edit does).
+  the search: its sampled population, a lower bound on what its mean edit does), pooled over >= 20 episodes.
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from adadex.analysis import aggregate as agg
@@ -28,16 +29,34 @@ LABELS = {
     "ours": "ours (paper), curriculum",
     "demo_edit": "edit search (CEM), fixed pose",
     "demo_edit_oc": "edit search (CEM), object-centric, sigma = 1",
-    "residual_edit_oc": "edit search + residual PPO, object-centric, sigma = 1",
+    "residual_edit_oc": "edit search + residual PPO (success reward, lr 3e-4), object-centric, sigma = 1",
+    "residual_edit_oc_lowlr": "edit search + residual PPO (success reward, lr 5e-5), object-centric, sigma = 1",
+    "residual_edit_oc_dense": "edit search + residual PPO (paper's dense reward; rejected), sigma = 1",
 }
+MIN_EPISODES = 20  # the "80 % train" rate is taken over windows of at least this many training episodes
 
 
-def _first_step(curve: pd.DataFrame | None, col: str, threshold: float, strict: bool = False) -> float:
+def _first_step(curve: pd.DataFrame | None, col: str, threshold: float, strict: bool = False,
+                min_episodes: int = 1) -> float:
+    """First curve step where `col` exceeds (strict) / reaches `threshold`. With min_episodes > 1 the rate
+    is pooled over the shortest window of rows ending there that holds >= min_episodes episodes (a PPO row
+    holds the 1-5 episodes of one 256-frame batch, too few to call a rate)."""
     if curve is None or col not in curve.columns:
         return math.nan
-    v = pd.to_numeric(curve[col], errors="coerce")
-    hit = curve["step"][(v > threshold) if strict else (v >= threshold)]
-    return float(hit.iloc[0]) if len(hit) else math.nan
+    v = pd.to_numeric(curve[col], errors="coerce").fillna(0.0).to_numpy()
+    if min_episodes > 1 and "episodes" in curve.columns:
+        eps = pd.to_numeric(curve["episodes"], errors="coerce").fillna(0.0).to_numpy()
+        succ, pooled = v * eps, np.full(len(v), np.nan)
+        lo, s_sum, e_sum = 0, 0.0, 0.0
+        for i in range(len(v)):
+            s_sum, e_sum = s_sum + succ[i], e_sum + eps[i]
+            while lo < i and e_sum - eps[lo] >= min_episodes:
+                s_sum, e_sum, lo = s_sum - succ[lo], e_sum - eps[lo], lo + 1
+            if e_sum >= min_episodes:
+                pooled[i] = s_sum / e_sum
+        v = pooled
+    hit = curve["step"].to_numpy()[(v > threshold) if strict else (v >= threshold)]
+    return float(hit[0]) if len(hit) else math.nan
 
 
 def run_table(results: agg.Results, sweep: str = SWEEP) -> pd.DataFrame:
@@ -57,12 +76,12 @@ def run_table(results: agg.Results, sweep: str = SWEEP) -> pd.DataFrame:
             first = min(float(m["pretrain_first_success_step"]), first) if not math.isnan(first) else float(m["pretrain_first_success_step"])
         test80 = m.get("steps_to_test_80")
         if test80 is not None:
-            test80_text = f"{(float(test80) + pre) / 1e3:.0f}k"
+            test80_text = _k(float(test80) + pre)
         elif m.get("test_success_rate") is not None and float(m["test_success_rate"]) >= 0.8:
-            test80_text = f"<= {(float(m['total_steps']) + pre) / 1e3:.0f}k"
+            test80_text = "<= " + _k(float(m["total_steps"]) + pre)
         else:
             test80_text = "-"
-        train80 = _first_step(curve, "success_rate", 0.8) + pre
+        train80 = _first_step(curve, "success_rate", 0.8, min_episodes=MIN_EPISODES) + pre
         rows.append({
             "exp": r.exp, "env": r.env, "seed": int(r.seed), "budget": r.budget,
             "total_steps": float(m["total_steps"]) + pre, "pretrain_steps": pre,
@@ -90,7 +109,9 @@ def _order(exps) -> list[str]:
 
 
 def _k(x: float) -> str:
-    return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x / 1e3:.0f}k"
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "-"
+    return f"{x / 1e3:.1f}k" if x < 1e4 else f"{x / 1e3:.0f}k"
 
 
 def table_md(runs: pd.DataFrame) -> str:

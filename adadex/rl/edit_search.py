@@ -333,7 +333,8 @@ def retest(result_dir: Path, episodes: int | None = None) -> dict:
                           sigma, seed=final_test_seed(seed))
     finally:
         env.close()
-    m["retest"] = {"previous": {k: m.get(k) for k in new}, "seed_base": final_test_seed(seed),
+    first = m.get("retest", {}).get("original", {k: m.get(k) for k in new})  # the run's own test, kept across retests
+    m["retest"] = {"previous": {k: m.get(k) for k in new}, "original": first, "seed_base": final_test_seed(seed),
                    "why": "final test re-run on seeds disjoint from the training rollouts'"}
     m.update(new)
     write_json_atomic(path, m)
@@ -347,7 +348,8 @@ if __name__ == "__main__":
     sub = ap.add_subparsers(dest="cmd", required=True)
     r = sub.add_parser("retest", help=retest.__doc__.split(".")[0])
     r.add_argument("result_dirs", nargs="+")
+    r.add_argument("--episodes", type=int, default=None, help="test episodes (default: the run's own count)")
     a = ap.parse_args()
     for d in a.result_dirs:
-        out = retest(Path(d))
+        out = retest(Path(d), a.episodes)
         print(f"{d}: test_success_rate {out['retest']['previous']['test_success_rate']} -> {out['test_success_rate']}")
