@@ -10,6 +10,7 @@ failed.json) and exits 1; inside a multirun the other jobs go on.
 
 from __future__ import annotations
 
+import functools
 import io
 import os
 import re
@@ -107,13 +108,14 @@ def run_job(cfg: DictConfig) -> dict:
 
             info = load_edit(edit_spec)[1]
             base["pretrain_steps"], base["pretrain_first_success_step"] = info["steps"], info["first_success_step"]
-        env = make_torchrl_env(
-            cfg.env.task, n, sim_backend=backend, parallel=cfg.sim.parallel,
+        env_factory = functools.partial(  # picklable: algo.collector=async builds its worker's env with it
+            make_torchrl_env, cfg.env.task, n, sim_backend=backend, parallel=cfg.sim.parallel,
             reward_cfg=None if cfg.sparse_reward else reward_config(cfg), horizon=cfg.env.horizon,
             control_freq=cfg.env.control_freq, seed=int(cfg.seed), maniskill_id=cfg.env.maniskill_id,
             env_kwargs=_env_kwargs(cfg),
         )
-        trainer = PPOTrainer(cfg, env, run_dir, device=device, config_hash=base["config_hash"])
+        env = env_factory()
+        trainer = PPOTrainer(cfg, env, run_dir, device=device, config_hash=base["config_hash"], env_factory=env_factory)
         trainer.curriculum = Curriculum(curriculum_config(cfg), trainer.total_steps)
         trainer.maybe_resume(cfg.resume)
         run_dir.mkdir(parents=True, exist_ok=True)

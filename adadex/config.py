@@ -59,6 +59,10 @@ class PPOConf:
     norm_obs: bool = True
     samples_mc_entropy: int = 1
     anneal_lr: bool = False
+    # sync: collect, then update (on-policy, bit-exact resume). async: TorchRL's AsyncCollector steps
+    # the env in a worker process while the learner updates, so each batch comes from the weights of
+    # one update earlier (PPO's ratio uses the stored behaviour log-probs). Project choice, not the paper's.
+    collector: str = "sync"
 
 
 @dataclass
@@ -175,6 +179,8 @@ def validate(cfg: DictConfig) -> None:
         raise ConfigError(f"algo.clip_epsilon must be in (0, 1), got {a.clip_epsilon}")
     if a.lr <= 0:
         raise ConfigError(f"algo.lr must be > 0, got {a.lr}")
+    if a.get("collector", "sync") not in ("sync", "async"):
+        raise ConfigError(f"algo.collector must be sync or async, got {a.collector!r}")
     if a.epochs < 1 or a.num_minibatches < 1:
         raise ConfigError("algo.epochs and algo.num_minibatches must be >= 1")
     if cfg.env.nan_policy not in ("raise", "terminate"):
@@ -187,6 +193,8 @@ def validate(cfg: DictConfig) -> None:
     n = num_envs(cfg)
     if n < 1:
         raise ConfigError(f"num_envs must be >= 1, got {n}")
+    if a.get("collector", "sync") == "async" and (n != 1 or sim_backend(cfg) not in ("cpu", "physx_cpu")):
+        raise ConfigError("algo.collector=async is implemented for the CPU sim with one sub-env (sim.num_envs=1)")
     if (b.rollout_steps * n) % a.num_minibatches:
         raise ConfigError(
             f"frames per batch ({b.rollout_steps} x {n} envs) must be divisible by algo.num_minibatches ({a.num_minibatches})"

@@ -8,6 +8,7 @@ Prints one JSON line: {"bench": "train", "frames_per_s", "env_only_frames_per_s"
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import sys
@@ -64,10 +65,11 @@ def main() -> None:
         torch.set_num_threads(1)
     seed_everything(0)
     n = num_envs(cfg)
-    env = make_torchrl_env(cfg.env.task, n, sim_backend=sim_backend(cfg), parallel=cfg.sim.parallel,
-                           reward_cfg=reward_config(cfg), horizon=cfg.env.horizon, control_freq=cfg.env.control_freq,
-                           seed=0, maniskill_id=cfg.env.maniskill_id,
-                           env_kwargs=OmegaConf.to_container(cfg.env.kwargs, resolve=True))
+    env_factory = functools.partial(
+        make_torchrl_env, cfg.env.task, n, sim_backend=sim_backend(cfg), parallel=cfg.sim.parallel,
+        reward_cfg=reward_config(cfg), horizon=cfg.env.horizon, control_freq=cfg.env.control_freq,
+        seed=0, maniskill_id=cfg.env.maniskill_id, env_kwargs=OmegaConf.to_container(cfg.env.kwargs, resolve=True))
+    env = env_factory()
     try:
         # env only: random actions, same number of frames
         td = env.reset()
@@ -79,20 +81,26 @@ def main() -> None:
             frames += n
         env_fps = frames / (time.time() - t0)
         with tempfile.TemporaryDirectory() as tmp:
-            tr = PPOTrainer(cfg, env, Path(tmp), device=device, config_hash=config_hash(cfg))
+            tr = PPOTrainer(cfg, env, Path(tmp), device=device, config_hash=config_hash(cfg), env_factory=env_factory)
             tr.curriculum = Curriculum(curriculum_config(cfg), tr.total_steps)
             t1 = time.time()
             res = tr.train(None)
             wall = time.time() - t1
     finally:
         env.close()
+    # steady state: from the first logged batch to the last (leaves out the async worker's start-up,
+    # a one-off few seconds; the same formula for both collectors)
+    c0, c1 = res.curve[0], res.curve[-1]
+    steady_fps = (c1["step"] - c0["step"]) / max(c1["wall_clock_s"] - c0["wall_clock_s"], 1e-9)
     out = {
         "bench": "train", "env": args.env, "sim": sim_backend(cfg), "num_envs": n, "parallel": bool(cfg.sim.parallel),
         "frames": res.total_steps, "frames_per_batch": tr.frames_per_batch,
         "frames_per_s": res.total_steps / wall, "collect_frames_per_s": res.env_frames_per_s,
-        "env_only_frames_per_s": env_fps, "ratio": (res.total_steps / wall) / env_fps,
+        "env_only_frames_per_s": env_fps, "ratio_with_startup": (res.total_steps / wall) / env_fps,
+        "steady_frames_per_s": steady_fps, "ratio": steady_fps / env_fps,
         "torch_threads": torch.get_num_threads(), "loadavg_1m": round(os.getloadavg()[0], 2),
-        "epochs": int(cfg.algo.epochs), "num_minibatches": int(cfg.algo.num_minibatches), "overrides": list(args.override),
+        "epochs": int(cfg.algo.epochs), "num_minibatches": int(cfg.algo.num_minibatches),
+        "collector": str(cfg.algo.collector), "overrides": list(args.override),
     }
     print(json.dumps(out), flush=True)
 

@@ -99,6 +99,17 @@ def test_failed_run_keeps_good_result_and_resume(tmp_path):
     assert json.loads((d / "failed.json").read_text())["status"] == "failed"
 
 
+def test_async_collector_run_fail_and_resume(tmp_path):
+    # algo.collector=async: the env steps in a TorchRL AsyncCollector worker; a failure shuts it down,
+    # and the rerun resumes from the learner's checkpoint (not bit-exact: see docs/performance.md)
+    r = _run(["+exp=ours", f"env={ENV}", "algo.collector=async", "fail_at_step=64"], tmp_path)
+    assert r.returncode == 1 and _metrics(tmp_path, "ours")["status"] == "failed"
+    r = _run(["+exp=ours", f"env={ENV}", "algo.collector=async"], tmp_path)
+    assert r.returncode == 0, r.stderr[-2000:]
+    m = _check_result(tmp_path, "ours")
+    assert m["resumed_from"] == 64
+
+
 @pytest.mark.slow
 def test_sigkill_mid_run_then_resume(tmp_path):
     args = ["+exp=ours", f"env={ENV}", "budget.total_steps=1024", "budget.checkpoint_every=64"]

@@ -11,9 +11,11 @@ one estimator with our gamma / lambda is used.
 
 from __future__ import annotations
 
+import functools
 import math
 import random
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -21,7 +23,7 @@ from typing import Any
 import numpy as np
 import torch
 from omegaconf import DictConfig
-from torchrl.collectors import Collector
+from torchrl.collectors import AsyncCollector, Collector
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.data.replay_buffers.samplers import SamplerWithoutReplacement
 from torchrl.envs import EnvBase
@@ -64,11 +66,23 @@ def _mean(x: torch.Tensor) -> float:
     return float(x.float().mean()) if x.numel() else float("nan")
 
 
+def _sigma_following_env(factory: Callable[[], EnvBase], sigma: torch.Tensor) -> EnvBase:
+    """The async worker's env: built by `factory`, reading the learner's curriculum sigma from a
+    shared-memory tensor at each reset (TorchRL offers no method call on an async collector's env)."""
+    torch.set_num_threads(1)
+    env = factory()
+    env.follow_pose_noise(sigma)
+    return env
+
+
 class PPOTrainer:
     def __init__(self, cfg: DictConfig, env: EnvBase, run_dir: Path, curriculum: Curriculum | None = None,
-                 device: str = "cpu", config_hash: str = "") -> None:
+                 device: str = "cpu", config_hash: str = "", env_factory: Callable[[], EnvBase] | None = None) -> None:
         self.cfg = cfg
         self.env = env
+        self.env_factory = env_factory  # algo.collector=async: builds the worker process's own env
+        self._async = str(cfg.algo.get("collector", "sync")) == "async"
+        self._sigma_shared = torch.zeros(1).share_memory_() if self._async else None  # the worker env reads it
         self.run_dir = Path(run_dir)
         self.device = torch.device(device)
         self.config_hash = config_hash
@@ -206,21 +220,45 @@ class PPOTrainer:
         tk = self.loss.tensor_keys
         return list(dict.fromkeys([*self.loss.in_keys, tk.advantage, tk.value_target, tk.value]))
 
+    def _set_sigma(self, sigma: float) -> None:
+        """Curriculum noise to the env that collects: in-process, or through shared memory to the
+        async worker's env (read at its next reset)."""
+        if self._sigma_shared is not None:
+            self._sigma_shared.fill_(float(sigma))
+        else:
+            self.env.set_pose_noise(sigma)
+
+    def _collector(self):
+        """Endless collector (we stop after the planned batches; a finished one would close our env).
+        sync: TorchRL's Collector on our env. async: TorchRL's AsyncCollector, with the env built by
+        `env_factory` in a worker process and the weights shared through TorchRL's shared-memory sync."""
+        policy = FastCollectPolicy(self.actor)
+        kw = dict(frames_per_batch=self.frames_per_batch, total_frames=-1, device=self.device, storing_device=self.device)
+        if not self._async:
+            return Collector(self.env, policy, auto_register_policy_transforms=False, **kw)
+        if self.env_factory is None:
+            raise ValueError("algo.collector=async needs an env factory (PPOTrainer(env_factory=...); run.py passes one)")
+        seed = int(torch.randint(0, 2**31 - 1, (1,)))  # from the seeded global RNG: a seed gives the same worker seed
+        collector = AsyncCollector(  # the sigma tensor goes in create_env_kwargs: those are sent with
+            # multiprocessing's pickler, which shares torch's shared-memory tensors (cloudpickle, used
+            # for create_env_fn, would send a copy)
+            functools.partial(_sigma_following_env, self.env_factory), policy,
+            create_env_kwargs={"sigma": self._sigma_shared}, num_threads=1, **kw,
+        )
+        collector.set_seed(seed)
+        return collector
+
     def train(self, logger: RunLogger | None = None) -> TrainResult:
         cfg = self.cfg
-        env = self.env
         self._t0 = time.time()
         sigma = self.curriculum.sigma if self.curriculum else 0.0
-        env.set_pose_noise(sigma)
+        self._set_sigma(sigma)
         remaining = self.iterations - self.iteration
         collect_s = train_s = 0.0
         frames_done = 0
         if remaining > 0:
-            collector = Collector(
-                env, FastCollectPolicy(self.actor), frames_per_batch=self.frames_per_batch,
-                total_frames=-1, device=self.device, storing_device=self.device,
-                auto_register_policy_transforms=False,
-            )  # endless: we stop after `remaining` batches (a finished collector would close our env)
+            threads = torch.get_num_threads()  # TorchRL's multi-process collectors change and reset them
+            collector = self._collector()
             pending: dict[str, list[torch.Tensor]] = {k: [] for k in ("succ", "prog", "contact", "ret", "nan")}
             t_last = time.time()
             try:
@@ -251,7 +289,9 @@ class PPOTrainer:
                         pending["nan"].append(torch.tensor([nan_resets]))
                     if self.curriculum is not None:
                         sigma = self.curriculum.update(self.global_step, succ > 0.5)
-                        env.set_pose_noise(sigma)
+                        self._set_sigma(sigma)
+                    if self._async:
+                        collector.update_policy_weights_()  # the worker picks them up at its next batch
                     t_last = time.time()
                     train_s += t_last - t_col
                     fps = frames_done / max(collect_s + train_s, 1e-9)
@@ -286,7 +326,8 @@ class PPOTrainer:
                     if self.iteration >= self.iterations:
                         break
             finally:
-                collector.shutdown(close_env=False)
+                collector.shutdown(close_env=self._async)
+                torch.set_num_threads(threads)
         wall = time.time() - self._t0
         return TrainResult(
             total_steps=self.global_step, iterations=self.iteration, train_wall_s=self.prev_wall + wall,

@@ -146,6 +146,10 @@ class ManiSkillTorchRLEnv(EnvBase):
 
     # ------------------------------------------------------------------ EnvBase API
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        src = getattr(self, "_pose_noise_source", None)
+        if src is not None and float(src) != self._followed_sigma:
+            self._followed_sigma = float(src)
+            self.set_pose_noise(self._followed_sigma)
         mask = None
         if tensordict is not None and "_reset" in tensordict.keys():
             mask = tensordict.get("_reset").reshape(self.num_envs).to(self.device)
@@ -225,6 +229,12 @@ class ManiSkillTorchRLEnv(EnvBase):
                 pass
 
     # ------------------------------------------------------------------ project API
+    def follow_pose_noise(self, source: torch.Tensor) -> None:
+        """Read the pose-noise factor from `source` (a shared-memory tensor) at every reset; for a
+        worker process whose curriculum runs in another process (PPO's async collector)."""
+        self._pose_noise_source = source
+        self._followed_sigma = None
+
     def set_pose_noise(self, sigma: float) -> bool:
         """Forward the curriculum noise factor; returns False when the env has no such knob."""
         fn = getattr(self._env.unwrapped, "set_pose_noise", None)
