@@ -143,17 +143,21 @@ def table_md(runs: pd.DataFrame) -> str:
 
 
 def curves_figure(results: agg.Results, runs: pd.DataFrame, out: Path, name: str = "beyond_curves.png") -> Path | None:
-    """Success vs environment steps, one panel per env: training success of every variant (mean over seeds,
+    """Success vs environment steps (log scale), one panel per env: training success of every variant (mean over seeds,
     seeds thin) and the edit search's held-out test success (dashed)."""
     from adadex.analysis.figures import plt
 
     if runs.empty:
         return None
     envs = sorted(runs["env"].unique())
-    fig, axes = plt.subplots(1, len(envs), figsize=(5.2 * len(envs), 3.6), squeeze=False)
+    ncols = min(4, len(envs))
+    nrows = -(-len(envs) // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(6.4 * ncols, 4.4 * nrows), squeeze=False)
+    for ax in axes.flat[len(envs):]:
+        ax.set_visible(False)
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     ok = results.ok
-    for ax, env in zip(axes[0], envs):
+    for ax, env in zip(axes.flat, envs):
         sub = ok[(ok["sweep"] == SWEEP) & (ok["env"] == env)]
         for i, exp in enumerate(_order(sub["exp"].unique())):
             c = colors[i % len(colors)]
@@ -170,7 +174,8 @@ def curves_figure(results: agg.Results, runs: pd.DataFrame, out: Path, name: str
                     ax.plot(x, pd.to_numeric(curve["test_success_rate"], errors="coerce"), color=c, lw=0.8, ls="--",
                             alpha=0.7, label=LABELS.get(exp, exp) + " (held-out test)" if j == 0 else None)
         ax.set_title(env)
-        ax.set_xlabel("environment steps (thousands, every simulated control step)")
+        ax.set_xscale("log")  # the searches succeed within thousands of steps, the paper's method runs 240k
+        ax.set_xlabel("environment steps (thousands, log scale; every simulated control step)")
         ax.set_ylabel("success rate")
         ax.set_ylim(-0.03, 1.03)
         ax.grid(alpha=0.3)
