@@ -1,7 +1,9 @@
 """Training throughput vs env-only throughput on the same env setup (budget=cpu settings, short).
 
-Prints one JSON line: {"bench": "train", "frames_per_s", "env_only_frames_per_s", "ratio", ...}.
-    python benchmarks/bench_train.py [--steps 2048] [--env sugar_pose2] [--parallel] [--num-envs 2] [--sim cpu]
+Prints one JSON line per collector (algo.collector sync / async): {"bench": "train", "collector", "ratio", ...}.
+`ratio` = steady-state training frames/s (first logged batch to last: leaves out the async worker's
+one-off start-up) over env-only frames/s (random actions through the same adapter, same process).
+    python benchmarks/bench_train.py [--steps 8192] [--collector sync async] [--env sugar_pose2] [--parallel] [--num-envs 2] [--sim cpu]
         [--override algo.num_minibatches=4 ...]   (extra Hydra overrides; reported in "overrides")
 """
 
@@ -22,7 +24,9 @@ sys.path.insert(0, str(ROOT))
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--steps", type=int, default=2048)
+    ap.add_argument("--steps", type=int, default=8192)
+    ap.add_argument("--collector", nargs="*", default=["sync", "async"], choices=["sync", "async"],
+                    help="algo.collector values to measure, one JSON line each")
     ap.add_argument("--env", default="sugar_pose2")
     ap.add_argument("--sim", default="cpu")
     ap.add_argument("--num-envs", type=int, default=None)
@@ -32,22 +36,9 @@ def main() -> None:
 
     import logging
 
-    import torch
-    from hydra import compose, initialize_config_dir
-    from omegaconf import OmegaConf
+    import torchrl  # noqa: F401  (it sets its logger's level on import; ours comes after)
 
-    from adadex.config import (
-        config_hash,
-        curriculum_config,
-        learner_device,
-        num_envs,
-        register_configs,
-        reward_config,
-        sim_backend,
-    )
-    from adadex.curriculum import Curriculum
-    from adadex.rl.ppo import PPOTrainer, seed_everything
-    from adadex.rl.torchrl_env import make_torchrl_env
+    from adadex.config import register_configs
 
     logging.getLogger("torchrl").setLevel(logging.WARNING)  # keep stdout pure JSON lines
     register_configs()
@@ -58,6 +49,39 @@ def main() -> None:
     if args.parallel:
         overrides.append("sim.parallel=true")
     overrides += list(args.override)
+    for collector in args.collector:
+        print(json.dumps(_bench(args, [*overrides, f"algo.collector={collector}"])), flush=True)
+
+
+def _env_only_fps(env, steps: int, n: int) -> float:
+    td = env.reset()
+    frames = 0
+    t0 = time.time()
+    while frames < steps:
+        td["action"] = env.action_spec.rand()
+        _, td = env.step_and_maybe_reset(td)
+        frames += n
+    return frames / (time.time() - t0)
+
+
+def _bench(args, overrides: list[str]) -> dict:
+    """One side-by-side measurement: env-only frames/s, then a short PPO run, on the same env setup."""
+    import torch
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from adadex.config import (
+        config_hash,
+        curriculum_config,
+        learner_device,
+        num_envs,
+        reward_config,
+        sim_backend,
+    )
+    from adadex.curriculum import Curriculum
+    from adadex.rl.ppo import PPOTrainer, seed_everything
+    from adadex.rl.torchrl_env import make_torchrl_env
+
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
         cfg = compose("config", overrides=overrides)
     device = learner_device(cfg)
@@ -71,38 +95,32 @@ def main() -> None:
         seed=0, maniskill_id=cfg.env.maniskill_id, env_kwargs=OmegaConf.to_container(cfg.env.kwargs, resolve=True))
     env = env_factory()
     try:
-        # env only: random actions, same number of frames
-        td = env.reset()
-        frames = 0
-        t0 = time.time()
-        while frames < args.steps:
-            td["action"] = env.action_spec.rand()
-            _, td = env.step_and_maybe_reset(td)
-            frames += n
-        env_fps = frames / (time.time() - t0)
+        env_before = _env_only_fps(env, args.steps // 2, n)  # env only: random actions, before and after the
         with tempfile.TemporaryDirectory() as tmp:
             tr = PPOTrainer(cfg, env, Path(tmp), device=device, config_hash=config_hash(cfg), env_factory=env_factory)
             tr.curriculum = Curriculum(curriculum_config(cfg), tr.total_steps)
             t1 = time.time()
             res = tr.train(None)
             wall = time.time() - t1
+        env_after = _env_only_fps(env, args.steps // 2, n)  # run, so a drifting machine speed averages out
     finally:
         env.close()
     # steady state: from the first logged batch to the last (leaves out the async worker's start-up,
     # a one-off few seconds; the same formula for both collectors)
+    env_fps = 0.5 * (env_before + env_after)
     c0, c1 = res.curve[0], res.curve[-1]
     steady_fps = (c1["step"] - c0["step"]) / max(c1["wall_clock_s"] - c0["wall_clock_s"], 1e-9)
     out = {
         "bench": "train", "env": args.env, "sim": sim_backend(cfg), "num_envs": n, "parallel": bool(cfg.sim.parallel),
         "frames": res.total_steps, "frames_per_batch": tr.frames_per_batch,
         "frames_per_s": res.total_steps / wall, "collect_frames_per_s": res.env_frames_per_s,
-        "env_only_frames_per_s": env_fps, "ratio_with_startup": (res.total_steps / wall) / env_fps,
+        "env_only_frames_per_s": env_fps, "env_only_before_after": [env_before, env_after], "ratio_with_startup": (res.total_steps / wall) / env_fps,
         "steady_frames_per_s": steady_fps, "ratio": steady_fps / env_fps,
         "torch_threads": torch.get_num_threads(), "loadavg_1m": round(os.getloadavg()[0], 2),
         "epochs": int(cfg.algo.epochs), "num_minibatches": int(cfg.algo.num_minibatches),
         "collector": str(cfg.algo.collector), "overrides": list(args.override),
     }
-    print(json.dumps(out), flush=True)
+    return out
 
 
 if __name__ == "__main__":
