@@ -45,6 +45,12 @@ def write_json_atomic(path: str | os.PathLike, obj: Any) -> None:
     write_text_atomic(path, json.dumps(obj, indent=2, sort_keys=True, default=_json_default) + "\n")
 
 
+def write_jsonl_atomic(path: str | os.PathLike, rows: list[dict]) -> None:
+    """One JSON object per line (diagnosis and bench outputs); the parent folder is created."""
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(path, "".join(json.dumps(r, default=_json_default) + "\n" for r in rows))
+
+
 def _json_default(o: Any) -> Any:
     try:
         import numpy as np

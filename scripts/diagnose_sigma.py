@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 
 import numpy as np
 
@@ -19,7 +18,7 @@ def main() -> None:
     import torch
 
     from adadex.envs.replay import replay_reference
-    from adadex.io import write_text_atomic
+    from adadex.io import write_jsonl_atomic
     from adadex.retarget import load_reference
     from adadex.retarget.edit import edit_reference, load_edit, object_shift, transform_reference
     from adadex.rl.edit_search import search_env
@@ -57,9 +56,7 @@ def main() -> None:
             print(json.dumps(line), flush=True)
             lines.append(line)
     env.close()
-    out = Path(a.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    write_text_atomic(out, "".join(json.dumps(x) + "\n" for x in lines))
+    write_jsonl_atomic(a.out, lines)
 
 
 if __name__ == "__main__":

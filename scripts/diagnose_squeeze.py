@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 
 import numpy as np
 
@@ -16,6 +15,7 @@ import numpy as np
 def main() -> None:
     from adadex.envs import TASKS
     from adadex.envs.replay import replay_reference
+    from adadex.io import write_jsonl_atomic
     from adadex.retarget import load_reference
     from adadex.retarget.edit import ReferenceEdit, edit_reference
     from adadex.rl.edit_search import search_env
@@ -42,11 +42,7 @@ def main() -> None:
             print(json.dumps(line), flush=True)
             lines.append(line)
         env.close()
-    out = Path(a.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    from adadex.io import write_text_atomic
-
-    write_text_atomic(out, "".join(json.dumps(x) + "\n" for x in lines))
+    write_jsonl_atomic(a.out, lines)
 
 
 if __name__ == "__main__":
