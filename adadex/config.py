@@ -165,6 +165,8 @@ def validate(cfg: DictConfig) -> None:
             raise ConfigError(f"search.elites must be in [1, search.population], got {sc.elites} / {sc.population}")
         if sc.episodes_per_candidate < 1:
             raise ConfigError(f"search.episodes_per_candidate must be >= 1, got {sc.episodes_per_candidate}")
+        if sc.select not in ("last", "best_heldout"):
+            raise ConfigError(f"search.select must be last or best_heldout, got {sc.select!r}")
         from adadex.rl.edit_search import PARAMS
 
         if len(sc.init_mean) != len(PARAMS):

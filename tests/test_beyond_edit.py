@@ -159,3 +159,13 @@ def test_edit_search_counts_steps_and_resumes(tmp_path, ref):
     with pytest.raises(ValueError, match="elites"):
         EditSearch(env, ref, EditSearchConf(population=2, elites=3), Curriculum(CurriculumConfig(), 1), 0, 12, 0.0)
     env.close()
+
+
+def test_best_heldout_generation_picks_the_latest_best():
+    from adadex.rl.edit_search import PARAMS, best_heldout_generation, generation_mean
+
+    rows = [{"test_success_rate": v, **{f"mean_{k}": float(i) for k in PARAMS}}
+            for i, v in enumerate([0.2, 0.9, float("nan"), 0.5, 0.9, 0.0], start=1)]
+    assert best_heldout_generation(rows) == 5
+    assert generation_mean(rows[4]).tolist() == [5.0] * len(PARAMS)
+    assert best_heldout_generation([{"test_success_rate": float("nan")}]) == 1  # nothing to choose from: the last

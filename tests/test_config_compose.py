@@ -48,7 +48,7 @@ def test_compose_exp(hydra_ctx, exp):
     cfg = compose("config", overrides=[f"+exp={exp}"])
     assert cfg.exp_name == exp
     validate(cfg)
-    if exp.startswith("ablation") or exp == "demo_edit":
+    if exp.startswith("ablation") or exp in ("demo_edit", "demo_edit_best"):
         assert cfg.curriculum.mode == "fixed" and cfg.eval.sigma == 0.0
     else:
         assert cfg.eval.sigma == 1.0
@@ -93,7 +93,8 @@ def test_validate_ranges(hydra_ctx):
     for bad in (["curriculum.zeta=1.0"], ["curriculum.zeta=0"], ["eval.sigma=2"], ["algo.gamma=1.5"],
                 ["budget.total_steps=0"], ["resume=maybe"], ["curriculum.mode=sometimes"], ["env.task=nope"],
                 ["algo.name=sac"], ["+exp=demo_edit", "search.elites=99"], ["+exp=demo_edit", "search.lower=[0,0]"],
-                ["+exp=demo_edit_oc", "search.episodes_per_candidate=0"], ["+exp=demo_edit", "search.init_mean=[0]"]):
+                ["+exp=demo_edit_oc", "search.episodes_per_candidate=0"], ["+exp=demo_edit", "search.init_mean=[0]"],
+                ["+exp=demo_edit", "search.select=best"]):
         cfg = compose("config", overrides=bad)
         with pytest.raises(ConfigError) as e:
             validate(cfg)

@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 ALL_EXPS = sorted(p.stem for p in (ROOT / "conf" / "exp").glob("*.yaml"))
 # PPO presets self-contained at budget=smoke (the edit search and the residual preset built on its
 # result have their own test below)
-SEARCH_EXPS = ("demo_edit", "demo_edit_oc")
+SEARCH_EXPS = ("demo_edit", "demo_edit_best", "demo_edit_oc")
 EXPS = [e for e in ALL_EXPS if e not in SEARCH_EXPS and not e.startswith("residual_edit_oc")]  # these need a search result
 REQUIRED = ("exp", "env", "seed", "budget", "total_steps", "test_success_rate", "test_episodes", "wall_clock_s",
             "git_commit", "machine", "versions", "config_hash")
@@ -163,6 +163,19 @@ def test_edit_search_then_residual_ppo(tmp_path):
     rows = list(csv.DictReader((d / "curve.csv").open()))
     assert rows and int(rows[-1]["step"]) == m["total_steps"] and "test_success_rate" in rows[0]
     assert m["horizon"] == 16 and m["control_freq"] == 20
+    assert m["select"] == "last" and m["selected_generation"] == m["iterations"] == len(rows)
+    # search.select=best_heldout: the final test uses the generation mean best on the held-out poses
+    r = _run(["+exp=demo_edit_best", f"env={ENV}", "sweep_name=beyond", "search.population=4", "search.elites=2",
+              "search.episodes_per_candidate=1", "search.test_episodes=2", "budget.total_steps=400"], tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    mb = _metrics(tmp_path, "demo_edit_best", sweep="beyond")
+    rows_b = list(csv.DictReader((tmp_path / "results" / "beyond" / "demo_edit_best" / ENV / "seed_0" / "curve.csv").open()))
+    g = mb["selected_generation"]
+    assert mb["select"] == "best_heldout" and 1 <= g <= len(rows_b) == mb["iterations"]
+    best = max(float(row["test_success_rate"]) for row in rows_b)
+    assert float(rows_b[g - 1]["test_success_rate"]) == best
+    assert all(float(row["test_success_rate"]) < best for row in rows_b[g:])  # the latest of ties
+    assert mb["edit"]["squeeze"] == pytest.approx(float(rows_b[g - 1]["mean_squeeze"]))
     # the retest utility re-runs the final test on held-out seeds and keeps the previous numbers
     r = subprocess.run([sys.executable, "-m", "adadex.rl.edit_search", "retest", str(d)], cwd=ROOT, capture_output=True,
                        text=True, timeout=300)

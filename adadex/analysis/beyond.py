@@ -28,6 +28,7 @@ LABELS = {
     "ours_fixed": "ours (paper), fixed pose",
     "ours": "ours (paper), curriculum",
     "demo_edit": "edit search (CEM), fixed pose",
+    "demo_edit_best": "edit search (CEM), fixed pose, best held-out generation",
     "demo_edit_oc": "edit search (CEM), object-centric, sigma = 1",
     "residual_edit_oc": "edit search + residual PPO (success reward, lr 3e-4), object-centric, sigma = 1",
     "residual_edit_oc_lowlr": "edit search + residual PPO (success reward, lr 5e-5), object-centric, sigma = 1",

@@ -63,6 +63,10 @@ class EditSearchConf:
     object_centric: bool = True  # replay the reference moved with the object's initial pose
     test_episodes: int = 10  # held-out poses for the mean edit after each generation
     ramp: int = 8  # ReferenceEdit.ramp (frames)
+    # the edit the final test uses: "last" = the final CEM mean; "best_heldout" = the generation mean
+    # with the highest held-out success (latest among ties). The held-out poses are disjoint from the
+    # final test's, so this is model selection on a validation set. Project choice.
+    select: str = "last"
 
 
 def rollout(env, reference, object_centric: bool, horizon: int) -> tuple[bool, float, int]:
@@ -247,9 +251,24 @@ def steps_to(rows: list[dict], key: str, threshold: float) -> int | None:
     return None
 
 
+def best_heldout_generation(rows: list[dict]) -> int:
+    """The generation (1-based) whose mean edit scored best on the held-out poses; the latest of ties."""
+    best, gen = -1.0, len(rows)
+    for i, r in enumerate(rows, start=1):
+        v = float(r.get("test_success_rate", float("nan")))
+        if v >= best:  # NaN compares False: a generation without a held-out test is never picked
+            best, gen = v, i
+    return gen
+
+
+def generation_mean(row: dict) -> np.ndarray:
+    return np.asarray([float(row[f"mean_{k}"]) for k in PARAMS])
+
+
 def run_edit_search(cfg, run_dir: Path, env_kwargs: dict | None = None, config_hash: str | None = None
                     ) -> tuple[dict, list[dict]]:
-    """The `algo=edit_search` job of run.py: search, then the test protocol on the final mean edit.
+    """The `algo=edit_search` job of run.py: search, then the test protocol on the selected edit
+    (`search.select`: the final CEM mean, or the generation mean best on the held-out poses).
     Returns (metrics without the run.py base keys, curve rows)."""
     from omegaconf import OmegaConf
 
@@ -284,7 +303,8 @@ def run_edit_search(cfg, run_dir: Path, env_kwargs: dict | None = None, config_h
         train_wall = time.time() - t0
         episodes = cfg.eval.episodes if cfg.eval.episodes is not None else cfg.budget.eval_episodes
         t1 = time.time()
-        mean = np.asarray(state.mean)
+        selected = len(state.rows) if sc.select == "last" else best_heldout_generation(state.rows)
+        mean = np.asarray(state.mean) if sc.select == "last" else generation_mean(state.rows[selected - 1])
         test = search.test(mean, int(episodes), float(cfg.eval.sigma), seed=final_test_seed(int(cfg.seed)))
         eval_s = time.time() - t1
         edit = search.edit_of(mean).as_dict()
@@ -297,7 +317,7 @@ def run_edit_search(cfg, run_dir: Path, env_kwargs: dict | None = None, config_h
             "frames_per_s": state.step / max(sum(r["wall_clock_s"] - (rows[i - 1]["wall_clock_s"] if i else 0.0)
                                                  for i, r in enumerate(rows)), 1e-9) if rows else None,
             "final_sigma": search.curriculum.sigma, "sigma_full_step": search.curriculum.full_step,
-            "iterations": state.generation, "resumed_from": resumed_from, "num_envs": 1, "sim_backend": "cpu",
+            "iterations": state.generation, "select": sc.select, "selected_generation": selected, "resumed_from": resumed_from, "num_envs": 1, "sim_backend": "cpu",
             "reward_kind": "binary_success", "curriculum_mode": cfg.curriculum.mode, "eval_sigma": float(cfg.eval.sigma),
             "run_dir": str(run_dir), "algo": "edit_search", "edit": edit, "train_episodes": frames,
             "first_success_step": state.first_success_step,
