@@ -291,7 +291,7 @@ class PPOTrainer:
                         sigma = self.curriculum.update(self.global_step, succ > 0.5)
                         self._set_sigma(sigma)
                     if self._async:
-                        collector.update_policy_weights_()  # the worker picks them up at its next batch
+                        collector.update_policy_weights_()  # applied in the worker when it reads them, possibly mid-batch
                     t_last = time.time()
                     train_s += t_last - t_col
                     fps = frames_done / max(collect_s + train_s, 1e-9)
