@@ -17,6 +17,7 @@ import numpy as np
 def main() -> None:
     import torch
 
+    from adadex.envs.agent import ARM_DELTA
     from adadex.envs.replay import replay_reference
     from adadex.io import write_jsonl_atomic
     from adadex.retarget import load_reference
@@ -52,7 +53,7 @@ def main() -> None:
                 step.append(float(np.abs(np.diff(moved.qpos[:, :7], axis=0)).max()))
             line = {"diagnosis": "edit_vs_sigma", "env": a.task, "edit": a.edit, "sigma": sigma, "start": start,
                     "episodes": a.episodes, "success_rate": float(np.mean(succ)), "max_ik_err_mm": round(1e3 * max(ik), 4),
-                    "max_arm_step_rad_per_frame": round(max(step), 3), "arm_action_bound_rad_per_step": 0.05}
+                    "max_arm_step_rad_per_frame": round(max(step), 3), "arm_action_bound_rad_per_step": ARM_DELTA}
             print(json.dumps(line), flush=True)
             lines.append(line)
     env.close()

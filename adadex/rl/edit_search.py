@@ -303,8 +303,11 @@ def run_edit_search(cfg, run_dir: Path, env_kwargs: dict | None = None, config_h
         train_wall = time.time() - t0
         episodes = cfg.eval.episodes if cfg.eval.episodes is not None else cfg.budget.eval_episodes
         t1 = time.time()
-        selected = len(state.rows) if sc.select == "last" else best_heldout_generation(state.rows)
-        mean = np.asarray(state.mean) if sc.select == "last" else generation_mean(state.rows[selected - 1])
+        if sc.select == "last":
+            selected, mean = len(state.rows), np.asarray(state.mean)
+        else:
+            selected = best_heldout_generation(state.rows)
+            mean = generation_mean(state.rows[selected - 1])
         test = search.test(mean, int(episodes), float(cfg.eval.sigma), seed=final_test_seed(int(cfg.seed)))
         eval_s = time.time() - t1
         edit = search.edit_of(mean).as_dict()
