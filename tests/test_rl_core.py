@@ -12,7 +12,7 @@ from torchrl.objectives import ClipPPOLoss, ValueEstimators
 
 from adadex.rl.normalizer import RunningNorm
 from adadex.rl.policy import build_policy
-from adadex.rl.torchrl_env import make_torchrl_env
+from adadex.rl.torchrl_env import make_torchrl_env, reward_term_names
 
 
 @pytest.fixture(scope="module")
@@ -54,7 +54,9 @@ def test_adadex_env_info_and_pose_noise():
         out, _ = env.step_and_maybe_reset(td)
         info = out["next", "info"]
         assert "contacts" in info.keys() and info["contacts"].shape[-1] == 5
-        assert any(k.startswith("reward_terms.") for k in info.keys())
+        names = reward_term_names(env)
+        assert names and info["reward_terms"].shape == (1, len(names))
+        assert not any(str(k).startswith("reward_terms.") for k in info.keys())
         assert torch.isfinite(out["next", "observation"]).all()
     finally:
         env.close()
@@ -131,3 +133,40 @@ def test_parallel_env_workers_and_dispatch():
         assert out["next", "truncated"].all() and out["next", "info", "ep_len"].reshape(-1).tolist() == [3.0, 3.0]
     finally:
         env.close()
+
+
+def test_trainer_logs_each_reward_term_from_the_packed_tensor(tmp_path):
+    """info "reward_terms" is one [B, K] leaf; the trainer logs reward/<name> for each column, the batch mean."""
+    from pathlib import Path
+
+    from hydra import compose, initialize_config_dir
+
+    from adadex.config import register_configs, reward_config
+    from adadex.rl.logging import RunLogger
+    from adadex.rl.ppo import PPOTrainer
+
+    register_configs()
+    with initialize_config_dir(config_dir=str(Path(__file__).resolve().parents[1] / "conf"), version_base="1.3"):
+        cfg = compose("config", overrides=["+exp=ours", "env=sugar_pose2", "budget=smoke", "budget.total_steps=16",
+                                           "budget.rollout_steps=16"])
+    env = make_torchrl_env(cfg.env.task, 1, reward_cfg=reward_config(cfg), horizon=cfg.env.horizon, seed=0)
+    logged: list[dict] = []
+
+    class _Capture(RunLogger):
+        def __init__(self) -> None:
+            super().__init__(tmp_path, tensorboard=False, progress_bar=False)
+
+        def scalars(self, step, values):
+            logged.append(dict(values))
+
+    try:
+        tr = PPOTrainer(cfg, env, tmp_path)
+        tr.train(_Capture())
+        names = reward_term_names(env)
+    finally:
+        env.close()
+    assert logged and names
+    row = logged[-1]
+    for name in names:
+        assert np.isfinite(row[f"reward/{name}"]), name
+    assert not any(k.startswith("reward/reward_terms") for k in row)

@@ -33,6 +33,7 @@ from adadex.curriculum import Curriculum
 from adadex.rl.checkpoint import CKPT_NAME, load_checkpoint, save_checkpoint, set_rng_state
 from adadex.rl.logging import RunLogger
 from adadex.rl.policy import FastCollectPolicy, build_policy
+from adadex.rl.torchrl_env import reward_term_names
 
 
 class ResumeError(RuntimeError):
@@ -111,6 +112,7 @@ class PPOTrainer:
         self.curve: list[dict[str, Any]] = []
         self.prev_wall = 0.0
         self.resumed_from: int | None = None
+        self._reward_term_names: list[str] | None = None  # columns of info "reward_terms", asked once
 
     # ------------------------------------------------------------------ checkpoints
     @property
@@ -278,10 +280,12 @@ class PPOTrainer:
                     pending["prog"].append(info["ep_demo_progress"].squeeze(-1)[done])
                     pending["contact"].append(info["ep_contact_rate"].squeeze(-1)[done])
                     pending["ret"].append(info["ep_return"].squeeze(-1)[done])
-                    reward_terms = {
-                        f"reward/{k[len('reward_terms.'):]}": _mean(info[k])
-                        for k in info.keys() if isinstance(k, str) and k.startswith("reward_terms.")
-                    }
+                    reward_terms = {}
+                    if "reward_terms" in info.keys():
+                        if self._reward_term_names is None:
+                            self._reward_term_names = reward_term_names(self.env)
+                        means = info["reward_terms"].reshape(-1, len(self._reward_term_names)).float().mean(0)
+                        reward_terms = {f"reward/{k}": float(v) for k, v in zip(self._reward_term_names, means)}
                     stats = self._update(data)
                     if "nan_reset" in info.keys():
                         nan_resets = float(info["nan_reset"].sum())

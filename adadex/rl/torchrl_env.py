@@ -9,7 +9,8 @@ Conventions (TorchRL's):
 - `truncated` = the wrapped env's truncation OR our own step counter reaching `horizon`.
 - Per-step info is copied under ("next", "info", ...): success, demo_progress, contact
   (thumb + >= 2 other fingers, the R_c gate), obj_lift, nan_reset, tip_dist_pregrasp,
-  reward_terms/<name>, and episode summaries
+  reward_terms (one [B, K] tensor, column k = term `reward_term_names()[k]`: one TensorDict leaf
+  instead of K, under both the root and "next", which the Collector copies every step), and episode summaries
   valid where done: ep_success_once (success at any step), ep_success_end, ep_demo_progress
   (max over the episode), ep_contact_rate (fraction of steps with contact), ep_len, ep_return.
 """
@@ -72,8 +73,12 @@ class ManiSkillTorchRLEnv(EnvBase):
         zero = torch.zeros(self.num_envs, self.act_dim, device=self.device)
         _, _, _, _, info = self._env.step(zero)
         self._info_keys = self._select_info_keys(info)
+        self._reward_terms = sorted(k for k in info if isinstance(k, str) and k.startswith("reward_terms/")
+                                    and isinstance(info[k], torch.Tensor) and info[k].ndim == 1)
         B = self.num_envs
         info_spec = {}
+        if self._reward_terms:
+            self._info_keys["reward_terms"] = ((len(self._reward_terms),), torch.float32)
         for key, (shape, dtype) in self._info_keys.items():
             info_spec[key] = Unbounded(shape=(B, *shape), dtype=dtype, device=self.device)
         for key in EP_KEYS:
@@ -111,7 +116,7 @@ class ManiSkillTorchRLEnv(EnvBase):
         for k, v in info.items():
             if not isinstance(v, torch.Tensor) or v.ndim == 0 or v.shape[0] != self.num_envs:
                 continue
-            if k in ("success", "obj_lift", "demo_progress", "nan_reset", "tip_dist_pregrasp") or k.startswith("reward_terms/"):
+            if k in ("success", "obj_lift", "demo_progress", "nan_reset", "tip_dist_pregrasp"):
                 if v.ndim > 1:
                     continue
                 keys[k.replace("/", ".")] = ((1,), torch.float32)
@@ -130,6 +135,8 @@ class ManiSkillTorchRLEnv(EnvBase):
             if key == "contact":
                 c = info.get("contacts")
                 val = _contact_gate(c).float() if c is not None else torch.zeros(B, device=self.device)
+            elif key == "reward_terms":
+                val = torch.stack([torch.as_tensor(info[k], device=self.device).float() for k in self._reward_terms], -1)
             else:
                 val = info.get(key.replace(".", "/"), info.get(key))
                 if val is None:
@@ -229,6 +236,10 @@ class ManiSkillTorchRLEnv(EnvBase):
                 pass
 
     # ------------------------------------------------------------------ project API
+    def reward_term_names(self) -> list[str]:
+        """Names of the columns of info "reward_terms" (empty when the reward has no terms)."""
+        return [k[len("reward_terms/"):] for k in self._reward_terms]
+
     def follow_pose_noise(self, source: torch.Tensor) -> None:
         """Read the pose-noise factor from `source` (a shared-memory tensor) at every reset; for a
         worker process whose curriculum runs in another process (PPO's async collector)."""
@@ -330,6 +341,15 @@ def make_torchrl_env(
     if seed is not None:
         env.set_seed(seed)
     return env
+
+
+def reward_term_names(env: EnvBase) -> list[str]:
+    """Column names of info "reward_terms", from the adapter or from the first sub-env of a
+    SerialEnv / ParallelEnv (which answer a method call with one result per sub-env)."""
+    names = env.reward_term_names()
+    if names and isinstance(names[0], (list, tuple)):
+        names = names[0]
+    return list(names)
 
 
 def set_pose_noise(env: EnvBase, sigma: float) -> None:
