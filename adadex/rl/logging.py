@@ -7,7 +7,7 @@ curve/contact_rate   fraction of steps with thumb + >= 2 fingers on the object, 
 curve/episode_return mean return of finished episodes
 train/loss_objective, train/loss_critic, train/loss_entropy, train/entropy, train/kl_approx,
 train/clip_fraction, train/grad_norm, train/lr, train/log_std, train/frames_per_s, train/env_frames_per_s
-reward/<term>        mean per-step value of each reward term in the batch (info reward_terms/<term>)
+reward/<term>        mean per-step value of each reward term in the batch (column <term> of info "reward_terms")
 test/<metric>        evaluation results at the end
 """
 
