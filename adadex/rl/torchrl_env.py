@@ -136,7 +136,9 @@ class ManiSkillTorchRLEnv(EnvBase):
                 c = info.get("contacts")
                 val = _contact_gate(c).float() if c is not None else torch.zeros(B, device=self.device)
             elif key == "reward_terms":
-                val = torch.stack([torch.as_tensor(info[k], device=self.device).float() for k in self._reward_terms], -1)
+                zero = torch.zeros(B, device=self.device)  # a term this step did not report (as before packing)
+                val = torch.stack([torch.as_tensor(info.get(k, zero), device=self.device).float().reshape(B)
+                                   for k in self._reward_terms], -1)
             else:
                 val = info.get(key.replace(".", "/"), info.get(key))
                 if val is None:
