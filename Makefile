@@ -35,8 +35,8 @@ tables: $(STAMP)
 bench: setup
 	@$(PY) benchmarks/run_all.py $(BENCH)
 
-bench-gpu: $(STAMP)
-	@$(PY) benchmarks/run_all.py --gpu
+bench-gpu:  # no setup: on a bare CUDA machine it uses python3 + the .gpu bundle (scripts/gpu_bundle.sh)
+	@bash scripts/gpu_check.sh
 
 demos: $(STAMP)
 	$(PY) -m adadex.demos generate

@@ -10,9 +10,11 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-import pinocchio as pin
 
+from adadex.optional import optional_import
 from adadex.retarget.kinematics import robot_kinematics
+
+pin = optional_import("pinocchio", "building robot references (retargeting)", "pin")
 
 # Project choice (found by IK, checked by FK): hand base at world (-0.17, -0.10, 0.15) m with the
 # fingers pointing forward (+x), the palm facing +y and the thumb up: the side-wrap approach pose of

@@ -9,15 +9,17 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
 from adadex.demos.human_demo import DemoError, HumanDemo
+from adadex.optional import optional_import
 from adadex.retarget.arm import ArmSettings, pose_error, solve_arm
 from adadex.retarget.hand import HandSettings, retarget_hand, wrist_to_base
 from adadex.retarget.kinematics import hand_bounds, matrix_from_quat_wxyz, robot_kinematics, se3_to_pose
 from adadex.retarget.reference import ReferenceError, RobotReference
 from adadex.retarget.smoothing import SmoothSettings, min_jerk_smooth
 from adadex.robot import expand_hand
+
+pin = optional_import("pinocchio", "building robot references (retargeting)", "pin")
 
 # Bump when the algorithm changes in a way that changes outputs: part of the cache key.
 RETARGET_VERSION = 1

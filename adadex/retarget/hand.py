@@ -20,11 +20,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import nlopt
 import numpy as np
-import pinocchio as pin
 
+from adadex.optional import optional_import
 from adadex.retarget.kinematics import hand_bounds, robot_kinematics
+
+pin = optional_import("pinocchio", "building robot references (retargeting)", "pin")
+nlopt = optional_import("nlopt", "building robot references (retargeting)")
 
 # Fixed rotation from the human wrist frame (adadex.demos.human_demo: x toward the middle knuckle,
 # y out of the palm, z toward the thumb) to the Ability `base` link frame. Read off the URDF:

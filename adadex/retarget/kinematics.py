@@ -16,8 +16,8 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
-import pinocchio as pin
 
+from adadex.optional import optional_import
 from adadex.robot import (
     ARM_JOINTS,
     FINGER_Q1_CAP,
@@ -32,7 +32,7 @@ from adadex.robot import (
     urdf_path,
 )
 
-LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+pin = optional_import("pinocchio", "building robot references (retargeting)", "pin")
 
 
 def quat_wxyz_from_matrix(R: np.ndarray) -> np.ndarray:
@@ -146,7 +146,7 @@ class RobotKinematics:
         for i, fid in enumerate(self.hand_tip_fids):
             P[i] = Rb.T @ (hd.oMf[fid].translation - pb)
             if jacobian:
-                Jw = pin.getFrameJacobian(hm, hd, fid, LWA)[:3][:, self.hand_v_idx]  # [3, 10] HAND_JOINTS cols
+                Jw = pin.getFrameJacobian(hm, hd, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3][:, self.hand_v_idx]  # [3, 10] HAND_JOINTS cols
                 J[i] = Rb.T @ Jw @ self.mimic_jac
         return P, J
 
