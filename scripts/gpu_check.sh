@@ -16,7 +16,7 @@ if [ -x .venv/bin/python ] && .venv/bin/python -c "import torch, sys; sys.exit(0
 elif [ -f .gpu/site.tar.xz ]; then
   SITE="${TMPDIR:-/tmp}/adadex_gpu_site"
   rm -rf "$SITE" && mkdir -p "$SITE"
-  "$PY" -c "import sys, tarfile; tarfile.open(sys.argv[1]).extractall(sys.argv[2])" .gpu/site.tar.xz "$SITE" || exit 3
+  "$PY" -c "import sys, tarfile; tarfile.open(sys.argv[1]).extractall(sys.argv[2], filter='data')" .gpu/site.tar.xz "$SITE" || exit 3
   export PYTHONPATH="$PWD:$SITE${PYTHONPATH:+:$PYTHONPATH}"
 else
   export PYTHONPATH="$PWD${PYTHONPATH:+:$PYTHONPATH}"

@@ -146,7 +146,8 @@ class RobotKinematics:
         for i, fid in enumerate(self.hand_tip_fids):
             P[i] = Rb.T @ (hd.oMf[fid].translation - pb)
             if jacobian:
-                Jw = pin.getFrameJacobian(hm, hd, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3][:, self.hand_v_idx]  # [3, 10] HAND_JOINTS cols
+                # [3, 10]: the HAND_JOINTS columns
+                Jw = pin.getFrameJacobian(hm, hd, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3][:, self.hand_v_idx]
                 J[i] = Rb.T @ Jw @ self.mimic_jac
         return P, J
 
