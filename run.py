@@ -10,7 +10,6 @@ failed.json) and exits 1; inside a multirun the other jobs go on.
 
 from __future__ import annotations
 
-import functools
 import io
 import os
 import re
@@ -31,7 +30,6 @@ from adadex.config import (
     learner_device,
     num_envs,
     register_configs,
-    reward_config,
     sim_backend,
     validate,
 )
@@ -73,7 +71,7 @@ def run_job(cfg: DictConfig) -> dict:
     from adadex.rl.logging import RunLogger
     from adadex.rl.ppo import PPOTrainer, seed_everything
     from adadex.rl.results import git_commit, machine, result_dir, versions, write_failure, write_results
-    from adadex.rl.torchrl_env import make_torchrl_env
+    from adadex.rl.torchrl_env import env_factory
 
     t0 = time.time()
     out_dir = result_dir(cfg.results_dir, cfg.sweep_name, cfg.exp_name, cfg.env.name, cfg.seed)
@@ -108,14 +106,9 @@ def run_job(cfg: DictConfig) -> dict:
 
             info = load_edit(edit_spec)[1]
             base["pretrain_steps"], base["pretrain_first_success_step"] = info["steps"], info["first_success_step"]
-        env_factory = functools.partial(  # picklable: algo.collector=async builds its worker's env with it
-            make_torchrl_env, cfg.env.task, n, sim_backend=backend, parallel=cfg.sim.parallel,
-            reward_cfg=None if cfg.sparse_reward else reward_config(cfg), horizon=cfg.env.horizon,
-            control_freq=cfg.env.control_freq, seed=int(cfg.seed), maniskill_id=cfg.env.maniskill_id,
-            env_kwargs=_env_kwargs(cfg),
-        )
-        env = env_factory()
-        trainer = PPOTrainer(cfg, env, run_dir, device=device, config_hash=base["config_hash"], env_factory=env_factory)
+        make_env = env_factory(cfg, int(cfg.seed), env_kwargs=_env_kwargs(cfg))
+        env = make_env()
+        trainer = PPOTrainer(cfg, env, run_dir, device=device, config_hash=base["config_hash"], env_factory=make_env)
         trainer.curriculum = Curriculum(curriculum_config(cfg), trainer.total_steps)
         trainer.maybe_resume(cfg.resume)
         run_dir.mkdir(parents=True, exist_ok=True)

@@ -10,7 +10,6 @@ one-off start-up) over env-only frames/s (random actions through the same adapte
 from __future__ import annotations
 
 import argparse
-import functools
 import json
 import os
 import sys
@@ -68,19 +67,17 @@ def _bench(args, overrides: list[str]) -> dict:
     """One side-by-side measurement: env-only frames/s, then a short PPO run, on the same env setup."""
     import torch
     from hydra import compose, initialize_config_dir
-    from omegaconf import OmegaConf
 
     from adadex.config import (
         config_hash,
         curriculum_config,
         learner_device,
         num_envs,
-        reward_config,
         sim_backend,
     )
     from adadex.curriculum import Curriculum
     from adadex.rl.ppo import PPOTrainer, seed_everything
-    from adadex.rl.torchrl_env import make_torchrl_env
+    from adadex.rl.torchrl_env import env_factory
 
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
         cfg = compose("config", overrides=overrides)
@@ -89,15 +86,12 @@ def _bench(args, overrides: list[str]) -> dict:
         torch.set_num_threads(1)
     seed_everything(0)
     n = num_envs(cfg)
-    env_factory = functools.partial(
-        make_torchrl_env, cfg.env.task, n, sim_backend=sim_backend(cfg), parallel=cfg.sim.parallel,
-        reward_cfg=reward_config(cfg), horizon=cfg.env.horizon, control_freq=cfg.env.control_freq,
-        seed=0, maniskill_id=cfg.env.maniskill_id, env_kwargs=OmegaConf.to_container(cfg.env.kwargs, resolve=True))
-    env = env_factory()
+    make_env = env_factory(cfg, seed=0)
+    env = make_env()
     try:
         env_before = _env_only_fps(env, args.steps // 2, n)  # env only: random actions, before and after the
         with tempfile.TemporaryDirectory() as tmp:
-            tr = PPOTrainer(cfg, env, Path(tmp), device=device, config_hash=config_hash(cfg), env_factory=env_factory)
+            tr = PPOTrainer(cfg, env, Path(tmp), device=device, config_hash=config_hash(cfg), env_factory=make_env)
             tr.curriculum = Curriculum(curriculum_config(cfg), tr.total_steps)
             t1 = time.time()
             res = tr.train(None)

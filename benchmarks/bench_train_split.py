@@ -14,7 +14,6 @@ env / max(collect, update) (a perfect overlap on two free cores; an upper bound 
 from __future__ import annotations
 
 import argparse
-import functools
 import json
 import sys
 import tempfile
@@ -37,25 +36,22 @@ def main() -> None:
     import torch
     import torchrl  # noqa: F401  (it sets its logger's level on import; ours comes after)
     from hydra import compose, initialize_config_dir
-    from omegaconf import OmegaConf
 
-    from adadex.config import config_hash, register_configs, reward_config, sim_backend
+    from adadex.config import config_hash, register_configs
     from adadex.rl.policy import FastCollectPolicy
     from adadex.rl.ppo import PPOTrainer, seed_everything
-    from adadex.rl.torchrl_env import make_torchrl_env
+    from adadex.rl.torchrl_env import env_factory
 
     logging.getLogger("torchrl").setLevel(logging.WARNING)
     register_configs()
-    overrides = ["+exp=ours", f"env={args.env}", "budget=cpu", "sim=cpu", "algo.collector=sync", *args.override]
+    overrides = ["+exp=ours", f"env={args.env}", "budget=cpu", "sim=cpu", "algo.collector=sync", *args.override,
+                 "sim.num_envs=1"]  # one in-process sub-env: the parts are timed per frame of one env
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
         cfg = compose("config", overrides=overrides)
     torch.set_num_threads(1)
     seed_everything(0)
-    factory = functools.partial(
-        make_torchrl_env, cfg.env.task, 1, sim_backend=sim_backend(cfg), reward_cfg=reward_config(cfg),
-        horizon=cfg.env.horizon, control_freq=cfg.env.control_freq, seed=0, maniskill_id=cfg.env.maniskill_id,
-        env_kwargs=OmegaConf.to_container(cfg.env.kwargs, resolve=True))
-    env_train, env_only = factory(), factory()
+    make_env = env_factory(cfg, seed=0)
+    env_train, env_only = make_env(), make_env()
     try:
         tr = PPOTrainer(cfg, env_train, Path(tempfile.mkdtemp()), config_hash=config_hash(cfg))  # writes nothing
         batches = iter(tr._collector())

@@ -345,6 +345,25 @@ def make_torchrl_env(
     return env
 
 
+def env_factory(cfg: Any, seed: int, env_kwargs: dict | None = None) -> Callable[[], EnvBase]:
+    """A picklable zero-argument factory of a composed run config's env (task, sub-envs, sim backend,
+    reward or `sparse_reward`, horizon, control rate). `env_kwargs` defaults to `cfg.env.kwargs`.
+    Picklable so that algo.collector=async can build its worker's env with it."""
+    import functools
+
+    from omegaconf import OmegaConf
+
+    from adadex.config import num_envs, reward_config, sim_backend
+
+    if env_kwargs is None:
+        env_kwargs = OmegaConf.to_container(cfg.env.kwargs, resolve=True)
+    return functools.partial(
+        make_torchrl_env, cfg.env.task, num_envs(cfg), sim_backend=sim_backend(cfg), parallel=cfg.sim.parallel,
+        reward_cfg=None if cfg.get("sparse_reward", False) else reward_config(cfg), horizon=cfg.env.horizon,
+        control_freq=cfg.env.control_freq, seed=int(seed), maniskill_id=cfg.env.maniskill_id, env_kwargs=env_kwargs,
+    )
+
+
 def reward_term_names(env: EnvBase) -> list[str]:
     """Column names of info "reward_terms", from the adapter or from the first sub-env of a
     SerialEnv / ParallelEnv (which answer a method call with one result per sub-env)."""
