@@ -20,8 +20,8 @@ NAMES=(torchrl tensordict hoptorch pyvers orjson importlib_metadata
        ipython ipython_pygments_lexers decorator matplotlib-inline traitlets pexpect ptyprocess
        prompt_toolkit wcwidth stack_data executing asttokens pure_eval)
 # mplib / toppra (mani_skill's motion planner) are left out: nothing the checks run imports them.
-[ -x "$VENV_PY" ] || { echo "gpu_wheels: no $VENV_PY; run make setup first (versions are read from it)" >&2; exit 2; }
-mkdir -p "$DEST"
+[ -x "$VENV_PY" ] || { echo "gpu_bundle: no $VENV_PY; run make setup first (versions are read from it)" >&2; exit 2; }
+rm -rf "$DEST" && mkdir -p "$DEST"  # no wheels left from an earlier, interrupted run
 PLAT=(--platform manylinux_2_28_x86_64 --platform manylinux_2_27_x86_64 --platform manylinux_2_17_x86_64
       --platform manylinux2014_x86_64 --platform manylinux1_x86_64 --platform manylinux_2_24_x86_64
       --platform manylinux_2_31_x86_64 --platform manylinux_2_34_x86_64 --platform manylinux_2_35_x86_64)

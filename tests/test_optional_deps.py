@@ -22,7 +22,7 @@ sys.meta_path.insert(0, _Block())
 PROBE = BLOCK + """
 from adadex.retarget import load_reference
 ref = load_reference("sugar_pose2")
-print("reference", ref.num_frames if hasattr(ref, "num_frames") else len(ref.qpos))
+print("reference", ref.num_frames)
 from adadex.envs import make_env
 env = make_env("sugar_pose2", num_envs=1, sim_backend="cpu")
 env.reset(seed=0)
