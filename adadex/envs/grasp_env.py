@@ -331,7 +331,7 @@ class AdaDexGraspEnv(BaseEnv):
         from adadex.envs.tasks import reference_schedule
 
         idx13 = [REFERENCE_JOINTS.index(j) for j in ACTUATED_JOINTS]
-        sched = np.asarray(ref.qpos)[reference_schedule(ref, self.horizon)][:, idx13]
+        sched = np.asarray(ref.qpos)[reference_schedule(ref, self.horizon, control_freq=self._control_freq)][:, idx13]
         self._ref_targets0 = torch.tensor(sched, dtype=torch.float32, device=dev)
         self._ref_targets = self._ref_targets0.expand(n, -1, -1).clone()
         self._setup_fast_path()
@@ -402,7 +402,7 @@ class AdaDexGraspEnv(BaseEnv):
         from adadex.retarget.edit import object_shift, transform_reference
 
         idx13 = [REFERENCE_JOINTS.index(j) for j in ACTUATED_JOINTS]
-        sched = reference_schedule(self.reference, self.horizon)
+        sched = reference_schedule(self.reference, self.horizon, control_freq=self._control_freq)
         for row, i in enumerate(env_idx.tolist()):
             dxy, yaw = object_shift(self.reference, pose[row].cpu().numpy().astype(np.float64))
             if np.abs(dxy).max() < 1e-6 and abs(yaw) < 1e-6:

@@ -25,27 +25,75 @@ class ReplayResult:
     pregrasp_tip_err: float  # mean fingertip distance (m, object frame) to the reference's pre-grasp frame
 
 
-def replay_reference(env, reference, horizon: int) -> ReplayResult:
-    """Step `env` (already reset, one sub-env) towards the reference's actuated joints, frame by frame
-    (reference_schedule spreads the reference over the horizon, then holds), clipped to the action bounds."""
+@dataclass
+class ReplayTrace:
+    """Per-step record of one open-loop replay (arrays over the steps actually run)."""
+
+    frames: np.ndarray  # [S] reference frame scheduled for the end of each step
+    tips: np.ndarray  # [S, 5, 7] fingertip poses in the object frame after each step
+    contacts: np.ndarray  # [S, 5] bool: thumb, index, middle, ring, pinky touching the object
+    lift: np.ndarray  # [S] object lift (m)
+    success: np.ndarray  # [S] bool
+    commanded_delta: np.ndarray  # [S, 13] the action before clipping (rad)
+    lead: int
+
+    @property
+    def max_lift(self) -> float:
+        return float(self.lift.max()) if self.lift.size else 0.0
+
+    def contact_gate(self, min_other: int = 2) -> np.ndarray:
+        """[S] bool: the thumb and at least `min_other` other fingers touch (the contact reward's gate)."""
+        return self.contacts[:, 0] & (self.contacts[:, 1:].sum(axis=1) >= min_other)
+
+
+def pd_lead_steps(control_freq: int) -> int:
+    """Control steps by which a PD joint drive (zero velocity target) lags a ramp: damping / stiffness
+    seconds. An open-loop replay commands the reference this many steps ahead to cancel that lag."""
+    from adadex.envs.agent import ARM_DAMPING, ARM_STIFFNESS
+
+    return int(round(ARM_DAMPING / ARM_STIFFNESS * control_freq))
+
+
+def replay_trace(env, reference, horizon: int, lead: int | None = None) -> ReplayTrace:
+    """Step `env` (already reset, one sub-env) toward the reference's actuated joints: at step t the target
+    is the frame scheduled `lead` steps later (default pd_lead_steps), the delta clipped to the action
+    bounds. Stops at the first termination (the env ends an episode at success)."""
     u = env.unwrapped
+    if lead is None:
+        lead = pd_lead_steps(u.control_freq)
     idx = [REFERENCE_JOINTS.index(j) for j in ACTUATED_JOINTS]
-    sched = reference_schedule(reference, horizon)
+    sched = reference_schedule(reference, horizon, control_freq=u.control_freq)
     lo, hi = env.action_space.low, env.action_space.high
-    success, max_lift, tip_err = False, 0.0, float("nan")
-    pre = reference.pregrasp_index
+    rows: dict[str, list] = {k: [] for k in ("frames", "tips", "contacts", "lift", "success", "delta")}
     for t in range(horizon):
-        target = torch.tensor(reference.qpos[sched[t], idx], dtype=torch.float32)
-        a = np.clip((target - u.agent.actuated_targets()[0].cpu()).numpy(), lo, hi)
-        _, _, term, trunc, info = env.step(a)
-        max_lift = max(max_lift, float(info["obj_lift"][0]))
-        if sched[t] == pre or (np.isnan(tip_err) and sched[t] > pre):
-            d = info["tip_rel_obj"][0, :, :3].cpu().numpy() - reference.fingertip_rel_obj[pre, :, :3]
-            tip_err = float(np.linalg.norm(d, axis=-1).mean())
-        success = success or bool(info["success"][0])
+        target = torch.tensor(reference.qpos[sched[min(t + lead, horizon - 1)], idx], dtype=torch.float32)
+        raw = (target - u.agent.actuated_targets()[0].cpu()).numpy()
+        _, _, term, trunc, info = env.step(np.clip(raw, lo, hi))
+        rows["frames"].append(int(sched[t]))
+        rows["tips"].append(info["tip_rel_obj"][0].cpu().numpy())
+        rows["contacts"].append(info["contacts"][0].cpu().numpy())
+        rows["lift"].append(float(info["obj_lift"][0]))
+        rows["success"].append(bool(info["success"][0]))
+        rows["delta"].append(raw)
         if bool(term[0]) or bool(trunc[0]):
             break
-    return ReplayResult(success, max_lift, tip_err)
+    return ReplayTrace(
+        frames=np.asarray(rows["frames"], dtype=int), tips=np.asarray(rows["tips"], dtype=np.float64),
+        contacts=np.asarray(rows["contacts"], dtype=bool), lift=np.asarray(rows["lift"]),
+        success=np.asarray(rows["success"], dtype=bool), commanded_delta=np.asarray(rows["delta"]), lead=int(lead),
+    )
+
+
+def replay_reference(env, reference, horizon: int, lead: int | None = None) -> ReplayResult:
+    """Open-loop replay (replay_trace): success, max lift and the mean fingertip error at the pre-grasp frame."""
+    tr = replay_trace(env, reference, horizon, lead)
+    pre = reference.pregrasp_index
+    tip_err = float("nan")
+    at = np.nonzero(tr.frames >= pre)[0]
+    if at.size:
+        d = tr.tips[at[0], :, :3] - reference.fingertip_rel_obj[pre, :, :3]
+        tip_err = float(np.linalg.norm(d, axis=-1).mean())
+    return ReplayResult(bool(tr.success.any()), tr.max_lift, tip_err)
 
 
 def record_replay(task: str, out_dir: str | Path, sigma: float = 0.0, seed: int = 0, horizon: int = 80) -> Path:

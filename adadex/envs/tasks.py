@@ -84,11 +84,21 @@ def make_env(
     return env
 
 
-def reference_schedule(reference, horizon: int, hold: int = 10) -> np.ndarray:
-    """Reference frame index per control step: the whole reference spread over horizon - hold steps, then held."""
+def reference_schedule(reference, horizon: int, hold: int = 10, control_freq: int = 20) -> np.ndarray:
+    """Reference frame index per control step t: the frame the robot should have reached when step t ends.
+
+    References built with a real-time timing (provenance ``"schedule": "realtime"``, adadex.retarget.build)
+    are played at their own frame rate: step t ends at time (t + 1) / control_freq, i.e. frame
+    round((t + 1) * fps / control_freq), held at the last frame. Older references (no such key) keep the
+    schedule their results were produced with: the whole reference spread over horizon - hold steps, then held.
+    """
     t = np.arange(horizon)
+    last = reference.num_frames - 1
+    prov = getattr(reference, "provenance", None) or {}
+    if prov.get("schedule") == "realtime":
+        return np.clip(np.round((t + 1) * float(reference.fps) / control_freq), 0, last).astype(int)
     span = max(horizon - hold - 1, 1)
-    return np.clip(np.round(t / span * (reference.num_frames - 1)), 0, reference.num_frames - 1).astype(int)
+    return np.clip(np.round(t / span * last), 0, last).astype(int)
 
 
 def render_camera_image(env) -> np.ndarray:

@@ -47,6 +47,18 @@ class RobotReference:
     def num_frames(self) -> int:
         return int(self.qpos.shape[0])
 
+    def content_hash(self) -> str:
+        """sha256 (first 16 hex digits) of what an env and a reward read: joints, fingertips, object and
+        hand-base poses, frame rate, pre-grasp index and the playback schedule. Results record it as
+        `reference_hash`, so a table can tell reference versions apart."""
+        import hashlib
+
+        h = hashlib.sha256()
+        for arr in (self.qpos, self.fingertip_rel_obj, self.object_pose, self.hand_base_pose):
+            h.update(np.ascontiguousarray(np.round(arr, 9), dtype=np.float64).tobytes())
+        h.update(json.dumps([self.fps, self.pregrasp_index, self.provenance.get("schedule", "spread")]).encode())
+        return h.hexdigest()[:16]
+
     def validate(self) -> None:
         where = f"reference {self.name!r}"
         t = self.qpos.shape[0]
