@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from adadex.skills.library import Scene, Skill, SkillLibrary
-from adadex.skills.selectors import Selection, SelectorError, skill_list
+from adadex.skills.selectors import Selection, SelectorError, check_instruction, guard_selection, skill_list
 
 DEFAULT_MODEL = "gpt-4o"
 
@@ -57,7 +57,19 @@ class VLMConfig:
                 raise SelectorError(f"unknown VLM setting {k!r}")
             if v is not None:
                 setattr(cfg, k, v)
+        cfg.validate()
         return cfg
+
+    def validate(self) -> None:
+        """One-line SelectorError for a setting that cannot work (negative timeout or retries, ...)."""
+        t = self.timeout
+        if isinstance(t, bool) or not isinstance(t, (int, float)) or not (0 < float(t) < float("inf")):
+            raise SelectorError(f"VLM timeout must be a number of seconds > 0, got {t!r}")
+        r = self.max_retries
+        if isinstance(r, bool) or not isinstance(r, int) or r < 0:
+            raise SelectorError(f"VLM retries must be an integer >= 0, got {r!r}")
+        if isinstance(self.max_tokens, bool) or not isinstance(self.max_tokens, int) or self.max_tokens < 1:
+            raise SelectorError(f"VLM max_tokens must be an integer >= 1, got {self.max_tokens!r}")
 
     def check(self) -> None:
         if not self.api_key:
@@ -136,10 +148,27 @@ def _three_sentences(text: str) -> str:
     return " ".join(parts[:3]).strip()
 
 
-def parse_reply(text: str | None, num_skills: int) -> tuple[int, str]:
-    """(0-based index, rationale) from a reply: JSON (possibly fenced / embedded), 'Skill 2', or a bare number.
+def _name_index(value: str, names: list[str] | None) -> int | None:
+    """0-based index of a skill named by `value` ("bleach_bottom", "Bleach bottom", "bleach-bottom"), else None."""
+    if not names:
+        return None
+    key = re.sub(r"[\s\-]+", "_", value.strip().strip("'\"`").lower())
+    hits = [i for i, n in enumerate(names) if n.lower() == key]
+    return hits[0] if hits else None
 
-    Raises ValueError when no valid skill number can be read.
+
+def _names_in_text(text: str, names: list[str] | None) -> list[int]:
+    if not names:
+        return []
+    low = re.sub(r"[\s\-]+", "_", text.lower())
+    return [i for i, n in enumerate(names) if re.search(rf"(?<![a-z0-9_]){re.escape(n.lower())}(?![a-z0-9_])", low)]
+
+
+def parse_reply(text: str | None, num_skills: int, names: list[str] | None = None) -> tuple[int, str]:
+    """(0-based index, rationale) from a reply: JSON (possibly fenced / embedded) with a skill number or
+    name, 'Skill 2', a bare number, or a text naming exactly one skill (`names`: the skill names in order).
+
+    Raises ValueError when no valid skill can be read.
     """
     if not text or not str(text).strip():
         raise ValueError("empty reply")
@@ -157,13 +186,21 @@ def parse_reply(text: str | None, num_skills: int) -> tuple[int, str]:
         if isinstance(obj, dict):
             num = next((obj[k] for k in ("skill", "skill_number", "number", "index", "choice", "selected_skill")
                         if k in obj), None)
+            why = next((obj[k] for k in ("rationale", "reason", "reasoning", "explanation") if k in obj), "")
+            if num is None:
+                named = next((obj[k] for k in ("skill_name", "name", "selected_skill_name") if k in obj), None)
+                if isinstance(named, str) and _name_index(named, names) is not None:
+                    return _name_index(named, names), _three_sentences(why)
             if isinstance(num, str):
-                mm = re.search(r"\d+", num)
-                num = int(mm.group(0)) if mm else None
+                if _name_index(num, names) is not None:
+                    return _name_index(num, names), _three_sentences(why)
+                mm = re.fullmatch(r"\s*(?:skill\s*|s)?#?\s*(\d+)\s*", num, flags=re.I)
+                if mm is None and names and _names_in_text(num, names):
+                    raise ValueError(f"skill {num!r} is not one of {names}")
+                num = int(mm.group(1)) if mm else None
             if isinstance(num, (int, float)) and not isinstance(num, bool) and float(num).is_integer():
                 n = int(num)
                 if 1 <= n <= num_skills:
-                    why = next((obj[k] for k in ("rationale", "reason", "reasoning", "explanation") if k in obj), "")
                     return n - 1, _three_sentences(why)
                 raise ValueError(f"skill number {n} outside 1..{num_skills}")
         elif isinstance(obj, int) and not isinstance(obj, bool):
@@ -180,7 +217,34 @@ def parse_reply(text: str | None, num_skills: int) -> tuple[int, str]:
         if 1 <= n <= num_skills:
             return n - 1, _three_sentences(rest)
         raise ValueError(f"skill number {n} outside 1..{num_skills}")
-    raise ValueError("no skill number in the reply")
+    hits = _names_in_text(text, names)
+    if len(hits) == 1:
+        return hits[0], _three_sentences(text)
+    if len(hits) > 1:
+        raise ValueError(f"the reply names several skills ({', '.join(names[i] for i in hits)})")
+    raise ValueError("no skill number or name in the reply")
+
+
+def _reply_text(resp: Any) -> str | None:
+    """The message content of a chat completion; ValueError (one line) for a body that is not one."""
+    if isinstance(resp, (str, bytes)):
+        body = resp.decode("utf-8", "replace") if isinstance(resp, bytes) else resp
+        head = " ".join(body.split())[:60]
+        if head.lstrip().startswith("<"):
+            raise ValueError(f"the server sent an HTML page, not a chat completion ({head!r}); is the base URL the "
+                             "API root, e.g. http://host:port/v1?")
+        raise ValueError(f"the server sent text that is not a chat completion ({head!r})" if head else
+                         "the server sent an empty body")
+    choices = getattr(resp, "choices", None)
+    if not isinstance(choices, list):
+        raise ValueError(f"the server's JSON is not a chat completion (no 'choices'; got {type(resp).__name__})")
+    if not choices:
+        return None
+    msg = getattr(choices[0], "message", None)
+    content = getattr(msg, "content", None)
+    if content is not None and not isinstance(content, str):
+        raise ValueError(f"the reply's message content is {type(content).__name__}, not text")
+    return content
 
 
 # ---------------------------------------------------------------- selector
@@ -189,9 +253,11 @@ def parse_reply(text: str | None, num_skills: int) -> tuple[int, str]:
 class VLMSelector:
     name = "vlm"
 
-    def __init__(self, config: VLMConfig | None = None, client: Any = None) -> None:
+    def __init__(self, config: VLMConfig | None = None, client: Any = None, guard: bool = True) -> None:
         self.config = config or VLMConfig.from_env()
+        self.config.validate()
         self._client = client
+        self.guard = guard  # the preconditions guard (selectors.guard_selection): on unless asked otherwise
 
     @property
     def client(self) -> Any:
@@ -208,6 +274,7 @@ class VLMSelector:
         import openai
 
         sk = skill_list(skills)
+        instruction = check_instruction(instruction, allow_empty=True)
         sc = Scene.coerce(scene)
         messages = build_messages(instruction, sk, image_data_url(image), sc)
         cfg = self.config
@@ -220,7 +287,12 @@ class VLMSelector:
         for attempt in range(cfg.max_retries + 1):
             try:
                 resp = client.chat.completions.create(**kwargs)
-                text = resp.choices[0].message.content if resp.choices else None
+                text = _reply_text(resp)
+            except ValueError as e:  # JSONDecodeError (a body that is not JSON) or not a chat completion
+                msg = str(e).splitlines()[0] if not isinstance(e, json.JSONDecodeError) else \
+                    "the server's body is not JSON (an error page or a proxy?)"
+                problems.append(f"attempt {attempt + 1}: {msg}")
+                continue
             except openai.AuthenticationError:
                 raise SelectorError(f"VLM server {cfg.base_url} rejected the API key") from None
             except openai.NotFoundError:
@@ -232,10 +304,11 @@ class VLMSelector:
                 problems.append(f"attempt {attempt + 1}: HTTP {e.status_code}")
                 continue
             try:
-                idx, why = parse_reply(text, len(sk))
+                idx, why = parse_reply(text, len(sk), [s.name for s in sk])
             except ValueError as e:
                 problems.append(f"attempt {attempt + 1}: {e}")
                 continue
-            return Selection(idx, sk[idx].name, why or f"The VLM chose skill {idx + 1}.", backend=self.name,
-                             details={"attempts": attempt + 1, "reply": text, "model": cfg.model})
+            sel = Selection(idx, sk[idx].name, why or f"The VLM chose skill {idx + 1}.", backend=self.name,
+                            details={"attempts": attempt + 1, "reply": text, "model": cfg.model})
+            return guard_selection(sel, sk, sc, instruction) if self.guard else sel
         raise SelectorError(f"VLM selection failed after {cfg.max_retries + 1} attempts: {problems[-1]}")
