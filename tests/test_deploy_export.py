@@ -93,12 +93,16 @@ def test_export_round_trip_fake_env(tmp_path):
 
 @pytest.mark.slow
 def test_export_round_trip_real_env(tmp_path):
-    try:
-        from adadex.skills.protocol import default_env_factory
+    from adadex.envs.tasks import vulkan_device_reason
+    from adadex.skills.protocol import default_env_factory
 
+    try:  # a failure to build the env skips only when SAPIEN finds no render device (any other error fails)
         default_env_factory("bleach_bottom", seed=0).close()
-    except Exception as e:
-        pytest.skip(f"real env not available: {str(e).splitlines()[0] if str(e) else type(e).__name__}")
+    except Exception:
+        reason = vulkan_device_reason()
+        if reason is not None:
+            pytest.skip(f"real env not available: {reason}")
+        raise
     skill = LIB.get("bleach_bottom")
     from adadex.skills.protocol import object_pose
 

@@ -157,7 +157,8 @@ def decide(text: str, image_url: str | None) -> int:
 
 class FakeVLMServer:
     """POST /v1/chat/completions on 127.0.0.1:<free port>. `script` (list) overrides the next replies;
-    an entry may be a string (message content) or an int (HTTP status). At most `max_requests` served."""
+    an entry may be a string (message content), an int (HTTP status) or a tuple (status, content type,
+    raw body bytes). At most `max_requests` served."""
 
     def __init__(self, max_requests: int = 2000) -> None:
         self.script: list = []
@@ -181,6 +182,8 @@ class FakeVLMServer:
                 img = next((p["image_url"]["url"] for p in parts if p.get("type") == "image_url"), None)
                 if outer.script:
                     item = outer.script.pop(0)
+                    if isinstance(item, tuple):  # (status, content type, raw body): an error page, a proxy, ...
+                        return self._send_raw(*item)
                     if isinstance(item, int):
                         return self._send(item, {"error": {"message": "scripted", "type": "server_error"}})
                     content = item
@@ -194,9 +197,11 @@ class FakeVLMServer:
                                  "usage": {"prompt_tokens": 1, "completion_tokens": 1, "total_tokens": 2}})
 
             def _send(self, code, obj):
-                data = json.dumps(obj).encode()
+                self._send_raw(code, "application/json", json.dumps(obj).encode())
+
+            def _send_raw(self, code, content_type, data):
                 self.send_response(code)
-                self.send_header("Content-Type", "application/json")
+                self.send_header("Content-Type", content_type)
                 self.send_header("Content-Length", str(len(data)))
                 self.end_headers()
                 self.wfile.write(data)

@@ -89,3 +89,293 @@ def test_parser_details():
     assert p.avoids == ["top"] and p.wants == ["bottom"] and p.target == "bottom"
     assert parse_instruction("the upper middle").target == "top"
     assert parse_instruction("top or bottom").conflicting
+
+
+# ---------------------------------------------------------------- issue 19: harder instructions
+
+B, U = "bleach_bottom", "bleach_upper_middle"
+# Probes written while developing the rules (a development set beside the committed dev split):
+# each kind of issue 19 plus paraphrase, typo and grammar variants. Standing bottle.
+PROBES = [
+    ('Hold it so the cap is free for me to open.', B),
+    ('Pick it up; I need to take the lid off.', B),
+    ("I'm going to unscrew it once you have it.", B),
+    ('Please grab it low so I can get to the cap.', B),
+    ("Keep the top clear, I'll be opening it.", B),
+    ('Grab it so that I can clean the bottom.', U),
+    ('Lift it so I can put a coaster underneath.', U),
+    ('Hold the bottle up so I can wipe the table where it was standing.', B),
+    ("I'll hold the cap, you hold the bottom.", B),
+    ("I'll grab the bottom, you grab the top.", U),
+    ("You take the cap end and I'll hold the base.", U),
+    ("You've got the base, I've got the top.", B),
+    ("I'm holding the neck.", B),
+    ('I will hold it at the bottom.', U),
+    ('My hands will be at the base.', U),
+    ("I'll take care of the lid; you just get the bottom.", B),
+    ("Take whichever part I'm not holding; I'm holding the top.", B),
+    ('Anywhere but the base.', U),
+    ('Anything but the cap.', B),
+    ('Not the bottom.', U),
+    ("Don't grab the bottom.", U),
+    ("Please don't hold the cap.", B),
+    ('Avoid the top.', B),
+    ('Stay off the base.', U),
+    ('Without touching the cap, pick it up.', B),
+    ('Never the bottom.', U),
+    ('Not at the top please.', B),
+    ('Grab it, just not near the cap.', B),
+    ('The top is fragile.', B),
+    ('The bottom is wet, so grab it elsewhere.', U),
+    ('Leave the cap alone.', B),
+    ('Leave the bottom free.', U),
+    ('Keep your hands away from the top.', B),
+    ('Grab the part nearest the table.', B),
+    ('Grab the part furthest from the floor.', U),
+    ('Hold it near the ground.', B),
+    ('Hold it where it gets narrow.', U),
+    ('Grab the narrow part.', U),
+    ('Hold it just under the neck.', U),
+    ('Grab it below the label.', B),
+    ('Grab it above the label.', U),
+    ('Take it halfway up.', U),
+    ('Take it a quarter of the way up.', B),
+    ('Grasp it at about one third of its height.', B),
+    ('Hold it in the upper third.', U),
+    ('Hold it near the very top.', U),
+    ('Grab it down low.', B),
+    ('Grab it high.', U),
+    ('Lift it high, holding the bottom.', B),
+    ('Lift it up by the cap.', U),
+    ('Grab the end closest to the ceiling.', U),
+    ('Grab the end on the table.', B),
+    ('Grab the side that faces up.', U),
+    ('A little higher than the middle, please.', U),
+    ('A little lower than the middle, please.', B),
+    ('Grab the bottle just above the table.', B),
+    ("Hold the bottle's base.", B),
+    ('Take the bottle by its neck.', U),
+    ('Get it from the top.', U),
+    ('Pick it up from the bottom.', B),
+    ('grasp at the bottom', B),
+    ('grasp at the top', U),
+    ('Pick it up by the cap, not the bottom.', U),
+    ('Bottom, not top.', B),
+    ("Don't grab the top, grab the bottom.", B),
+    ("I don't want you to grab the top.", B),
+    ("I don't mind where, as long as it's not the cap.", B),
+    ('Under no circumstances touch the top.', B),
+    ("Don't you dare touch the cap.", B),
+    ("I wouldn't grab it by the top.", B),
+    ("I'd hold it by the bottom if I were you.", B),
+    ('Grab the top if you can, otherwise the bottom.', U),
+    ('Ideally the top, but the bottom is fine too.', U),
+    ('Top, please; not the bottom.', U),
+    ('Lower!', B),
+    ('Higher up please', U),
+    ('Grab it by the bit that screws off.', U),
+    ('Grab the end without the cap.', B),
+    ('Grab the end with the cap.', U),
+    ('The cap is for me; the base is for you.', B),
+    ('Top for me, bottom for you.', B),
+    ('Me: cap. You: base.', B),
+    ("We'll share: I take the top, you the bottom.", B),
+    ('Hold it at 80% of its height.', U),
+    ('Hold it 5 cm from the bottom.', B),
+    ('Grab it two centimetres from the top.', U),
+    ('Hold it at 30 percent of the way up.', B),
+    ('Grab teh botom', B),
+    ('grab the midle', U),
+    ('Grab it by the sholders.', U),
+    ('Grab the side that faces up.', U),
+    ("Pick up the bleach bottle that's standing on the table.", B),
+    ('Pick up the bottle from the table.', B),
+    ('The robot should grasp the upper part.', U),
+    ("Can you hold it near the top? I'll take the base.", U),
+    ("I'm right-handed, so I'll take the cap; you get the base.", B),
+    ("Could you take the lower half? I'll grab the top.", B),
+    ('Hold it so that nothing covers the cap.', B),
+    ("Hold it so the cap doesn't get squeezed.", B),
+    ("I'd like the bottom.", B),
+    ("I'd like to hold the bottom.", U),
+    ('I want the top.', U),
+    ('I need you to hold the base.', B),
+    ('Keep your fingers off the lid.', B),
+    ('Please, nowhere near the base.', U),
+    ('Not too high.', B),
+    ('Not too low.', U),
+    ('Grip it at the label.', U),
+    ("Don't cover the label, I want to read it.", B),
+    ('Hold it towards the top.', U),
+    ('Hold it towards the bottom.', B),
+    ('Grab it from underneath.', B),
+    ('Grab it from above.', U),
+    ('Grab it at the top end of the bottle.', U),
+    ('Hold it at the lower end.', B),
+    ('Grab it at the waist.', U),
+    ('Get it by the foot.', B),
+    ('Only the bottom please.', B),
+    ('The top is the only part you should touch.', U),
+    ('The base is the only part I need free.', U),
+    ('Hold it somewhere around its neck.', U),
+    ('Grab the thick part.', B),
+    ('Pick it up so that the lid is easy for me to reach.', B),
+    ('Pick it up so I can get the cap off.', B),
+    ("Grab it such that I'm able to unscrew the top.", B),
+    ('Hold it so the cap can be removed.', B),
+    ('Take it so that I can hold it by the base afterwards.', U),
+    ('I want to pass it to someone by the cap, so hold it low.', B),
+    ('So I can pour, keep the spout free.', B),
+    ('Pick it up, leaving the neck free for me.', B),
+    ('Grab it so the bottom stays clean.', U),
+    ("I'll unscrew the cap, you hold the bottle.", B),
+    ("You hold it; I'll unscrew it.", B),
+    ("I'll take X; you take the bottom.", B),
+    ("You take the cap; I'll hold the rest.", U),
+    ("I'll hold the rest, you take the cap.", U),
+    ("You go low, I'll go high.", B),
+    ('I go high, you go low.', B),
+    ("I'm taking the base so please use the top.", U),
+    ('You get the top and I get the bottom.', U),
+    ("I'll grab the top part, can you grab the lower part?", B),
+    ('Anywhere but the neck.', B),
+    ('Anywhere other than the base.', U),
+    ('Anything except the top.', B),
+    ('Leave the top alone.', B),
+    ('Leave the lower part clear.', U),
+    ('Not the lower part.', U),
+    ('Not by the cap.', B),
+    ("Don't go for the cap.", B),
+    ('Please avoid grabbing it at the base.', U),
+    ('Steer clear of the top.', B),
+    ('Do not grip near the bottom.', U),
+    ('Grab the part farthest away from the table.', U),
+    ('Take it where the bottle is narrowest.', U),
+    ('Hold it just a little above the centre.', U),
+    ('Hold it just a little below the centre.', B),
+    ('The part closest to the floor.', B),
+    ('Grab it near where it touches the counter.', B),
+    ('Grab it a bit under the top.', U),
+    ('Hold it slightly higher than halfway.', U),
+    ('Grab it at the highest part.', U),
+    ('Take it by the lowest point.', B),
+    ('Hold it by the end facing the table.', B),
+    ('Grab the top third.', U),
+    ('Grab the bottom third.', B),
+    ('Grab it just above where it rests.', B),
+    ("Grip it a hand's width below the cap.", U),
+]
+
+
+@pytest.mark.parametrize("instruction, want", PROBES)
+def test_probes(instruction, want):
+    sel = pick(instruction, "standing")
+    assert sel.name == want, sel.rationale
+
+
+def _rows():
+    from adadex.skills.__main__ import load_set
+
+    return load_set()
+
+
+def test_instruction_set_shape():
+    rows = _rows()
+    assert len(rows) >= 60 and len({r["id"] for r in rows}) == len(rows)
+    assert {r["split"] for r in rows} == {"dev", "heldout", "fresh"}
+    for split in ("dev", "heldout"):
+        kinds = {r["kind"] for r in rows if r["split"] == split}
+        assert kinds == {"purpose", "contrast", "negation", "relative", "paper"}
+    tasks = {r.get("task") for r in rows if r["kind"] == "paper"}
+    assert {"T1", "T2", "T3", "T4", "T5"} <= tasks
+    for r in rows:
+        assert r["scene"] in ("standing", "lying") and set(r["accepted"]) <= set(LIB.names)
+        if r["scene"] == "lying":
+            assert r["accepted"] == ["bleach_lying"]
+    # the held-out wording is its own: no held-out instruction repeats a dev one
+    dev = {r["instruction"].lower() for r in rows if r["split"] == "dev"}
+    assert not [r for r in rows if r["split"] != "dev" and r["instruction"].lower() in dev and r["scene"] == "standing"]
+
+
+@pytest.mark.parametrize("split, floor", [("dev", 1.0), ("heldout", 0.9), ("fresh", 0.9)])
+def test_instruction_set_accuracy(split, floor):
+    """Regression floor; the once-only held-out / fresh numbers are results/selection/instructions_*.json."""
+    from adadex.skills.__main__ import evaluate_set
+
+    res = evaluate_set(SEL, LIB, [r for r in _rows() if r["split"] == split])
+    assert res["accuracy"] >= floor, res["misses"]
+
+
+@pytest.mark.parametrize("instruction, words", [
+    ("Grasp it anywhere but the top.", ["'top'", "'anywhere but'"]),
+    ("I'll take the cap; you take the bottom.", ["'cap'", "speaker", "'bottom'"]),
+    ("Pick it up so that the cap stays free for me to unscrew.", ["'cap'", "'stays free'"]),
+    ("Leave the base clear.", ["'base'", "'leave'"]),
+    ("Grasp the part farthest from the table.", ["'farthest from the table'"]),
+    ("Hold it where the bottle narrows.", ["'where the bottle narrows'"]),
+    ("Grab it a little above its centre.", ["'a little above its center'"]),
+    ("Hold it so I can unscrew it.", ["'unscrew'", "cap free"]),
+])
+def test_rationale_quotes_the_deciding_words(instruction, words):
+    r = pick(instruction, "standing").rationale
+    assert "Words that decided it:" in r
+    for w in words:
+        assert w in r, r
+    assert r.count(". ") <= 3
+
+
+def test_rationale_no_words_and_lying():
+    assert "names no place" in pick("Pick up the bleach bottle.", "standing").rationale
+    r = pick("Pick up the bleach bottle, grasping it at the bottom.", "lying").rationale
+    assert "only feasible" in r and "'bottom'" in r
+
+
+def test_parser_mentions():
+    p = parse_instruction("I'll take the cap; you take the bottom.")
+    assert [(m.words, m.agent, m.excluded) for m in p.mentions] == [("cap", "speaker", True), ("bottom", "robot", False)]
+    p = parse_instruction("a little above its centre")
+    assert p.mentions[0].how == "relative" and 0.55 < p.mentions[0].height < 0.7
+    p = parse_instruction("two thirds of the way up")
+    assert abs(p.mentions[0].height - 2 / 3) < 1e-6
+    p = parse_instruction("Ideally the top, but the bottom is fine too.")
+    assert [m.weight for m in p.mentions] == [2.0, 0.5]
+    assert parse_instruction("Pick up the bottle that's standing on the table.").mentions == []
+    assert parse_instruction("lift it high").mentions == []
+
+
+def test_random_words_never_crash():
+    import random
+
+    from adadex.skills import offline as o
+
+    vocab = sorted(set(o.PART_HEIGHT) | o.NEGATORS | o.NEAR | o.FAR | o.ABOVE | o.BELOW | set(o.ANCHOR_HEIGHT)
+                   | o.PART_NOUNS | set(o.FRACTIONS) | {"i", "you", "me", "mine", "yours", "rest", "else", "other",
+                                                        "%", "50", "cm", "from", ",", ";", ":", "and", "or", "so",
+                                                        "be", "inspected", "free", "otherwise", "'ll", "n't", "let"})
+    rng = random.Random(0)
+    for _ in range(2000):
+        text = " ".join(rng.choice(vocab) for _ in range(rng.randint(0, 14)))
+        sel = pick(text, "standing")
+        assert sel.name in (B, U) and sel.rationale
+
+
+def test_over_long_instruction_refused():
+    from adadex.skills.selectors import MAX_INSTRUCTION_CHARS
+
+    with pytest.raises(SelectorError, match="at most") as e:
+        pick("grab the top " * 10_000, "standing")
+    assert "\n" not in str(e.value)
+    assert pick("x" * MAX_INSTRUCTION_CHARS, "standing").name == B
+
+
+def test_latency_after_first_call():
+    import time
+
+    rows = _rows()
+    pick(rows[0]["instruction"], rows[0]["scene"])
+    worst = 0.0
+    for r in rows:
+        t0 = time.perf_counter()
+        pick(r["instruction"], r["scene"])
+        worst = max(worst, time.perf_counter() - t0)
+    assert worst < 0.5  # issue 19's bound per instruction (measured ~1 ms: benchmarks/bench_select.py)

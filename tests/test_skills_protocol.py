@@ -83,16 +83,21 @@ def test_cli_select():
     assert bad.returncode == 2 and bad.stderr.strip().count("\n") == 0 and "API key" in bad.stderr
 
 
-# ---------------------------------------------------------------- the real env (skips until it can be built)
+# ---------------------------------------------------------------- the real env (skips only without a render device)
 
 
 def _real_env_or_skip(task="bleach_bottom"):
-    try:
-        from adadex.skills.protocol import default_env_factory
+    """The real env; a failure to build it skips only when SAPIEN finds no render device (any other error fails)."""
+    from adadex.envs.tasks import vulkan_device_reason
+    from adadex.skills.protocol import default_env_factory
 
+    try:
         return default_env_factory(task, seed=0)
-    except Exception as e:  # env, demos or references not ready
-        pytest.skip(f"real env not available: {str(e).splitlines()[0] if str(e) else type(e).__name__}")
+    except Exception:
+        reason = vulkan_device_reason()
+        if reason is not None:
+            pytest.skip(f"real env not available: {reason}")
+        raise
 
 
 @pytest.mark.slow
@@ -119,3 +124,19 @@ def test_protocol_real_env_three_backends(tmp_path):
     assert off["tasks"]["T5"]["selected"]["bleach_lying"] == 1  # orientation read from the real object pose
     assert off["tasks"]["T2"]["selected"]["bleach_bottom"] == 1
     assert off["tasks"]["T3"]["selected"]["bleach_upper_middle"] == 1
+
+
+def test_real_env_skip_only_without_render_device(monkeypatch):
+    import adadex.envs.tasks as tasks
+    import adadex.skills.protocol as protocol
+
+    def broken(*a, **k):
+        raise RuntimeError("env broke")
+
+    monkeypatch.setattr(protocol, "default_env_factory", broken)
+    monkeypatch.setattr(tasks, "vulkan_device_reason", lambda: None)
+    with pytest.raises(RuntimeError, match="env broke"):  # a real failure is not hidden as a skip
+        _real_env_or_skip()
+    monkeypatch.setattr(tasks, "vulkan_device_reason", lambda: "no Vulkan render device: RuntimeError: none")
+    with pytest.raises(pytest.skip.Exception, match="no Vulkan render device"):
+        _real_env_or_skip()

@@ -122,3 +122,96 @@ def test_random_is_seeded_and_ignores_inputs():
     assert set(seq1) == set(LIB.names)
     seq3 = [RandomSelector(seed=4).select(None, "", LIB.skills).name for _ in range(1)]
     assert isinstance(seq3[0], str)
+
+
+# ---------------------------------------------------------------- issue 19 / 15: names, guard, bad bodies
+
+
+@pytest.mark.parametrize("text, idx", [
+    ('{"skill": "bleach_bottom", "rationale": "Low grasp."}', 0),
+    ('{"skill": "Bleach upper middle"}', 1),
+    ('{"skill_name": "bleach_lying", "reason": "It lies."}', 2),
+    ('```json\n{"skill": "bleach-lying"}\n```', 2),
+    ('{"skill": "S2"}', 1),
+    ('{"skill": "skill 3"}', 2),
+    ("I pick bleach_upper_middle because the top was asked for.", 1),
+])
+def test_parse_reply_names(text, idx):
+    assert parse_reply(text, 3, LIB.names)[0] == idx
+
+
+@pytest.mark.parametrize("text", ['{"skill": "bleach_middle"}', "either bleach_bottom or bleach_lying",
+                                  '{"skill": "the bleach_bottom one or bleach_lying"}'])
+def test_parse_reply_bad_names(text):
+    with pytest.raises(ValueError):
+        parse_reply(text, 3, LIB.names)
+
+
+def test_vlm_reply_naming_the_skill(server):
+    server.script = ['{"skill": "bleach_bottom", "rationale": "The person wants the base."}']
+    out = vlm(server).select(_img(False), "hold it near the base", LIB.skills, scene="standing")
+    assert out.name == "bleach_bottom" and out.index == 0 and "guard" not in out.details
+
+
+@pytest.mark.parametrize("reply, scene, want", [
+    ('{"skill": "bleach_lying", "rationale": "Lying skill."}', "standing", "bleach_upper_middle"),
+    ('{"skill": 3}', {"obj_pose": [0, 0, 0.12, 1, 0, 0, 0]}, "bleach_upper_middle"),
+    ('{"skill": 1, "rationale": "Bottom."}', "lying", "bleach_lying"),
+])
+def test_guard_overrides_an_infeasible_vlm_choice(server, reply, scene, want):
+    server.script = [reply]
+    out = vlm(server).select(None, "grab it by the top", LIB.skills, scene=scene)
+    assert out.name == want and out.backend == "vlm"
+    assert out.details["guard"]["overridden"] != want and "preconditions guard" in out.rationale
+    assert out.details["guard"]["reason"].startswith("needs a")
+
+
+def test_guard_can_be_switched_off_and_needs_a_scene(server):
+    server.script = ['{"skill": 3}', '{"skill": 3}']
+    sel = VLMSelector(VLMConfig.from_env(base_url=server.url, api_key="k", model="m", timeout=5), guard=False)
+    assert sel.select(None, "x", LIB.skills, scene="standing").name == "bleach_lying"
+    # image only, no state: nothing for the guard to check
+    assert vlm(server).select(_img(False), "x", LIB.skills).name == "bleach_lying"
+
+
+def test_random_with_guard():
+    sel = make_selector("random", seed=0, guard=True)
+    picks = {sel.select(None, "x", LIB.skills, scene="standing").name for _ in range(40)}
+    assert picks == {"bleach_bottom", "bleach_upper_middle"}
+    assert {sel.select(None, "x", LIB.skills, scene="lying").name for _ in range(10)} == {"bleach_lying"}
+    assert len({make_selector("random", seed=0).select(None, "x", LIB.skills, scene="standing").name
+                for _ in range(1)}) == 1
+
+
+@pytest.mark.parametrize("body, match", [
+    ((200, "text/html", b"<html><body>502 Bad Gateway</body></html>"), "HTML page"),
+    ((200, "application/json", b"not json at all"), "not JSON"),
+    ((200, "application/json", b'{"foo": 1}'), "not a chat completion"),
+    ((200, "application/json", b"[1, 2]"), "not a chat completion"),
+    ((200, "text/plain", b""), "empty body"),
+    ((502, "text/html", b"<html>oops</html>"), "HTTP 502"),
+])
+def test_bad_server_bodies_one_line(server, body, match):
+    server.script = [body, body]
+    with pytest.raises(SelectorError, match=match) as e:
+        vlm(server, max_retries=1).select(None, "x", LIB.skills, scene="standing")
+    assert "\n" not in str(e.value) and "after 2 attempts" in str(e.value)
+
+
+def test_bad_body_then_good_reply(server):
+    server.script = [(200, "text/html", b"<html>login</html>"), '{"skill": 2}']
+    out = vlm(server, max_retries=1).select(None, "x", LIB.skills, scene="standing")
+    assert out.name == "bleach_upper_middle" and out.details["attempts"] == 2
+
+
+@pytest.mark.parametrize("kw, match", [({"timeout": -1}, "timeout"), ({"timeout": 0}, "timeout"),
+                                       ({"max_retries": -5}, "retries"), ({"max_retries": 1.5}, "retries")])
+def test_bad_vlm_settings(kw, match):
+    with pytest.raises(SelectorError, match=match):
+        VLMConfig.from_env(base_url="http://127.0.0.1:1/v1", api_key="k", **kw)
+
+
+def test_vlm_refuses_an_over_long_instruction(server):
+    with pytest.raises(SelectorError, match="at most"):
+        vlm(server).select(None, "x" * 114_000, LIB.skills, scene="standing")
+    assert server.requests == []  # nothing was sent

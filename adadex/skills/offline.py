@@ -172,7 +172,8 @@ _SPELLING = [(r"\bcentre\b", "center"), (r"\bcentres\b", "centers"), (r"\bcentim
              (r"\bfurthest\b", "farthest"), (r"\btop ?most\b", "topmost"), (r"\bbottom ?most\b", "bottommost"),
              (r"\bupper ?most\b", "uppermost"), (r"\bmid ?point\b", "midpoint"), (r"\bmid ?section\b", "midsection"),
              (r"\bunder ?side\b", "underside"), (r"\btable ?top\b", "tabletop"), (r"\bpls\b", "please"),
-             (r"\bteh\b", "the"), (r"\bhalf ?way\b", "halfway"), (r"\bmid ?way\b", "midway")]
+             (r"\bteh\b", "the"), (r"\bhalf ?way\b", "halfway"), (r"\bmid ?way\b", "midway"),
+             (r"\b(within|in) (easy |my |arm s )?reach\b", "reachable")]
 
 
 def normalize(text: str) -> str:
@@ -379,7 +380,8 @@ class _Scanner:
             if not is_anchor:
                 continue  # "near the cap" -> the cap itself (a part mention below); "away from the cap" negates
             k = i - 1
-            while k >= lo and t[k] in {"that", "which", "is", "s", "currently", "now", "just", "still", "are"}:
+            while k >= lo and t[k] in {"that", "which", "is", "s", "currently", "now", "just", "still", "are",
+                                       "standing", "sitting", "resting", "lying", "upright", "stands", "sits"}:
                 k -= 1
             if w in NEAR and k >= lo and t[k] in OBJECT_NOUNS:
                 continue  # "the bottle standing on the table": where the bottle is, not a place on it
@@ -527,6 +529,8 @@ def _negator_at(toks: list[str], i: int, lo: int) -> int:
     nxt = toks[i + 1] if i + 1 < len(toks) else ""
     if (w, nxt) in NEG_PAIRS:
         return 2
+    if w.startswith("zzneg"):  # "anywhere but", "anything except" (rewritten by parse_instruction)
+        return 1
     if w in NEGATORS:
         if w == "no" and nxt in {"need", "problem", "worries", "rush", "matter", "preference"}:
             return 0
@@ -581,7 +585,14 @@ class Preference:
 def parse_instruction(text: str) -> Preference:
     pref = Preference()
     low = normalize(text)
-    low = EXCEPT_ANY.sub(" not ", low)
+    shown: dict[str, str] = {}  # placeholder token -> the words it stands for (for the rationale)
+
+    def _except(m: re.Match) -> str:
+        key = "zzneg" + "abcdefghijklmnopqrstuvwxyz"[len(shown) % 26] * (1 + len(shown) // 26)
+        shown[key] = " ".join(m.group(0).split())
+        return f" {key} "
+
+    low = EXCEPT_ANY.sub(_except, low)
     m = NO_PREFERENCE.search(low)
     if m:
         pref.no_preference = True
@@ -603,7 +614,7 @@ def parse_instruction(text: str) -> Preference:
         while i < hi:
             n = _negator_at(toks, i, lo)
             if n:
-                negs.append((i, " ".join(toks[i:i + n])))
+                negs.append((i, " ".join(shown.get(x, x) for x in toks[i:i + n])))
                 i += n
             else:
                 i += 1
@@ -713,6 +724,9 @@ def parse_instruction(text: str) -> Preference:
                     mm.why.append("excluded by " + " ".join(f"'{w}'" for w in neg_words))
             elif cnt and cnt % 2 == 0:
                 mm.why.append("double negation: " + " ".join(f"'{w}'" for w in neg_words))
+            if agent == "speaker" and state is not None:
+                k = after.index(state)
+                mm.why.append(f"'{' '.join(after[k:k + 2])}'")
             if mm.how != "ignored" and agent != "speaker" and not mm.negated:
                 if state is not None:
                     mm.negated = True
@@ -852,7 +866,7 @@ class OfflineSelector:
                 removed.setdefault(near[1].name, []).append(m)
         parts = []
         if removed:
-            parts.append("; ".join(f"{' and '.join(_quote(m) for m in ms_)} rule{'s' if len(ms_) == 1 else ''} out "
+            parts.append("; ".join(f"{' and '.join(_quote(m) for m in ms_)}, which rule{'s' if len(ms_) == 1 else ''} out "
                                    f"{name}" for name, ms_ in removed.items() if name not in {c[1].name for c in remaining}
                                    ) or "the excluded places leave no other feasible skill")
         wanted = pref.wanted
@@ -867,19 +881,19 @@ class OfflineSelector:
                 if len(ranked) == 1 or sum(m.weight for m in ranked[0][1]) > sum(m.weight for m in ranked[1][1]):
                     name, ms_ = ranked[0]
                     choice = next(c for c in remaining if c[1].name == name)
-                    parts.append(f"{' and '.join(_quote(m) for m in ms_)} ask{'s' if len(ms_) == 1 else ''} for "
+                    parts.append(f"{' and '.join(_quote(m) for m in ms_)}, which ask{'s' if len(ms_) == 1 else ''} for "
                                  f"{_where(sum(m.height for m in ms_) / len(ms_))}")
                     return choice, f"the feasible grasp nearest the place asked for (it grasps "\
                                    f"{round(100 * choice[1].grasp_height)}% of the way up)", \
-                        "Decided by " + "; ".join(parts) + "."
-                parts.append(f"{' and '.join(_quote(m) for m in wanted)} ask for places as near one skill as the "
-                             "other, read as no preference")
+                        "Words that decided it: " + "; ".join(parts) + "."
+                parts.append(f"{' and '.join(_quote(m) for m in wanted)}, which ask for places as near one skill as "
+                             "the other, read as no preference")
         elif wanted:
-            parts.append(f"{' or '.join(_quote(m) for m in wanted)} are alternatives, read as no preference")
+            parts.append(f"{' or '.join(_quote(m) for m in wanted)}, alternatives, read as no preference")
         if len(remaining) == 1 and removed:
-            return remaining[0], "the only one left", "Decided by " + "; ".join(parts) + "."
+            return remaining[0], "the only one left", "Words that decided it: " + "; ".join(parts) + "."
         if parts:
-            return None, remaining, "Decided by " + "; ".join(parts) + "."
+            return None, remaining, "Words that decided it: " + "; ".join(parts) + "."
         if pref.no_preference:
             return None, remaining, f"The instruction states no preference ('{pref.cue_words[0]}')."
         return None, remaining, "The instruction names no place on the bottle."

@@ -160,8 +160,9 @@ def _name_index(value: str, names: list[str] | None) -> int | None:
 def _names_in_text(text: str, names: list[str] | None) -> list[int]:
     if not names:
         return []
-    low = re.sub(r"[\s\-]+", "_", text.lower())
-    return [i for i, n in enumerate(names) if re.search(rf"(?<![a-z0-9_]){re.escape(n.lower())}(?![a-z0-9_])", low)]
+    low = text.lower()
+    pats = [r"[\s_\-]+".join(re.escape(w) for w in re.split(r"[\s_\-]+", n.lower()) if w) for n in names]
+    return [i for i, p in enumerate(pats) if re.search(rf"(?<![a-z0-9_]){p}(?![a-z0-9_])", low)]
 
 
 def parse_reply(text: str | None, num_skills: int, names: list[str] | None = None) -> tuple[int, str]:
