@@ -162,9 +162,11 @@ def main(argv: list[str] | None = None) -> int:
                 Path(__file__).resolve().parents[2])))
             if args.out:
                 from adadex.io import write_json_atomic
-                from adadex.rl.results import git_commit
+                from adadex.rl.results import git_commit, machine
+                from adadex.skills.protocol import _skills_modified
 
                 write_json_atomic(Path(args.out), {**res, "git_commit": git_commit(),
+                                                   "skills_code_modified": _skills_modified(), "machine": machine(),
                                                    "command": "python -m adadex.skills " + " ".join(
                                                        argv if argv is not None else sys.argv[1:])})
             print(json.dumps({k: res[k] for k in ("backend", "split", "n", "correct", "accuracy", "by_split")}))
@@ -178,7 +180,8 @@ def main(argv: list[str] | None = None) -> int:
         res = run_protocol(selector, lib, make_executor(args.executor, **ex_kw), trials=args.trials, seed=args.seed,
                            tasks=args.tasks.split(",") if args.tasks else None, out_dir=args.out,
                            backend=args.backend, use_images=not args.no_images,
-                           log=lambda m: print(m, file=sys.stderr))
+                           log=lambda m: print(m, file=sys.stderr),
+                           command="python -m adadex.skills " + " ".join(argv if argv is not None else sys.argv[1:]))
         summary = {k: {"selected": v["selected"], "success": v["success"], "trials": v["trials"]}
                    for k, v in res["tasks"].items()}
         print(json.dumps({"out": f"{args.out}/{args.backend}/selection.json", "executor": res["executor"],

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from adadex.io import write_json_atomic
-from adadex.rl.results import git_commit
+from adadex.rl.results import git_commit, machine
 from adadex.robot import ACTUATED_JOINTS, REFERENCE_JOINTS
 from adadex.skills.library import Skill, SkillError, SkillLibrary, load_skill_policy
 from adadex.skills.selectors import Selector
@@ -314,6 +314,20 @@ class _Envs:
                 e.close()
 
 
+def _skills_modified() -> list[str] | None:
+    """Files under adadex/skills (the selectors, manifest and instruction set) that differ from the commit
+    in git_commit; [] = the selection code is the committed one even when other parts of the tree are dirty."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[2]
+    try:
+        out = subprocess.run(["git", "status", "--porcelain", "--", "adadex/skills"], cwd=root, capture_output=True,
+                             text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return [line[3:] for line in out.stdout.splitlines()] if out.returncode == 0 else None
+
+
 def run_protocol(
     selector: Selector,
     library: SkillLibrary | None = None,
@@ -328,10 +342,12 @@ def run_protocol(
     use_images: bool = True,
     log: Callable[[str], None] | None = None,
     env_cache: dict | None = None,
+    command: str | None = None,
 ) -> dict[str, Any]:
     """Run the protocol; write `<out_dir>/<backend>/selection.json` atomically when out_dir is given.
 
     env_cache: a dict task -> env to reuse across calls (left open); by default envs are built and closed here.
+    command: the command line to record (the CLI passes its own).
     """
     lib = library or SkillLibrary.load()
     executor = executor or make_executor("policy")
@@ -350,7 +366,9 @@ def run_protocol(
     result: dict[str, Any] = {"backend": backend, "tasks": {}, "executor": kind,
                               "policies": getattr(executor, "label", "trained"),
                               "budget": f"trials={trials}", "trials_per_task": trials, "horizon": horizon,
-                              "seed": seed, "git_commit": git_commit(), "skills": lib.names,
+                              "seed": seed, "git_commit": git_commit(), "skills_code_modified": _skills_modified(),
+                              "command": command, "machine": machine(), "skills": lib.names,
+                              "guard": getattr(selector, "guard", True),
                               "success_definition": f"lift >= {SUCCESS_LIFT} m at episode end AND selected skill "
                                                     "in the task's accepted set"}
     if not execute:
