@@ -85,7 +85,8 @@ def main() -> int:
     lib = SkillLibrary.load()
     rows = load_set()
     sel = make_selector("offline")
-    common = {"commit": _commit(), "machine": _machine(), "cpu_affinity": cores,
+    load = [round(x, 2) for x in os.getloadavg()] if hasattr(os, "getloadavg") else None
+    common = {"commit": _commit(), "machine": _machine(), "cpu_affinity": cores, "load_avg_1_5_15": load,
               "command": "python benchmarks/bench_select.py" + (f" --repeats {args.repeats}" if args.repeats != 20
                                                                  else "")}
     t0 = time.perf_counter()
