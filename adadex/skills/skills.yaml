@@ -7,7 +7,8 @@
 #   here the `skills` sweep (conf/sweep/skills.yaml: sweep_name skills, +exp=ours, seed 0), and its
 #   metrics.json at <results_dir>/<same sub-path>/. It may be missing until the skill is trained.
 # grasp_height: where along the standing bottle the hand closes, 0 = table, 1 = cap (project
-#   choice, read by the offline selector to order "bottom" .. "top" requests).
+#   choice): the offline selector gives each place an instruction names a height on the same scale
+#   and picks the feasible skill nearest to it (docs/skills.md).
 # success_rate: recorded test success (0..1) or null; null -> read metrics.json beside the checkpoint.
 version: 1
 object: bleach
