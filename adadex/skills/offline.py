@@ -110,7 +110,7 @@ DETS = {"the", "its", "this", "that", "a", "an", "it", "bottle", "bottles", "ble
 
 # ---------------------------------------------------------------- grammar words
 
-NEGATORS = {"not", "never", "no", "nothing", "nowhere", "without", "avoid", "avoiding", "avoids", "except", "excluding",
+NEGATORS = {"not", "never", "no", "nothing", "nowhere", "without", "avoid", "avoiding", "avoids", "avoided", "except", "excluding",
             "excepting", "leave", "leaves", "leaving", "spare", "skip", "nor", "neither", "refrain", "besides"}
 NEG_PAIRS = {("other", "than"), ("rather", "than"), ("instead", "of"), ("apart", "from"), ("clear", "of"),
              ("free", "of"), ("away", "from"), ("aside", "from")}
@@ -430,6 +430,8 @@ class _Scanner:
             w = t[i]
             nxt = t[i + 1] if i + 1 < hi else ""
             if (w, nxt) in COMPOUNDS and self.free(i + 1, i + 2):
+                if self._lift_height(i):
+                    continue  # "lift it up high"
                 self.add(i, i + 2, COMPOUNDS[(w, nxt)], "part")
             elif (w, nxt) in SPLIT_HEIGHT and self.free(i + 1, i + 2):
                 self.add(i, i + 2, SPLIT_HEIGHT[(w, nxt)], "part")
@@ -505,6 +507,8 @@ def _speaker_marker(toks: list[str], i: int, lo: int, hi: int) -> str | None:
             return None  # "I'd rather you didn't ...", "I want you to ..."
         if nxt in EPISTEMIC or (nxt in {"care", "mind"}):
             return None
+        if nxt in {"need", "require", "want"} and set(aux) & {"will", "going", "gonna", "shall"}:
+            return "speaker"  # "I'll need the nozzle": the speaker will use it
         if nxt in PREFER:
             after = toks[k + 1] if k + 1 < hi else ""
             if after == "to" or after in ACTION_VERBS or after == "myself":
@@ -672,6 +676,9 @@ def parse_instruction(text: str) -> Preference:
             if "mine" in toks[mm.end:hi] and not any(a == "robot" for i, a in markers if i < mm.start):
                 agent, who = "speaker", "mine"
             tail = toks[mm.end:hi]
+            if tail[:1] == ["first"] and set(toks[lo:mm.start]) & {"hand", "pass", "give", "offer", "handing",
+                                                                    "passing", "giving"}:
+                agent, who = "speaker", "handed over " + mm.words + " first"  # the person takes that end
             later = [m2 for m2 in mentions if m2.start > mm.start]
             for k in range(len(tail) - 1):  # "the cap is for me", "top for me": not "grab the bottom for me"
                 if tail[k:k + 2] != ["for", "me"]:
