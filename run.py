@@ -3,14 +3,21 @@
     python run.py +exp=ours env=sugar_pose2 seed=0
     python run.py -m +sweep=main_table budget=cpu [hydra/launcher=joblib]
 
-Config errors (unknown key, wrong type, out-of-range value) print one line and exit 2. A failed run
-records metrics.json with status "failed" (a previous good result is kept; the failure then goes to
-failed.json) and exits 1; inside a multirun the other jobs go on.
+Bad input (unknown key, wrong type, out-of-range value, `~` deletions, unwritable folders, a SLURM
+launcher off a cluster, ...) prints one line and exits 2 before any training. A failed run records
+metrics.json with status "failed" (a previous good result is kept; the failure then goes to
+failed.json) and exits 1; inside a multirun the other jobs go on and the multirun exits 1 when any job
+failed, whatever the launcher (basic, joblib, submitit).
+
+Checkpoints go to Hydra's job folder: by default runs_dir/<sweep>/<exp>/<env>/seed_<k>/<budget>-<config hash>
+(adadex.config.run_key), so runs of different configs never share a checkpoint; the seed folder links
+checkpoint.pt, config.yaml and `latest` to the last completed run.
 """
 
 from __future__ import annotations
 
 import io
+import json
 import os
 import re
 import sys
@@ -24,20 +31,28 @@ from omegaconf import DictConfig, OmegaConf
 
 from adadex.config import (
     COMPOSED,
+    PREFLIGHT_ERROR,
+    SWEPT_KEYS_ENV,
     ConfigError,
+    check_overrides,
+    check_paths,
     config_hash,
     curriculum_config,
     learner_device,
     num_envs,
+    parse_overrides,
     register_configs,
+    result_variant,
     sim_backend,
+    swept_keys,
     validate,
 )
 
 register_configs()
 
 _FAILED_JOBS: list[str] = []
-_JOB_STARTED = COMPOSED  # set once Hydra has composed the config (callback) or calls the task function
+_SWEEP_RETURNS: list = []  # what Hydra's sweeper returned (JobReturns, also from joblib / submitit workers)
+_JOB_STARTED = COMPOSED  # set once the config composed and passed the pre-flight (callback) or a job runs
 
 
 def _one_line(exc: BaseException) -> str:
@@ -53,6 +68,82 @@ def _is_multirun() -> bool:
         return HydraConfig.get().mode == RunMode.MULTIRUN
     except Exception:  # noqa: BLE001
         return False
+
+
+def _run_dir(cfg: DictConfig) -> Path:
+    """Hydra's job folder (hydra.run.dir, or hydra.sweep.dir/subdir in a multirun), else cfg.run_dir."""
+    try:
+        from hydra.core.hydra_config import HydraConfig
+
+        return Path(HydraConfig.get().runtime.output_dir)
+    except Exception:  # noqa: BLE001 - called without Hydra (in-process use)
+        return Path(cfg.run_dir)
+
+
+def _variant(cfg: DictConfig) -> str | None:
+    """Result sub-folder of a multirun job when the sweep varies more than the path keys."""
+    if not _is_multirun():
+        return None
+    from hydra.core.hydra_config import HydraConfig
+
+    hc = HydraConfig.get()
+    swept = list(json.loads(os.environ.get(SWEPT_KEYS_ENV) or "[]"))
+    for k, v in (OmegaConf.select(hc, "sweeper.params", default=None) or {}).items():
+        o = parse_overrides([f"{k}={v}"])[0]
+        if o.is_sweep_override():
+            swept.append(o.key_or_group)
+    return result_variant([str(x) for x in OmegaConf.to_container(hc.overrides.task, resolve=False)], swept)
+
+
+def _publish_latest(cfg: DictConfig, run_dir: Path) -> None:
+    """In the default layout, point <seed folder>/{checkpoint.pt, config.yaml, latest} at this run
+    (relative symlinks; copies where links fail), so consumers of <sweep>/<exp>/<env>/seed_<k>/checkpoint.pt
+    (the skill library, load_policy) find the last completed run."""
+    seed_dir = Path(str(cfg.runs_dir)) / str(cfg.sweep_name) / str(cfg.exp_name) / str(cfg.env.name) / f"seed_{cfg.seed}"
+    try:
+        if run_dir.parent.resolve() != seed_dir.resolve():
+            return
+        for name in ("checkpoint.pt", "config.yaml", "latest"):
+            src = run_dir if name == "latest" else run_dir / name
+            if not src.exists():
+                continue
+            tmp = seed_dir / f".{name}.{os.getpid()}.tmp"
+            if tmp.is_symlink() or tmp.exists():
+                tmp.unlink()
+            try:
+                os.symlink(run_dir.name if name == "latest" else f"{run_dir.name}/{name}", tmp)
+            except OSError:
+                if name == "latest":
+                    continue
+                import shutil
+
+                shutil.copy2(src, tmp)
+            os.replace(tmp, seed_dir / name)
+    except OSError as e:  # the run itself is complete; only the convenience links are missing
+        print(f"[run] note: could not link the latest run in {seed_dir}: {e}", file=sys.stderr, flush=True)
+
+
+class RunDirBusy(RuntimeError):
+    pass
+
+
+def _lock_run_dir(run_dir: Path):
+    """Hold an exclusive lock on <run_dir>/.lock for the whole job: two runs of one config (the same
+    keyed run dir, e.g. a sweep over resume / logger / fail_at_step, which the key leaves out) must not
+    write one checkpoint at the same time. The lock dies with the process."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        return None
+    run_dir.mkdir(parents=True, exist_ok=True)
+    f = open(run_dir / ".lock", "a+")  # noqa: SIM115 - held open for the job's lifetime
+    try:
+        fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        f.close()
+        raise RunDirBusy(f"run dir {run_dir} is in use by another run of the same config; wait for it "
+                         "or give this one its own folder (hydra.run.dir=...)") from None
+    return f
 
 
 def _env_kwargs(cfg: DictConfig) -> dict:
@@ -74,16 +165,26 @@ def run_job(cfg: DictConfig) -> dict:
     from adadex.rl.torchrl_env import env_factory
 
     t0 = time.time()
-    out_dir = result_dir(cfg.results_dir, cfg.sweep_name, cfg.exp_name, cfg.env.name, cfg.seed)
-    run_dir = Path(cfg.run_dir)
-    base = {
-        "exp": cfg.exp_name, "env": cfg.env.name, "seed": int(cfg.seed), "budget": cfg.budget.name,
-        "sweep": cfg.sweep_name, "git_commit": git_commit(), "machine": machine(), "versions": versions(),
-    }
+    out_dir: Path | None = None
+    base: dict = {}
     env = None
+    lock = None
     try:
+        base = {
+            "exp": cfg.exp_name, "env": cfg.env.name, "seed": int(cfg.seed), "budget": cfg.budget.name,
+            "sweep": cfg.sweep_name, "git_commit": git_commit(), "machine": machine(), "versions": versions(),
+        }
+        variant = _variant(cfg)
+        try:  # a name that would leave results_dir is refused by validate() below; record nothing then
+            out_dir = result_dir(cfg.results_dir, cfg.sweep_name, cfg.exp_name, cfg.env.name, cfg.seed, variant)
+        except ValueError:
+            out_dir = None
+        base["variant"] = variant
         base["config_hash"] = config_hash(cfg)
         validate(cfg)
+        run_dir = _run_dir(cfg)
+        check_paths(cfg, run_dir)  # before any training: an unwritable folder is found now, not after
+        lock = _lock_run_dir(run_dir)
         backend = sim_backend(cfg)
         device = learner_device(cfg)
         n = num_envs(cfg)
@@ -94,9 +195,10 @@ def run_job(cfg: DictConfig) -> dict:
             from adadex.rl.edit_search import run_edit_search
 
             found, rows = run_edit_search(cfg, run_dir, env_kwargs=_env_kwargs(cfg), config_hash=base["config_hash"])
-            metrics = {**base, **found}
+            metrics = {**base, **found, "run_dir": str(run_dir)}
             write_results(out_dir, metrics, rows)
             (out_dir / "failed.json").unlink(missing_ok=True)
+            _publish_latest(cfg, run_dir)
             print(f"[run] {cfg.exp_name}/{cfg.env.name}/seed_{cfg.seed}: test_success_rate={metrics['test_success_rate']:.3f} "
                   f"steps={metrics['total_steps']} first_success={metrics['first_success_step']} -> {out_dir}", flush=True)
             return metrics
@@ -138,6 +240,7 @@ def run_job(cfg: DictConfig) -> dict:
         }
         write_results(out_dir, metrics, res.curve, trace=trace)
         (out_dir / "failed.json").unlink(missing_ok=True)
+        _publish_latest(cfg, run_dir)
         print(f"[run] {cfg.exp_name}/{cfg.env.name}/seed_{cfg.seed}: test_success_rate={metrics['test_success_rate']:.3f} "
               f"steps={res.total_steps} wall={metrics['wall_clock_s']:.1f}s -> {out_dir}", flush=True)
         return metrics
@@ -151,14 +254,18 @@ def run_job(cfg: DictConfig) -> dict:
         metrics = {**base, "status": "failed", "error": line, "total_steps": 0, "test_success_rate": None,
                    "test_episodes": 0, "wall_clock_s": time.time() - t0}
         metrics.setdefault("config_hash", "unknown")
-        try:
-            where = write_failure(out_dir, metrics)
-        except Exception:  # noqa: BLE001
-            where = None
+        where = None
+        if out_dir is not None:
+            try:
+                where = write_failure(out_dir, metrics)
+            except Exception:  # noqa: BLE001
+                where = None
         if os.environ.get("ADADEX_TRACEBACK"):
             traceback.print_exc()
-        print(f"[run] FAILED {cfg.exp_name}/{cfg.env.name}/seed_{cfg.seed}: {line} (recorded in {where})",
-              file=sys.stderr, flush=True)
+        name = "/".join(str(OmegaConf.select(cfg, k, default="?", throw_on_resolution_failure=False))
+                        for k in ("exp_name", "env.name"))
+        print(f"[run] FAILED {name}/seed_{OmegaConf.select(cfg, 'seed', default='?', throw_on_resolution_failure=False)}: "
+              f"{line} (recorded in {where})", file=sys.stderr, flush=True)
         _FAILED_JOBS.append(line)
         if not _is_multirun():
             sys.exit(1)
@@ -169,23 +276,37 @@ def run_job(cfg: DictConfig) -> dict:
                 env.close()
             except Exception:  # noqa: BLE001
                 pass
+        if lock is not None:
+            lock.close()
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="config")
-def main(cfg: DictConfig) -> None:
+def main(cfg: DictConfig) -> dict:
     _JOB_STARTED[0] = True
-    run_job(cfg)
+    return run_job(cfg)  # the sweeper hands it back to cli() (joblib / submitit: pickled from the worker)
+
+
+_EXC_LINE = re.compile(r"^(?:[A-Za-z_]\w*\.)*([A-Za-z_]\w*(?:Error|Exception|Exit|Interrupt|Warning)): ?(.*)$")
 
 
 def _compose_error_line(text: str) -> str:
     """Reduce Hydra's compose/override error report to its one informative line."""
     lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    if any(ln.startswith("Traceback") for ln in lines):  # an exception: its own line, not the code lines above it
+        exc = [m for m in (_EXC_LINE.match(ln) for ln in lines) if m]
+        key = next((ln for ln in lines if ln.startswith("full_key:")), "")
+        if exc:
+            name, msg = exc[-1].group(1), exc[-1].group(2)
+            return f"config error: {name}: {msg}" + (f" ({key})" if key else "")
     lines = [ln for ln in lines if not ln.startswith("Set the environment variable HYDRA_FULL_ERROR")
              and not ln.startswith("Traceback") and not ln.startswith("File ") and not ln.startswith("full_key")
              and not ln.startswith("object_type") and not ln.startswith("reference_type")]
     if not lines:
         return "config error"
     first = re.sub(r"\s+", " ", lines[0])
+    if first.startswith("usage:"):  # argparse: its error line is the last one
+        err = next((ln for ln in reversed(lines) if ": error:" in ln), first)
+        return f"config error: {err.split(': error:', 1)[-1].strip()} (python run.py [-m] [--cfg job] key=value ...)"
     if any(ln.startswith("Available options") for ln in lines):  # a missing group option: name them
         start = next(i for i, ln in enumerate(lines) if ln.startswith("Available options")) + 1
         options = []
@@ -198,8 +319,83 @@ def _compose_error_line(text: str) -> str:
     return f"config error: {first}" + (f" ({detail})" if detail and len(first) < 60 else "")
 
 
+_NO_PRECHECK = ("-h", "--help", "-hh", "--hydra-help", "--version", "-i", "--info", "-sc", "--shell-completion")
+
+
+def _hydra_args(argv: list[str]):
+    """Hydra's own argparse result for argv, or None when it would not parse (Hydra then reports it)."""
+    if any(a in _NO_PRECHECK or a.startswith(("--info=", "--shell-completion=")) for a in argv):
+        return None
+    from hydra._internal.utils import get_args_parser
+
+    try:
+        with redirect_stderr(io.StringIO()):
+            return get_args_parser().parse_args(argv)
+    except SystemExit:
+        return None
+
+
+def _multirun_flag_first(argv: list[str]) -> list[str]:
+    """`python run.py a=1 -m b=2` is refused by argparse (options after the overrides): move -m first."""
+    flags = [a for a in argv if a in ("-m", "--multirun")]
+    return flags + [a for a in argv if a not in ("-m", "--multirun")] if flags else argv
+
+
+def _capture_sweep_returns() -> None:
+    """Keep what Hydra's sweeper returns: the JobReturns of every launcher, also those from joblib and
+    submitit workers whose in-process failure list is not ours (Hydra's own main discards them)."""
+    from hydra._internal.hydra import Hydra
+
+    if getattr(Hydra.multirun, "_adadex_capture", False):
+        return
+    original = Hydra.multirun
+
+    def multirun(self, *args, **kwargs):
+        ret = original(self, *args, **kwargs)
+        _SWEEP_RETURNS.append(ret)
+        return ret
+
+    multirun._adadex_capture = True  # type: ignore[attr-defined]
+    Hydra.multirun = multirun  # type: ignore[method-assign]
+
+
+def _sweep_failures() -> tuple[int, int]:
+    """(failed, total) over the captured JobReturns."""
+    from hydra.core.utils import JobStatus
+
+    failed = total = 0
+    stack = list(_SWEEP_RETURNS)
+    while stack:
+        r = stack.pop()
+        if isinstance(r, (list, tuple)):
+            stack.extend(r)
+            continue
+        if not hasattr(r, "status"):
+            continue
+        total += 1
+        if r.status != JobStatus.COMPLETED:
+            failed += 1
+        elif isinstance(r._return_value, dict) and r._return_value.get("status") != "ok":
+            failed += 1
+    return failed, total
+
+
 def cli() -> int:
-    """Run Hydra; a compose-time error (before any job starts) becomes one line and exit code 2."""
+    """Run Hydra; bad input (before any job starts) becomes one line and exit code 2. A multirun exits 1
+    when any job failed."""
+    argv = _multirun_flag_first(sys.argv[1:])
+    sys.argv = [sys.argv[0], *argv]
+    args = _hydra_args(argv)
+    if args is not None:
+        try:
+            check_overrides(list(args.overrides), multirun=bool(args.multirun))
+            if args.multirun:
+                os.environ[SWEPT_KEYS_ENV] = json.dumps(swept_keys(list(args.overrides)))
+        except ConfigError as e:
+            print(f"config error: {e}", file=sys.stderr)
+            return 2
+        if args.multirun:
+            _capture_sweep_returns()
     buf = io.StringIO()
 
     class _Tee(io.TextIOBase):
@@ -218,6 +414,9 @@ def cli() -> int:
             main()
     except SystemExit as e:
         code = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
+        if PREFLIGHT_ERROR[0]:
+            print(PREFLIGHT_ERROR[0], file=sys.stderr)
+            return 2
         if code and not _JOB_STARTED[0]:
             print(_compose_error_line(buf.getvalue()), file=sys.stderr)
             return 2
@@ -226,6 +425,12 @@ def cli() -> int:
         return code
     if buf.getvalue():
         sys.__stderr__.write(buf.getvalue())
+    if _SWEEP_RETURNS:
+        failed, total = _sweep_failures()
+        if failed:
+            print(f"[run] multirun: {failed} of {total} jobs failed (each recorded in its result folder)",
+                  file=sys.stderr, flush=True)
+        return 1 if failed or _FAILED_JOBS else 0
     return 1 if _FAILED_JOBS else 0
 
 

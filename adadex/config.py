@@ -3,19 +3,28 @@
 The reward and curriculum groups reuse the owning modules' dataclasses (`RewardConfig`,
 `CurriculumConfig`) as schemas, so their fields are mirrored in Hydra by construction.
 Unknown keys and wrong types fail at compose time (OmegaConf struct + typed fields);
-`validate(cfg)` adds range checks and returns one-line messages.
+`validate(cfg)` adds range checks and returns one-line messages; `check_overrides` refuses command-line
+overrides that composition would accept silently (deletions with `~`, non-name group options);
+`preflight` is everything a run checks before it starts (run.py calls it from a Hydra callback).
+
+Run directories (checkpoints, TensorBoard, Hydra's logs) are keyed by the config: the default
+`run_dir` ends in `<budget.name>-<config hash>` (resolver `adadex_run_key`), so runs with different
+configs never share a checkpoint and a rerun of the same config resumes exactly where it stopped.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import dataclass, field
+import os
+import re
+from dataclasses import dataclass, field, fields, is_dataclass
+from pathlib import Path
 from typing import Any
 
-from omegaconf import MISSING, DictConfig, OmegaConf
+from omegaconf import MISSING, DictConfig, ListConfig, OmegaConf
 
-from adadex.curriculum import MODES, CurriculumConfig
+from adadex.curriculum import CurriculumConfig
 from adadex.rewards.config import RewardConfig
 from adadex.rl.edit_search import EditSearchConf
 
@@ -79,9 +88,10 @@ class BudgetConf:
     name: str = MISSING
     total_steps: int = MISSING  # env steps (frames) summed over sub-envs
     rollout_steps: int = 64  # steps per sub-env per collection (frames_per_batch = rollout_steps * num_envs)
-    num_envs: int | None = None  # overrides sim.num_envs when set
-    eval_episodes: int = 20
-    eval_num_envs: int | None = None  # None: same env as training
+    # set only on the command line (no budget file sets it): overrides sim.num_envs. A budget that
+    # needs a sub-env count sets sim.num_envs itself, so an explicit sim.num_envs=N still wins.
+    num_envs: int | None = None
+    eval_episodes: int = 20  # test episodes (the test uses the training env)
     checkpoint_every: int = 50_000  # env steps between checkpoints (and one at the end)
     log_every: int = 1  # iterations between TensorBoard / curve rows
 
@@ -116,7 +126,10 @@ class RunConfig:
     seed: int = 0
     results_dir: str = "results"
     runs_dir: str = "runs"  # checkpoints, TensorBoard, Hydra logs (not committed)
-    run_dir: str = "${runs_dir}/${sweep_name}/${exp_name}/${env.name}/seed_${seed}"
+    # Keyed by budget and config hash (the last part), so different configs never share a checkpoint;
+    # the seed folder above it links checkpoint.pt / config.yaml of the last completed run (run.py).
+    # A single run's default hydra.run.dir; in a multirun hydra.sweep.dir/subdir give the same path.
+    run_dir: str = "${runs_dir}/${sweep_name}/${exp_name}/${env.name}/seed_${seed}/${adadex_run_key:}"
     resume: str = "auto"  # auto | true | false
     sparse_reward: bool = False  # True: env's sparse success reward (reward_cfg=None)
     fail_at_step: int | None = None  # testing hook: raise after this many env steps
@@ -143,19 +156,49 @@ def _known_tasks() -> tuple[str, ...] | None:
             return None
 
 
+# Names that become path components of results_dir / runs_dir: a plain name, never a path.
+NAME_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]*")
+
+
+def _check_name(key: str, value: Any) -> None:
+    v = str(value)
+    if not NAME_RE.fullmatch(v) or ".." in v:
+        raise ConfigError(f"{key} must be a plain name (letters, digits, . _ + - ; no '/' or '..'), got {v!r}")
+
+
+def unknown_keys(cfg: DictConfig, prefix: str = "") -> list[str]:
+    """Keys of `cfg` that its schema dataclasses do not declare (added with `+key=value` at compose time,
+    which OmegaConf's struct mode allows). Free-form dict fields (env.kwargs) are not checked."""
+    out: list[str] = []
+    typ = OmegaConf.get_type(cfg)
+    declared = {f.name for f in fields(typ)} if typ is not None and is_dataclass(typ) else None
+    for k in cfg.keys():
+        k = str(k)
+        if not prefix and k == "hydra":
+            continue
+        if declared is not None and k not in declared:
+            out.append(prefix + k)
+            continue
+        child = cfg._get_node(k)
+        if isinstance(child, DictConfig) and not child._is_missing() and not child._is_none():
+            ctyp = OmegaConf.get_type(child)
+            if ctyp is not None and is_dataclass(ctyp):
+                out.extend(unknown_keys(child, prefix + k + "."))
+    return out
+
+
 def validate(cfg: DictConfig) -> None:
     """Range and consistency checks; raise ConfigError with one line naming the problem."""
-    c = cfg.curriculum
-    if c.mode not in MODES:
-        raise ConfigError(f"curriculum.mode must be one of {MODES}, got {c.mode!r}")
-    if not 0.0 < c.zeta < 1.0:
-        raise ConfigError(f"curriculum.zeta must be in (0, 1), got {c.zeta}")
-    if not 0.0 < c.increment <= 1.0:
-        raise ConfigError(f"curriculum.increment must be in (0, 1], got {c.increment}")
-    if not 0.0 <= c.fixed_fraction < 1.0:
-        raise ConfigError(f"curriculum.fixed_fraction must be in [0, 1), got {c.fixed_fraction}")
-    if c.window < 1:
-        raise ConfigError(f"curriculum.window must be >= 1, got {c.window}")
+    extra = unknown_keys(cfg)
+    if extra:
+        raise ConfigError(f"unknown config key(s) {', '.join(extra)} (not in the schema adadex.config.RunConfig; "
+                          "a `+key=value` override only adds keys the suite never reads)")
+    for key in ("exp_name", "sweep_name", "env.name"):
+        _check_name(key, OmegaConf.select(cfg, key))
+    try:  # the curriculum's own dataclass is the one place its ranges are checked
+        curriculum_config(cfg)
+    except (TypeError, ValueError) as e:
+        raise ConfigError(str(e).splitlines()[0].replace("CurriculumConfig.", "curriculum.")) from None
     a = cfg.algo
     if a.name not in ALGOS:
         raise ConfigError(f"algo.name must be one of {ALGOS}, got {a.name!r}")
@@ -179,8 +222,22 @@ def validate(cfg: DictConfig) -> None:
         raise ConfigError(f"algo.lmbda must be in [0, 1], got {a.lmbda}")
     if not 0.0 < a.clip_epsilon < 1.0:
         raise ConfigError(f"algo.clip_epsilon must be in (0, 1), got {a.clip_epsilon}")
-    if a.lr <= 0:
+    if not 0 < a.lr < float("inf"):
         raise ConfigError(f"algo.lr must be > 0, got {a.lr}")
+    if not 0 < a.max_grad_norm < float("inf"):
+        raise ConfigError(f"algo.max_grad_norm must be > 0, got {a.max_grad_norm}")
+    if not 0 <= a.entropy_coef < float("inf"):
+        raise ConfigError(f"algo.entropy_coef must be >= 0 (0: no entropy bonus), got {a.entropy_coef}")
+    if not 0 <= a.critic_coef < float("inf"):
+        raise ConfigError(f"algo.critic_coef must be >= 0, got {a.critic_coef}")
+    if not -20.0 <= a.init_log_std <= 5.0:
+        raise ConfigError(f"algo.init_log_std must be in [-20, 5], got {a.init_log_std}")
+    if a.samples_mc_entropy < 1:
+        raise ConfigError(f"algo.samples_mc_entropy must be >= 1, got {a.samples_mc_entropy}")
+    for key in ("actor_hidden", "critic_hidden"):
+        sizes = list(a[key])
+        if not sizes or any(int(h) < 1 for h in sizes):
+            raise ConfigError(f"algo.{key} must be a non-empty list of layer sizes >= 1, got {sizes}")
     if a.get("collector", "sync") not in ("sync", "async"):
         raise ConfigError(f"algo.collector must be sync or async, got {a.collector!r}")
     if a.epochs < 1 or a.num_minibatches < 1:
@@ -192,11 +249,21 @@ def validate(cfg: DictConfig) -> None:
         raise ConfigError(f"budget.total_steps must be >= 1, got {b.total_steps}")
     if b.rollout_steps < 1:
         raise ConfigError(f"budget.rollout_steps must be >= 1, got {b.rollout_steps}")
+    if b.eval_episodes < 1:
+        raise ConfigError(f"budget.eval_episodes must be >= 1, got {b.eval_episodes}")
+    if cfg.eval.episodes is not None and cfg.eval.episodes < 1:
+        raise ConfigError(f"eval.episodes must be >= 1 (or null: budget.eval_episodes), got {cfg.eval.episodes}")
+    if b.log_every < 1:
+        raise ConfigError(f"budget.log_every must be >= 1, got {b.log_every}")
+    for key in ("sim.num_envs", "budget.num_envs"):
+        v = OmegaConf.select(cfg, key)
+        if v is not None and v < 1:
+            raise ConfigError(f"{key} must be >= 1 (or null), got {v}")
+    if cfg.sim.backend not in ("auto", "cpu", "physx_cpu", "physx_cuda", "gpu", "cuda"):
+        raise ConfigError(f"sim.backend must be cpu or physx_cuda, got {cfg.sim.backend!r}")
     n = num_envs(cfg)
-    if n < 1:
-        raise ConfigError(f"num_envs must be >= 1, got {n}")
     if a.get("collector", "sync") == "async" and (n != 1 or sim_backend(cfg) not in ("cpu", "physx_cpu")):
-        raise ConfigError("algo.collector=async is implemented for the CPU sim with one sub-env (sim.num_envs=1)")
+        raise ConfigError(f"algo.collector=async is implemented for the CPU sim with one sub-env (sim.num_envs=1), got {n} sub-envs")
     if (b.rollout_steps * n) % a.num_minibatches:
         raise ConfigError(
             f"frames per batch ({b.rollout_steps} x {n} envs) must be divisible by algo.num_minibatches ({a.num_minibatches})"
@@ -207,12 +274,14 @@ def validate(cfg: DictConfig) -> None:
         raise ConfigError(f"eval.sigma must be in [0, 1], got {cfg.eval.sigma}")
     if str(cfg.resume).lower() not in ("auto", "true", "false"):
         raise ConfigError(f"resume must be auto, true or false, got {cfg.resume!r}")
-    if cfg.sim.backend not in ("auto", "cpu", "physx_cpu", "physx_cuda", "gpu", "cuda"):
-        raise ConfigError(f"sim.backend must be cpu or physx_cuda, got {cfg.sim.backend!r}")
     if cfg.env.horizon < 1:
         raise ConfigError(f"env.horizon must be >= 1, got {cfg.env.horizon}")
+    if cfg.env.control_freq < 1:
+        raise ConfigError(f"env.control_freq must be >= 1 Hz, got {cfg.env.control_freq}")
     if cfg.seed < 0:
         raise ConfigError(f"seed must be >= 0, got {cfg.seed}")
+    if cfg.fail_at_step is not None and cfg.fail_at_step < 0:
+        raise ConfigError(f"fail_at_step must be >= 0 (or null), got {cfg.fail_at_step}")
     if not cfg.env.maniskill_id:
         tasks = _known_tasks()
         if tasks is not None and cfg.env.task not in tasks:
@@ -220,7 +289,7 @@ def validate(cfg: DictConfig) -> None:
     try:
         reward_config(cfg)
     except (TypeError, ValueError) as e:
-        raise ConfigError(str(e).splitlines()[0]) from None
+        raise ConfigError(str(e).splitlines()[0].replace("RewardConfig.", "reward.")) from None
 
 
 def sim_backend(cfg: DictConfig) -> str:
@@ -259,16 +328,190 @@ def curriculum_config(cfg: DictConfig) -> CurriculumConfig:
 _HASH_EXCLUDE = ("results_dir", "runs_dir", "run_dir", "resume", "logger", "fail_at_step", "sweep_name")
 
 
-def config_hash(cfg: DictConfig) -> str:
-    d = OmegaConf.to_container(cfg, resolve=True)
+def _hashed_container(cfg: DictConfig) -> dict:
+    """The resolved config minus the keys above. `hydra` and `run_dir` are dropped *before* resolving,
+    so the run-dir resolver below can call this on the config it is part of without recursion."""
+    d = OmegaConf.to_container(cfg, resolve=False)
     assert isinstance(d, dict)
-    d = {k: v for k, v in d.items() if k not in _HASH_EXCLUDE and k != "hydra"}
+    d.pop("hydra", None)
+    d.pop("run_dir", None)
+    d = OmegaConf.to_container(OmegaConf.create(d), resolve=True)
+    assert isinstance(d, dict)
+    return {k: v for k, v in d.items() if k not in _HASH_EXCLUDE}
+
+
+def config_hash(cfg: DictConfig) -> str:
+    d = _hashed_container(cfg)
     return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
-# Set by Hydra (hydra.callbacks in conf/config.yaml) once the primary config composed: run.py's
-# cli() condenses errors raised before this point (compose/override errors) to one line.
+def run_key(cfg: DictConfig) -> str:
+    """Last path part of the default run_dir: `<budget.name>-<first 12 hex digits of config_hash>`."""
+    name = str(OmegaConf.select(cfg, "budget.name", default="budget"))
+    name = name if NAME_RE.fullmatch(name) and ".." not in name else "budget"
+    return f"{name}-{config_hash(cfg)[:12]}"
+
+
+def _run_key_resolver(*, _root_: DictConfig) -> str:
+    return run_key(_root_)
+
+
+if not OmegaConf.has_resolver("adadex_run_key"):
+    OmegaConf.register_new_resolver("adadex_run_key", _run_key_resolver)
+
+
+# ------------------------------------------------------------------------------------ command line
+
+CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
+# Keys that only place a run (its result and run folders already name them): never a result variant.
+PATH_KEYS = ("exp", "exp_name", "env", "seed", "sweep", "sweep_name", "results_dir", "runs_dir", "run_dir")
+SWEPT_KEYS_ENV = "ADADEX_SWEPT_KEYS"  # run.py sets it for a multirun: the keys swept on the command line
+
+
+def config_groups() -> dict[str, list[str]]:
+    """The suite's config groups (folders of conf/) and their options."""
+    if not CONF_DIR.is_dir():
+        return {}
+    return {d.name: sorted(p.stem for p in d.glob("*.yaml")) for d in sorted(CONF_DIR.iterdir())
+            if d.is_dir() and d.name != "hydra"}
+
+
+def parse_overrides(overrides: list[str]) -> list:
+    """Hydra's own parser; a syntax error becomes ConfigError (one line)."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import OverrideParseException
+
+    try:
+        return OverridesParser.create().parse_overrides(list(overrides))
+    except OverrideParseException as e:
+        first = str(e).strip().splitlines()[0] if str(e).strip() else "cannot parse"
+        raise ConfigError(f"bad override: {first}") from None
+
+
+def check_overrides(overrides: list[str], multirun: bool = False) -> None:
+    """Refuse overrides that Hydra would accept silently or report with a traceback:
+    `~key` / `~group` (the run would fall back to the schema defaults: a silent change of meaning),
+    a group given a non-name (`budget=-1`, `env=null`), and launcher choices outside -m."""
+    groups = config_groups()
+    for o in parse_overrides(overrides):
+        key = o.key_or_group
+        if o.is_delete():
+            hint = f"; choose another option ({', '.join(groups[key])})" if key in groups else ""
+            raise ConfigError(f"'{o.input_line}': deleting a config group or key with ~ is not supported "
+                              f"(the run would silently use the schema defaults){hint}")
+        if key in groups:
+            v = o.value()
+            values = list(getattr(v, "list", None) or []) if o.is_sweep_override() else [v]
+            if o.is_sweep_override() and not o.is_discrete_sweep():  # range(): numbers, never option names
+                values = [None]
+            if any(not isinstance(x, str) or not x for x in values):
+                raise ConfigError(f"'{o.input_line}': config group {key} takes an option name "
+                                  f"(available: {', '.join(groups[key])})")
+        if key.startswith(("hydra/launcher", "hydra/sweeper")) and not multirun:
+            raise ConfigError(f"'{o.input_line}' only applies to a multirun: add -m (python run.py -m ...)")
+        if o.is_sweep_override() and not multirun:
+            raise ConfigError(f"'{o.input_line}' is a sweep: add -m (python run.py -m ...)")
+
+
+def swept_keys(overrides: list[str]) -> list[str]:
+    """Keys that a multirun command line sweeps (`seed=0,1`, `curriculum.zeta=0.5,0.9`)."""
+    return [o.key_or_group for o in parse_overrides(overrides) if o.is_sweep_override()]
+
+
+_VARIANT_SAFE = re.compile(r"[^A-Za-z0-9_.+=,-]")
+
+
+def result_variant(task_overrides: list[str], swept: list[str]) -> str | None:
+    """In a multirun that sweeps keys other than the path keys (exp, env, seed, ...), the folder name
+    that keeps those jobs apart (`budget.total_steps=0`, `curriculum.zeta=0.5`); None otherwise."""
+    keys = [k for k in dict.fromkeys(swept) if k not in PATH_KEYS and not k.startswith("hydra")]
+    if not keys:
+        return None
+    parts = []
+    for o in parse_overrides(task_overrides):
+        if o.key_or_group in keys:
+            parts.append(f"{o.key_or_group}={o.input_line.split('=', 1)[1] if '=' in o.input_line else ''}")
+    if not parts:
+        return None
+    name = _VARIANT_SAFE.sub("_", ",".join(parts))
+    if len(name) > 120 or ".." in name:
+        name = "variant-" + hashlib.sha256(",".join(parts).encode()).hexdigest()[:12]
+    return name
+
+
+# ------------------------------------------------------------------------------------ pre-flight
+
+
+def resolve_or_raise(cfg: DictConfig) -> None:
+    """Resolve every value (interpolations, missing mandatory values); one line naming the key."""
+    from omegaconf.errors import OmegaConfBaseException
+
+    def walk(node: Any, prefix: str) -> None:
+        for k in node.keys() if isinstance(node, DictConfig) else range(len(node)):
+            full = f"{prefix}{k}"
+            if full == "hydra":
+                continue
+            try:
+                child = node[k]
+            except OmegaConfBaseException as e:
+                if isinstance(node, DictConfig) and OmegaConf.is_missing(node, k):
+                    raise ConfigError(f"{full} is missing (a mandatory value: was its group deleted?)") from None
+                msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+                raw = node._get_node(k)._value()  # the unresolved text, e.g. ${oops}
+                raise ConfigError(f"{full}={raw}: {msg}") from None
+            if isinstance(child, (DictConfig, ListConfig)):
+                walk(child, full + ".")
+
+    walk(cfg, "")
+
+
+def _writable_dir(path: Path, what: str) -> None:
+    """Create `path` (parents included) and write a probe file into it: ConfigError when that fails."""
+    import tempfile
+
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".write_probe.", dir=path)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as e:
+        raise ConfigError(f"{what}: cannot write to {path}: {e.strerror or type(e).__name__}"
+                          f"{f' ({e.filename})' if e.filename and str(e.filename) != str(path) else ''}") from None
+
+
+def check_paths(cfg: DictConfig, run_dir: str | Path | None = None) -> None:
+    """Before any training: results_dir and the run dir must be writable (created if absent)."""
+    _writable_dir(Path(str(cfg.results_dir)), "results_dir")
+    if run_dir is not None:
+        _writable_dir(Path(str(run_dir)), "runs_dir / run dir")
+
+
+def check_launcher(cfg: DictConfig) -> None:
+    """A SLURM launcher off a cluster fails deep inside submitit; say so in one line instead."""
+    import shutil
+
+    target = str(OmegaConf.select(cfg, "hydra.launcher._target_", default="") or "")
+    if target.endswith("SlurmLauncher") and not (shutil.which("srun") or shutil.which("sbatch")):
+        raise ConfigError("hydra/launcher is a SLURM launcher, but this machine has no srun / sbatch (not a SLURM "
+                          "cluster); off a cluster use hydra/launcher=submitit_local or hydra/launcher=joblib")
+
+
+def preflight(cfg: DictConfig, overrides: list[str] | None = None, run_dir: str | Path | None = None,
+              paths: bool = True) -> None:
+    """Everything a single run checks before it starts: overrides, resolution, schema and ranges,
+    writable output folders. `cfg` may carry the `hydra` node (it is skipped)."""
+    if overrides is not None:
+        check_overrides(overrides)
+    resolve_or_raise(cfg)
+    validate(cfg)
+    if paths:
+        check_paths(cfg, run_dir)
+
+
+# Set by Hydra (hydra.callbacks in conf/config.yaml) once the primary config composed and passed
+# the pre-flight checks: run.py's cli() condenses errors raised before this point to one line.
 COMPOSED = [False]
+PREFLIGHT_ERROR: list[str | None] = [None]
 
 try:
     from hydra.experimental.callback import Callback as _HydraCallback
@@ -276,9 +519,46 @@ except Exception:  # noqa: BLE001  pragma: no cover
     _HydraCallback = object  # type: ignore[misc,assignment]
 
 
+def task_overrides(config: DictConfig) -> list[str]:
+    """hydra.overrides.task as written (not resolved: an override may itself hold `${...}`)."""
+    node = OmegaConf.select(config, "hydra.overrides.task", default=None)
+    return [str(x) for x in OmegaConf.to_container(node, resolve=False)] if node is not None else []
+
+
+def _refuse(e: ConfigError) -> None:
+    """Callbacks' exceptions are turned into warnings by Hydra; SystemExit passes through."""
+    PREFLIGHT_ERROR[0] = f"config error: {e}"
+    raise SystemExit(2)
+
+
 class ComposedCallback(_HydraCallback):  # type: ignore[misc,valid-type]
     def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
+        try:
+            overrides = task_overrides(config)
+            preflight(config, overrides, paths=False)
+            check_paths(config, str(config.hydra.run.dir))
+        except ConfigError as e:
+            _refuse(e)
+        except Exception as e:  # noqa: BLE001 - Hydra would only warn; any surprise is still bad input here
+            _refuse(ConfigError(f"{type(e).__name__}: {str(e).strip().splitlines()[0] if str(e).strip() else ''}"))
         COMPOSED[0] = True
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        try:
+            check_launcher(config)
+            overrides = task_overrides(config)
+            check_overrides(overrides, multirun=True)
+            resolve_or_raise(config)  # the master config (swept keys at their defaults) must resolve
+            try:  # the jobs check their own values; here only what every job shares
+                results = str(config.results_dir)
+                sweep_dir = str(config.hydra.sweep.dir)
+            except Exception:  # noqa: BLE001 - swept or interpolated from swept keys: the jobs check
+                results = sweep_dir = None
+            if results is not None:
+                _writable_dir(Path(results), "results_dir")
+                _writable_dir(Path(sweep_dir), "runs_dir / hydra.sweep.dir")
+        except ConfigError as e:
+            _refuse(e)
+        except Exception as e:  # noqa: BLE001
+            _refuse(ConfigError(f"{type(e).__name__}: {str(e).strip().splitlines()[0] if str(e).strip() else ''}"))
         COMPOSED[0] = True

@@ -18,6 +18,9 @@ results_dir: results
 runs_dir: runs
 resume: auto
 
+# Run folders are keyed by the config (run_dir ends in <budget.name>-<config hash>, adadex.config.run_key):
+# runs of different configs never share a checkpoint; the same config resumes. The callback checks
+# the composed config (overrides, values, writable folders, launcher) before any job starts.
 hydra:
   callbacks:
     composed:
@@ -26,7 +29,7 @@ hydra:
     dir: ${run_dir}
   sweep:
     dir: ${runs_dir}/${sweep_name}
-    subdir: ${exp_name}/${env.name}/seed_${seed}
+    subdir: ${exp_name}/${env.name}/seed_${seed}/${adadex_run_key:}
   job:
     chdir: false
   output_subdir: .hydra

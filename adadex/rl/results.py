@@ -1,5 +1,9 @@
 """Results contract (DESIGN.md section 7): results_dir/<sweep>/<exp>/<env>/seed_<k>/{metrics.json, curve.csv}.
 
+A multirun that also sweeps other keys (`budget.total_steps=0,192`, `curriculum.zeta=0.5,0.9`) puts each
+job one folder deeper, `seed_<k>/<key>=<value>[,...]/`, so two configs never share (and overwrite) one
+result; metrics.json names that folder in `variant`.
+
 Both files are written atomically. Keys / columns are a contract: extend, never rename.
 """
 
@@ -22,8 +26,19 @@ METRICS_REQUIRED = ("exp", "env", "seed", "budget", "total_steps", "test_success
                     "wall_clock_s", "git_commit", "machine", "versions", "config_hash")
 
 
-def result_dir(results_dir: str | Path, sweep: str, exp: str, env: str, seed: int) -> Path:
-    return Path(results_dir) / sweep / exp / env / f"seed_{seed}"
+def result_dir(results_dir: str | Path, sweep: str, exp: str, env: str, seed: int, variant: str | None = None) -> Path:
+    """The run's result folder; refuses (ValueError) any that would leave results_dir."""
+    root = Path(results_dir)
+    d = root / sweep / exp / env / f"seed_{seed}"
+    if variant:
+        d = d / variant
+    try:
+        d.resolve().relative_to(root.resolve())
+    except ValueError:
+        raise ValueError(f"result folder {d} is outside results_dir {root}") from None
+    if any(p in ("..", ".", "") for p in d.relative_to(root).parts):
+        raise ValueError(f"result folder {d} has a '.' or '..' part")
+    return d
 
 
 def git_commit() -> str:

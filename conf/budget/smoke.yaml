@@ -4,10 +4,12 @@ budget:
   name: smoke
   total_steps: 192
   rollout_steps: 32
-  num_envs: 1
   eval_episodes: 2
   checkpoint_every: 64
   log_every: 1
+# the sub-env count goes to sim.num_envs (not budget.num_envs), so an explicit sim.num_envs=N wins
+sim:
+  num_envs: 1
 env:
   horizon: 16
 algo:
