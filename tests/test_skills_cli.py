@@ -100,3 +100,14 @@ def test_evalset_cli(tmp_path):
     saved = json.loads((tmp_path / "e.json").read_text())
     assert saved["git_commit"] and saved["command"].startswith("python -m adadex.skills evalset")
     one_line_error(run("evalset", "--split", "nope"), "unknown split")
+
+
+def test_evalset_own_file(tmp_path):
+    f = tmp_path / "mine.jsonl"
+    f.write_text('{"instruction": "anywhere but the top", "scene": "standing", "expected": "bleach_bottom"}\n'
+                 '{"instruction": "grab the top", "scene": "lying", "accepted": ["bleach_lying"]}\n')
+    out = run("evalset", "--set", str(f))
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout)["accuracy"] == 1.0
+    f.write_text('{"instruction": "x"}\n')
+    one_line_error(run("evalset", "--set", str(f)), "needs instruction, scene and accepted")

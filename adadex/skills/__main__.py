@@ -74,10 +74,16 @@ def load_set(path: str | Path | None = None) -> list[dict]:
         raise SkillError(f"instruction set {p}: {e.strerror or type(e).__name__}") from None
     except ValueError as e:
         raise SkillError(f"instruction set {p}: not JSON lines ({str(e).splitlines()[0]})") from None
-    for r in rows:
-        if not isinstance(r, dict) or not {"instruction", "scene", "accepted", "split"} <= set(r):
-            raise SkillError(f"instruction set {p}: each line needs instruction, scene, accepted and split")
-    return rows
+    out = []
+    for n, r in enumerate(rows, 1):
+        acc = next((r[k] for k in ("accepted", "expected", "skill") if isinstance(r, dict) and k in r), None)
+        if not isinstance(r, dict) or "instruction" not in r or "scene" not in r or acc is None:
+            raise SkillError(f"instruction set {p}: line {n} needs instruction, scene and accepted (a skill name "
+                             "or a list of names)")
+        acc = [acc] if isinstance(acc, str) else list(acc)
+        out.append({**r, "accepted": acc, "split": str(r.get("split", "all")), "kind": r.get("kind", "?"),
+                    "id": r.get("id", f"line-{n}")})
+    return out
 
 
 def evaluate_set(selector, lib: SkillLibrary, rows: list[dict]) -> dict:
@@ -130,7 +136,8 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--no-images", action="store_true", help="do not render; selectors get the state only")
     e = sub.add_parser("evalset", parents=[common], help="accuracy on the instruction test set (adadex/skills/data)")
     e.add_argument("--set", default=None, help=f"JSON lines file (default: {DEFAULT_SET.name})")
-    e.add_argument("--split", default="dev", help="dev | heldout | fresh | all (comma-separated for several)")
+    e.add_argument("--split", default=None, help="dev | heldout | fresh | all, comma-separated for several "
+                   "(default: dev for the shipped set, all for --set)")
     e.add_argument("--out", default=None, help="also write the result as JSON here")
     args = p.parse_args(argv)
     try:
@@ -150,6 +157,7 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         if args.cmd == "evalset":
             rows = load_set(args.set)
+            args.split = args.split or ("all" if args.set else "dev")
             splits = {x.strip() for x in args.split.split(",") if x.strip()}
             if "all" not in splits:
                 known = {r["split"] for r in rows}
