@@ -60,7 +60,8 @@ PART_HEIGHT: dict[str, float] = {
     "spout": 1.0, "nozzle": 1.0, "tip": 1.0, "mouth": 1.0, "opening": 1.0, "head": 1.0,
 }
 NARROW_WORDS = {"narrow", "narrows", "narrower", "narrowing", "taper", "tapers", "tapering", "tapered", "thin",
-                "thinner", "thins", "slim", "slimmer", "skinny", "necks", "narrowest", "thinnest", "slimmest"}
+                "thinner", "thins", "slim", "slimmer", "skinny", "necks", "narrowest", "thinnest", "slimmest",
+                "skinniest", "slender", "slenderest"}
 NARROW_HEIGHT = 0.85  # where a bottle narrows: its shoulders and neck
 # parts only after the / its / by ... ("before opening it", "you handle the base", "head for the cap": verbs)
 DET_ONLY = {"opening", "head", "tip", "mouth", "handle"}
@@ -86,7 +87,8 @@ SPLIT_HEIGHT = {("upper", "half"): 0.75, ("top", "half"): 0.75, ("lower", "half"
 COMPOUNDS = {("up", "top"): 0.9, ("high", "up"): 0.85, ("up", "high"): 0.85, ("higher", "up"): 0.85,
              ("further", "up"): 0.85, ("farther", "up"): 0.85, ("way", "up"): 0.85, ("low", "down"): 0.15,
              ("down", "low"): 0.15, ("lower", "down"): 0.15, ("further", "down"): 0.15,
-             ("farther", "down"): 0.15, ("way", "down"): 0.15}
+             ("farther", "down"): 0.15, ("way", "down"): 0.15, ("farthest", "up"): 0.95, ("farthest", "down"): 0.05,
+             ("highest", "up"): 1.0, ("lowest", "down"): 0.0}
 ANCHOR_HEIGHT = {"table": 0.0, "ground": 0.0, "floor": 0.0, "counter": 0.0, "countertop": 0.0, "surface": 0.0,
                  "desk": 0.0, "tabletop": 0.0, "worktop": 0.0, "bench": 0.0, "shelf": 0.0, "ceiling": 1.0,
                  "sky": 1.0, "roof": 1.0}
