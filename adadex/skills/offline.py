@@ -806,8 +806,14 @@ def _nearest(h: float, cands: list[tuple[int, Skill]]) -> tuple[int, Skill] | No
 
 
 def _quote(m: Mention) -> str:
-    why = f" ({'; '.join(m.why)})" if m.why else ""
+    why = f" ({'; '.join(m.why[:2])})" if m.why else ""
     return f"'{m.words}'{why}"
+
+
+def _quotes(ms: list[Mention], sep: str = " and ", most: int = 4) -> str:
+    """The quoted mentions (at most `most`, then how many more), for the rationale."""
+    out = sep.join(_quote(m) for m in ms[:most])
+    return out + (f" (and {len(ms) - most} more)" if len(ms) > most else "")
 
 
 class OfflineSelector:
@@ -860,7 +866,7 @@ class OfflineSelector:
         """(choice | None, reason | remaining candidates for the default, sentence on the words)."""
         ms = pref.mentions
         if len(cands) == 1:
-            said = f" (it read {'; '.join(_quote(m) for m in ms)})" if ms else ""
+            said = f" (it read {_quotes(ms, '; ')})" if ms else ""
             return cands[0], "the only feasible skill", f"The instruction's words cannot change that{said}."
         if not any(c[1].grasp_height is not None for c in cands):
             return None, cands, "No feasible skill has a grasp height to compare places with."
@@ -875,7 +881,7 @@ class OfflineSelector:
                 removed.setdefault(near[1].name, []).append(m)
         parts = []
         if removed:
-            parts.append("; ".join(f"{' and '.join(_quote(m) for m in ms_)}, which rule{'s' if len(ms_) == 1 else ''} out "
+            parts.append("; ".join(f"{_quotes(ms_)}, which rule{'s' if len(ms_) == 1 else ''} out "
                                    f"{name}" for name, ms_ in removed.items() if name not in {c[1].name for c in remaining}
                                    ) or "the excluded places leave no other feasible skill")
         wanted = pref.wanted
@@ -890,15 +896,15 @@ class OfflineSelector:
                 if len(ranked) == 1 or sum(m.weight for m in ranked[0][1]) > sum(m.weight for m in ranked[1][1]):
                     name, ms_ = ranked[0]
                     choice = next(c for c in remaining if c[1].name == name)
-                    parts.append(f"{' and '.join(_quote(m) for m in ms_)}, which ask{'s' if len(ms_) == 1 else ''} for "
+                    parts.append(f"{_quotes(ms_)}, which ask{'s' if len(ms_) == 1 else ''} for "
                                  f"{_where(sum(m.height for m in ms_) / len(ms_))}")
                     return choice, f"the feasible grasp nearest the place asked for (it grasps "\
                                    f"{round(100 * choice[1].grasp_height)}% of the way up)", \
                         "Words that decided it: " + "; ".join(parts) + "."
-                parts.append(f"{' and '.join(_quote(m) for m in wanted)}, which ask for places as near one skill as "
+                parts.append(f"{_quotes(wanted)}, which ask for places as near one skill as "
                              "the other, read as no preference")
         elif wanted:
-            parts.append(f"{' or '.join(_quote(m) for m in wanted)}, alternatives, read as no preference")
+            parts.append(f"{_quotes(wanted, ' or ')}, alternatives, read as no preference")
         if len(remaining) == 1 and removed:
             return remaining[0], "the only one left", "Words that decided it: " + "; ".join(parts) + "."
         if parts:
