@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 import tempfile
@@ -43,6 +44,19 @@ def _check(names) -> int:
                 bad += 1
     print(f"{len(names) - bad}/{len(names)} shipped demos match the generator")
     return 1 if bad else 0
+
+
+def _load(name: str) -> HumanDemo:
+    """load_demo, with any unreadable content (e.g. provenance that is not JSON) as one DemoError line."""
+    try:
+        return load_demo(name)
+    except DemoError:
+        raise
+    except json.JSONDecodeError as e:
+        raise DemoError(f"demo {name}: provenance is not valid JSON ({e.msg} at char {e.pos})") from None
+    except (ValueError, TypeError, AttributeError, KeyError) as e:
+        first = str(e).strip().splitlines()[0] if str(e).strip() else ""
+        raise DemoError(f"demo {name}: cannot read it: {type(e).__name__}: {first}") from None
 
 
 def summary(demo: HumanDemo) -> str:
@@ -125,9 +139,9 @@ def main(argv=None) -> int:
             paths = _generate(args.out, args.names)
             print(f"wrote {len(paths)} demos to {args.out}")
         elif args.cmd == "show":
-            print(summary(load_demo(args.name)))
+            print(summary(_load(args.name)))
         elif args.cmd == "plot":
-            plot(load_demo(args.name), args.out, args.frames)
+            plot(_load(args.name), args.out, args.frames)
             print(f"wrote {args.out}")
     except DemoError as e:
         print(f"error: {e}", file=sys.stderr)

@@ -21,6 +21,29 @@ from adadex.io import read_npz, save_npz_atomic
 from adadex.objects import OBJECTS
 
 FINGERTIP_KEYPOINTS = (4, 8, 12, 16, 20)
+# Handedness (project choice): in the wrist frame built from the keypoints alone (x: wrist -> middle
+# knuckle; z: little -> index knuckle, made orthogonal to x; y = z cross x), a right hand's fingertips lie
+# on the palm side (+y: fingers flex toward the palm, the thumb sits in front of it); a mirrored (left)
+# hand puts them on the back (-y). Measured: the shipped right-hand demos give about +45..+60 mm (mean over
+# frames and the 5 tips), their mirror images the negatives, a straight-finger FK hand about +7 mm.
+# A demo is refused below this margin.
+PALM_SIDE_MIN_M = -0.005
+
+
+def palm_side_offset(keypoints: np.ndarray) -> float:
+    """Mean signed distance (m) of the 5 fingertips from the wrist along the keypoint palm normal (+y
+    above): > 0 for a right hand, < 0 for a mirrored (left) one. NaN if the frame is degenerate."""
+    kp = np.asarray(keypoints, dtype=np.float64)
+    x = kp[:, 9] - kp[:, 0]
+    a = kp[:, 5] - kp[:, 17]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        x = x / np.linalg.norm(x, axis=-1, keepdims=True)
+        z = a - np.sum(a * x, axis=-1, keepdims=True) * x
+        z = z / np.linalg.norm(z, axis=-1, keepdims=True)
+        y = np.cross(z, x)
+        d = np.sum((kp[:, list(FINGERTIP_KEYPOINTS)] - kp[:, :1]) * y[:, None, :], axis=-1)
+    d = d[np.all(np.isfinite(d), axis=-1)]
+    return float(d.mean()) if d.size else float("nan")
 
 
 class DemoError(ValueError):
@@ -78,8 +101,16 @@ class HumanDemo:
                 raise DemoError(f"{where}: {key} is not unit length (max |norm-1| = {np.max(np.abs(norms-1)):.3g})")
         if not (np.isfinite(self.fps) and self.fps > 0):
             raise DemoError(f"{where}: fps must be positive, got {self.fps}")
+        if not isinstance(self.provenance, dict):
+            raise DemoError(f"{where}: provenance must be a JSON object, got {type(self.provenance).__name__}")
         if self.provenance.get("source") not in ("synthetic", "dexycb"):
             raise DemoError(f"{where}: provenance['source'] must be 'synthetic' or 'dexycb'")
+        side = palm_side_offset(self.keypoints)
+        if not np.isfinite(side):
+            raise DemoError(f"{where}: keypoints give no hand frame (wrist, knuckles 5 / 9 / 17 coincide)")
+        if side < PALM_SIDE_MIN_M:
+            raise DemoError(f"{where}: the keypoints are a left (mirrored) hand: the fingertips lie {-side * 1000:.0f} mm "
+                            "behind the back of the hand in the keypoint wrist frame; the robot is a right Ability hand")
 
     def save(self, path: str | Path) -> None:
         """Write as npz atomically; byte-identical for identical content."""

@@ -6,6 +6,7 @@ Fingertip poses are expressed in the *object's* frame, so rewards built on them 
 
 from __future__ import annotations
 
+import functools
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,6 +20,38 @@ from adadex.robot import REFERENCE_JOINTS
 
 class ReferenceError(ValueError):
     """A reference file that cannot be used; the message names the problem in one line."""
+
+
+QUAT_NORM_TOL = 1e-3  # |norm - 1| allowed on every stored quaternion (they are written normalised)
+JOINT_LIMIT_TOL = 1e-3  # rad beyond the URDF limits (retargeting clips to them; this absorbs rounding)
+
+
+@functools.lru_cache(maxsize=1)
+def joint_limits() -> tuple[np.ndarray, np.ndarray] | None:
+    """(lower, upper) [17] in REFERENCE_JOINTS order from the xArm7 + Ability URDF (the file
+    adadex.robot.urdf_path() names; the same limits adadex.retarget.kinematics reads through Pinocchio),
+    parsed without importing mani_skill or Pinocchio. None when the URDF is not installed."""
+    import importlib.util
+    import xml.etree.ElementTree as ET
+
+    try:
+        spec = importlib.util.find_spec("mani_skill")
+        roots = list(spec.submodule_search_locations or []) if spec else []
+        path = next((Path(r) / "assets" / "robots" / "xarm7" / "xarm7_ability_right_hand.urdf" for r in roots), None)
+        if path is None or not path.is_file():
+            from adadex.robot import urdf_path
+
+            path = urdf_path()
+        limits = {}
+        for j in ET.parse(path).getroot().iter("joint"):
+            lim = j.find("limit")
+            if lim is not None and j.get("name") in REFERENCE_JOINTS and j.get("type") in ("revolute", "prismatic"):
+                limits[j.get("name")] = (float(lim.get("lower")), float(lim.get("upper")))
+    except Exception:  # noqa: BLE001 - no URDF here: the limit check is skipped, the others still run
+        return None
+    if set(limits) != set(REFERENCE_JOINTS):
+        return None
+    return (np.array([limits[n][0] for n in REFERENCE_JOINTS]), np.array([limits[n][1] for n in REFERENCE_JOINTS]))
 
 
 @dataclass
@@ -81,6 +114,24 @@ class RobotReference:
             raise ReferenceError(f"{where}: joint_names differ from adadex.robot.REFERENCE_JOINTS")
         if not 0 <= self.pregrasp_index < t:
             raise ReferenceError(f"{where}: pregrasp_index {self.pregrasp_index} outside [0, {t})")
+        if not (np.isfinite(self.fps) and self.fps > 0):
+            raise ReferenceError(f"{where}: fps must be positive, got {self.fps}")
+        for key, q in (("hand_base_pose quaternion", self.hand_base_pose[:, 3:]),
+                       ("fingertip_rel_obj quaternion", self.fingertip_rel_obj[..., 3:]),
+                       ("object_pose quaternion", self.object_pose[:, 3:])):
+            err = np.abs(np.linalg.norm(q, axis=-1) - 1.0)
+            if err.size and float(err.max()) > QUAT_NORM_TOL:
+                frame = int(np.unravel_index(int(np.argmax(err)), err.shape)[0])
+                raise ReferenceError(f"{where}: {key} is not unit length (max |norm-1| = {float(err.max()):.3g} "
+                                     f"at frame {frame})")
+        limits = joint_limits()
+        if limits is not None:
+            lo, hi = limits
+            over = np.maximum(lo - self.qpos, self.qpos - hi)  # > 0 outside [lo, hi]
+            if float(over.max()) > JOINT_LIMIT_TOL:
+                f, j = np.unravel_index(int(np.argmax(over)), over.shape)
+                raise ReferenceError(f"{where}: qpos of {REFERENCE_JOINTS[j]} = {self.qpos[f, j]:.4g} rad at frame {f} "
+                                     f"is outside its limits [{lo[j]:.4g}, {hi[j]:.4g}]")
 
     def save(self, path: str | Path) -> None:
         save_npz_atomic(

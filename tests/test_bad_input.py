@@ -1,0 +1,325 @@
+"""Bad input (issue 15, item 7): every case is refused with one line before any training starts.
+
+Most cases compose in-process (Hydra's compose API + adadex.config.preflight, the checks run.py's
+Hydra callback makes); a table of CLI cases checks the whole path (one stderr line, exit 2, no result,
+no checkpoint) once per mechanism. Data files (references, demos) are checked on arrays built here, so
+nothing depends on the shipped data's content.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+
+from adadex.config import (
+    ConfigError,
+    check_launcher,
+    check_overrides,
+    check_paths,
+    num_envs,
+    preflight,
+    register_configs,
+    result_variant,
+    validate,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+CONF = ROOT / "conf"
+
+
+@pytest.fixture(scope="module")
+def hydra_ctx():
+    register_configs()
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        yield
+    GlobalHydra.instance().clear()
+
+
+def _preflight(overrides: list[str], tmp_path: Path | None = None, paths: bool = False) -> None:
+    """What `python run.py <overrides>` checks before Hydra creates anything: the command line, then
+    the composed config (resolution, schema, ranges) and, with `paths`, the output folders."""
+    check_overrides(overrides)
+    base = ["budget=smoke", "logger=none"]
+    if tmp_path is not None:
+        base += [f"results_dir={tmp_path}/results", f"runs_dir={tmp_path}/runs"]
+    cfg = compose("config", overrides=base + overrides, return_hydra_config=True)
+    preflight(cfg, overrides, paths=False)
+    if paths:
+        check_paths(cfg, str(cfg.hydra.run.dir))
+
+
+# (overrides, a word the one-line message must contain)
+REFUSED = [
+    (["+algo.lrr=1"], "algo.lrr"),
+    (["+lrr=1"], "lrr"),
+    (["+budget.eval_num_envs=2"], "eval_num_envs"),  # the field is gone: adding it is an unknown key
+    (["budget.eval_episodes=0"], "budget.eval_episodes"),
+    (["budget.eval_episodes=-3"], "budget.eval_episodes"),
+    (["eval.episodes=-1"], "eval.episodes"),
+    (["eval.episodes=0"], "eval.episodes"),
+    (["algo.actor_hidden=[0]"], "algo.actor_hidden"),
+    (["algo.critic_hidden=[]"], "algo.critic_hidden"),
+    (["algo.max_grad_norm=-1"], "algo.max_grad_norm"),
+    (["algo.max_grad_norm=0"], "algo.max_grad_norm"),
+    (["algo.entropy_coef=-5"], "algo.entropy_coef"),
+    (["algo.critic_coef=-1"], "algo.critic_coef"),
+    (["sim.num_envs=0"], "sim.num_envs"),
+    (["budget.num_envs=0"], "budget.num_envs"),
+    (["algo.collector=async", "sim.num_envs=2"], "one sub-env"),  # the smoke budget no longer hides sim.num_envs
+    (["exp_name=../../../escape"], "exp_name"),
+    (["sweep_name=a/b"], "sweep_name"),
+    (["env.name=.."], "env.name"),
+    (["~reward"], "deleting"),
+    (["~env"], "deleting"),
+    (["~exp_name"], "deleting"),
+    (["~budget"], "deleting"),
+    (["budget=-1"], "option name"),
+    (["env=null"], "option name"),
+    (["env.control_freq=0"], "env.control_freq"),
+    (["seed=${oops}"], "oops"),
+    (["env.task=${nope}"], "nope"),
+    (["hydra/launcher=slurm_gpu"], "multirun"),  # a launcher does nothing without -m
+    (["seed=0,1"], "-m"),
+    (["curriculum.increment=0"], "curriculum.increment"),  # checked once, by CurriculumConfig
+    (["curriculum.fixed_fraction=1.5"], "curriculum.fixed_fraction"),
+    (["curriculum.zeta=1"], "curriculum.zeta"),
+    (["budget.log_every=0"], "budget.log_every"),
+    (["fail_at_step=-1"], "fail_at_step"),
+]
+
+
+@pytest.mark.parametrize("overrides,needle", REFUSED, ids=[" ".join(o) for o, _ in REFUSED])
+def test_refused_in_one_line(hydra_ctx, overrides, needle):
+    with pytest.raises(ConfigError) as e:
+        _preflight(overrides)
+    msg = str(e.value)
+    assert "\n" not in msg and needle in msg, msg
+
+
+def test_explicit_sim_num_envs_wins_over_the_budget(hydra_ctx):
+    cfg = compose("config", overrides=["budget=smoke", "sim.num_envs=3", "algo.num_minibatches=1"])
+    validate(cfg)
+    assert num_envs(cfg) == 3
+    assert num_envs(compose("config", overrides=["budget=smoke"])) == 1
+    assert "eval_num_envs" not in compose("config", overrides=["budget=smoke"]).budget
+
+
+def test_curriculum_ranges_are_those_of_its_dataclass(hydra_ctx):
+    # one validation each: CurriculumConfig's ranges (increment > 0, fixed_fraction in [0, 1])
+    for ok in (["curriculum.increment=1.5"], ["curriculum.fixed_fraction=1.0"]):
+        validate(compose("config", overrides=ok))
+
+
+@pytest.mark.parametrize("where", ["runs", "results"])
+def test_unwritable_folders(hydra_ctx, tmp_path, where):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("x")
+    key = "runs_dir" if where == "runs" else "results_dir"
+    with pytest.raises(ConfigError, match="cannot write") as e:
+        _preflight([f"{key}={blocker}/sub"], tmp_path, paths=True)
+    assert "\n" not in str(e.value)
+    with pytest.raises(ConfigError, match="cannot write"):
+        _preflight(["runs_dir=/proc/x"], tmp_path, paths=True)
+
+
+def test_slurm_launcher_off_a_cluster(hydra_ctx, tmp_path, monkeypatch):
+    monkeypatch.setenv("PATH", str(tmp_path))  # no srun / sbatch here
+    cfg = compose("config", overrides=["hydra/launcher=slurm_gpu"], return_hydra_config=True)
+    with pytest.raises(ConfigError, match="SLURM") as e:
+        check_launcher(cfg)
+    assert "\n" not in str(e.value)
+    check_launcher(compose("config", overrides=["hydra/launcher=submitit_local"], return_hydra_config=True))
+    check_overrides(["hydra/launcher=slurm_gpu", "seed=0,1"], multirun=True)  # fine with -m
+
+
+def test_result_variant_names():
+    assert result_variant(["+exp=ours", "seed=1", "budget.total_steps=0"], ["seed", "budget.total_steps"]) == "budget.total_steps=0"
+    assert result_variant(["+exp=ours", "seed=1"], ["exp", "seed"]) is None  # path keys only: the usual layout
+    assert result_variant(["curriculum.zeta=0.5"], ["curriculum.zeta"]) == "curriculum.zeta=0.5"
+    assert result_variant(["env.kwargs.x=../a"], ["env.kwargs.x"]).startswith("variant-")  # never a path
+
+
+# ------------------------------------------------------------------------------------------ the CLI
+
+CLI = [  # one case per mechanism: argv pre-check, Hydra callback (values, resolution, folders)
+    (["+algo.lrr=1"], "algo.lrr"),
+    (["budget.eval_episodes=0"], "budget.eval_episodes"),
+    (["budget=-1"], "option name"),
+    (["env=null"], "option name"),
+    (["~reward"], "deleting"),
+    (["seed=${oops}"], "oops"),
+    (["exp_name=../../../escape"], "exp_name"),
+    (["env.control_freq=0"], "env.control_freq"),
+    (["runs_dir=/proc/x"], "cannot write"),
+    (["results_dir={blocker}/r"], "results_dir"),  # found before training, not after it
+    (["~reward", "seed=0,1", "-m"], "deleting"),  # -m after the overrides is honoured (then refused here)
+    (["-m", "hydra/launcher=slurm_gpu"], "SLURM"),
+]
+
+
+def _cli(args: list[str], tmp_path: Path, env: dict | None = None) -> subprocess.CompletedProcess:
+    cmd = [sys.executable, str(ROOT / "run.py"), "budget=smoke", "logger=none", f"results_dir={tmp_path}/results",
+           f"runs_dir={tmp_path}/runs", *args]
+    return subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=120, env=env)
+
+
+def _lines(stderr: str) -> list[str]:
+    return [ln for ln in stderr.splitlines() if ln.strip() and "WARNING" not in ln and "UserWarning" not in ln
+            and not ln.startswith("  warnings.warn")]
+
+
+@pytest.mark.parametrize("args,needle", CLI, ids=[" ".join(a) for a, _ in CLI])
+def test_cli_one_line_exit_2(tmp_path, args, needle):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("x")
+    args = [a.replace("{blocker}", str(blocker)) for a in args]
+    env = {**os.environ, "PATH": str(tmp_path)} if "hydra/launcher=slurm_gpu" in args else None
+    r = _cli(args, tmp_path, env=env)
+    lines = _lines(r.stderr)
+    assert r.returncode == 2, r.stderr[-2000:]
+    assert len(lines) == 1 and needle in lines[0] and lines[0].startswith("config error"), lines
+    assert "Traceback" not in r.stderr
+    assert not list(tmp_path.rglob("metrics.json")) and not list(tmp_path.rglob("checkpoint.pt"))  # nothing ran
+
+
+# ------------------------------------------------------------------------------------------ references
+
+
+def _reference(**change):
+    from adadex.retarget.reference import RobotReference
+
+    t = 4
+    quat = np.array([1.0, 0.0, 0.0, 0.0])
+    fields = dict(
+        name="fixture", object_id="sugar", qpos=np.zeros((t, 17)),
+        fingertip_rel_obj=np.tile(np.concatenate([[0.0, 0.0, 0.05], quat]), (t, 5, 1)),
+        hand_base_pose=np.tile(np.concatenate([[-0.2, 0.0, 0.2], quat]), (t, 1)),
+        object_pose=np.tile(np.concatenate([[0.0, 0.0, 0.05], quat]), (t, 1)),
+        pregrasp_index=1, fingertip_err=np.zeros(t), ik_err_pos=np.zeros(t), ik_err_rot=np.zeros(t), fps=40.0,
+    )
+    for k, f in change.items():
+        fields[k] = f(np.array(fields[k], dtype=np.float64) if not isinstance(fields[k], float) else fields[k])
+    return RobotReference(**fields)
+
+
+def _scale_quat(factor, arr):
+    arr = arr.copy()
+    arr[..., 3:] *= factor
+    return arr
+
+
+def _set(arr, idx, value):
+    arr = arr.copy()
+    arr[idx] = value
+    return arr
+
+
+BAD_REFERENCES = {
+    "hand_base quaternion x3": ({"hand_base_pose": lambda a: _scale_quat(3.0, a)}, "hand_base_pose quaternion"),
+    "zero fingertip quaternions": ({"fingertip_rel_obj": lambda a: _scale_quat(0.0, a)}, "fingertip_rel_obj quaternion"),
+    "object quaternion x0.5": ({"object_pose": lambda a: _scale_quat(0.5, a)}, "object_pose quaternion"),
+    "qpos 50 rad": ({"qpos": lambda a: _set(a, (2, 3), 50.0)}, "joint4"),
+    "finger below its lower limit": ({"qpos": lambda a: _set(a, (0, 9), -0.2)}, "index_q1"),
+    "fps 0": ({"fps": lambda v: 0.0}, "fps"),
+    "fps nan": ({"fps": lambda v: float("nan")}, "fps"),
+}
+
+
+def test_reference_validate():
+    from adadex.retarget.reference import ReferenceError, joint_limits
+
+    assert joint_limits() is not None  # the URDF ships with mani-skill
+    _reference()  # the fixture itself is valid
+    _reference(qpos=lambda a: _set(a, (1, 9), -5e-4))  # within the tolerance of index_q1 >= 0
+    for name, (change, needle) in BAD_REFERENCES.items():
+        with pytest.raises(ReferenceError) as e:
+            _reference(**change)
+        assert needle in str(e.value) and "\n" not in str(e.value), (name, str(e.value))
+
+
+def test_reference_file_with_bad_quaternion(tmp_path):
+    from adadex.retarget.reference import ReferenceError, RobotReference
+
+    ref = _reference()
+    ref.save(tmp_path / "ok.npz")
+    z = dict(np.load(tmp_path / "ok.npz"))
+    z["hand_base_pose"] = _scale_quat(3.0, z["hand_base_pose"])
+    np.savez(tmp_path / "bad.npz", **z)
+    assert RobotReference.load(tmp_path / "ok.npz").num_frames == 4
+    with pytest.raises(ReferenceError, match="not unit length"):
+        RobotReference.load(tmp_path / "bad.npz")
+
+
+# ------------------------------------------------------------------------------------------ demos
+
+
+def _hand_keypoints(t: int = 5) -> np.ndarray:
+    """[t, 21, 3] a right hand built here (wrist at the origin of its own frame: x toward the fingers,
+    z toward the thumb / index side, y out of the palm), fingers curling toward +y as t grows, then
+    turned and lifted into the table frame."""
+    knuckles = {1: (0.03, 0.01, 0.03), 5: (0.09, 0.0, 0.025), 9: (0.095, 0.0, 0.005), 13: (0.09, 0.0, -0.015),
+                17: (0.08, 0.0, -0.035)}
+    out = np.zeros((t, 21, 3))
+    for k in range(t):
+        curl = 0.2 + 0.8 * k / max(1, t - 1)
+        for base, mcp in knuckles.items():
+            mcp = np.array(mcp)
+            step = np.array([0.022, 0.0, 0.0]) if base != 1 else np.array([0.015, 0.0, 0.015])
+            pts = [mcp]
+            for _ in range(3):
+                pts.append(pts[-1] + step + np.array([0.0, 0.012 * curl, 0.0]))
+            out[k, base:base + 4] = pts
+    c, s = np.cos(0.7), np.sin(0.7)
+    rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ np.array([[1, 0, 0], [0, 0, -1], [0, 1, 0]])
+    return out @ rot.T + np.array([-0.1, 0.05, 0.15])
+
+
+def _demo_arrays(mirror: bool) -> dict:
+    kp = _hand_keypoints()
+    t = kp.shape[0]
+    obj = np.tile([0.0, 0.05, 0.05, 1.0, 0.0, 0.0, 0.0], (t, 1))
+    if mirror:  # the left hand: the same demo reflected through the table's xz-plane
+        kp = kp * np.array([1.0, -1.0, 1.0])
+        obj[:, 1] *= -1
+    return dict(name="fixture", object_id="sugar", keypoints=kp, wrist_quat=np.tile([1.0, 0, 0, 0], (t, 1)),
+                object_pose=obj, fps=30.0, provenance={"source": "synthetic"})
+
+
+def test_mirrored_demo_is_refused(tmp_path):
+    from adadex.demos import DemoError, HumanDemo
+    from adadex.demos.__main__ import main as demos_main
+
+    HumanDemo(**_demo_arrays(mirror=False))
+    with pytest.raises(DemoError, match="left") as e:
+        HumanDemo(**_demo_arrays(mirror=True))
+    assert "\n" not in str(e.value)
+    d = _demo_arrays(mirror=True)
+    np.savez(tmp_path / "left.npz", **{k: np.array(json.dumps(v) if k == "provenance" else v) for k, v in d.items()})
+    with pytest.raises(DemoError, match="left"):
+        HumanDemo.load(tmp_path / "left.npz")
+    assert demos_main(["show", str(tmp_path / "left.npz")]) == 2
+
+
+def test_demo_with_invalid_provenance_json(tmp_path, capsys):
+    from adadex.demos.__main__ import main as demos_main
+
+    d = _demo_arrays(mirror=False)
+    arrays = {k: np.array(v) for k, v in d.items() if k != "provenance"}
+    np.savez(tmp_path / "ok.npz", **arrays, provenance=np.array(json.dumps(d["provenance"])))
+    np.savez(tmp_path / "bad.npz", **arrays, provenance=np.array("{not json"))
+    np.savez(tmp_path / "list.npz", **arrays, provenance=np.array("[1, 2]"))
+    assert demos_main(["show", str(tmp_path / "ok.npz")]) == 0
+    capsys.readouterr()
+    for name, needle in (("bad.npz", "provenance is not valid JSON"), ("list.npz", "provenance must be a JSON object")):
+        assert demos_main(["show", str(tmp_path / name)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.count("\n") == 0 and needle in err, err
