@@ -183,6 +183,7 @@ def run_job(cfg: DictConfig) -> dict:
         base["config_hash"] = config_hash(cfg)
         validate(cfg)
         run_dir = _run_dir(cfg)
+        base["run_dir"] = str(run_dir)
         check_paths(cfg, run_dir)  # before any training: an unwritable folder is found now, not after
         lock = _lock_run_dir(run_dir)
         backend = sim_backend(cfg)
@@ -195,7 +196,7 @@ def run_job(cfg: DictConfig) -> dict:
             from adadex.rl.edit_search import run_edit_search
 
             found, rows = run_edit_search(cfg, run_dir, env_kwargs=_env_kwargs(cfg), config_hash=base["config_hash"])
-            metrics = {**base, **found, "run_dir": str(run_dir)}
+            metrics = {**base, **found}
             write_results(out_dir, metrics, rows)
             (out_dir / "failed.json").unlink(missing_ok=True)
             _publish_latest(cfg, run_dir)

@@ -31,8 +31,9 @@ def _run(args, tmp_path, timeout=600, **kw):
     return subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout, **kw)
 
 
-def _metrics(tmp_path, exp, sweep="single", seed=0, env=ENV):
-    return json.loads((tmp_path / "results" / sweep / exp / env / f"seed_{seed}" / "metrics.json").read_text())
+def _metrics(tmp_path, exp, sweep="single", seed=0, env=ENV, variant=None):
+    d = tmp_path / "results" / sweep / exp / env / f"seed_{seed}"
+    return json.loads(((d / variant) if variant else d).joinpath("metrics.json").read_text())
 
 
 def _check_result(tmp_path, exp, sweep="single", seed=0, env=ENV):
@@ -74,9 +75,47 @@ def test_sweep_reduced_grid_and_failed_job_does_not_stop_others(tmp_path):
     assert r.returncode == 1  # failures are recorded and reported by the exit code ...
     for exp in ("vividex", "vividex_curriculum", "ours"):
         for seed in (0, 1):
-            m = _metrics(tmp_path, exp, "main_table", seed)
+            m = _metrics(tmp_path, exp, "main_table", seed, variant="budget.total_steps=192")
             assert m["status"] == "ok"  # ... but every later (and good) job ran: seed 1 of total_steps=192
+            bad = _metrics(tmp_path, exp, "main_table", seed, variant="budget.total_steps=0")
+            assert bad["status"] == "failed" and "budget.total_steps" in bad["error"]  # kept beside, not overwritten
     assert "config error" in r.stderr
+
+
+def test_make_run_after_another_run_of_the_experiment(tmp_path):
+    """Issue 15 item 3: a smoke run of +exp=ours env=sugar_pose2 into another results_dir, then the
+    Makefile's `make run` command (read from `make -n run`, smoke-sized through ARGS) with the same
+    runs_dir: no ResumeError, two run dirs; the same command again resumes its own checkpoint exactly."""
+    runs, elsewhere, make_res = tmp_path / "runs", tmp_path / "elsewhere", tmp_path / "make_run"
+    base = [sys.executable, str(ROOT / "run.py")]
+    r = subprocess.run([*base, "+exp=ours", f"env={ENV}", "seed=0", "budget=smoke", f"results_dir={elsewhere}",
+                        f"runs_dir={runs}", "logger=none"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    smoke_sized = [f"runs_dir={runs}", f"results_dir={make_res}", "logger=none", "budget.total_steps=64",
+                   "budget.rollout_steps=32", "budget.eval_episodes=1", "budget.checkpoint_every=32", "env.horizon=16",
+                   "algo.epochs=1", "algo.num_minibatches=2", "algo.actor_hidden=[32,32]", "algo.critic_hidden=[32,32]",
+                   "sim=cpu", "sim.num_envs=1"]
+    dry = subprocess.run(["make", "-n", "run", f"PY={sys.executable}", f"ARGS={' '.join(smoke_sized)}"], cwd=ROOT,
+                         capture_output=True, text=True, timeout=60)
+    line = next(ln for ln in dry.stdout.splitlines() if " run.py " in ln)
+    assert "budget=demo" in line and line.split()[0] == sys.executable
+    cmd = line.split()  # no quoting in the recipe or in ARGS above
+    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "ResumeError" not in r.stderr
+    first = json.loads((elsewhere / "single" / "ours" / ENV / "seed_0" / "metrics.json").read_text())
+    made = json.loads((make_res / "single" / "ours" / ENV / "seed_0" / "metrics.json").read_text())
+    assert first["budget"] == "smoke" and made["budget"] == "demo" and made["status"] == "ok"
+    assert first["run_dir"] != made["run_dir"] and Path(made["run_dir"]).parent == Path(first["run_dir"]).parent
+    assert Path(made["run_dir"]).name.startswith("demo-") and made["resumed_from"] is None
+    seed_dir = runs / "single" / "ours" / ENV / "seed_0"  # links to the last completed run
+    assert (seed_dir / "checkpoint.pt").resolve() == (Path(made["run_dir"]) / "checkpoint.pt").resolve()
+    # the same command again: its own checkpoint, resumed at its end (nothing left to train)
+    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    again = json.loads((make_res / "single" / "ours" / ENV / "seed_0" / "metrics.json").read_text())
+    assert again["run_dir"] == made["run_dir"] and again["resumed_from"] == made["total_steps"] == 64
+    assert again["config_hash"] == made["config_hash"]
 
 
 def test_failed_run_keeps_good_result_and_resume(tmp_path):
@@ -115,11 +154,11 @@ def test_sigkill_mid_run_then_resume(tmp_path):
     args = ["+exp=ours", f"env={ENV}", "budget.total_steps=1024", "budget.checkpoint_every=64"]
     cmd = [sys.executable, str(ROOT / "run.py"), *args, "budget=smoke", f"results_dir={tmp_path}/results",
            f"runs_dir={tmp_path}/runs", "logger=none"]
-    ckpt = tmp_path / "runs" / "single" / "ours" / ENV / "seed_0" / "checkpoint.pt"
+    seed_dir = tmp_path / "runs" / "single" / "ours" / ENV / "seed_0"  # checkpoints: seed_0/<budget>-<config hash>/
     p = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     try:
         t0 = time.time()
-        while not ckpt.exists() and time.time() - t0 < 240 and p.poll() is None:
+        while not list(seed_dir.glob("*/checkpoint.pt")) and time.time() - t0 < 240 and p.poll() is None:
             time.sleep(0.2)
         time.sleep(0.5)
         assert p.poll() is None, "run finished before it could be killed"
