@@ -36,6 +36,29 @@ class CurriculumConfig:
             raise ValueError(f"CurriculumConfig.fixed_fraction must be in [0, 1], got {self.fixed_fraction}")
         if self.min_episodes_between_updates < 0:
             raise ValueError(f"CurriculumConfig.min_episodes_between_updates must be >= 0, got {self.min_episodes_between_updates}")
+        if not 0.0 <= self.p_max < float("inf"):
+            raise ValueError(f"CurriculumConfig.p_max must be a finite value >= 0 (m), got {self.p_max}")
+        if not 0.0 <= self.theta_max_deg <= 180.0:
+            raise ValueError(f"CurriculumConfig.theta_max_deg must be in [0, 180] (deg), got {self.theta_max_deg}")
+
+    def env_kwargs(self) -> dict[str, float]:
+        """The env's pose-noise range at sigma = 1 (AdaDexGraspEnv / make_env keyword arguments)."""
+        return {"pos_noise_max": float(self.p_max), "yaw_noise_max_deg": float(self.theta_max_deg)}
+
+
+def with_pose_noise_kwargs(cfg: CurriculumConfig, env_kwargs: dict | None) -> dict:
+    """env_kwargs + cfg.env_kwargs(): the curriculum's P_max / Theta_max reach the env that samples the poses.
+
+    A value already in env_kwargs (e.g. `env.kwargs.pos_noise_max`) must agree with the curriculum's,
+    else ValueError: two knobs for one range, one of them silently ignored, is what this replaces.
+    """
+    out = dict(env_kwargs or {})
+    for key, value in cfg.env_kwargs().items():
+        if key in out and float(out[key]) != value:
+            name = "p_max" if key == "pos_noise_max" else "theta_max_deg"
+            raise ValueError(f"env.kwargs.{key}={out[key]} disagrees with curriculum.{name}={value}; set only curriculum.{name}")
+        out[key] = value
+    return out
 
 
 def _flatten_successes(episode_successes) -> list[bool]:

@@ -1,4 +1,7 @@
-"""Curriculum sigma schedule on scripted success series."""
+"""Curriculum sigma schedule on scripted success series; its pose-noise range reaches the env."""
+
+import math
+from pathlib import Path
 
 import pytest
 import torch
@@ -88,3 +91,63 @@ def test_zeta_out_of_range(zeta):
 def test_zeta_grid_valid():
     for z in ZETA_GRID:
         CurriculumConfig(zeta=z)
+
+
+# ---- curriculum.p_max / theta_max_deg reach the env (issue 15 item 4) ----------------------------
+def test_pose_noise_range_validated_and_passed():
+    from adadex.curriculum import with_pose_noise_kwargs
+
+    for bad in (dict(p_max=-0.01), dict(p_max=float("inf")), dict(theta_max_deg=-1.0), dict(theta_max_deg=181.0)):
+        with pytest.raises(ValueError, match="p_max|theta_max_deg"):
+            CurriculumConfig(**bad)
+    assert CurriculumConfig().env_kwargs() == {"pos_noise_max": 0.05, "yaw_noise_max_deg": 30.0}  # env defaults
+    got = with_pose_noise_kwargs(CurriculumConfig(p_max=0.1, theta_max_deg=45.0), {"nan_policy": "raise"})
+    assert got == {"nan_policy": "raise", "pos_noise_max": 0.1, "yaw_noise_max_deg": 45.0}
+    assert with_pose_noise_kwargs(CurriculumConfig(), {"pos_noise_max": 0.05}) == CurriculumConfig().env_kwargs()
+    with pytest.raises(ValueError, match="curriculum.p_max"):
+        with_pose_noise_kwargs(CurriculumConfig(), {"pos_noise_max": 0.07})
+
+
+def _run_cfg(*overrides: str):
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    from adadex.config import register_configs
+
+    conf = Path(__file__).resolve().parents[1] / "conf"
+    register_configs()
+    GlobalHydra.instance().clear()
+    try:
+        with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
+            return compose("config", overrides=["env=sugar_pose2", "sim.backend=cpu", "budget.num_envs=1",
+                                                 "sim.parallel=false", *overrides])
+    finally:
+        GlobalHydra.instance().clear()
+
+
+def test_curriculum_override_changes_sampled_poses():
+    """env_factory (the run's env builder) gives the env curriculum.p_max / theta_max_deg: at sigma = 1 and
+    the same seed, doubling both doubles the sampled xy offset and yaw; the defaults are the env's own."""
+    from adadex.envs.grasp_env import POS_NOISE_MAX, YAW_NOISE_MAX_DEG, _quat_mul
+    from adadex.rl.torchrl_env import env_factory
+
+    def sampled(*overrides):
+        env = env_factory(_run_cfg(*overrides), seed=0)()
+        try:
+            gym_env = env._env
+            u = gym_env.unwrapped
+            u.set_pose_noise(1.0)
+            gym_env.reset(seed=7)
+            pose, ref = u.obj_init_pose[0].clone(), u._ref_obj_pose0.clone()
+            rel = _quat_mul(pose[3:], ref[3:] * torch.tensor([1.0, -1, -1, -1]))  # q = q_yaw (x) q_ref
+            yaw = 2 * torch.atan2(rel[3], rel[0])
+            return (u.pos_noise_max, u.yaw_noise_max), pose[:2] - ref[:2], yaw
+        finally:
+            env.close()
+
+    (p0, y0), dxy0, yaw0 = sampled()
+    (p1, y1), dxy1, yaw1 = sampled("curriculum.p_max=0.1", "curriculum.theta_max_deg=60")
+    assert p0 == POS_NOISE_MAX and y0 == pytest.approx(math.radians(YAW_NOISE_MAX_DEG))
+    assert p1 == 0.1 and y1 == pytest.approx(math.radians(60.0))
+    assert float(dxy0.abs().max()) > 1e-3 and float(yaw0.abs()) > 1e-3  # the noise is really sampled
+    assert torch.allclose(dxy1, 2 * dxy0, atol=1e-6) and float(yaw1) == pytest.approx(2 * float(yaw0), abs=1e-5)

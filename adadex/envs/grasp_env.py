@@ -248,6 +248,9 @@ class AdaDexGraspEnv(BaseEnv):
             raise ValueError(f"nan_policy must be one of {NAN_POLICIES}, got {nan_policy!r}")
         if action_mode not in ACTION_MODES:
             raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {action_mode!r}")
+        if not (0.0 <= float(pos_noise_max) < math.inf and 0.0 <= float(yaw_noise_max_deg) <= 180.0):
+            raise ValueError(f"pose noise range: need 0 <= pos_noise_max (m) and 0 <= yaw_noise_max_deg <= 180, "
+                             f"got {pos_noise_max}, {yaw_noise_max_deg}")
         if SIM_FREQ % control_freq != 0:
             raise ValueError(f"control_freq {control_freq} must divide the sim frequency {SIM_FREQ} Hz")
         self.task = task

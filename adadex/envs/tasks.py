@@ -50,12 +50,16 @@ def make_env(
     seed: int | None = None,
     render_mode: str | None = None,
     reference=None,
+    pos_noise_max: float | None = None,
+    yaw_noise_max_deg: float | None = None,
     **kwargs,
 ):
     """The ManiSkill env of one task (gym.make of AdaDexGrasp-v0, TimeLimit = horizon).
 
     reward_cfg=None -> sparse success reward; else the dense reward of adadex.rewards.build_reward.
     `seed` seeds the first reset (call env.reset(seed=seed) yourself to reseed later).
+    pos_noise_max (m) / yaw_noise_max_deg: the initial-pose noise range at sigma = 1 (P_max, Theta_max;
+    None = the env's 0.05 m / 30 deg); a run passes curriculum.p_max / theta_max_deg (rl.torchrl_env.env_factory).
     """
     import gymnasium as gym
 
@@ -66,6 +70,10 @@ def make_env(
     kwargs.setdefault("obs_mode", "state")
     kwargs.setdefault("control_mode", "pd_joint_delta_pos")
     kwargs.setdefault("reward_mode", "sparse" if reward_cfg is None else "dense")
+    if pos_noise_max is not None:
+        kwargs["pos_noise_max"] = float(pos_noise_max)
+    if yaw_noise_max_deg is not None:
+        kwargs["yaw_noise_max_deg"] = float(yaw_noise_max_deg)
     env = gym.make(
         "AdaDexGrasp-v0",
         num_envs=num_envs,

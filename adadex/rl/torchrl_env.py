@@ -347,16 +347,20 @@ def make_torchrl_env(
 
 def env_factory(cfg: Any, seed: int, env_kwargs: dict | None = None) -> Callable[[], EnvBase]:
     """A picklable zero-argument factory of a composed run config's env (task, sub-envs, sim backend,
-    reward or `sparse_reward`, horizon, control rate). `env_kwargs` defaults to `cfg.env.kwargs`.
+    reward or `sparse_reward`, horizon, control rate, pose-noise range curriculum.p_max /
+    theta_max_deg). `env_kwargs` defaults to `cfg.env.kwargs`.
     Picklable so that algo.collector=async can build its worker's env with it."""
     import functools
 
     from omegaconf import OmegaConf
 
-    from adadex.config import num_envs, reward_config, sim_backend
+    from adadex.config import curriculum_config, num_envs, reward_config, sim_backend
+    from adadex.curriculum import with_pose_noise_kwargs
 
     if env_kwargs is None:
         env_kwargs = OmegaConf.to_container(cfg.env.kwargs, resolve=True)
+    if not cfg.env.maniskill_id:  # the AdaDex task samples its initial poses with curriculum.p_max / theta_max_deg
+        env_kwargs = with_pose_noise_kwargs(curriculum_config(cfg), env_kwargs)
     return functools.partial(
         make_torchrl_env, cfg.env.task, num_envs(cfg), sim_backend=sim_backend(cfg), parallel=cfg.sim.parallel,
         reward_cfg=None if cfg.get("sparse_reward", False) else reward_config(cfg), horizon=cfg.env.horizon,
