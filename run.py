@@ -17,7 +17,6 @@ checkpoint.pt, config.yaml and `latest` to the last completed run.
 from __future__ import annotations
 
 import io
-import json
 import os
 import re
 import sys
@@ -87,7 +86,7 @@ def _variant(cfg: DictConfig) -> str | None:
     from hydra.core.hydra_config import HydraConfig
 
     hc = HydraConfig.get()
-    swept = list(json.loads(os.environ.get(SWEPT_KEYS_ENV) or "[]"))
+    swept = (os.environ.get(SWEPT_KEYS_ENV) or "").split()
     for k, v in (OmegaConf.select(hc, "sweeper.params", default=None) or {}).items():
         o = parse_overrides([f"{k}={v}"])[0]
         if o.is_sweep_override():
@@ -390,8 +389,11 @@ def cli() -> int:
     if args is not None:
         try:
             check_overrides(list(args.overrides), multirun=bool(args.multirun))
-            if args.multirun:
-                os.environ[SWEPT_KEYS_ENV] = json.dumps(swept_keys(list(args.overrides)))
+            if args.multirun:  # the jobs learn which keys the command line sweeps (result variants)
+                keys = " ".join(dict.fromkeys(swept_keys(list(args.overrides))))
+                os.environ[SWEPT_KEYS_ENV] = keys  # basic launcher, and workers that inherit the environment
+                if keys:  # and through Hydra's job env_set, which every launcher applies in the job itself
+                    sys.argv.append(f"+hydra.job.env_set.{SWEPT_KEYS_ENV}='{keys}'")
         except ConfigError as e:
             print(f"config error: {e}", file=sys.stderr)
             return 2

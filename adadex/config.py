@@ -365,7 +365,9 @@ if not OmegaConf.has_resolver("adadex_run_key"):
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 # Keys that only place a run (its result and run folders already name them): never a result variant.
 PATH_KEYS = ("exp", "exp_name", "env", "seed", "sweep", "sweep_name", "results_dir", "runs_dir", "run_dir")
-SWEPT_KEYS_ENV = "ADADEX_SWEPT_KEYS"  # run.py sets it for a multirun: the keys swept on the command line
+# run.py sets it for a multirun (in its environment and as hydra.job.env_set, which every launcher
+# applies inside the job): the keys swept on the command line, space-separated.
+SWEPT_KEYS_ENV = "ADADEX_SWEPT_KEYS"
 
 
 def config_groups() -> dict[str, list[str]]:
