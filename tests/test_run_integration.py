@@ -138,6 +138,16 @@ def test_failed_run_keeps_good_result_and_resume(tmp_path):
     assert json.loads((d / "failed.json").read_text())["status"] == "failed"
 
 
+def test_hydra_run_dir_is_the_run_dir(tmp_path):
+    # a hand-set hydra.run.dir holds the checkpoint (it used to go to runs_dir regardless)
+    mine = tmp_path / "mine"
+    r = _run(["+exp=ours", f"env={ENV}", "budget.total_steps=64", f"hydra.run.dir={mine}"], tmp_path)
+    assert r.returncode == 0, r.stderr[-2000:]
+    m = _metrics(tmp_path, "ours")
+    assert m["run_dir"] == str(mine) and (mine / "checkpoint.pt").is_file() and (mine / "config.yaml").is_file()
+    assert not list((tmp_path / "runs").rglob("checkpoint.pt"))
+
+
 def test_async_collector_run_fail_and_resume(tmp_path):
     # algo.collector=async: the env steps in a TorchRL AsyncCollector worker; a failure shuts it down,
     # and the rerun resumes from the learner's checkpoint (not bit-exact: see docs/performance.md)
