@@ -157,7 +157,8 @@ class PPOTrainer:
             raise ResumeError(f"resume=true but no checkpoint at {self.ckpt_path}")
         st = load_checkpoint(self.ckpt_path, map_location=self.device)
         if st.get("config_hash") != self.config_hash:
-            raise ResumeError(f"checkpoint {self.ckpt_path} was written by a different config; pass resume=false to start over")
+            raise ResumeError(f"checkpoint {self.ckpt_path} was written by a different config (default run dirs are keyed "
+                              "by config; this one was set by hand: hydra.run.dir / run_dir); pass resume=false to start over")
         if st["frames_per_batch"] != self.frames_per_batch or st["iterations"] != self.iterations:
             raise ResumeError(f"checkpoint {self.ckpt_path} has a different step plan; pass resume=false to start over")
         self.actor.load_state_dict(st["actor"])
