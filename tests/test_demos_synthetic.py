@@ -21,7 +21,7 @@ def test_names_and_shapes(demos):
     assert set(DEMO_NAMES) == set(syn.DEMO_NAMES) and len(DEMO_NAMES) == 11
     for name, d in demos.items():
         assert d.name == name and d.provenance["source"] == "synthetic"
-        assert 60 <= d.num_frames <= 100 and d.fps == 30.0
+        assert 100 <= d.num_frames <= 140 and d.fps == 30.0
         assert d.keypoints.shape == (d.num_frames, 21, 3)
         p = d.provenance
         assert isinstance(p["pregrasp_frame"], int) and 0 < p["pregrasp_frame"] < p["grasp_frame"] < d.num_frames

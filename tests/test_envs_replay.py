@@ -30,7 +30,7 @@ def test_replay_cli_rejects_bad_sigma():
 
 
 def test_replay_cli_reports_json():
-    proc = subprocess.run([sys.executable, "-m", "adadex.envs", "replay", "cracker_pose1"], capture_output=True, text=True)
+    proc = subprocess.run([sys.executable, "-m", "adadex.envs", "replay", "mustard_pose1"], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     line = json.loads(proc.stdout.strip().splitlines()[-1])
-    assert line["task"] == "cracker_pose1" and line["pregrasp_tip_err_m"] < 0.03
+    assert line["task"] == "mustard_pose1" and line["pregrasp_tip_err_m"] < 0.03

@@ -13,7 +13,6 @@ Mass is set to the YCB weight exactly (density = mass / compound volume).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +20,7 @@ import sapien
 import torch
 from mani_skill import ASSET_DIR
 
-from adadex.objects import ObjectSpec, get_object_spec
+from adadex.objects import ObjectSpec, Part, get_object_spec, primitive_parts  # noqa: F401  (re-exported)
 
 # Project choice: object surface friction (PhysX averages it with the other body's: with the
 # finger pads 2.0/1.5 -> 1.4/1.05; with the table's default 0.3 -> 0.55/0.45).
@@ -29,58 +28,6 @@ OBJECT_STATIC_FRICTION = 0.8
 OBJECT_DYNAMIC_FRICTION = 0.6
 
 COLORS = {"cracker": (0.75, 0.2, 0.15, 1), "sugar": (0.9, 0.85, 0.6, 1), "mustard": (0.95, 0.8, 0.1, 1), "bleach": (0.9, 0.9, 0.95, 1)}
-
-
-@dataclass(frozen=True)
-class Part:
-    kind: str  # "box" | "cylinder" (cylinder axis = object z)
-    center: tuple[float, float, float]
-    size: tuple[float, float, float]  # box: half sizes; cylinder: (radius, half_length, 0)
-
-    def volume(self) -> float:
-        if self.kind == "box":
-            return 8.0 * self.size[0] * self.size[1] * self.size[2]
-        return np.pi * self.size[0] ** 2 * 2.0 * self.size[1]
-
-    def points(self) -> np.ndarray:
-        """Points whose convex hull is (or circumscribes, for the cylinder: 16-gon) the part."""
-        c = np.asarray(self.center)
-        if self.kind == "box":
-            s = np.asarray(self.size)
-            corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=np.float64)
-            return c + corners * s
-        r, h = self.size[0], self.size[1]
-        a = np.linspace(0, 2 * np.pi, 16, endpoint=False)
-        ring = np.stack([r * np.cos(a), r * np.sin(a), np.zeros_like(a)], -1)
-        return np.concatenate([c + ring + [0, 0, -h], c + ring + [0, 0, h]])
-
-
-def primitive_parts(spec: ObjectSpec) -> list[Part]:
-    ex, ey, ez = spec.extents
-    hz = ez / 2
-    if spec.shape == "box":
-        return [Part("box", (0, 0, 0), (ex / 2, ey / 2, hz))]
-    if spec.name == "mustard":
-        body_top = hz - 0.045
-        sh_top = hz - 0.022
-        return [
-            Part("box", (0, 0, (-hz + body_top) / 2), (ex / 2, ey / 2, (body_top + hz) / 2)),
-            Part("box", (0, 0, (body_top + sh_top) / 2), (ex * 0.35, ey * 0.3, (sh_top - body_top) / 2)),
-            Part("cylinder", (0, 0, (sh_top + hz) / 2), (0.012, (hz - sh_top) / 2, 0)),
-        ]
-    if spec.name == "bleach":
-        handle_y = 0.018  # handle thickness along y, on the +y side
-        body_y = ey - handle_y
-        yc = -handle_y / 2
-        body_top = hz - 0.07
-        sh_top = hz - 0.035
-        return [
-            Part("box", (0, yc, (-hz + body_top) / 2), (ex / 2, body_y / 2, (body_top + hz) / 2)),
-            Part("box", (0, yc - 0.01, (body_top + sh_top) / 2), (ex * 0.4, body_y * 0.3, (sh_top - body_top) / 2)),
-            Part("cylinder", (0, yc - 0.01, (sh_top + hz) / 2), (0.016, (hz - sh_top) / 2, 0)),
-            Part("box", (0, ey / 2 - handle_y / 2, body_top - 0.05), (0.0125, handle_y / 2, 0.05)),
-        ]
-    return [Part("box", (0, 0, 0), (ex / 2, ey / 2, hz))]
 
 
 def ycb_model_dir(spec: ObjectSpec) -> Path:

@@ -55,6 +55,7 @@ class HandSettings:
     wrist_pos_weight: float = 0.2  # 1 cm from the wrist costs like 2 mm on each of the 5 tips
     wrist_rot_weight: float = 1e-2  # 0.1 rad costs like 1 mm^2 ... i.e. (0.45 mm)^2 per tip
     base_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)  # base origin in the wrist frame (m)
+    base_rot_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)  # base rotation offset (rotvec, wrist frame)
     max_base_step_pos: float = 0.05  # box on dp per frame (m)
     max_base_step_rot: float = 0.5  # box on w per frame (rad)
     init_actuated: tuple[float, ...] = (-0.8, 0.4, 0.3, 0.3, 0.3, 0.3)  # first-frame start (thumb_q1 ... pinky_q1)
@@ -76,9 +77,17 @@ class HandResult:
 
 def wrist_to_base(wrist_pos: np.ndarray, wrist_R: np.ndarray, s: HandSettings) -> tuple[np.ndarray, np.ndarray]:
     """Human wrist pose(s) -> Ability base pose(s) in world: ([..., 3], [..., 3, 3])."""
-    R = wrist_R @ R_WRIST_TO_BASE
+    R = wrist_R @ _rotvec(np.asarray(s.base_rot_offset, dtype=np.float64)) @ R_WRIST_TO_BASE
     p = wrist_pos + wrist_R @ np.asarray(s.base_offset)
     return p, R
+
+
+def _rotvec(v: np.ndarray) -> np.ndarray:
+    n = float(np.linalg.norm(v))
+    if n < 1e-15:
+        return np.eye(3)
+    k = _skew(v / n)
+    return np.eye(3) + np.sin(n) * k + (1.0 - np.cos(n)) * (k @ k)
 
 
 def _skew(v: np.ndarray) -> np.ndarray:
@@ -219,3 +228,46 @@ def tip_errors(A: np.ndarray, P: np.ndarray, Rs: np.ndarray, targets: np.ndarray
         loc, _ = k.hand_tips_local(A[t], jacobian=False)
         out[t] = np.linalg.norm(P[t] + loc @ Rs[t].T - targets[t], axis=-1)
     return out
+
+
+@dataclass(frozen=True)
+class WristOffsetSettings:
+    """Per-demo offset of the robot hand base from the mapped human wrist (project choice).
+
+    The Ability hand is smaller than a human hand, so with the human wrist its fingertips cannot reach the
+    points the human touched. The offset (translation + rotation, in the wrist frame) is found by the
+    floating-hand retargeting at the grasp frames with a weak pull toward the wrist (`weight`: 1 cm of
+    offset costs like `sqrt(weight)` cm on one fingertip), averaged over those frames, and then applied to
+    every frame, so approach, closure and lift all move with the same hand placement.
+    """
+
+    enabled: bool = True
+    weight: float = 0.02
+    rot_weight: float = 1e-3
+    frames_before_grasp: int = 6  # grasp frames = the closure's last frames (demo frames)
+    max_offset: float = 0.08  # m; a larger one means the demo and the robot disagree (error)
+    # the palm (thicker than a human's, thumb base protruding) must clear the object by this much from the
+    # pre-grasp to the grasp frame: the offset is pushed back along the surface normal until it does
+    palm_margin: float = 0.004  # m
+    # per-frame pull toward the offset wrist once the offset is found (HandSettings.wrist_pos_weight):
+    # strong, so the per-frame fingertip pull does not drag the palm back into the object
+    wrist_pos_weight: float = 20.0
+    wrist_rot_weight: float = 1.0
+
+
+def solve_wrist_offset(tips: np.ndarray, wrist_pos: np.ndarray, wrist_R: np.ndarray, frames: np.ndarray,
+                       s: HandSettings, o: WristOffsetSettings) -> tuple[np.ndarray, np.ndarray]:
+    """(translation [3], rotvec [3]) of the hand base in the wrist frame that lets the robot fingertips
+    reach the human ones at `frames`; zero when disabled."""
+    if not o.enabled or len(frames) == 0:
+        return np.zeros(3), np.zeros(3)
+    from dataclasses import replace
+
+    loose = replace(s, wrist_pos_weight=o.weight, wrist_rot_weight=o.rot_weight, max_base_step_pos=0.1,
+                    max_base_step_rot=0.8, first_frame_restarts=max(s.first_frame_restarts, 4))
+    res = retarget_hand(tips[frames], wrist_pos[frames], wrist_R[frames], loose)
+    p_h, R_h = wrist_to_base(wrist_pos[frames], wrist_R[frames], s)
+    dp = np.einsum("tji,tj->ti", wrist_R[frames], res.base_pos - p_h)  # in the wrist frame
+    dr = np.stack([pin.log3(wrist_R[f].T @ res.base_rot[i] @ R_h[i].T @ wrist_R[f])
+                   for i, f in enumerate(frames)])
+    return dp.mean(axis=0), dr.mean(axis=0)
