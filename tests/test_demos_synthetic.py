@@ -82,9 +82,9 @@ def test_wrist_reachability_box(demos):
         assert 0.03 <= d.wrist[:, 2].min() and d.wrist[:, 2].max() <= 0.55, name
         assert np.all(np.abs(d.object_pose[0, :2]) <= 0.12), name
         assert np.min(d.keypoints[..., 2]) > 0.0, name
-        # approach from 20-25 cm away
+        # approach from 7-15 cm away (generator /2: a short approach keeps the robot inside its action bounds)
         start = np.linalg.norm(d.wrist[0] - d.wrist[d.provenance["pregrasp_frame"]])
-        assert 0.15 < start < 0.3, (name, start)
+        assert 0.06 < start < 0.15, (name, start)
 
 
 def test_wrist_quat_matches_keypoint_convention(demos):

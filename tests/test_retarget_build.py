@@ -44,7 +44,8 @@ def test_cache_hit_and_miss(demo_file, tmp_path):
     # a corrupt cache file is rebuilt, not trusted
     out.write_bytes(b"not an npz")
     _, cached = build_cached(demo_file, out=out)
-    assert not cached and RobotReference.load(out).num_frames == 24
+    s = RetargetSettings()
+    assert not cached and RobotReference.load(out).num_frames == round(23 * s.out_fps / 30.0) + 1  # resampled
 
 
 def test_changed_demo_misses(demo_file, tmp_path):

@@ -1,5 +1,7 @@
 """Minimum-jerk smoothing: endpoints kept, quadratics untouched, jitter removed without breaking limits."""
 
+from dataclasses import replace
+
 import numpy as np
 
 from adadex.retarget.build import RetargetSettings, build_reference, demo_from_robot, example_robot_motion
@@ -25,15 +27,17 @@ def test_disabled_is_identity():
 
 def test_jittered_demo_keeps_bounded_jerk():
     q = example_robot_motion(45)
-    clean = build_reference(demo_from_robot(q))
+    # the smoothing itself, at the demo's rate (no resampling, no speed limits: those are tested elsewhere)
+    at_demo_rate = RetargetSettings(out_fps=None, max_arm_speed=None, max_hand_speed=None, max_frame_dist=None)
+    clean = build_reference(demo_from_robot(q), at_demo_rate)
     demo = demo_from_robot(q)
     rng = np.random.default_rng(0)
     demo.keypoints += rng.normal(scale=0.002, size=demo.keypoints.shape)  # 2 mm tracking jitter
-    noisy = build_reference(demo)
-    raw = build_reference(demo, RetargetSettings(smooth=SmoothSettings(enabled=False)))
-    j_clean = max_jerk(clean.qpos, demo.fps)
-    j_noisy = max_jerk(noisy.qpos, demo.fps)
-    j_raw = max_jerk(raw.qpos, demo.fps)
+    noisy = build_reference(demo, at_demo_rate)
+    raw = build_reference(demo, replace(at_demo_rate, smooth=SmoothSettings(enabled=False)))
+    j_clean = max_jerk(clean.qpos, clean.fps)
+    j_noisy = max_jerk(noisy.qpos, noisy.fps)
+    j_raw = max_jerk(raw.qpos, raw.fps)
     # measured (4 Hz cut-off): clean ~17, jittered ~385, jittered unsmoothed ~thousands (rad/s^3)
     assert j_clean < 50.0
     assert j_noisy < 800.0 and j_noisy < 0.15 * j_raw

@@ -442,7 +442,8 @@ def _solve_grasp(spec: DemoSpec, obj: ObjectSpec, obj_rot: np.ndarray, obj_pos: 
     contact_tips = [FINGERTIP_KEYPOINTS[1 + i] for i, f in enumerate(HandModel.FINGERS) if f in spec.contact_fingers]
     n_fingers = np.mean([surface_normal(obj, obj_rot, obj_pos, kp_f[j]) for j in contact_tips], axis=0)
     n_fingers = n_fingers / max(float(np.linalg.norm(n_fingers)), 1e-9)
-    best, best_any = None, None
+    best, best_side, best_any = None, None, None
+    up = obj_rot[:, 2]
     for phi in np.linspace(0.0, 1.0, 21):
         for ts in np.linspace(0.0, 1.0, 41):
             kp = hand_keypoints(rot, wrist, finger_s, phi, ts, spec.profile)
@@ -454,10 +455,14 @@ def _solve_grasp(spec: DemoSpec, obj: ObjectSpec, obj_rot: np.ndarray, obj_pos: 
             score = abs(float(sd[3]) - depth) + 0.002 * abs(phi - spec.thumb_phi)
             cand = (score, float(phi), float(ts), float(sd[3]))
             best_any = cand if best_any is None or score < best_any[0] else best_any
-            if float(surface_normal(obj, obj_rot, obj_pos, kp[4]) @ n_fingers) <= -THUMB_OPPOSITION:
+            n_t = surface_normal(obj, obj_rot, obj_pos, kp[4])
+            if abs(float(n_t @ up)) <= 0.5:  # a side face: a thumb on top pushes the object down
+                best_side = cand if best_side is None or score < best_side[0] else best_side
+            if float(n_t @ n_fingers) <= -THUMB_OPPOSITION:
                 best = cand if best is None or score < best[0] else best
     opposes = best is not None and opposition
-    best = best if opposes else best_any  # no opposing face in reach: the nearest contact (recorded)
+    # no opposing face in reach: the nearest contact on a side face, else the nearest at all (recorded)
+    best = best if opposes else (best_side or best_any)
     if best is None:
         raise DemoError(f"demo {spec.name!r}: the thumb cannot reach the object surface")
     thumb = (best[1], best[2])

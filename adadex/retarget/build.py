@@ -117,13 +117,21 @@ def grasp_index(demo: HumanDemo, s: RetargetSettings) -> int:
 SQUEEZE_FLEXORS = {"thumb": 1, "index": 2, "middle": 3, "ring": 4, "little": 5, "pinky": 5}  # HAND_ACTUATED index
 
 
+def has_grasp(demo: HumanDemo, s: RetargetSettings) -> bool:
+    """A grasp demo: the provenance names a grasp frame, or the object rises. The wrist offset, the palm
+    clearance and the squeeze apply only to those (a free-hand motion has no contacts to reach)."""
+    lifted = float(np.max(demo.object_pose[:, 2] - demo.object_pose[0, 2])) > s.pregrasp_move_threshold
+    return "grasp_frame" in demo.provenance or lifted
+
+
 def closure_squeeze(demo: HumanDemo, k_grasp: int, s: RetargetSettings) -> np.ndarray:
     """[T, 6] additions to the actuated hand values: RetargetSettings.squeeze on the contact digits'
-    flexors, ramped in (minimum jerk) over the squeeze_frames before the grasp frame, then held."""
+    flexors, ramped in (minimum jerk) over the squeeze_frames before the grasp frame, then held; zeros for
+    a demo without a grasp (no provenance "grasp_frame" and an object that never rises)."""
     T = demo.num_frames
     out = np.zeros((T, 6))
-    if s.squeeze <= 0:
-        return out
+    if s.squeeze <= 0 or not has_grasp(demo, s):
+        return out  # no grasp in the demo (the object stays put): nothing to squeeze
     digits = demo.provenance.get("contact_fingers") or list(SQUEEZE_FLEXORS)
     cols = sorted({SQUEEZE_FLEXORS[d] for d in digits if d in SQUEEZE_FLEXORS})
     n = max(int(s.squeeze_frames), 1)
@@ -194,7 +202,9 @@ def build_reference(
 
     # 0. per-demo hand placement: where the smaller robot hand must sit to reach the human contacts
     off_frames = np.arange(max(0, k_grasp - s.wrist_offset.frames_before_grasp), k_grasp + 1)
-    off_p, off_r = solve_wrist_offset(human_tips, demo.wrist, wrist_R, off_frames, s.hand, s.wrist_offset)
+    grasp = has_grasp(demo, s)
+    off_p, off_r = solve_wrist_offset(human_tips, demo.wrist, wrist_R, off_frames if grasp else off_frames[:0],
+                                      s.hand, s.wrist_offset)
     if np.linalg.norm(off_p) > s.wrist_offset.max_offset:
         raise DemoError(f"demo {demo.name!r}: the robot hand would need a wrist offset of "
                         f"{1e3 * np.linalg.norm(off_p):.0f} mm (> {1e3 * s.wrist_offset.max_offset:.0f} mm) to reach the contacts")
@@ -203,7 +213,7 @@ def build_reference(
     obj_R_demo = matrix_from_quat_wxyz(demo.object_pose[:, 3:])
     k_pre_demo, k_how = pregrasp_index(demo, s)
     palm_shift_mm = [0.0, 0.0, 0.0]
-    if s.wrist_offset.enabled and spec is not None:
+    if s.wrist_offset.enabled and spec is not None and grasp:
         fr = np.arange(min(k_pre_demo, k_grasp), k_grasp + 1)
         p_o, R_o = wrist_to_base(demo.wrist[fr], wrist_R[fr], hs)
         shift = clear_palm(p_o, R_o, spec, obj_R_demo[fr], demo.object_pose[fr, :3], s.wrist_offset.palm_margin)

@@ -1,0 +1,143 @@
+"""Zero-action and uniform-random baselines, evaluated by the very protocol and env a trained policy gets.
+
+Every learning result stands beside these two (issue 14): a zero-action policy shows what the env's
+start state alone earns (the robot starts on the reference's first frame, within eps of its first
+frames), a uniform-random one what undirected motion earns. Both run through `adadex.rl.evaluate` on
+the env that `run.py` would build for the same overrides, and write the same result contract
+(`results/<sweep>/baseline_<policy>/<env>/seed_<k>/metrics.json` + curve.csv), so tables and curves
+read them like any run.
+
+    python -m adadex.rl.baselines --policy zero +exp=ours env=mustard_pose1 curriculum=fixed eval.sigma=0
+    python -m adadex.rl.baselines --policy random +exp=ours env=mustard_pose1 eval.sigma=1 seed=1
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+
+POLICIES = ("zero", "random")
+
+
+class ConstantActionPolicy(TensorDictModuleBase):
+    """Writes the same action (zeros: "hold the current joint targets") for every sub-env."""
+
+    in_keys = ["observation"]
+    out_keys = ["action"]
+
+    def __init__(self, action_spec) -> None:
+        super().__init__()
+        self.action_spec = action_spec
+
+    def forward(self, td: TensorDictBase) -> TensorDictBase:
+        td.set("action", torch.zeros(td.batch_size + self.action_spec.shape[-1:], dtype=self.action_spec.dtype))
+        return td
+
+
+class UniformRandomPolicy(TensorDictModuleBase):
+    """Uniform actions inside the action bounds, from its own seeded generator (episodes are repeatable)."""
+
+    in_keys = ["observation"]
+    out_keys = ["action"]
+
+    def __init__(self, action_spec, seed: int) -> None:
+        super().__init__()
+        self.low = action_spec.space.low.flatten()
+        self.high = action_spec.space.high.flatten()
+        self.gen = torch.Generator().manual_seed(int(seed))
+
+    def forward(self, td: TensorDictBase) -> TensorDictBase:
+        shape = td.batch_size + self.low.shape
+        u = torch.rand(shape, generator=self.gen)
+        td.set("action", (self.low + u * (self.high - self.low)).to(torch.float32))
+        return td
+
+
+def make_policy(name: str, env, seed: int) -> TensorDictModuleBase:
+    if name == "zero":
+        return ConstantActionPolicy(env.action_spec)
+    if name == "random":
+        return UniformRandomPolicy(env.action_spec, seed)
+    raise ValueError(f"unknown baseline policy {name!r}; known: {', '.join(POLICIES)}")
+
+
+def run_baseline(cfg, policy: str) -> dict:
+    """Evaluate `policy` on the env of `cfg` (cfg.eval.sigma, cfg.eval.episodes or budget.eval_episodes)
+    and write the result contract; returns the metrics."""
+    from adadex.config import config_hash, validate
+    from adadex.rl.evaluate import evaluate
+    from adadex.rl.results import git_commit, machine, result_dir, versions, write_results
+    from adadex.rl.torchrl_env import env_factory
+
+    validate(cfg)
+    torch.set_num_threads(1)
+    t0 = time.time()
+    env = env_factory(cfg, int(cfg.seed))()
+    try:
+        episodes = cfg.eval.episodes if cfg.eval.episodes is not None else cfg.budget.eval_episodes
+        test = evaluate(env, make_policy(policy, env, int(cfg.seed)), int(episodes), float(cfg.eval.sigma),
+                        deterministic=True, seed=int(cfg.seed) + 1_000_003)
+        ref = env_reference(env)
+    finally:
+        env.close()
+    exp = f"baseline_{policy}"
+    metrics = {
+        "exp": exp, "env": cfg.env.name, "seed": int(cfg.seed), "budget": cfg.budget.name, "sweep": cfg.sweep_name,
+        "status": "ok", "total_steps": 0, **test, "wall_clock_s": time.time() - t0,
+        "git_commit": git_commit(), "machine": machine(), "versions": versions(), "config_hash": config_hash(cfg),
+        "baseline_policy": policy, "baseline_of": cfg.exp_name, "eval_sigma": float(cfg.eval.sigma),
+        "reward_kind": cfg.reward.kind, "curriculum_mode": cfg.curriculum.mode,
+        "reference_hash": ref.content_hash() if ref is not None else None,
+        "evaluation_steps": int(round(test["test_episode_len"] * test["test_episodes"])),
+    }
+    out = result_dir(cfg.results_dir, cfg.sweep_name, exp, cfg.env.name, int(cfg.seed))
+    row = {"step": 0, "success_rate": test["test_success_rate"], "sigma": float(cfg.eval.sigma),
+           "demo_progress": test["test_demo_progress"], "contact_rate": test["test_contact_rate"]}
+    write_results(Path(out), metrics, [row])
+    return metrics
+
+
+def env_reference(env):
+    """The RobotReference behind a (wrapped) AdaDex TorchRL env, or None."""
+    for attr in ("base_env", "_env", "env"):
+        inner = getattr(env, attr, None)
+        if inner is not None and inner is not env:
+            found = env_reference(inner)
+            if found is not None:
+                return found
+    u = getattr(env, "unwrapped", None)
+    return getattr(u, "reference", None)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m adadex.rl.baselines", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--policy", choices=POLICIES, required=True)
+    ap.add_argument("overrides", nargs="*", help="Hydra overrides, as for run.py")
+    args = ap.parse_args(argv)
+    from hydra import compose, initialize_config_dir
+
+    from adadex.config import ConfigError, register_configs
+
+    register_configs()
+    conf = Path(__file__).resolve().parents[2] / "conf"
+    try:
+        with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
+            cfg = compose("config", overrides=args.overrides)
+        m = run_baseline(cfg, args.policy)
+    except (ConfigError, ValueError, KeyError) as e:
+        print(f"error: {str(e).splitlines()[0] if str(e) else type(e).__name__}", file=sys.stderr)
+        return 2
+    print(f"[baseline] {m['exp']}/{m['env']}/seed_{m['seed']} sigma={m['eval_sigma']}: success={m['test_success_rate']:.3f} "
+          f"demo_progress={m['test_demo_progress']:.3f} contact_rate={m['test_contact_rate']:.3f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
