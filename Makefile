@@ -25,9 +25,10 @@ lint: $(STAMP)
 test: setup lint
 	$(PY) -m pytest -q -n $(PYTEST_WORKERS) -m "not gpu" $(ARGS)
 
+# `make run` writes only git-ignored output (outputs/make_run/), so it never dirties the tree.
 run: setup
-	$(PY) run.py +exp=ours env=sugar_pose2 budget=demo results_dir=results/make_run $(ARGS)
-	$(PY) -m adadex.analysis.tables --results results/make_run --out paper_tables/generated/make_run --quick
+	$(PY) run.py +exp=ours env=sugar_pose2 budget=demo results_dir=outputs/make_run/results $(ARGS)
+	$(PY) -m adadex.analysis.tables --results outputs/make_run/results --out outputs/make_run/tables --quick
 
 tables: $(STAMP)
 	$(PY) -m adadex.analysis.tables --results results --out paper_tables/generated

@@ -40,6 +40,7 @@ from adadex.config import (
     learner_device,
     num_envs,
     parse_overrides,
+    reference_source,
     register_configs,
     result_variant,
     sim_backend,
@@ -149,7 +150,33 @@ def _env_kwargs(cfg: DictConfig) -> dict:
     kwargs = OmegaConf.to_container(cfg.env.kwargs, resolve=True)
     if not cfg.env.maniskill_id:  # the AdaDex task knows the NaN policy; built-in ManiSkill envs do not
         kwargs.setdefault("nan_policy", cfg.env.nan_policy)
+        src = reference_source(cfg)
+        if src is not None:
+            if kwargs.get("reference") not in (None, src):
+                raise ConfigError("set the reference file once: env.reference or env.kwargs.reference, not both")
+            kwargs["reference"] = src
     return kwargs
+
+
+def _reference_info(cfg: DictConfig) -> dict:
+    """reference_hash (DESIGN.md section 7): content hash of the reference file the env loads (shipped or
+    env.reference), its retarget version, and the hash after a searched edit when env.kwargs.reference_edit
+    applies one. None for a built-in ManiSkill env, which has no reference."""
+    if cfg.env.maniskill_id:
+        return {"reference_hash": None}
+    from adadex.envs.tasks import resolve_task
+
+    src = reference_source(cfg) or OmegaConf.select(cfg, "env.kwargs.reference", default=None)
+    ref = resolve_task(cfg.env.task, src)[1]
+    info = {"reference_hash": ref.content_hash(), "reference_version": ref.provenance.get("retarget_version"),
+            "reference_file": str(src) if src else "shipped"}
+    spec = OmegaConf.select(cfg, "env.kwargs.reference_edit", default=None)
+    if spec:
+        from adadex.retarget.edit import edit_reference, load_edit
+
+        spec = OmegaConf.to_container(spec, resolve=True) if not isinstance(spec, str) else spec
+        info["edited_reference_hash"] = edit_reference(ref, load_edit(spec)[0]).content_hash()
+    return info
 
 
 def run_job(cfg: DictConfig) -> dict:
@@ -160,7 +187,16 @@ def run_job(cfg: DictConfig) -> dict:
     from adadex.rl.evaluate import evaluate
     from adadex.rl.logging import RunLogger
     from adadex.rl.ppo import PPOTrainer, seed_everything
-    from adadex.rl.results import git_commit, machine, result_dir, versions, write_failure, write_results
+    from adadex.rl.results import (
+        dirty_tree_refusal,
+        git_commit,
+        is_dirty,
+        machine,
+        result_dir,
+        versions,
+        write_failure,
+        write_results,
+    )
     from adadex.rl.torchrl_env import env_factory
 
     t0 = time.time()
@@ -169,10 +205,16 @@ def run_job(cfg: DictConfig) -> dict:
     env = None
     lock = None
     try:
+        commit = git_commit()
+        refusal = dirty_tree_refusal(str(cfg.results_dir), bool(cfg.get("allow_dirty", False)), commit)
+        if refusal:  # before anything is written: a refused run records nothing
+            raise ConfigError(refusal)
         base = {
             "exp": cfg.exp_name, "env": cfg.env.name, "seed": int(cfg.seed), "budget": cfg.budget.name,
-            "sweep": cfg.sweep_name, "git_commit": git_commit(), "machine": machine(), "versions": versions(),
+            "sweep": cfg.sweep_name, "git_commit": commit, "machine": machine(), "versions": versions(),
         }
+        if is_dirty(commit):
+            base["allow_dirty"] = bool(cfg.get("allow_dirty", False))
         variant = _variant(cfg)
         try:  # a name that would leave results_dir is refused by validate() below; record nothing then
             out_dir = result_dir(cfg.results_dir, cfg.sweep_name, cfg.exp_name, cfg.env.name, cfg.seed, variant)
@@ -184,6 +226,8 @@ def run_job(cfg: DictConfig) -> dict:
         run_dir = _run_dir(cfg)
         base["run_dir"] = str(run_dir)
         check_paths(cfg, run_dir)  # before any training: an unwritable folder is found now, not after
+        base.update(_reference_info(cfg))
+        config_text = OmegaConf.to_yaml(cfg, resolve=True)  # written beside metrics.json
         lock = _lock_run_dir(run_dir)
         backend = sim_backend(cfg)
         device = learner_device(cfg)
@@ -196,7 +240,7 @@ def run_job(cfg: DictConfig) -> dict:
 
             found, rows = run_edit_search(cfg, run_dir, env_kwargs=_env_kwargs(cfg), config_hash=base["config_hash"])
             metrics = {**base, **found}
-            write_results(out_dir, metrics, rows)
+            write_results(out_dir, metrics, rows, config=config_text)
             (out_dir / "failed.json").unlink(missing_ok=True)
             _publish_latest(cfg, run_dir)
             print(f"[run] {cfg.exp_name}/{cfg.env.name}/seed_{cfg.seed}: test_success_rate={metrics['test_success_rate']:.3f} "
@@ -238,7 +282,7 @@ def run_job(cfg: DictConfig) -> dict:
             "reward_kind": cfg.reward.kind, "curriculum_mode": cfg.curriculum.mode,
             "eval_sigma": float(cfg.eval.sigma), "run_dir": str(run_dir),
         }
-        write_results(out_dir, metrics, res.curve, trace=trace)
+        write_results(out_dir, metrics, res.curve, trace=trace, config=config_text)
         (out_dir / "failed.json").unlink(missing_ok=True)
         _publish_latest(cfg, run_dir)
         print(f"[run] {cfg.exp_name}/{cfg.env.name}/seed_{cfg.seed}: test_success_rate={metrics['test_success_rate']:.3f} "
@@ -254,6 +298,7 @@ def run_job(cfg: DictConfig) -> dict:
         metrics = {**base, "status": "failed", "error": line, "total_steps": 0, "test_success_rate": None,
                    "test_episodes": 0, "wall_clock_s": time.time() - t0}
         metrics.setdefault("config_hash", "unknown")
+        metrics.setdefault("reference_hash", None)
         where = None
         if out_dir is not None:
             try:

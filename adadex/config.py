@@ -43,6 +43,11 @@ class EnvConf:
     horizon: int = 80  # control steps per episode
     control_freq: int = 20  # Hz
     kwargs: dict[str, Any] = field(default_factory=dict)  # extra make_env keyword arguments
+    # The robot reference file the env replays / rewards against: null = the shipped one
+    # (adadex/data/references/<task>.npz, rebuilt from the demo when stale); a path to a reference .npz;
+    # or "v1" = the version-1 file kept for re-testing results made before References v2
+    # (adadex/data/references_v1/<task>.npz). Its content hash is recorded as reference_hash.
+    reference: str | None = None
     # Project choice: a sub-env whose physics blows up ends its episode as a failure and is counted
     # (train/nan_resets, test_nan_resets) instead of killing the run; "raise" stops at the first one.
     nan_policy: str = "terminate"
@@ -68,9 +73,11 @@ class PPOConf:
     norm_obs: bool = True
     samples_mc_entropy: int = 1
     anneal_lr: bool = False
-    # sync: collect, then update (on-policy, bit-exact resume). async: TorchRL's AsyncCollector steps
-    # the env in a worker process while the learner updates, so each batch comes from the weights of
-    # one update earlier (PPO's ratio uses the stored behaviour log-probs). Project choice, not the paper's.
+    # sync: collect, then update (on-policy). A resume continues exactly as the uninterrupted run would
+    # (CPU sim): every checkpoint is an episode boundary in every run (tests/test_rl_resume_exact.py).
+    # async: TorchRL's AsyncCollector steps the env in a worker process while the learner updates, so
+    # each batch comes from the weights of one update earlier (PPO's ratio uses the stored behaviour
+    # log-probs); its runs and resumes are not reproducible. Project choice, not the paper's.
     collector: str = "sync"
 
 
@@ -132,6 +139,9 @@ class RunConfig:
     run_dir: str = "${runs_dir}/${sweep_name}/${exp_name}/${env.name}/seed_${seed}/${adadex_run_key:}"
     resume: str = "auto"  # auto | true | false
     sparse_reward: bool = False  # True: env's sparse success reward (reward_cfg=None)
+    # A run whose results_dir could be committed (inside the repository, not git-ignored) is refused on a
+    # tree with uncommitted changes; true records it anyway, labelled dirty in metrics.json and every table.
+    allow_dirty: bool = False
     fail_at_step: int | None = None  # testing hook: raise after this many env steps
 
 
@@ -282,10 +292,13 @@ def validate(cfg: DictConfig) -> None:
         raise ConfigError(f"seed must be >= 0, got {cfg.seed}")
     if cfg.fail_at_step is not None and cfg.fail_at_step < 0:
         raise ConfigError(f"fail_at_step must be >= 0 (or null), got {cfg.fail_at_step}")
+    if cfg.env.maniskill_id and OmegaConf.select(cfg, "env.reference", default=None) not in (None, ""):
+        raise ConfigError("env.reference applies to the AdaDex tasks only, not to a built-in ManiSkill env (env.maniskill_id)")
     if not cfg.env.maniskill_id:
         tasks = _known_tasks()
         if tasks is not None and cfg.env.task not in tasks:
             raise ConfigError(f"unknown env task {cfg.env.task!r}; known: {', '.join(tasks)}")
+        reference_source(cfg)
     try:
         reward_config(cfg)
     except (TypeError, ValueError) as e:
@@ -316,6 +329,25 @@ def num_envs(cfg: DictConfig) -> int:
     return 4096 if sim_backend(cfg) == "physx_cuda" else 1
 
 
+REFERENCE_VERSION_DIRS = {"v1": "references_v1"}  # env.reference=<name> -> adadex/data/<folder>/<task>.npz
+
+
+def reference_source(cfg: DictConfig) -> str | None:
+    """The reference file a run's env uses (env.reference resolved; a version name -> its kept file), or
+    None for the shipped one. ConfigError (one line) when the file does not exist."""
+    v = OmegaConf.select(cfg, "env.reference", default=None)
+    if v is None or str(v) == "":
+        return None
+    v = str(v)
+    if v in REFERENCE_VERSION_DIRS:
+        path = Path(__file__).resolve().parent / "data" / REFERENCE_VERSION_DIRS[v] / f"{cfg.env.task}.npz"
+    else:
+        path = Path(v).expanduser()
+    if not path.is_file():
+        raise ConfigError(f"env.reference: no reference file {path} (a .npz path, {', '.join(REFERENCE_VERSION_DIRS)}, or null)")
+    return str(path)
+
+
 def reward_config(cfg: DictConfig) -> RewardConfig:
     return RewardConfig(**OmegaConf.to_container(cfg.reward, resolve=True))
 
@@ -325,7 +357,7 @@ def curriculum_config(cfg: DictConfig) -> CurriculumConfig:
 
 
 # Keys that do not change what is trained / measured (paths, resume policy, logging, test hooks).
-_HASH_EXCLUDE = ("results_dir", "runs_dir", "run_dir", "resume", "logger", "fail_at_step", "sweep_name")
+_HASH_EXCLUDE = ("results_dir", "runs_dir", "run_dir", "resume", "logger", "fail_at_step", "sweep_name", "allow_dirty")
 
 
 def _hashed_container(cfg: DictConfig) -> dict:
@@ -498,6 +530,16 @@ def check_launcher(cfg: DictConfig) -> None:
                           "cluster); off a cluster use hydra/launcher=submitit_local or hydra/launcher=joblib")
 
 
+def check_dirty(cfg: DictConfig) -> None:
+    """A run whose results could be committed is refused on a tree with uncommitted changes unless
+    allow_dirty=true (adadex.rl.results.dirty_tree_refusal)."""
+    from adadex.rl.results import dirty_tree_refusal
+
+    msg = dirty_tree_refusal(str(cfg.results_dir), bool(OmegaConf.select(cfg, "allow_dirty", default=False)))
+    if msg:
+        raise ConfigError(msg)
+
+
 def preflight(cfg: DictConfig, overrides: list[str] | None = None, run_dir: str | Path | None = None,
               paths: bool = True) -> None:
     """Everything a single run checks before it starts: overrides, resolution, schema and ranges,
@@ -539,6 +581,7 @@ class ComposedCallback(_HydraCallback):  # type: ignore[misc,valid-type]
             overrides = task_overrides(config)
             preflight(config, overrides, paths=False)
             check_paths(config, str(config.hydra.run.dir))
+            check_dirty(config)
         except ConfigError as e:
             _refuse(e)
         except Exception as e:  # noqa: BLE001 - Hydra would only warn; any surprise is still bad input here
@@ -559,6 +602,12 @@ class ComposedCallback(_HydraCallback):  # type: ignore[misc,valid-type]
             if results is not None:
                 _writable_dir(Path(results), "results_dir")
                 _writable_dir(Path(sweep_dir), "runs_dir / hydra.sweep.dir")
+                try:
+                    allowed = bool(config.allow_dirty)
+                except Exception:  # noqa: BLE001 - swept: each job checks its own value
+                    allowed = True
+                if not allowed:
+                    check_dirty(config)
         except ConfigError as e:
             _refuse(e)
         except Exception as e:  # noqa: BLE001

@@ -161,6 +161,34 @@ def test_edit_search_counts_steps_and_resumes(tmp_path, ref):
     env.close()
 
 
+def test_best_heldout_counts_the_heldout_steps(tmp_path, ref):
+    """select=best_heldout: the held-out episodes choose the tested edit, so their steps count toward the
+    budget, the curve's step and total_steps; select=last records them without counting (issue 15.2)."""
+    from adadex.curriculum import Curriculum, CurriculumConfig
+    from adadex.rl.edit_search import EditSearch, EditSearchConf, search_env
+
+    env = search_env(TASK, 12, 20, 0)
+    try:
+        out = {}
+        for select in ("last", "best_heldout"):
+            cfg = EditSearchConf(population=3, elites=1, episodes_per_candidate=1, test_episodes=2, object_centric=False,
+                                 select=select)
+            s = EditSearch(env, ref, cfg, Curriculum(CurriculumConfig(mode="fixed"), 100), 0, 12, 0.0)
+            s.run(30)
+            out[select] = s
+        last, best = out["last"], out["best_heldout"]
+        assert last.state.step == best.state.step == 36  # one generation each: 3 candidates x 12 steps
+        assert last.state.heldout_steps == best.state.heldout_steps == 24  # 2 held-out episodes x 12 steps
+        assert last.counted_steps == 36 and last.state.rows[-1]["step"] == 36
+        assert best.counted_steps == 60 and best.state.rows[-1]["step"] == 60 and best.state.rows[-1]["train_step"] == 36
+        row = best.state.rows[-1]
+        assert row["test_cases"] == 1 and row["test_distinct_outcomes"] == 1  # sigma 0: one deterministic case
+        best.run(100)  # the budget counts held-out steps too: 60 + 60 >= 100 after the second generation
+        assert best.state.generation == 2 and best.counted_steps == 120 and best.state.step == 72
+    finally:
+        env.close()
+
+
 def test_best_heldout_generation_picks_the_latest_best():
     from adadex.rl.edit_search import PARAMS, best_heldout_generation, generation_mean
 

@@ -20,7 +20,7 @@ ALL_EXPS = sorted(p.stem for p in (ROOT / "conf" / "exp").glob("*.yaml"))
 SEARCH_EXPS = ("demo_edit", "demo_edit_best", "demo_edit_oc")
 EXPS = [e for e in ALL_EXPS if e not in SEARCH_EXPS and not e.startswith("residual_edit_oc")]  # these need a search result
 REQUIRED = ("exp", "env", "seed", "budget", "total_steps", "test_success_rate", "test_episodes", "wall_clock_s",
-            "git_commit", "machine", "versions", "config_hash")
+            "git_commit", "machine", "versions", "config_hash", "reference_hash")
 COLUMNS = ("step", "success_rate", "sigma", "demo_progress", "contact_rate")
 ENV = "sugar_pose2"
 
@@ -52,6 +52,7 @@ def _check_result(tmp_path, exp, sweep="single", seed=0, env=ENV):
     assert [int(r["step"]) for r in trace] == list(range(1, len(trace) + 1)) and len(trace) >= 1
     assert all(float(r["fingertip_dist_pregrasp"]) > 0 for r in trace)
     assert not list(d.glob(".*"))  # no temp files left behind
+    assert (d / "config.yaml").is_file() and m["reference_hash"]  # the resolved config beside metrics.json
     return m
 
 
@@ -150,7 +151,7 @@ def test_hydra_run_dir_is_the_run_dir(tmp_path):
 
 def test_async_collector_run_fail_and_resume(tmp_path):
     # algo.collector=async: the env steps in a TorchRL AsyncCollector worker; a failure shuts it down,
-    # and the rerun resumes from the learner's checkpoint (not bit-exact: see docs/performance.md)
+    # and the rerun resumes from the learner's checkpoint (not exact for async: see docs/performance.md)
     r = _run(["+exp=ours", f"env={ENV}", "algo.collector=async", "fail_at_step=64"], tmp_path)
     assert r.returncode == 1 and _metrics(tmp_path, "ours")["status"] == "failed"
     r = _run(["+exp=ours", f"env={ENV}", "algo.collector=async"], tmp_path)
@@ -185,6 +186,17 @@ def test_sigkill_mid_run_then_resume(tmp_path):
     assert m["resumed_from"] is not None and 0 < m["resumed_from"] < 1024
     rows = list(csv.DictReader((tmp_path / "results" / "single" / "ours" / ENV / "seed_0" / "curve.csv").open()))
     assert [int(r["step"]) for r in rows] == list(range(32, 1025, 32))
+    # exact resume: the same rows as an uninterrupted run of the same config (timing columns aside)
+    full = tmp_path / "full"
+    r = subprocess.run([*cmd[:-3], f"results_dir={full}/results", f"runs_dir={full}/runs", "logger=none"], cwd=ROOT,
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    want = list(csv.DictReader((full / "results" / "single" / "ours" / ENV / "seed_0" / "curve.csv").open()))
+    timing = ("frames_per_s", "wall_clock_s")
+    assert [{k: v for k, v in x.items() if k not in timing} for x in rows] == \
+        [{k: v for k, v in x.items() if k not in timing} for x in want]
+    assert _metrics(tmp_path, "ours")["test_return"] == json.loads(
+        (full / "results" / "single" / "ours" / ENV / "seed_0" / "metrics.json").read_text())["test_return"]
 
 
 @pytest.mark.gpu
@@ -213,6 +225,9 @@ def test_edit_search_then_residual_ppo(tmp_path):
     assert rows and int(rows[-1]["step"]) == m["total_steps"] and "test_success_rate" in rows[0]
     assert m["horizon"] == 16 and m["control_freq"] == 20
     assert m["select"] == "last" and m["selected_generation"] == m["iterations"] == len(rows)
+    # select=last: the held-out tests only watch the search; their steps are recorded, not counted
+    assert m["heldout_steps"] > 0 and not m["heldout_steps_counted"] and m["total_steps"] == m["train_steps"]
+    assert (d / "config.yaml").is_file() and m["reference_hash"] and m["reference_file"] == "shipped"
     # search.select=best_heldout: the final test uses the generation mean best on the held-out poses
     r = _run(["+exp=demo_edit_best", f"env={ENV}", "sweep_name=beyond", "search.population=4", "search.elites=2",
               "search.episodes_per_candidate=1", "search.test_episodes=2", "budget.total_steps=400"], tmp_path)
@@ -225,6 +240,23 @@ def test_edit_search_then_residual_ppo(tmp_path):
     assert float(rows_b[g - 1]["test_success_rate"]) == best
     assert all(float(row["test_success_rate"]) < best for row in rows_b[g:])  # the latest of ties
     assert mb["edit"]["squeeze"] == pytest.approx(float(rows_b[g - 1]["mean_squeeze"]))
+    # best_heldout: the held-out episodes choose the edit, so every one of their steps counts
+    assert mb["heldout_steps_counted"] and mb["heldout_steps"] > 0
+    assert mb["total_steps"] == mb["train_steps"] + mb["heldout_steps"] == int(rows_b[-1]["step"])
+    assert int(rows_b[-1]["train_step"]) == mb["train_steps"] and mb["total_steps"] >= 400
+    assert mb["test_cases"] == 1 and mb["selected_on_test_case"]  # sigma 0: one deterministic case
+    assert mb["test_distinct_outcomes"] == 1
+    db = tmp_path / "results" / "beyond" / "demo_edit_best" / ENV / "seed_0"
+    r = subprocess.run([sys.executable, "-m", "adadex.rl.edit_search", "retest", str(db), "--heldout", "--episodes", "3"],
+                       cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    mr = json.loads((db / "metrics.json").read_text())
+    assert mr["test_episodes"] == 3 and mr["retest"]["heldout"]["generations"] == len(rows_b)
+    assert mr["total_steps"] == mr["train_steps"] + mr["heldout_steps"] and mr["retest"]["reference_file"] == "shipped"
+    assert mr["retest"]["previous"]["test_episodes"] == mb["test_episodes"] and mr["retest"]["commit"]
+    r = subprocess.run([sys.executable, "-m", "adadex.rl.edit_search", "retest", str(db), "--reference", "v1"],
+                       cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2 and "was made with" in r.stderr and len(r.stderr.strip().splitlines()) == 1
     # the retest utility re-runs the final test on held-out seeds and keeps the previous numbers
     r = subprocess.run([sys.executable, "-m", "adadex.rl.edit_search", "retest", str(d)], cwd=ROOT, capture_output=True,
                        text=True, timeout=300)

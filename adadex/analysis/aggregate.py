@@ -1,15 +1,27 @@
 """Collect run results (results/**/metrics.json, FAILED.json, curve.csv, TensorBoard events) into tables.
 
-One run = one directory `<sweep>/<exp>/<env>/seed_<k>/`. A cell = (sweep, exp, env, budget): runs of
-different budgets are never averaged together (split by default, or refused with `strict_budget`).
+One run = one directory `<sweep>/<exp>/<env>/seed_<k>/`. A cell = (sweep, exp, env, budget, reference):
+runs of different budgets are never averaged together (split by default, or refused with `strict_budget`),
+nor runs made with different robot references (`reference` = the version label of `reference_hash`;
+results without one were made before References v2 and are version 1, adadex/data/reference_versions_v1.json).
 Std over seeds is the sample std (ddof=1); a cell with a single seed has no std (NaN).
+
+Provenance tags per cell (`tags`, explained in every caption, TAG_LEGEND):
+d = a run from a tree with uncommitted changes (git_commit ends in -dirty);
+h = tested before the history-independence fix (commit HISTORY_FIX_COMMIT): its test episodes ran one
+    after another in one env whose physics kept state from the previous episode;
+f = fixed pose (test sigma 0): every test episode of a seed is one deterministic case, so n counts seeds
+    of one case each (the paper's fixed-pose protocol; the episode count is not a sample size);
+s = the tested edit was selected on held-out episodes that are, at sigma 0, the test case itself.
 """
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import re
+import subprocess
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,11 +34,24 @@ from adadex.analysis import paper
 STD_DDOF = 1
 CURVE_COLUMNS = ("step", "success_rate", "sigma", "demo_progress", "contact_rate")
 TB_TAG_PREFIX = "curve/"
-CELL_KEYS = ["sweep", "exp", "env", "budget"]
+CELL_KEYS = ["sweep", "exp", "env", "budget", "reference"]
 RUN_COLUMNS = [
     "sweep", "exp", "env", "seed", "budget", "status", "test_success_rate", "total_steps", "test_episodes",
     "git_commit", "sigma_reached_1_step", "error", "later_failure", "run_dir",
+    "reference", "reference_hash", "test_commit", "dirty", "before_history_fix", "fixed_pose", "selected_on_test",
+    "test_cases",
 ]
+# Episodes became independent of the previous one in the same env at this commit (issue 15.1).
+HISTORY_FIX_COMMIT = "460bee0"
+TAG_LEGEND = {
+    "d": "from a tree with uncommitted changes (commit -dirty)",
+    "h": "tested before the history-independence fix (460bee0): test episodes ran back to back in one env that kept "
+         "physics state from the previous episode",
+    "f": "fixed pose (test sigma 0, the paper's fixed-pose protocol): each seed's test episodes are one deterministic "
+         "case, so n = seeds, one case each",
+    "s": "edit selected on held-out episodes that are, at sigma 0, the test case itself",
+}
+DATA_DIR = Path(__file__).resolve().parents[1] / "data"
 # FAILED.json (a run that died before metrics) or failed.json (run.py: a later attempt failed, good metrics kept)
 FAILED_NAMES = ("FAILED.json", "failed.json")
 
@@ -59,6 +84,65 @@ class Results:
 
 
 # ----------------------------------------------------------------------------------------------- reading
+
+
+def _v1_hashes() -> dict[str, str]:
+    try:
+        return dict(json.loads((DATA_DIR / "reference_versions_v1.json").read_text())["references"])
+    except (OSError, ValueError, KeyError):
+        return {}
+
+
+_SHIPPED: dict[str, tuple[str, object] | None] = {}
+
+
+def _shipped(task: str) -> tuple[str, object] | None:
+    """(content hash, retarget version) of the shipped reference file of `task` (read, never rebuilt)."""
+    if task not in _SHIPPED:
+        path = DATA_DIR / "references" / f"{task}.npz"
+        try:
+            from adadex.retarget.reference import RobotReference
+
+            ref = RobotReference.load(path)
+            _SHIPPED[task] = (ref.content_hash(), ref.provenance.get("retarget_version"))
+        except Exception:  # noqa: BLE001 - no such task / file: no shipped label
+            _SHIPPED[task] = None
+    return _SHIPPED[task]
+
+
+def effective_reference_hash(h: str | None, task: str | None) -> str | None:
+    """A result's reference hash; without one, the version-1 hash of its task (made before References v2)."""
+    return h if h else _v1_hashes().get(str(task))
+
+
+def reference_label(h: str | None, task: str | None = None, version=None) -> str:
+    """Version label of a reference hash: "v1" (adadex/data/reference_versions_v1.json; also any result
+    without a hash), "v<k>" for the shipped reference file, else "v<k> <hash>" / "<hash>"; "none" for an env
+    without a reference (a built-in ManiSkill env)."""
+    h = effective_reference_hash(h, task)
+    if not h:
+        return "none"
+    if h in set(_v1_hashes().values()):
+        return "v1"
+    shipped = _shipped(str(task)) if task else None
+    if shipped and shipped[0] == h:
+        return f"v{shipped[1]}" if shipped[1] is not None else f"shipped {h[:8]}"
+    return f"v{version} {h[:8]}" if version is not None else h[:12]
+
+
+@functools.lru_cache(maxsize=512)
+def after_history_fix(commit: str | None) -> bool | None:
+    """True when `commit` (the code that ran the test) contains the history-independence fix; None when
+    git cannot tell (no repository, unknown commit)."""
+    sha = str(commit or "").removesuffix("-dirty")
+    if not re.fullmatch(r"[0-9a-f]{7,40}", sha):
+        return None
+    try:
+        r = subprocess.run(["git", "merge-base", "--is-ancestor", HISTORY_FIX_COMMIT, sha], cwd=paper.REPO_ROOT,
+                           capture_output=True, text=True, timeout=10)
+    except Exception:  # noqa: BLE001
+        return None
+    return {0: True, 1: False}.get(r.returncode)
 
 
 def _seed_from(name: str) -> int | None:
@@ -140,6 +224,7 @@ def _run_record(run_dir: Path, root: Path) -> dict:
     rec["total_steps"] = _float_or_nan(data.get("total_steps"))
     rec["test_episodes"] = _float_or_nan(data.get("test_episodes"))
     rec["sigma_reached_1_step"] = _float_or_nan(data.get("sigma_reached_1_step", data.get("sigma_full_step")))
+    _provenance(rec, data)
     if rec["status"] == "ok":
         if not data:
             errors.append("no metrics.json")
@@ -157,6 +242,36 @@ def _run_record(run_dir: Path, root: Path) -> dict:
         if rec[k] is None:
             rec[k] = "unknown"
     return rec
+
+
+def _provenance(rec: dict, data: dict) -> None:
+    """Reference version, test commit and the d / h / f / s tags of one run (see the module docstring)."""
+    task = data.get("env", rec.get("env"))
+    rec["reference_hash"] = effective_reference_hash(data.get("reference_hash"), task)
+    rec["reference"] = reference_label(data.get("reference_hash"), task, data.get("reference_version"))
+    retest = data.get("retest") if isinstance(data.get("retest"), dict) else {}
+    rec["test_commit"] = retest.get("commit") or data.get("git_commit")
+    rec["dirty"] = str(data.get("git_commit") or "").endswith("-dirty")
+    if data.get("history_independent_episodes") is True:
+        rec["before_history_fix"] = False
+    else:
+        rec["before_history_fix"] = after_history_fix(rec["test_commit"]) is not True
+    sigma = data.get("test_sigma", data.get("eval_sigma"))
+    rec["fixed_pose"] = sigma is not None and float(sigma) == 0.0
+    rec["selected_on_test"] = bool(data.get("selected_on_test_case")) or (
+        rec["fixed_pose"] and data.get("select") == "best_heldout")
+    rec["test_cases"] = data.get("test_cases", 1 if rec["fixed_pose"] else data.get("test_episodes"))
+
+
+def run_tags(rows: pd.DataFrame) -> str:
+    """The provenance tags (TAG_LEGEND) that apply to any of `rows` (the runs of one cell), e.g. "d,h,f"."""
+    if rows.empty:
+        return ""
+    out = []
+    for tag, col in (("d", "dirty"), ("h", "before_history_fix"), ("f", "fixed_pose"), ("s", "selected_on_test")):
+        if col in rows.columns and rows[col].fillna(False).astype(bool).any():
+            out.append(tag)
+    return ",".join(out)
 
 
 def load_results(root: str | Path) -> Results:
@@ -194,7 +309,8 @@ def load_results(root: str | Path) -> Results:
 
 
 def check_budgets(runs: pd.DataFrame, strict: bool = False) -> list[str]:
-    """Cells (sweep, exp, env) holding several budgets: raise MixedBudgetError if strict, else return notes."""
+    """Cells (sweep, exp, env) holding several budgets: raise MixedBudgetError if strict, else return notes.
+    Several reference versions in one (sweep, exp, env, budget) are always split (noted)."""
     notes = []
     if runs.empty:
         return notes
@@ -205,18 +321,24 @@ def check_budgets(runs: pd.DataFrame, strict: bool = False) -> list[str]:
             if strict:
                 raise MixedBudgetError(msg + " (rerun without --strict-budget to split the cell by budget)")
             notes.append(msg + ": split into one cell per budget")
+        if "reference" in g.columns:
+            for budget, gb in g.groupby("budget", sort=True):
+                refs = sorted({str(r) for r in gb["reference"]})
+                if len(refs) > 1:
+                    notes.append(f"cell {sweep}/{exp}/{env} (budget {budget}) mixes reference versions "
+                                 f"{', '.join(refs)}: split into one cell per reference")
     return notes
 
 
 def _commits(values: Iterable) -> str:
     cs = sorted({str(v) for v in values if v not in (None, "") and not (isinstance(v, float) and math.isnan(v))})
-    return ",".join(c[:10] for c in cs) if cs else "unknown"
+    return ",".join(cs) if cs else "unknown"  # full shas, -dirty kept
 
 
 def aggregate(results: Results | pd.DataFrame, strict_budget: bool = False) -> pd.DataFrame:
     """One row per cell (sweep, exp, env, budget): mean/std (percent, ddof=1) and n over ok seeds, failed count."""
     runs = results.runs if isinstance(results, Results) else results
-    cols = CELL_KEYS + ["mean_pct", "std_pct", "n", "seeds", "n_failed", "total_steps", "git_commit"]
+    cols = CELL_KEYS + ["mean_pct", "std_pct", "n", "seeds", "n_failed", "total_steps", "git_commit", "tags"]
     if runs.empty:
         return pd.DataFrame(columns=cols)
     check_budgets(runs, strict=strict_budget)
@@ -238,6 +360,7 @@ def aggregate(results: Results | pd.DataFrame, strict_budget: bool = False) -> p
                 n_failed=int((g["status"] != "ok").sum()),
                 total_steps=",".join(str(s) for s in steps),
                 git_commit=_commits(g["git_commit"]),
+                tags=run_tags(ok),
             )
         )
     return pd.DataFrame(rows, columns=cols)
@@ -283,11 +406,12 @@ def sweep_definition(sweep: str, sweep_dirs: Iterable[Path]) -> dict[str, list[s
 
 
 def expected_grid(results: Results, sweep_dirs: Iterable[Path] | None = None) -> pd.DataFrame:
-    """Expected (sweep, budget, exp, env, seed) for every sweep that has runs.
+    """The (sweep, exp, env, seed) that each sweep with runs defines.
 
-    exps/envs: the sweep definition if one parses, else the paper's table rows (Tables I/II, the
-    curriculum figure's sugar envs) joined with what was seen; seeds: the definition, else every seed
-    seen anywhere in that sweep and budget. Free-named sweeps expect only the (exp, env) pairs seen.
+    exps/envs/seeds: the sweep's definition (conf/sweep/<sweep>.yaml, `hydra.sweeper.params`) where one
+    parses; for the paper's table sweeps without one, the paper's rows (Tables I/II, the curriculum figure's
+    sugar envs) and the seeds seen. A sweep with neither (a free-named check like `update_check`) defines
+    no grid, so it has no missing cells; runs outside a sweep's definition are not expected either.
     """
     if sweep_dirs is None:
         sweep_dirs = [paper.REPO_ROOT / "conf" / "sweep", paper.REPO_ROOT / "sweeps"]
@@ -295,49 +419,55 @@ def expected_grid(results: Results, sweep_dirs: Iterable[Path] | None = None) ->
     runs = results.runs
     rows = []
     if runs.empty:
-        return pd.DataFrame(columns=["sweep", "budget", "exp", "env", "seed"])
+        return pd.DataFrame(columns=["sweep", "exp", "env", "seed"])
     specs = {s.sweep: s for s in paper.ENV_TABLES}
-    for (sweep, budget), g in runs.groupby(["sweep", "budget"], sort=True):
+    for sweep, g in runs.groupby("sweep", sort=True):
         d = sweep_definition(sweep, sweep_dirs)
         seeds = sorted({int(s) for s in d.get("seed", []) if re.fullmatch(r"-?\d+", s)} or set(g["seed"].dropna().astype(int)))
-        seen_exps, seen_envs = sorted(set(g["exp"])), sorted(set(g["env"]))
-        if sweep in specs or sweep == paper.CURRICULUM_SWEEP:
-            if sweep in specs:
-                exps = d.get("exp") or [e for e, _ in specs[sweep].rows]
-                envs = d.get("env") or list(paper.ENVS)
-            else:
-                exps = d.get("exp") or seen_exps
-                envs = d.get("env") or list(paper.CURRICULUM_ENVS)
-            exps = sorted(set(exps) | set(seen_exps))
-            envs = sorted(set(envs) | set(seen_envs))
-            pairs = [(e, v) for e in exps for v in envs]
+        if sweep in specs:
+            exps = d.get("exp") or [e for e, _ in specs[sweep].rows]
+            envs = d.get("env") or list(paper.ENVS)
+        elif sweep == paper.CURRICULUM_SWEEP:
+            exps = d.get("exp") or sorted(set(g["exp"]))
+            envs = d.get("env") or list(paper.CURRICULUM_ENVS)
         elif d.get("exp") or d.get("env"):
-            pairs = [(e, v) for e in (d.get("exp") or seen_exps) for v in (d.get("env") or seen_envs)]
+            exps = d.get("exp") or sorted(set(g["exp"]))
+            envs = d.get("env") or sorted(set(g["env"]))
         else:
-            pairs = sorted(set(zip(g["exp"], g["env"])))
-        for exp, env in pairs:
-            for seed in seeds:
-                rows.append((sweep, budget, exp, env, seed))
-    return pd.DataFrame(rows, columns=["sweep", "budget", "exp", "env", "seed"])
+            continue
+        for exp in exps:
+            for env in envs:
+                for seed in seeds:
+                    rows.append((sweep, exp, env, seed))
+    return pd.DataFrame(rows, columns=["sweep", "exp", "env", "seed"])
 
 
 def missing_report(results: Results, sweep_dirs: Iterable[Path] | None = None) -> list[str]:
-    """One line per cell with missing seeds (failed runs count as missing: they give no number)."""
+    """One line per cell of a sweep's definition (expected_grid) with missing seeds (failed runs count as
+    missing: they give no number). A cell is checked at each budget it has runs in; a cell without any run
+    is one line, whatever budgets the rest of the sweep used."""
     grid = expected_grid(results, sweep_dirs)
     if grid.empty:
         return []
+    runs = results.runs
     ok = results.ok
     have = set(zip(ok["sweep"], ok["budget"], ok["exp"], ok["env"], ok["seed"].astype("Int64")))
     lines = []
-    for (sweep, budget, exp, env), g in grid.groupby(["sweep", "budget", "exp", "env"], sort=True):
+    for (sweep, exp, env), g in grid.groupby(["sweep", "exp", "env"], sort=True):
         want = sorted(g["seed"])
-        miss = [s for s in want if (sweep, budget, exp, env, s) not in have]
-        if not miss:
+        budgets = sorted(set(runs[(runs["sweep"] == sweep) & (runs["exp"] == exp) & (runs["env"] == env)]["budget"]))
+        if not budgets:
+            lines.append(f"missing cell {sweep}/{exp}/{env}: no run at any budget (seeds {_seeds(want)})")
             continue
-        if len(miss) == len(want):
-            lines.append(f"missing cell {sweep}/{exp}/{env} (budget {budget}): no successful run (seeds {_seeds(miss)})")
-        else:
-            lines.append(f"missing seeds {_seeds(miss)} in {sweep}/{exp}/{env} (budget {budget}): {len(want) - len(miss)}/{len(want)} present")
+        for budget in budgets:
+            miss = [s for s in want if (sweep, budget, exp, env, s) not in have]
+            if not miss:
+                continue
+            if len(miss) == len(want):
+                lines.append(f"missing cell {sweep}/{exp}/{env} (budget {budget}): no successful run (seeds {_seeds(miss)})")
+            else:
+                lines.append(f"missing seeds {_seeds(miss)} in {sweep}/{exp}/{env} (budget {budget}): "
+                             f"{len(want) - len(miss)}/{len(want)} present")
     return lines
 
 

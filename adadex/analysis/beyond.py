@@ -83,8 +83,13 @@ def run_table(results: agg.Results, sweep: str = SWEEP) -> pd.DataFrame:
         else:
             test80_text = "-"
         train80 = _first_step(curve, "success_rate", 0.8, min_episodes=MIN_EPISODES) + pre
+        retest = m.get("retest") if isinstance(m.get("retest"), dict) else {}
         rows.append({
             "exp": r.exp, "env": r.env, "seed": int(r.seed), "budget": r.budget,
+            "reference": r.reference, "git_commit": r.git_commit, "test_commit": r.test_commit,
+            "dirty": bool(r.dirty), "before_history_fix": bool(r.before_history_fix), "fixed_pose": bool(r.fixed_pose),
+            "selected_on_test": bool(r.selected_on_test), "test_cases": r.test_cases,
+            "retested": bool(retest.get("commit")), "heldout_counted": bool(m.get("heldout_steps_counted")),
             "total_steps": float(m["total_steps"]) + pre, "pretrain_steps": pre,
             "first_success_step": first, "steps_to_80_test": test80_text, "steps_to_80_train": train80,
             "test_success_rate": float(m["test_success_rate"]), "test_sigma": m.get("test_sigma", m.get("eval_sigma")),
@@ -109,19 +114,53 @@ def _order(exps) -> list[str]:
     return known + sorted(set(exps) - set(known))
 
 
+def _rank(exp: str) -> tuple[int, str]:
+    return (list(LABELS).index(exp) if exp in LABELS else len(LABELS), exp)
+
+
 def _k(x: float) -> str:
     if x is None or (isinstance(x, float) and math.isnan(x)):
         return "-"
     return f"{x / 1e3:.1f}k" if x < 1e4 else f"{x / 1e3:.0f}k"
 
 
-def table_md(runs: pd.DataFrame) -> str:
-    """Markdown: per env and variant, seeds, median steps to first success / 80 %, test success mean +- std."""
+def caption(runs: pd.DataFrame, results: agg.Results | None = None) -> str:
+    """The table's caption: what the columns count, budgets, reference versions, the tags used."""
+    budgets = ", ".join(f"`{b}`" for b in sorted(set(runs["budget"])))
+    refs = ", ".join(sorted({str(r) for r in runs["reference"]})) if "reference" in runs.columns else "unknown"
+    from adadex.analysis.tables import tags_legend
+
+    legend = tags_legend([agg.run_tags(g) for _, g in runs.groupby(["env", "exp"])]) if "dirty" in runs.columns else ""
+    where = f"`{results.root.as_posix()}/{SWEEP}/`" if results is not None else f"`results/{SWEEP}/`"
+    return (f"**Beyond the paper: steps and final test per variant** (sweep `{SWEEP}`, {where}; budgets {budgets}; robot "
+            f"reference {refs}; the project's 2-core CPU VM). steps used = every simulated control step that influences "
+            "the result: training rollouts, the held-out tests where they select the tested edit (best held-out generation), "
+            "and for the residual rows the search they start from; the final test's own episodes are not counted. first "
+            "success / 80 % train: training episodes; 80 % test: the first generation whose mean edit reached 80 % on the "
+            "10 held-out episodes (PPO: '<= N' when its final test did); test success = final test, mean +- sd over "
+            "seeds; test episodes (cases) = episodes per seed and the distinct initial poses among them (1 at sigma 0). "
+            "Full commits per row: the Provenance list below." + (f" {legend}." if legend else "")) + "\n\n"
+
+
+def provenance_md(runs: pd.DataFrame) -> str:
+    """Per (env, variant): the full commits that made the runs and, where re-tested, that ran the final tests."""
+    lines = ["", "**Provenance** (full commit of the code that made each row; `-dirty` = uncommitted changes; "
+             "tested at = the commit of a later re-test, `retest` in metrics.json):", ""]
+    for (env, exp), g in sorted(runs.groupby(["env", "exp"]), key=lambda kv: (kv[0][0], _rank(kv[0][1]))):
+        made = ", ".join(sorted({str(c) for c in g["git_commit"]}))
+        tested = sorted({str(c) for c, r in zip(g["test_commit"], g["retested"]) if r})
+        lines.append(f"- {env}, `{exp}`: made at {made}" + (f"; tested at {', '.join(tested)}" if tested else ""))
+    return "\n".join(lines) + "\n"
+
+
+def table_md(runs: pd.DataFrame, results: agg.Results | None = None) -> str:
+    """Markdown: caption, then per env and variant: seeds, median steps to first success / 80 %, test success
+    mean +- std, test sigma and cases, reference version and provenance tags; then the commits per row."""
     if runs.empty:
         return "_No runs in the beyond-the-paper sweep yet (`python run.py -m +sweep=beyond budget=search`)._\n"
     head = ["env", "variant", "seeds", "steps used", "first success (median)", "80 % test (per seed)",
-            "80 % train (median)", "test success", "test sigma"]
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+            "80 % train (median)", "test success", "test sigma", "test episodes (cases)", "reference", "tags"]
+    lines = [caption(runs, results).rstrip("\n"), "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for env in sorted(runs["env"].unique()):
         sub = runs[runs["env"] == env]
         for exp in _order(sub["exp"].unique()):
@@ -136,11 +175,16 @@ def table_md(runs: pd.DataFrame) -> str:
             tr = g["steps_to_80_train"]
             train = _k(float(tr.median())) if tr.notna().all() else (f"{_k(float(tr.median()))} ({int(tr.notna().sum())}/{len(g)})"
                                                                      if tr.notna().any() else "-")
+            eps = sorted({int(e) for e in g["test_episodes"]})
+            cases = sorted({int(c) for c in g["test_cases"] if c is not None and c == c}) if "test_cases" in g else []
+            ep_text = "/".join(str(e) for e in eps) + (f" ({'/'.join(str(c) for c in cases)})" if cases else "")
             lines.append("| " + " | ".join([
                 env, LABELS.get(exp, exp), str(len(g)), _k(float(g["total_steps"].median())), first,
                 ", ".join(g["steps_to_80_test"]), train, f"{100 * s.mean():.0f}{std} %", str(g["test_sigma"].iloc[0]),
+                ep_text, ", ".join(sorted({str(r) for r in g["reference"]})) if "reference" in g else "-",
+                agg.run_tags(g) if "dirty" in g else "",
             ]) + " |")
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines) + "\n" + (provenance_md(runs) if "git_commit" in runs.columns else "")
 
 
 def curves_figure(results: agg.Results, runs: pd.DataFrame, out: Path, name: str = "beyond_curves.png") -> Path | None:
@@ -223,7 +267,7 @@ def main(argv: list[str] | None = None) -> int:
     runs = run_table(results)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    md = table_md(runs)
+    md = table_md(runs, results)
     (out / "beyond_paper.md").write_text(md, encoding="utf-8")
     figs = [curves_figure(results, runs, out / "figures"), diagnosis_figure(results, out / "figures")]
     print(md)

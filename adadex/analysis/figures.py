@@ -92,6 +92,12 @@ def _curves_for(results: agg.Results, rows: pd.DataFrame) -> list[tuple[pd.Serie
     return out
 
 
+def _ref_suffix(runs: pd.DataFrame, sweep: str, budget: str, reference: str) -> str:
+    """File-name suffix naming the reference version, only when one (sweep, budget) holds several."""
+    sel = runs[(runs["sweep"] == sweep) & (runs["budget"] == budget)]
+    return f"_{_slug(str(reference))}" if sel["reference"].nunique() > 1 else ""
+
+
 def curriculum_figure(results: agg.Results, out: Path, notes: list[str]) -> Produced:
     """Success rate and sigma vs steps per zeta and direct training; sugar_pose1 / sugar_pose2 panels."""
     ok = results.ok
@@ -104,7 +110,8 @@ def curriculum_figure(results: agg.Results, out: Path, notes: list[str]) -> Prod
     if (cur["sweep"] == paper.CURRICULUM_SWEEP).any():
         cur = cur[cur["sweep"] == paper.CURRICULUM_SWEEP]
     produced: Produced = []
-    for (sweep, budget), g in cur.groupby(["sweep", "budget"], sort=True):
+    for (sweep, budget, reference), g in cur.groupby(["sweep", "budget", "reference"], sort=True):
+        rsuf = _ref_suffix(cur, sweep, budget, reference)
         exps = sorted(set(g["exp"]), key=lambda e: (e == "direct", _zeta_value(e) or 0.0, e))
         zetas = [e for e in exps if e != "direct"]
         cmap = plt.get_cmap("viridis")
@@ -163,12 +170,13 @@ def curriculum_figure(results: agg.Results, out: Path, notes: list[str]) -> Prod
                 ax_s.legend(loc="lower right")
         fig.suptitle(
             f"Curriculum: success rate and $\\sigma$ vs steps per $\\zeta$, and direct training\n"
-            f"sweep {sweep}, budget {budget}; line = mean over seeds, band = $\\pm$1 std; dot = mean step where $\\sigma$ reaches 1",
+            f"sweep {sweep}, budget {budget}, reference {reference}; line = mean over seeds, band = $\\pm$1 std; "
+            f"dot = mean step where $\\sigma$ reaches 1",
             fontsize=9,
         )
         fig.tight_layout()
-        name = f"curriculum_{_slug(sweep)}_{_slug(budget)}.png"
-        produced.append((_save(fig, out, name), f"curriculum figure (sweep {sweep}, budget {budget})", n_used))
+        name = f"curriculum_{_slug(sweep)}_{_slug(budget)}{rsuf}.png"
+        produced.append((_save(fig, out, name), f"curriculum figure (sweep {sweep}, budget {budget}, reference {reference})", n_used))
     return produced
 
 
@@ -179,7 +187,8 @@ def learning_curves(results: agg.Results, out: Path, notes: list[str]) -> Produc
     if ok.empty:
         notes.append("learning curves skipped: no successful runs")
         return produced
-    for (sweep, budget), g in ok.groupby(["sweep", "budget"], sort=True):
+    for (sweep, budget, reference), g in ok.groupby(["sweep", "budget", "reference"], sort=True):
+        rsuf = _ref_suffix(ok, sweep, budget, reference)
         envs = [e for e in paper.ENVS if e in set(g["env"])] + sorted(set(g["env"]) - set(paper.ENVS))
         exps = sorted(set(g["exp"]))
         data = {}
@@ -223,10 +232,12 @@ def learning_curves(results: agg.Results, out: Path, notes: list[str]) -> Produc
             axes[k // ncols, k % ncols].set_visible(False)
         handles = [plt.Line2D([], [], color=colors[e], lw=2) for e in exps]
         fig.legend(handles, exps, loc="lower center", ncol=min(len(exps), 6), frameon=False)
-        fig.suptitle(f"Training success rate per env (sweep {sweep}, budget {budget})\nline = mean over seeds, band = $\\pm$1 std", fontsize=9)
+        fig.suptitle(f"Training success rate per env (sweep {sweep}, budget {budget}, reference {reference})\n"
+                     f"line = mean over seeds, band = $\\pm$1 std", fontsize=9)
         fig.tight_layout(rect=(0, 0.07, 1, 1))
-        name = f"curves_{_slug(sweep)}_{_slug(budget)}.png"
-        produced.append((_save(fig, out, name), f"learning curves per env and method (sweep {sweep}, budget {budget})", n_used))
+        name = f"curves_{_slug(sweep)}_{_slug(budget)}{rsuf}.png"
+        produced.append((_save(fig, out, name), f"learning curves per env and method (sweep {sweep}, budget {budget}, "
+                         f"reference {reference})", n_used))
     return produced
 
 
@@ -239,7 +250,8 @@ def bars_ours_vs_paper(cells: pd.DataFrame, out: Path, notes: list[str]) -> Prod
             notes.append(f"bar chart for {spec.title} skipped: no '{spec.ours_exp}' runs in sweep {spec.sweep}")
             continue
         ref = paper.env_table(spec)
-        for budget, g in sel.groupby("budget", sort=True):
+        for (budget, reference), g in sel.groupby(["budget", "reference"], sort=True):
+            rsuf = _ref_suffix(sel.assign(sweep=spec.sweep), spec.sweep, budget, reference)
             by_env = {r.env: r for r in g.itertuples()}
             labels = list(paper.ENVS) + ["avg"]
             ours_m = [by_env[e].mean_pct if e in by_env else np.nan for e in paper.ENVS]
@@ -268,10 +280,12 @@ def bars_ours_vs_paper(cells: pd.DataFrame, out: Path, notes: list[str]) -> Prod
             ax.set_ylabel("test success rate (%)")
             ax.set_ylim(0, 110)
             ax.legend(loc="upper left", fontsize=7)
-            ax.set_title(f"{spec.title}: ours vs paper per env (sweep {spec.sweep}, budget {budget}; avg = mean of env means)", fontsize=9)
+            ax.set_title(f"{spec.title}: ours vs paper per env (sweep {spec.sweep}, budget {budget}, reference {reference}; "
+                         "avg = mean of env means)", fontsize=9)
             fig.tight_layout()
-            name = f"bars_ours_vs_paper_{spec.key}_{_slug(budget)}.png"
-            produced.append((_save(fig, out, name), f"ours vs paper per env, {spec.title} (budget {budget})", int(g["n"].sum())))
+            name = f"bars_ours_vs_paper_{spec.key}_{_slug(budget)}{rsuf}.png"
+            produced.append((_save(fig, out, name), f"ours vs paper per env, {spec.title} (budget {budget}, reference {reference})",
+                             int(g["n"].sum())))
     return produced
 
 
@@ -292,15 +306,16 @@ def following_vs_mapping(results: agg.Results, out: Path, notes: list[str]) -> P
         group: dict[tuple[str, str, str], list[pd.DataFrame]] = {}
         for r, t in traces:
             if r["env"] == env:
-                group.setdefault((r["exp"], r["sweep"], r["budget"]), []).append(t)
+                group.setdefault((r["exp"], r["sweep"], r["budget"], r["reference"]), []).append(t)
         keys = sorted(group, key=lambda k: (k[0] != "ours", not k[0].startswith("vividex"), k))
-        multi_src = len({(k[1], k[2]) for k in keys}) > 1
+        multi_src = len({(k[1], k[2], k[3]) for k in keys}) > 1
         _style()
         fig, (ax_d, ax_h) = plt.subplots(1, 2, figsize=(10, 3.8))
         cmap = plt.get_cmap("tab10")
         for i, k in enumerate(keys):
-            exp, sweep, budget = k
-            label = REWARD_LABELS.get(exp, exp) + (f" [{sweep}, {budget}]" if multi_src else "") + f" (n={len(group[k])})"
+            exp, sweep, budget, reference = k
+            label = REWARD_LABELS.get(exp, exp) + (f" [{sweep}, {budget}, ref {reference}]" if multi_src else "") + \
+                f" (n={len(group[k])})"
             for ax, col in ((ax_d, "fingertip_dist_pregrasp"), (ax_h, "obj_height")):
                 mb = _mean_band(group[k], col)
                 if mb is None:
@@ -313,8 +328,9 @@ def following_vs_mapping(results: agg.Results, out: Path, notes: list[str]) -> P
         for ax in (ax_d, ax_h):
             ax.set_xlabel("episode step")
         ax_d.legend(loc="best")
-        srcs = sorted({f"{k[1]}/{k[2]}" for k in keys})
-        fig.suptitle(f"Trajectory following vs mapping on {env} (sweep/budget: {', '.join(srcs)}); mean over seeds, band = +/- 1 std", fontsize=9)
+        srcs = sorted({f"{k[1]}/{k[2]}/ref {k[3]}" for k in keys})
+        fig.suptitle(f"Trajectory following vs mapping on {env} (sweep/budget/reference: {', '.join(srcs)}); mean over seeds, "
+                     "band = +/- 1 std", fontsize=9)
         fig.tight_layout()
         name = f"following_vs_mapping_{_slug(env)}.png"
         produced.append((_save(fig, out, name), f"trajectory following vs mapping, {env}", sum(len(v) for v in group.values())))

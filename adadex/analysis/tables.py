@@ -1,12 +1,13 @@
 """`make tables`: results/ -> paper_tables/generated/ (Markdown + LaTeX tables I-V, PNG figures, README index).
 
     python -m adadex.analysis.tables --results results --out paper_tables/generated
-    python -m adadex.analysis.tables --results results/make_run --out paper_tables/generated/make_run --quick
+    python -m adadex.analysis.tables --results outputs/make_run/results --out outputs/make_run/tables --quick
 
 Cells are `mean ± std (n)` in percent over seeds (std: sample std, ddof=1), beside the paper's value.
-Runs of different budgets never share a cell: a sweep with several budgets gets one table per budget
-(`--strict-budget` refuses such a cell instead). `--quick` prints the per-cell summary and writes
-Markdown only (no LaTeX, no figures).
+Runs of different budgets or reference versions never share a cell: a sweep with several gets one table
+per (budget, reference) (`--strict-budget` refuses a mixed-budget cell instead). A cell's provenance tags
+in brackets ([d,h,f,s], aggregate.TAG_LEGEND) are explained in its caption, which names the full commits
+(with -dirty). `--quick` prints the per-cell summary and writes Markdown only (no LaTeX, no figures).
 """
 
 from __future__ import annotations
@@ -53,16 +54,26 @@ def _num(x: float, nd: int = 1) -> str:
     return f"{x:.{nd}f}"
 
 
-def cell_text(mean: float, std: float, n: int, n_failed: int = 0, tex: bool = False) -> str:
-    """`mean ± std (n)`; `—` when no successful run; failed runs noted."""
+def cell_text(mean: float, std: float, n: int, n_failed: int = 0, tex: bool = False, tags: str = "") -> str:
+    """`mean ± std (n)`; `—` when no successful run; failed runs noted; provenance tags as ` [d,h]`."""
     fail = f"; {n_failed} failed" if n_failed else ""
+    tag = f" [{tags}]" if isinstance(tags, str) and tags else ""
     if n == 0 or not np.isfinite(mean):
         base = DASH_TEX if tex else DASH_MD
         return f"{base} (0{fail})" if n_failed else base
     sd = _num(std) if np.isfinite(std) else ("--" if tex else "–")
     if tex:
-        return f"${_num(mean)} \\pm {sd}$ ({n}{fail})" if np.isfinite(std) else f"${_num(mean)} \\pm$ -- ({n}{fail})"
-    return f"{_num(mean)} ± {sd} ({n}{fail})"
+        return (f"${_num(mean)} \\pm {sd}$ ({n}{fail}){tag}" if np.isfinite(std)
+                else f"${_num(mean)} \\pm$ -- ({n}{fail}){tag}")
+    return f"{_num(mean)} ± {sd} ({n}{fail}){tag}"
+
+
+def tags_legend(tag_strings) -> str:
+    """Caption text explaining the provenance tags that occur in `tag_strings` ("" when none)."""
+    used = sorted({t for ts in tag_strings if isinstance(ts, str) for t in ts.split(",") if t})
+    if not used:
+        return ""
+    return "tags: " + "; ".join(f"[{t}] {agg.TAG_LEGEND[t]}" for t in used if t in agg.TAG_LEGEND)
 
 
 def paper_text(v: float | None, tex: bool = False) -> str:
@@ -133,19 +144,19 @@ def env_table(spec: paper.TableSpec, cells: pd.DataFrame, paper_dir: Path | None
     """Markdown and LaTeX for Table I or II, one block per budget found in the sweep; runs used."""
     ref = paper.env_table(spec, paper_dir)
     sel = cells[cells["sweep"] == spec.sweep]
-    budgets = sorted(set(sel["budget"])) or [None]
+    blocks = sorted(set(zip(sel["budget"], sel["reference"]))) or [(None, None)]
     md_parts, tex_parts = [f"# {spec.title} (paper label `{spec.label}`)\n"], []
     runs_used = int(sel["n"].sum() + sel["n_failed"].sum()) if not sel.empty else 0
-    for budget in budgets:
-        g = sel[sel["budget"] == budget] if budget is not None else sel.iloc[0:0]
+    for budget, reference in blocks:
+        g = sel[(sel["budget"] == budget) & (sel["reference"] == reference)] if budget is not None else sel.iloc[0:0]
         by = {(r.exp, r.env): r for r in g.itertuples()}
         exps = [(e, lab) for e, lab in spec.rows] + [(e, e) for e in sorted(set(g["exp"]) - {e for e, _ in spec.rows})]
         md_rows, tex_rows, rules = [], [], set()
         for exp, lab in exps:
             if budget is not None:
                 cs = [by.get((exp, env)) for env in paper.ENVS]
-                md = [cell_text(c.mean_pct, c.std_pct, c.n, c.n_failed) if c else DASH_MD for c in cs]
-                tx = [cell_text(c.mean_pct, c.std_pct, c.n, c.n_failed, tex=True) if c else DASH_TEX for c in cs]
+                md = [cell_text(c.mean_pct, c.std_pct, c.n, c.n_failed, tags=c.tags) if c else DASH_MD for c in cs]
+                tx = [cell_text(c.mean_pct, c.std_pct, c.n, c.n_failed, tex=True, tags=c.tags) if c else DASH_TEX for c in cs]
                 means = [c.mean_pct if c else math.nan for c in cs]
                 md_rows.append([f"{lab} (this suite)"] + md + [_avg_cell(means, False)])
                 tex_rows.append([tex_escape(f"{lab} (this suite)")] + tx + [tex_escape(_avg_cell(means, True))])
@@ -159,15 +170,17 @@ def env_table(spec: paper.TableSpec, cells: pd.DataFrame, paper_dir: Path | None
             suite = f"no runs in sweep `{spec.sweep}` yet: paper rows only"
             suite_tex = f"no runs in sweep {tex_escape(spec.sweep)} yet: paper rows only"
         else:
+            legend = tags_legend(g["tags"])
             suite = (f"suite rows: sweep `{spec.sweep}`, budget `{budget}` (total_steps {_steps_of(g)}), "
-                     f"git commit {_commits_of(g)}; cell = mean ± std (n seeds), {STD_NOTE}; "
-                     f"{DASH_MD} = no successful run; Avg = mean of the env means")
+                     f"robot reference {reference}, git commit {_commits_of(g)}; cell = mean ± std (n seeds), {STD_NOTE}; "
+                     f"{DASH_MD} = no successful run; Avg = mean of the env means" + (f"; {legend}" if legend else ""))
             suite_tex = tex_escape(suite.replace("`", ""))
         paper_note = f"paper rows: the paper's reported numbers ({spec.paper_note})"
         title = f"{spec.title}: test success rate (%) in simulation"
         md_parts.append(f"**{title}.** {suite}; {paper_note}.\n\n" + md_table(_env_header_md(), md_rows))
         tab = _tex_tabular("l|cc|cc|cc|cc|c", _env_header_tex(), tex_rows, rules)
-        lab = f"{spec.label}_generated" + (f"_{budget}" if budget else "")
+        lab = f"{spec.label}_generated" + (f"_{budget}" if budget else "") + \
+            (f"_{str(reference).replace(' ', '_')}" if budget and len(blocks) > 1 else "")
         tex_parts.append(_tex_float("table*", tab, f"{tex_escape(title)}. {suite_tex}; {tex_escape(paper_note)}.",
                                     tex_escape(lab).replace("\\_", "_")))
     return "\n".join(md_parts), "\n".join(tex_parts), runs_used
@@ -188,7 +201,7 @@ def _sel_caption(sel: dict[str, dict]) -> str:
     for b in _backend_order(list(sel)):
         d = sel[b]
         pol = f", policies `{d['policies']}`" if d.get("policies") else ""
-        parts.append(f"backend `{b}`: budget `{d.get('budget', 'unknown')}`{pol}, git commit {str(d.get('git_commit', 'unknown'))[:10]}")
+        parts.append(f"backend `{b}`: budget `{d.get('budget', 'unknown')}`{pol}, git commit {d.get('git_commit', 'unknown')}")
     return "suite rows: " + "; ".join(parts) + "; cell = percent (trials)"
 
 
@@ -290,20 +303,25 @@ def summary_frame(cells: pd.DataFrame, paper_dir: Path | None = None) -> pd.Data
     rows = []
     for r in cells.itertuples():
         pv = paper.paper_value_for(r.sweep, r.exp, r.env, paper_dir)
-        rows.append(dict(sweep=r.sweep, exp=r.exp, env=r.env, budget=r.budget, suite=cell_text(r.mean_pct, r.std_pct, r.n, r.n_failed),
+        rows.append(dict(sweep=r.sweep, exp=r.exp, env=r.env, budget=r.budget, reference=r.reference,
+                         suite=cell_text(r.mean_pct, r.std_pct, r.n, r.n_failed, tags=r.tags),
                          paper=paper_text(pv), mean_pct=r.mean_pct, std_pct=r.std_pct, n=r.n, n_failed=r.n_failed,
-                         seeds=r.seeds, total_steps=r.total_steps, git_commit=r.git_commit))
-    return pd.DataFrame(rows, columns=["sweep", "exp", "env", "budget", "suite", "paper", "mean_pct", "std_pct", "n", "n_failed",
-                                       "seeds", "total_steps", "git_commit"])
+                         seeds=r.seeds, total_steps=r.total_steps, git_commit=r.git_commit, tags=r.tags))
+    return pd.DataFrame(rows, columns=["sweep", "exp", "env", "budget", "reference", "suite", "paper", "mean_pct", "std_pct", "n",
+                                       "n_failed", "seeds", "total_steps", "git_commit", "tags"])
 
 
 def summary_md(summ: pd.DataFrame) -> str:
-    head = ("# All cells\n\n**Test success rate (%) per cell (sweep, exp, env, budget).** cell = mean ± std (n seeds), "
-            f"{STD_NOTE}; paper = the paper's number for that exp/env (Table II for the ablation sweep, else Table I).\n\n")
+    legend = tags_legend(summ["tags"]) if not summ.empty else ""
+    head = ("# All cells\n\n**Test success rate (%) per cell (sweep, exp, env, budget, robot reference).** cell = mean ± std "
+            f"(n seeds), {STD_NOTE}; paper = the paper's number for that exp/env (Table II for the ablation sweep, else "
+            "Table I); reference = version of the robot reference the runs used (v1: before References v2, 7b6ed61); "
+            f"git commit = full commit of every run in the cell{'; ' + legend if legend else ''}.\n\n")
     if summ.empty:
         return head + "No runs found.\n"
-    rows = [[r.sweep, r.exp, r.env, r.budget, r.suite, r.paper, r.total_steps or "unknown", r.git_commit] for r in summ.itertuples()]
-    return head + md_table(["sweep", "exp", "env", "budget", "this suite", "paper", "total_steps", "git commit"], rows)
+    rows = [[r.sweep, r.exp, r.env, r.budget, r.reference, r.suite, r.paper, r.total_steps or "unknown", r.git_commit]
+            for r in summ.itertuples()]
+    return head + md_table(["sweep", "exp", "env", "budget", "reference", "this suite", "paper", "total_steps", "git commit"], rows)
 
 
 # ----------------------------------------------------------------------------------------------- driver
@@ -373,7 +391,7 @@ def build(results_dir: str | Path, out_dir: str | Path, quick: bool = False, str
     from adadex.analysis import beyond
 
     beyond_runs = beyond.run_table(results)
-    out.add("beyond_paper.md", beyond.table_md(beyond_runs), "Beyond the paper: sample efficiency of the new variants",
+    out.add("beyond_paper.md", beyond.table_md(beyond_runs, results), "Beyond the paper: sample efficiency of the new variants",
             len(beyond_runs))
     out_dir.mkdir(parents=True, exist_ok=True)
     _clean(out_dir)

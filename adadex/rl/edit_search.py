@@ -8,13 +8,27 @@ binary success, plus a lift-shaped partial credit below success (project choice;
 of every candidate's rollout counts toward the budget, as PPO's frames do.
 
 Each iteration (one CEM generation) appends a curve row, evaluates the current mean edit on held-out
-poses (test_success_rate; not counted as training steps, as PPO's evaluation is not) and checkpoints the
-search state atomically, so a killed search resumes at its last generation.
+poses (test_success_rate) and checkpoints the search state atomically, so a killed search resumes at its
+last generation. Step accounting: with `select=last` the held-out episodes only watch the search (they
+are not counted, as PPO's evaluation is not); with `select=best_heldout` they choose the edit that is
+tested, so their steps count toward the budget, `total_steps` and the curve's `step` (every simulated
+step that influences the reported result; `train_steps` and `heldout_steps` give the split). The final
+test's own episodes are the measurement and are never counted (`test_steps`).
+
+Fixed pose (sigma = 0): on the CPU backend every episode of one edit is the same deterministic episode
+(issue 15.1), so a test at sigma 0 is one case whatever its episode count: `test_cases` = 1 and
+`test_distinct_outcomes` says how many different (success, lift, length) outcomes its episodes gave
+(1 = deterministic, as expected). With `select=best_heldout` at sigma 0 the held-out case is the test
+case itself (`selected_on_test_case`).
+
+`python -m adadex.rl.edit_search retest DIR ...` re-runs a finished search's final test (and, with
+--heldout, its per-generation held-out tests) with the reference it was made with (--reference).
 """
 
 from __future__ import annotations
 
 import json
+import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -64,8 +78,9 @@ class EditSearchConf:
     test_episodes: int = 10  # held-out poses for the mean edit after each generation
     ramp: int = 8  # ReferenceEdit.ramp (frames)
     # the edit the final test uses: "last" = the final CEM mean; "best_heldout" = the generation mean
-    # with the highest held-out success (latest among ties). The held-out poses are disjoint from the
-    # final test's, so this is model selection on a validation set. Project choice.
+    # with the highest held-out success (latest among ties), its held-out steps counted. The held-out
+    # reset seeds are disjoint from the final test's, so at sigma > 0 this is model selection on a
+    # validation set; at sigma = 0 both are the same single fixed-pose case. Project choice.
     select: str = "last"
 
 
@@ -90,7 +105,8 @@ class SearchState:
     std: list[float]
     step: int = 0
     generation: int = 0
-    first_success_step: int | None = None
+    first_success_step: int | None = None  # counted steps (see counted_steps) at the first training success
+    heldout_steps: int = 0  # simulated steps of the per-generation held-out tests so far
     rng: dict | None = None
     curriculum: dict | None = None
     config_hash: str | None = None
@@ -143,6 +159,17 @@ class EditSearch:
         if self.state.curriculum is not None:
             self.curriculum.load_state_dict(self.state.curriculum)
 
+    @property
+    def counts_heldout(self) -> bool:
+        """The held-out tests choose the tested edit (select=best_heldout): their steps count."""
+        return self.cfg.select == "best_heldout"
+
+    @property
+    def counted_steps(self) -> int:
+        """Every simulated step that influences the reported result: training rollouts, plus the held-out
+        tests when they select the edit."""
+        return self.state.step + (self.state.heldout_steps if self.counts_heldout else 0)
+
     # ---- evaluation ------------------------------------------------------------------------
     def edit_of(self, x: np.ndarray) -> ReferenceEdit:
         from adadex.retarget.edit import ReferenceEdit
@@ -166,7 +193,10 @@ class EditSearch:
         succ = np.array([r[0] for r in res], dtype=float)
         return {"test_success_rate": float(succ.mean()) if len(succ) else float("nan"),
                 "test_max_lift": float(np.mean([r[1] for r in res])) if res else float("nan"),
-                "test_episodes": len(res), "test_sigma": float(sigma)}
+                "test_episodes": len(res), "test_sigma": float(sigma),
+                "test_cases": 1 if float(sigma) == 0.0 and res else len(res),  # distinct initial object poses
+                "test_distinct_outcomes": len({(bool(r[0]), round(float(r[1]), 9), int(r[2])) for r in res}),
+                "test_steps": int(sum(r[2] for r in res))}
 
     # ---- one generation --------------------------------------------------------------------
     def generation(self) -> dict:
@@ -183,6 +213,7 @@ class EditSearch:
         xs[0] = np.clip(mean, self.lo, self.hi)  # the current mean is always one of the candidates
         scores, successes, steps = [], [], 0
         success_lift = float(self.env.unwrapped.success_lift)
+        base = self.counted_steps  # counted steps before this generation
         for i, x in enumerate(xs):
             ref = edit_reference(self.reference, self.edit_of(x))
             # distinct, resume-safe reset seeds: (seed, generation, candidate, episode)
@@ -196,9 +227,9 @@ class EditSearch:
             for r in res:
                 steps += r[2]
                 if r[0] and st.first_success_step is None:
-                    st.first_success_step = st.step + steps
+                    st.first_success_step = base + steps
         st.step += steps
-        self.curriculum.update(st.step, successes)
+        self.curriculum.update(self.counted_steps, successes)
         tie_break = self.rng.permutation(len(scores))  # equal scores (e.g. all 0): unbiased elites
         order = tie_break[np.argsort(-np.asarray(scores)[tie_break], kind="stable")]
         elite = xs[order[: c.elites]]
@@ -208,9 +239,11 @@ class EditSearch:
         st.std = np.maximum(a * elite.std(0) + (1 - a) * std, c.min_std_fraction * width).tolist()
         st.generation += 1
         test = self.test(np.asarray(st.mean), c.test_episodes, self.eval_sigma, seed=heldout_seed(self.seed))
+        st.heldout_steps += test["test_steps"]
         wall = time.time() - t0
         row = {
-            "step": st.step, "success_rate": float(np.mean(successes)), "sigma": sigma,
+            "step": self.counted_steps, "train_step": st.step, "heldout_steps_total": st.heldout_steps,
+            "success_rate": float(np.mean(successes)), "sigma": sigma,
             "demo_progress": "", "contact_rate": "", "episode_return": float(np.mean(scores)),
             "episodes": len(successes), "frames_per_s": steps / max(wall, 1e-9),
             "wall_clock_s": (st.rows[-1]["wall_clock_s"] if st.rows else 0.0) + wall,
@@ -224,11 +257,11 @@ class EditSearch:
         return row
 
     def run(self, total_steps: int, progress=None) -> SearchState:
-        while self.state.step < total_steps:
-            before = self.state.step
+        while self.counted_steps < total_steps:
+            before = self.counted_steps
             row = self.generation()
             if progress is not None:
-                progress(row, self.state.step - before)
+                progress(row, self.counted_steps - before)
         return self.state
 
 
@@ -273,23 +306,22 @@ def run_edit_search(cfg, run_dir: Path, env_kwargs: dict | None = None, config_h
     from omegaconf import OmegaConf
 
     from adadex.curriculum import Curriculum
-    from adadex.retarget import load_reference
     from adadex.rl.logging import RunLogger
 
     sc = EditSearchConf(**OmegaConf.to_container(cfg.search, resolve=True))
     from adadex.config import curriculum_config
 
     total = int(cfg.budget.total_steps)
-    ref = load_reference(cfg.env.task)
     env = search_env(cfg.env.task, int(cfg.env.horizon), int(cfg.env.control_freq), int(cfg.seed), env_kwargs)
+    ref = env.unwrapped.reference  # the shipped reference, or env.reference's file (run.py passes it in env_kwargs)
     try:
         run_dir.mkdir(parents=True, exist_ok=True)
         search = EditSearch(env, ref, sc, Curriculum(curriculum_config(cfg), total), int(cfg.seed),
                             int(cfg.env.horizon), float(cfg.eval.sigma), state_path=run_dir / "search_state.json",
                             config_hash=config_hash, resume=str(cfg.resume))
-        resumed_from = search.state.step if search.state.step else None
+        resumed_from = search.counted_steps if search.state.step else None
         logger = RunLogger(run_dir / "tb", tensorboard=cfg.logger.tensorboard, progress_bar=cfg.logger.progress_bar,
-                           total=total, initial=search.state.step, desc=f"{cfg.exp_name}/{cfg.env.name}/seed_{cfg.seed}")
+                           total=total, initial=search.counted_steps, desc=f"{cfg.exp_name}/{cfg.env.name}/seed_{cfg.seed}")
         t0 = time.time()
         try:
             def progress(row: dict, new_steps: int) -> None:
@@ -315,7 +347,10 @@ def run_edit_search(cfg, run_dir: Path, env_kwargs: dict | None = None, config_h
         rows = state.rows
         frames = sum(r["episodes"] for r in rows)
         metrics = {
-            "status": "ok", "total_steps": state.step, **test, "success_at_end": None,
+            "status": "ok", "total_steps": search.counted_steps, "train_steps": state.step,
+            "heldout_steps": state.heldout_steps, "heldout_steps_counted": search.counts_heldout,
+            "selected_on_test_case": sc.select == "best_heldout" and float(cfg.eval.sigma) == 0.0,
+            **test, "success_at_end": None,
             "wall_clock_s": train_wall + eval_s, "train_wall_s": train_wall, "eval_wall_s": eval_s,
             "frames_per_s": state.step / max(sum(r["wall_clock_s"] - (rows[i - 1]["wall_clock_s"] if i else 0.0)
                                                  for i, r in enumerate(rows)), 1e-9) if rows else None,
@@ -333,38 +368,156 @@ def run_edit_search(cfg, run_dir: Path, env_kwargs: dict | None = None, config_h
         env.close()
 
 
-def retest(result_dir: Path, episodes: int | None = None) -> dict:
-    """Re-run the final test protocol of a finished search (its recorded edit, task, horizon, sigma) with
-    the held-out seeds of `final_test_seed` and rewrite its metrics.json test fields, recording the old
-    ones under "retest". For results written before the final-test seeds were separated from training's."""
-    from adadex.curriculum import Curriculum, CurriculumConfig
-    from adadex.retarget import load_reference
-    from adadex.retarget.edit import ReferenceEdit
+DATA_DIR = Path(__file__).resolve().parents[1] / "data"
+V1_HASHES = DATA_DIR / "reference_versions_v1.json"
+TEST_KEYS = ("test_success_rate", "test_max_lift", "test_episodes", "test_sigma", "test_cases",
+             "test_distinct_outcomes", "test_steps")
 
-    path = Path(result_dir) / "metrics.json"
+
+def v1_reference_hash(task: str) -> str | None:
+    """The version-1 reference hash of `task` (adadex/data/reference_versions_v1.json), or None."""
+    try:
+        return json.loads(V1_HASHES.read_text())["references"].get(task)
+    except (OSError, ValueError, KeyError):
+        return None
+
+
+def retest_reference(m: dict, reference: str | None) -> tuple[str | None, str]:
+    """(reference file or None = the shipped one, expected reference hash) for re-testing the result `m`.
+
+    reference None: the one the result was made with: its `reference_file`, else the file of its
+    `reference_hash` (version 1 or the shipped one); a result without `reference_hash` was made before
+    References v2 and uses version 1. "v1" / "shipped" / a path choose explicitly. The file's content hash
+    must equal the result's own hash (ValueError otherwise): a re-test never switches reference versions."""
+    from adadex.retarget.reference import RobotReference
+
+    task = str(m["env"])
+    want = m.get("reference_hash") or v1_reference_hash(task)
+    v1_file = DATA_DIR / "references_v1" / f"{task}.npz"
+    if reference is None:
+        rf = m.get("reference_file")
+        if rf and rf != "shipped" and Path(rf).is_file():
+            reference = rf
+        elif m.get("reference_hash") and m["reference_hash"] != v1_reference_hash(task):
+            reference = "shipped"
+        else:
+            reference = "v1"
+    path: str | None
+    if reference == "v1":
+        path = str(v1_file)
+    elif reference == "shipped":
+        path = None
+    else:
+        path = str(Path(reference))
+    from adadex.retarget import load_reference
+
+    got = (RobotReference.load(path) if path else load_reference(task)).content_hash()
+    if want and got != want:
+        raise ValueError(f"reference {path or 'shipped'} of {task} has hash {got}, but the result was made with {want}: "
+                         "pass the reference it was made with (--reference)")
+    return path, got
+
+
+def _read_curve(path: Path) -> list[dict]:
+    import csv
+
+    with path.open() as f:
+        return list(csv.DictReader(f))
+
+
+def _retest_heldout(search: EditSearch, rows: list[dict], sigma: float, seed: int, counted: bool) -> dict:
+    """Re-run every generation's held-out test (its mean edit, its episode count, the held-out seeds) in
+    place in `rows`; the values before go to `<key>_before_retest`. When the held-out tests select the
+    edit (`counted`), `step` becomes training + held-out steps so far (`train_step` keeps the training part)."""
+    cum, changed = 0, 0
+    for r in rows:
+        train_step = int(float(r.get("train_step") or r["step"]))
+        n = int(float(r.get("test_episodes") or search.cfg.test_episodes))
+        new = search.test(generation_mean(r), n, sigma, seed=heldout_seed(seed))
+        for k in ("test_success_rate", "test_max_lift"):
+            if f"{k}_before_retest" not in r:
+                r[f"{k}_before_retest"] = r.get(k)
+        changed += float(r.get("test_success_rate") or "nan") != new["test_success_rate"]
+        cum += new["test_steps"]
+        r.update(new)
+        r["train_step"], r["heldout_steps_total"] = train_step, cum
+        r["step"] = train_step + (cum if counted else 0)
+    return {"generations": len(rows), "changed_generations": int(changed), "heldout_steps": cum}
+
+
+def retest(result_dir: Path, episodes: int | None = None, reference: str | None = None, heldout: bool = False) -> dict:
+    """Re-run the final test protocol of a finished search (its recorded edit, task, horizon, sigma) on the
+    seeds of `final_test_seed`, with the reference the search was made with (`retest_reference`), and
+    rewrite its metrics.json test fields, recording the values before under "retest" (with the commit,
+    the reference and why). heldout=True also re-runs every generation's held-out test from the curve's
+    generation means and rewrites curve.csv; with select=best_heldout it then re-selects the generation,
+    tests that edit and counts the held-out steps in total_steps and the curve."""
+    from adadex.curriculum import Curriculum, CurriculumConfig
+    from adadex.io import write_text_atomic
+    from adadex.retarget.edit import ReferenceEdit
+    from adadex.rl.results import curve_csv, git_commit
+
+    result_dir = Path(result_dir)
+    path = result_dir / "metrics.json"
     m = json.loads(path.read_text())
     if m.get("algo") != "edit_search":
         raise ValueError(f"{path}: not an edit-search result")
     task, seed, sigma = m["env"], int(m["seed"]), float(m["eval_sigma"])
     horizon, freq = int(m.get("horizon", 80)), int(m.get("control_freq", 20))
+    ref_path, ref_hash = retest_reference(m, reference)
+    select = str(m.get("select", "last"))
     edit = ReferenceEdit(**m["edit"])
-    env = search_env(task, horizon, freq, seed)
+    env = search_env(task, horizon, freq, seed, {"reference": ref_path} if ref_path else None)
+    before = {k: m.get(k) for k in ("total_steps", "selected_generation", "steps_to_test_80", "first_success_step",
+                                    "edit", "heldout_steps")}
+    record: dict = {"commit": git_commit(), "reference_file": ref_path or "shipped", "reference_hash": ref_hash,
+                    "seed_base": final_test_seed(seed)}
     try:
-        sc = EditSearchConf(object_centric=bool(m["object_centric"]), ramp=edit.ramp)
-        search = EditSearch(env, load_reference(task), sc, Curriculum(CurriculumConfig(), 1), seed, horizon, sigma)
-        new = search.test(np.array([getattr(edit, k) for k in PARAMS]), int(episodes or m["test_episodes"]),
-                          sigma, seed=final_test_seed(seed))
+        sc = EditSearchConf(object_centric=bool(m["object_centric"]), ramp=edit.ramp, select=select)
+        search = EditSearch(env, env.unwrapped.reference, sc, Curriculum(CurriculumConfig(), 1), seed, horizon, sigma)
+        x = np.array([getattr(edit, k) for k in PARAMS])
+        if heldout:
+            rows = _read_curve(result_dir / "curve.csv")
+            counted = select == "best_heldout"
+            old_steps = [int(float(r.get("train_step") or r["step"])) for r in rows]
+            record["heldout"] = _retest_heldout(search, rows, sigma, seed, counted)
+            train_steps = old_steps[-1] if old_steps else int(m["total_steps"])
+            m["train_steps"], m["heldout_steps"], m["heldout_steps_counted"] = train_steps, record["heldout"]["heldout_steps"], counted
+            m["total_steps"] = train_steps + (m["heldout_steps"] if counted else 0)
+            fs = m.get("first_success_step")
+            if fs is not None and counted:  # training step -> counted step: add the held-out steps before its generation
+                for r, s in zip(rows, old_steps):
+                    if fs <= s:
+                        m["first_success_step"] = int(fs) + int(r["heldout_steps_total"]) - int(r["test_steps"])
+                        break
+            if counted:
+                sel = best_heldout_generation(rows)
+                m["selected_generation"] = sel
+                x = generation_mean(rows[sel - 1])
+                m["edit"] = search.edit_of(x).as_dict()
+            m["steps_to_test_80"] = steps_to(rows, "test_success_rate", 0.8)
+            write_text_atomic(result_dir / "curve.csv", curve_csv(rows))
+        new = search.test(x, int(episodes or m["test_episodes"]), sigma, seed=final_test_seed(seed))
     finally:
         env.close()
     first = m.get("retest", {}).get("original", {k: m.get(k) for k in new})  # the run's own test, kept across retests
-    m["retest"] = {"previous": {k: m.get(k) for k in new}, "original": first, "seed_base": final_test_seed(seed),
-                   "why": "final test re-run on seeds disjoint from the training rollouts'"}
+    earlier = list(m.get("retest", {}).get("earlier", []))
+    if m.get("retest"):
+        earlier.append({k: v for k, v in m["retest"].items() if k not in ("original", "earlier")})
+    record.update({"previous": {k: m.get(k) for k in new}, "original": first, "earlier": earlier,
+                   "previous_search": {k: v for k, v in before.items() if m.get(k) != v},
+                   "why": "final test (and, with heldout, the per-generation held-out tests) re-run after episodes "
+                          "became independent of the previous one (issue 15.1), with the search's own reference"})
+    m["retest"] = record
     m.update(new)
+    m["reference_hash"] = ref_hash
+    m["reference_file"] = ref_path or "shipped"
+    m["selected_on_test_case"] = select == "best_heldout" and sigma == 0.0
     write_json_atomic(path, m)
     return m
 
 
-if __name__ == "__main__":
+def _main(argv: list[str] | None = None) -> int:
     import argparse
 
     ap = argparse.ArgumentParser(prog="python -m adadex.rl.edit_search", description="edit-search utilities")
@@ -372,7 +525,26 @@ if __name__ == "__main__":
     r = sub.add_parser("retest", help=retest.__doc__.split(".")[0])
     r.add_argument("result_dirs", nargs="+")
     r.add_argument("--episodes", type=int, default=None, help="test episodes (default: the run's own count)")
-    a = ap.parse_args()
+    r.add_argument("--reference", default=None,
+                   help="v1, shipped or a reference .npz (default: the one the result was made with; none recorded = v1)")
+    r.add_argument("--heldout", action="store_true", help="also re-run the per-generation held-out tests (curve.csv)")
+    a = ap.parse_args(argv)
+    if a.episodes is not None and a.episodes < 1:
+        print("error: --episodes must be >= 1", file=sys.stderr)
+        return 2
     for d in a.result_dirs:
-        out = retest(Path(d), a.episodes)
-        print(f"{d}: test_success_rate {out['retest']['previous']['test_success_rate']} -> {out['test_success_rate']}")
+        try:
+            out = retest(Path(d), a.episodes, a.reference, a.heldout)
+        except (ValueError, OSError, KeyError) as e:
+            print(f"error: {d}: {e}", file=sys.stderr)
+            return 2
+        prev = out["retest"]["previous"]
+        extra = "".join(f"; {k} {v} -> {out.get(k)}" for k, v in out["retest"]["previous_search"].items() if k != "edit")
+        print(f"{d}: test_success_rate {prev['test_success_rate']} ({prev['test_episodes']} ep) -> "
+              f"{out['test_success_rate']} ({out['test_episodes']} ep, {out['test_distinct_outcomes']} distinct outcomes)"
+              f"{extra}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(_main())

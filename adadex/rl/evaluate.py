@@ -3,6 +3,11 @@
 success = object lifted >= 0.20 m (the env's `success`). Reported: test_success_rate (success at any
 step of the episode, "success_once"), success_at_end, demo progress (max k_max / (T-1) over the
 episode), contact rate (fraction of steps with thumb + >= 2 other fingers on the object).
+
+At sigma = 0 (the paper's fixed-pose protocol) every episode starts from the same state, and on the CPU
+backend with deterministic actions it is the same episode (issue 15.1): `test_cases` = 1 (distinct initial
+object poses; else the episode count) and `test_distinct_outcomes` counts the different (success,
+return, length) outcomes seen, so a table can say "one deterministic case" instead of "n episodes".
 """
 
 from __future__ import annotations
@@ -55,6 +60,9 @@ def evaluate(env: EnvBase, actor, episodes: int, sigma: float, deterministic: bo
             for k in keys:
                 acc[k].extend(stats[k][:want].tolist())
     mean = {k: (sum(v) / len(v) if v else float("nan")) for k, v in acc.items()}
+    outcomes = {(s > 0.5, round(float(ret), 6), int(n_steps)) for s, ret, n_steps in
+                zip(acc["ep_success_once"], acc["ep_return"], acc["ep_len"])}
+    n_eps = len(acc["ep_success_once"])
     return {
         "test_success_rate": mean["ep_success_once"],
         "success_at_end": mean["ep_success_end"],
@@ -62,7 +70,9 @@ def evaluate(env: EnvBase, actor, episodes: int, sigma: float, deterministic: bo
         "test_contact_rate": mean["ep_contact_rate"],
         "test_return": mean["ep_return"],
         "test_episode_len": mean["ep_len"],
-        "test_episodes": len(acc["ep_success_once"]),
+        "test_episodes": n_eps,
         "test_sigma": float(sigma),
+        "test_cases": 1 if float(sigma) == 0.0 and n_eps else n_eps,
+        "test_distinct_outcomes": len(outcomes),
         "test_nan_resets": nan_resets,
     }

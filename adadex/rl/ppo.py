@@ -7,6 +7,15 @@ GAE (TorchRL issue 2462): ClipPPOLoss builds its own default value estimator (ga
 lmbda=0.95) when the batch has no "advantage". We call `loss.make_value_estimator(GAE, gamma, lmbda)`
 with our values and compute advantages with `loss.value_estimator` before the epochs, so exactly
 one estimator with our gamma / lambda is used.
+
+Exact resume (sync collector, CPU sim): every checkpoint is an episode boundary, in the uninterrupted
+run as in a resumed one. Right after a checkpoint the collector is rebuilt and every sub-env starts a
+new episode from reset seed `boundary_seed(seed, global_step)`; a resumed run does the same after
+restoring model, optimiser, normaliser, curriculum, RNG states, step counters and the curve. Episodes do
+not depend on what ran before them in an env (issue 15.1), so the resumed run continues bit for bit as
+the uninterrupted one (tests/test_rl_resume_exact.py). The episodes in flight at a checkpoint are cut
+there (their last step is bootstrapped from the critic like any truncation). algo.collector=async is
+not exact (docs/performance.md).
 """
 
 from __future__ import annotations
@@ -55,6 +64,12 @@ class TrainResult:
     sigma_full_step: int | None
     curve: list[dict[str, Any]] = field(default_factory=list)
     resumed_from: int | None = None
+
+
+def boundary_seed(seed: int, global_step: int) -> int:
+    """Reset seed of the episodes that start right after a checkpoint at `global_step` (distinct per run
+    seed and step; disjoint from the test protocol's seed + 1_000_003 for any budget below ~1e9 steps)."""
+    return (10_000_019 * (int(seed) + 1) + int(global_step)) % (2**31 - 1)
 
 
 def seed_everything(seed: int) -> None:
@@ -112,6 +127,7 @@ class PPOTrainer:
         self.curve: list[dict[str, Any]] = []
         self.prev_wall = 0.0
         self.resumed_from: int | None = None
+        self._pending: dict[str, list[torch.Tensor]] | None = None
         self._reward_term_names: list[str] | None = None  # columns of info "reward_terms", asked once
 
     # ------------------------------------------------------------------ checkpoints
@@ -128,6 +144,7 @@ class PPOTrainer:
             "wall_s": self.prev_wall + (time.time() - self._t0 if hasattr(self, "_t0") else 0.0),
             "config_hash": self.config_hash,
             "policy_spec": self.policy_spec(),
+            "pending": getattr(self, "_pending", None),  # episode stats not yet in a curve row (log_every > 1)
         }
 
     def policy_spec(self) -> dict[str, Any]:
@@ -171,6 +188,7 @@ class PPOTrainer:
         if self.curriculum is not None and st["curriculum"] is not None:
             self.curriculum.load_state_dict(st["curriculum"])
         set_rng_state(st["rng"])
+        self._pending = st.get("pending")
         self.resumed_from = self.global_step
         return True
 
@@ -233,11 +251,15 @@ class PPOTrainer:
 
     def _collector(self):
         """Endless collector (we stop after the planned batches; a finished one would close our env).
-        sync: TorchRL's Collector on our env. async: TorchRL's AsyncCollector, with the env built by
-        `env_factory` in a worker process and the weights shared through TorchRL's shared-memory sync."""
+        sync: TorchRL's Collector on our env; after step 0 (a resume, or the rebuild after a checkpoint)
+        its first reset uses boundary_seed, so both runs start the same episodes. async: TorchRL's
+        AsyncCollector, with the env built by `env_factory` in a worker process and the weights shared
+        through TorchRL's shared-memory sync."""
         policy = FastCollectPolicy(self.actor)
         kw = dict(frames_per_batch=self.frames_per_batch, total_frames=-1, device=self.device, storing_device=self.device)
         if not self._async:
+            if self.global_step > 0:
+                self.env.set_seed(boundary_seed(int(self.cfg.seed), self.global_step))
             return Collector(self.env, policy, auto_register_policy_transforms=False, **kw)
         if self.env_factory is None:
             raise ValueError("algo.collector=async needs an env factory (PPOTrainer(env_factory=...); run.py passes one)")
@@ -262,12 +284,14 @@ class PPOTrainer:
         if remaining > 0:
             threads = torch.get_num_threads()  # TorchRL's multi-process collectors change and reset them
             collector = self._collector()
-            pending: dict[str, list[torch.Tensor]] = {k: [] for k in ("succ", "prog", "contact", "ret", "nan")}
+            batches = iter(collector)
+            restored = self._pending or {}  # a resume's stats not yet in a curve row
+            pending: dict[str, list[torch.Tensor]] = {k: list(restored.get(k, [])) for k in ("succ", "prog", "contact", "ret", "nan")}
+            self._pending = pending
             t_last = time.time()
             try:
-                for data in collector:
-                    if self.iteration >= self.iterations:
-                        break
+                while self.iteration < self.iterations:
+                    data = next(batches)
                     t_col = time.time()
                     collect_s += t_col - t_last
                     self.global_step += self.frames_per_batch
@@ -313,7 +337,7 @@ class PPOTrainer:
                             "nan_resets": int(cat["nan"].sum()),
                         }
                         self.curve.append(row)
-                        pending = {k: [] for k in pending}
+                        pending = self._pending = {k: [] for k in pending}
                         if logger is not None:
                             curve_tags = {f"curve/{k}": row[k] for k in ("success_rate", "sigma", "demo_progress",
                                                                           "contact_rate", "episode_return", "step_reward")}
@@ -323,13 +347,18 @@ class PPOTrainer:
                         logger.progress(self.frames_per_batch, {"sigma": float(sigma), "succ": self.curve[-1]["success_rate"] if self.curve else 0.0,
                                                                 "fps": fps})
                     ce = int(cfg.budget.checkpoint_every)
-                    if self.iteration == self.iterations or (self.global_step // ce) > ((self.global_step - self.frames_per_batch) // ce):
+                    saved = self.iteration == self.iterations or \
+                        (self.global_step // ce) > ((self.global_step - self.frames_per_batch) // ce)
+                    if saved:
                         self.save()
                     if cfg.fail_at_step is not None and self.global_step >= cfg.fail_at_step:
                         raise InjectedFailure(f"injected failure at step {self.global_step} (fail_at_step)")
+                    if saved and not self._async and self.iteration < self.iterations:
+                        # the checkpoint is an episode boundary: new episodes from boundary_seed, as a resume does
+                        collector.shutdown(close_env=False)
+                        collector = self._collector()
+                        batches = iter(collector)
                     t_last = time.time()
-                    if self.iteration >= self.iterations:
-                        break
             finally:
                 collector.shutdown(close_env=self._async)
                 torch.set_num_threads(threads)

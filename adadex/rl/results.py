@@ -4,7 +4,14 @@ A multirun that also sweeps other keys (`budget.total_steps=0,192`, `curriculum.
 job one folder deeper, `seed_<k>/<key>=<value>[,...]/`, so two configs never share (and overwrite) one
 result; metrics.json names that folder in `variant`.
 
-Both files are written atomically. Keys / columns are a contract: extend, never rename.
+Both files are written atomically, and the resolved config of the run goes beside them (config.yaml).
+Keys / columns are a contract: extend, never rename.
+
+Provenance (DESIGN.md section 7): `git_commit` is the full sha, with `-dirty` when tracked files differ from
+it; `reference_hash` is the content hash of the robot reference the env used (RobotReference.content_hash),
+so a table can tell reference versions apart. A run whose results could be committed (results_dir inside
+the repository and not git-ignored) is refused on a dirty tree unless `allow_dirty=true`
+(`dirty_tree_refusal`); the metrics of an allowed one say `allow_dirty: true` and tables label it.
 """
 
 from __future__ import annotations
@@ -23,7 +30,9 @@ from adadex.io import write_json_atomic, write_text_atomic
 CURVE_COLUMNS = ("step", "success_rate", "sigma", "demo_progress", "contact_rate", "episode_return",
                  "episodes", "frames_per_s", "wall_clock_s")
 METRICS_REQUIRED = ("exp", "env", "seed", "budget", "total_steps", "test_success_rate", "test_episodes",
-                    "wall_clock_s", "git_commit", "machine", "versions", "config_hash")
+                    "wall_clock_s", "git_commit", "machine", "versions", "config_hash", "reference_hash")
+CONFIG_NAME = "config.yaml"  # the resolved config, beside metrics.json
+REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
 def result_dir(results_dir: str | Path, sweep: str, exp: str, env: str, seed: int, variant: str | None = None) -> Path:
@@ -42,7 +51,8 @@ def result_dir(results_dir: str | Path, sweep: str, exp: str, env: str, seed: in
 
 
 def git_commit() -> str:
-    root = Path(__file__).resolve().parents[2]
+    """Full sha of HEAD, plus `-dirty` when tracked files differ from it (untracked files do not count)."""
+    root = REPO_ROOT
     try:
         sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10).stdout.strip()
         dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
@@ -50,6 +60,42 @@ def git_commit() -> str:
         return (sha + ("-dirty" if dirty else "")) if sha else "unknown"
     except Exception:  # noqa: BLE001
         return "unknown"
+
+
+def is_dirty(commit: str | None) -> bool:
+    return str(commit or "").endswith("-dirty")
+
+
+def _inside_repo_and_tracked_place(path: Path) -> bool:
+    """True when `path` lies inside this repository and git does not ignore it (a result there could be committed)."""
+    try:
+        rel = Path(path).resolve().relative_to(REPO_ROOT.resolve())
+    except ValueError:
+        return False
+    if not (REPO_ROOT / ".git").exists():
+        return False
+    try:
+        r = subprocess.run(["git", "check-ignore", "-q", "--no-index", str(rel / "metrics.json")], cwd=REPO_ROOT,
+                           capture_output=True, text=True, timeout=10)
+    except Exception:  # noqa: BLE001 - no git: nothing can be committed from here
+        return False
+    return r.returncode != 0  # 0 = ignored
+
+
+def dirty_tree_refusal(results_dir: str | Path, allow_dirty: bool, commit: str | None = None) -> str | None:
+    """The one-line refusal of a results-producing run on a tree with uncommitted changes, or None.
+
+    Refused: the tree is dirty, results_dir could be committed (inside the repository, not git-ignored)
+    and allow_dirty is false. Runs into ignored folders (outputs/, runs/) or outside the repository (tests'
+    temp dirs) are never refused; their metrics carry the -dirty commit like any other."""
+    commit = git_commit() if commit is None else commit
+    if allow_dirty or not is_dirty(commit):
+        return None
+    if not _inside_repo_and_tracked_place(Path(results_dir)):
+        return None
+    return (f"the working tree has uncommitted changes (commit {commit}) and results_dir {results_dir} can be "
+            "committed: commit first (or run from a clean `git worktree`), or pass allow_dirty=true to record "
+            "a result labelled dirty")
 
 
 def machine() -> dict[str, Any]:
@@ -103,13 +149,16 @@ def _clean(v: Any) -> Any:
 
 
 def write_results(out_dir: Path, metrics: dict[str, Any], rows: list[dict[str, Any]],
-                  trace: list[dict[str, Any]] | None = None) -> None:
+                  trace: list[dict[str, Any]] | None = None, config: str | None = None) -> None:
     """metrics.json + curve.csv (+ episode_trace.csv: one evaluation episode, step by step, for the
-    trajectory-following vs mapping figure). metrics.json is written last: its presence marks a whole run."""
+    trajectory-following vs mapping figure; + config.yaml: the resolved config, YAML text).
+    metrics.json is written last: its presence marks a whole run."""
     metrics = _clean(metrics)
     missing = [k for k in METRICS_REQUIRED if k not in metrics]
     if missing:
         raise KeyError(f"metrics missing contract keys: {missing}")
+    if config is not None:
+        write_text_atomic(out_dir / CONFIG_NAME, config)
     write_text_atomic(out_dir / "curve.csv", curve_csv(rows))
     if trace:
         write_text_atomic(out_dir / "episode_trace.csv", curve_csv(trace, TRACE_COLUMNS))

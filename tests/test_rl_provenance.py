@@ -1,0 +1,88 @@
+"""Provenance (issue 15.6, DESIGN.md section 7): dirty-tree refusal, env.reference, reference hashes."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+
+from adadex.config import ConfigError, config_hash, reference_source, register_configs, validate
+from adadex.rl import results
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def compose_cfg():
+    register_configs()
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        yield lambda *o: compose(config_name="config", overrides=list(o))
+    GlobalHydra.instance().clear()
+
+
+def test_dirty_tree_refused_only_where_results_could_be_committed(tmp_path):
+    dirty, clean = "0" * 40 + "-dirty", "0" * 40
+    msg = results.dirty_tree_refusal(ROOT / "results", False, dirty)
+    assert msg and "allow_dirty=true" in msg and "\n" not in msg
+    assert results.dirty_tree_refusal(ROOT / "results" / "new_sweep", False, dirty)
+    assert results.dirty_tree_refusal(ROOT / "results", True, dirty) is None  # explicitly allowed
+    assert results.dirty_tree_refusal(ROOT / "results", False, clean) is None
+    assert results.dirty_tree_refusal(ROOT / "outputs" / "make_run", False, dirty) is None  # git-ignored
+    assert results.dirty_tree_refusal(tmp_path, False, dirty) is None  # outside the repository
+
+
+def test_make_run_writes_only_ignored_output():
+    make = (ROOT / "Makefile").read_text()
+    recipe = make.split("\nrun:", 1)[1].split("\n\n", 1)[0]
+    assert "results/make_run" not in recipe and "paper_tables/generated/make_run" not in recipe
+    assert not results._inside_repo_and_tracked_place(ROOT / "outputs" / "make_run" / "results")
+
+
+def test_check_dirty_in_preflight(compose_cfg, monkeypatch):
+    from adadex import config
+
+    cfg = compose_cfg("+exp=ours", f"results_dir={ROOT / 'results'}")
+    monkeypatch.setattr(results, "git_commit", lambda: "f" * 40 + "-dirty")
+    with pytest.raises(ConfigError, match="uncommitted changes"):
+        config.check_dirty(cfg)
+    config.check_dirty(compose_cfg("+exp=ours", f"results_dir={ROOT / 'results'}", "allow_dirty=true"))
+    assert config_hash(cfg) == config_hash(compose_cfg("+exp=ours", f"results_dir={ROOT / 'results'}", "allow_dirty=true"))
+
+
+def test_env_reference_key(compose_cfg):
+    assert reference_source(compose_cfg("env=mustard_pose1")) is None
+    v1 = reference_source(compose_cfg("env=mustard_pose1", "env.reference=v1"))
+    assert v1.endswith("references_v1/mustard_pose1.npz") and Path(v1).is_file()
+    cfg = compose_cfg("env=mustard_pose1", "env.reference=/no/such/ref.npz")
+    with pytest.raises(ConfigError, match="no reference file"):
+        validate(cfg)
+    # a different reference is a different config (its own run dir and hash)
+    assert config_hash(compose_cfg("env=mustard_pose1")) != config_hash(compose_cfg("env=mustard_pose1", "env.reference=v1"))
+
+
+def test_v1_reference_files_match_their_recorded_hashes():
+    from adadex.retarget.reference import RobotReference
+    from adadex.rl.edit_search import retest_reference, v1_reference_hash
+
+    data = json.loads((ROOT / "adadex" / "data" / "reference_versions_v1.json").read_text())
+    for task in ("mustard_pose1", "sugar_pose1", "cracker_pose2"):
+        ref = RobotReference.load(ROOT / "adadex" / "data" / "references_v1" / f"{task}.npz")
+        assert ref.content_hash() == data["references"][task] == v1_reference_hash(task)
+    # a result without reference_hash was made before References v2: version 1
+    path, h = retest_reference({"env": "mustard_pose1"}, None)
+    assert path.endswith("references_v1/mustard_pose1.npz") and h == data["references"]["mustard_pose1"]
+    with pytest.raises(ValueError, match="was made with"):  # a re-test never switches versions
+        retest_reference({"env": "mustard_pose1"}, "shipped")
+
+
+def test_reference_version_labels(tmp_path):
+    from adadex.analysis import aggregate as agg
+
+    data = json.loads((ROOT / "adadex" / "data" / "reference_versions_v1.json").read_text())
+    assert agg.reference_label(data["references"]["sugar_pose2"]) == "v1"
+    assert agg.reference_label(None, "sugar_pose2") == "v1"  # no hash: made before References v2
+    assert agg.reference_label("0123456789abcdef", "sugar_pose2").startswith("0123456789ab")
