@@ -32,7 +32,9 @@ pin = optional_import("pinocchio", "building robot references (retargeting)", "p
 # Bump when the algorithm changes in a way that changes outputs: part of the cache key.
 # 1: per-frame retargeting from the human wrist, reference at the demo's frames, spread over the episode.
 # 2: per-demo wrist offset, resampled to out_fps, played in real time (provenance "schedule": "realtime").
-RETARGET_VERSION = 2
+# 3: as 2, the fingertip poses from the unsqueezed closure (the squeeze only in the joint targets).
+# Versions 2 and 3 are the "version 2" references of docs/retargeting.md (issue 14); 2 was never used for results.
+RETARGET_VERSION = 3
 
 DATA_DIR = Path(__file__).resolve().parents[1] / "data"
 DEMO_DIR = DATA_DIR / "demos"
@@ -227,20 +229,25 @@ def build_reference(
     # 2. arm IK to the floating base poses
     arm = solve_arm(hand.base_pos, hand.base_rot, s.arm)
     # 3. squeeze, minimum-jerk smoothing of the 13 actuated values, resampling to out_fps, re-clip, mimic rule
-    q13 = np.concatenate([arm.q, hand.actuated + closure_squeeze(demo, k_grasp, s)], axis=1)
-    q13s = min_jerk_smooth(q13, demo.fps, s.smooth)
-    q13_demo = q13s
+    # The squeeze goes into the joint targets (qpos) only. The fingertip poses the rewards compare with are
+    # those of the unsqueezed closure: where a rigid finger commanded past the surface actually stops.
+    q13_free = min_jerk_smooth(np.concatenate([arm.q, hand.actuated], axis=1), demo.fps, s.smooth)
+    q13_demo = min_jerk_smooth(np.concatenate([arm.q, hand.actuated + closure_squeeze(demo, k_grasp, s)], axis=1),
+                               demo.fps, s.smooth)
     base_q = np.stack([quat_wxyz_from_matrix(r) for r in hand.base_rot])
+    lo_a, hi_a = hand_bounds()
 
-    def frames_at(fps: float):
-        """Resample, clip, rate-limit and FK the reference at `fps`."""
-        q13s = q13_demo
-        q13s = _resample(q13s, demo.fps, fps)
-        lo_a, hi_a = hand_bounds()
+    def joints_at(q13: np.ndarray, fps: float) -> np.ndarray:
+        q13s = _resample(q13, demo.fps, fps)
         q13s[:, :7] = np.clip(q13s[:, :7], k.arm_lower, k.arm_upper)
         q13s[:, 7:] = np.clip(q13s[:, 7:], lo_a, hi_a)
         q13s = rate_limit(q13s, fps, s)
-        qpos = np.concatenate([q13s[:, :7], expand_hand(q13s[:, 7:])], axis=1)
+        return np.concatenate([q13s[:, :7], expand_hand(q13s[:, 7:])], axis=1)
+
+    def frames_at(fps: float):
+        """Resample, clip, rate-limit and FK the reference at `fps`."""
+        qpos = joints_at(q13_demo, fps)
+        q_tips = joints_at(q13_free, fps)
         n = qpos.shape[0]
         obj_pose = _resample_pose(demo.object_pose, demo.fps, fps)
         tips_h = _resample(human_tips, demo.fps, fps)
@@ -255,7 +262,7 @@ def build_reference(
         ik_pos = np.empty(n)
         ik_rot = np.empty(n)
         for t in range(n):
-            base, tips = k.fk(qpos[t])
+            base, tips = k.fk(q_tips[t])
             base_pose[t] = se3_to_pose(base)
             ik_pos[t], ik_rot[t] = pose_error(base, pin.SE3(rot_des[t], base_des[t]))
             T_obj_inv = pin.SE3(obj_R[t], obj_pose[t, :3]).inverse()
