@@ -218,6 +218,8 @@ def validate(cfg: DictConfig) -> None:
             raise ConfigError(f"search.elites must be in [1, search.population], got {sc.elites} / {sc.population}")
         if sc.episodes_per_candidate < 1:
             raise ConfigError(f"search.episodes_per_candidate must be >= 1, got {sc.episodes_per_candidate}")
+        if sc.replay_lead is not None and not 0 <= sc.replay_lead < cfg.env.horizon:
+            raise ConfigError(f"search.replay_lead must be null or in [0, env.horizon), got {sc.replay_lead}")
         if sc.select not in ("last", "best_heldout"):
             raise ConfigError(f"search.select must be last or best_heldout, got {sc.select!r}")
         from adadex.rl.edit_search import PARAMS

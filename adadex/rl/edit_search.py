@@ -82,9 +82,13 @@ class EditSearchConf:
     # reset seeds are disjoint from the final test's, so at sigma > 0 this is model selection on a
     # validation set; at sigma = 0 both are the same single fixed-pose case. Project choice.
     select: str = "last"
+    # control steps by which the open-loop replay commands the reference ahead of the PD drives' lag
+    # (adadex.envs.replay.replay_trace): null = pd_lead_steps (2 at 20 Hz; the replay's default since
+    # commit 9960693); 0 = the replay every search before that commit used (retest passes 0 for them).
+    replay_lead: int | None = None
 
 
-def rollout(env, reference, object_centric: bool, horizon: int) -> tuple[bool, float, int]:
+def rollout(env, reference, object_centric: bool, horizon: int, lead: int | None = None) -> tuple[bool, float, int]:
     """One open-loop episode of `reference` in `env` (already reset). Returns (success, max lift, steps)."""
     from adadex.envs.replay import replay_reference
     from adadex.retarget.edit import object_shift, transform_reference
@@ -95,7 +99,7 @@ def rollout(env, reference, object_centric: bool, horizon: int) -> tuple[bool, f
         dxy, yaw = object_shift(reference, pose)
         if np.abs(dxy).max() > 1e-6 or abs(yaw) > 1e-6:
             ref = transform_reference(reference, dxy, yaw)
-    res = replay_reference(env, ref, horizon)
+    res = replay_reference(env, ref, horizon, lead=lead)
     return res.success, res.max_lift, int(env.unwrapped.elapsed_steps.reshape(-1)[0])
 
 
@@ -182,7 +186,7 @@ class EditSearch:
         out = []
         for i in range(n):
             self.env.reset(seed=seed0 + i)
-            out.append(rollout(self.env, ref, self.cfg.object_centric, self.horizon))
+            out.append(rollout(self.env, ref, self.cfg.object_centric, self.horizon, self.cfg.replay_lead))
         return out
 
     def test(self, x: np.ndarray, episodes: int, sigma: float, seed: int) -> dict:
@@ -263,6 +267,15 @@ class EditSearch:
             if progress is not None:
                 progress(row, self.counted_steps - before)
         return self.state
+
+
+def replay_lead_of(sc: EditSearchConf, control_freq: int) -> int:
+    """The replay lead (steps) a search with settings `sc` uses."""
+    if sc.replay_lead is not None:
+        return int(sc.replay_lead)
+    from adadex.envs.replay import pd_lead_steps
+
+    return pd_lead_steps(control_freq)
 
 
 def search_env(task: str, horizon: int, control_freq: int, seed: int, env_kwargs: dict | None = None):
@@ -361,7 +374,7 @@ def run_edit_search(cfg, run_dir: Path, env_kwargs: dict | None = None, config_h
             "first_success_step": state.first_success_step,
             "steps_to_test_80": steps_to(rows, "test_success_rate", 0.8),
             "object_centric": sc.object_centric, "horizon": int(cfg.env.horizon),
-            "control_freq": int(cfg.env.control_freq),
+            "control_freq": int(cfg.env.control_freq), "replay_lead": replay_lead_of(sc, int(cfg.env.control_freq)),
         }
         return metrics, rows
     finally:
@@ -466,14 +479,16 @@ def retest(result_dir: Path, episodes: int | None = None, reference: str | None 
     horizon, freq = int(m.get("horizon", 80)), int(m.get("control_freq", 20))
     ref_path, ref_hash = retest_reference(m, reference)
     select = str(m.get("select", "last"))
+    # the replay the search used: results made before commit 9960693 have no replay_lead and replayed with none
+    lead = int(m.get("replay_lead", 0))
     edit = ReferenceEdit(**m["edit"])
     env = search_env(task, horizon, freq, seed, {"reference": ref_path} if ref_path else None)
     before = {k: m.get(k) for k in ("total_steps", "selected_generation", "steps_to_test_80", "first_success_step",
                                     "edit", "heldout_steps")}
     record: dict = {"commit": git_commit(), "reference_file": ref_path or "shipped", "reference_hash": ref_hash,
-                    "seed_base": final_test_seed(seed)}
+                    "seed_base": final_test_seed(seed), "replay_lead": lead}
     try:
-        sc = EditSearchConf(object_centric=bool(m["object_centric"]), ramp=edit.ramp, select=select)
+        sc = EditSearchConf(object_centric=bool(m["object_centric"]), ramp=edit.ramp, select=select, replay_lead=lead)
         search = EditSearch(env, env.unwrapped.reference, sc, Curriculum(CurriculumConfig(), 1), seed, horizon, sigma)
         x = np.array([getattr(edit, k) for k in PARAMS])
         if heldout:
@@ -513,6 +528,7 @@ def retest(result_dir: Path, episodes: int | None = None, reference: str | None 
     m["reference_hash"] = ref_hash
     m["reference_file"] = ref_path or "shipped"
     m["selected_on_test_case"] = select == "best_heldout" and sigma == 0.0
+    m["replay_lead"] = lead
     write_json_atomic(path, m)
     return m
 
