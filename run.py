@@ -168,8 +168,10 @@ def _reference_info(cfg: DictConfig) -> dict:
 
     src = reference_source(cfg) or OmegaConf.select(cfg, "env.kwargs.reference", default=None)
     ref = resolve_task(cfg.env.task, src)[1]
+    from adadex.rl.results import repo_relative
+
     info = {"reference_hash": ref.content_hash(), "reference_version": ref.provenance.get("retarget_version"),
-            "reference_file": str(src) if src else "shipped"}
+            "reference_file": repo_relative(src) if src else "shipped"}
     spec = OmegaConf.select(cfg, "env.kwargs.reference_edit", default=None)
     if spec:
         from adadex.retarget.edit import edit_reference, load_edit

@@ -409,8 +409,10 @@ def retest_reference(m: dict, reference: str | None) -> tuple[str | None, str]:
     v1_file = DATA_DIR / "references_v1" / f"{task}.npz"
     if reference is None:
         rf = m.get("reference_file")
-        if rf and rf != "shipped" and Path(rf).is_file():
-            reference = rf
+        from adadex.rl.results import REPO_ROOT
+
+        if rf and rf != "shipped" and (Path(rf).is_file() or (REPO_ROOT / rf).is_file()):
+            reference = rf if Path(rf).is_file() else str(REPO_ROOT / rf)
         elif m.get("reference_hash") and m["reference_hash"] != v1_reference_hash(task):
             reference = "shipped"
         else:
@@ -468,7 +470,7 @@ def retest(result_dir: Path, episodes: int | None = None, reference: str | None 
     from adadex.curriculum import Curriculum, CurriculumConfig
     from adadex.io import write_text_atomic
     from adadex.retarget.edit import ReferenceEdit
-    from adadex.rl.results import curve_csv, git_commit
+    from adadex.rl.results import curve_csv, git_commit, repo_relative
 
     result_dir = Path(result_dir)
     path = result_dir / "metrics.json"
@@ -485,7 +487,8 @@ def retest(result_dir: Path, episodes: int | None = None, reference: str | None 
     env = search_env(task, horizon, freq, seed, {"reference": ref_path} if ref_path else None)
     before = {k: m.get(k) for k in ("total_steps", "selected_generation", "steps_to_test_80", "first_success_step",
                                     "edit", "heldout_steps")}
-    record: dict = {"commit": git_commit(), "reference_file": ref_path or "shipped", "reference_hash": ref_hash,
+    ref_name = repo_relative(ref_path) if ref_path else "shipped"
+    record: dict = {"commit": git_commit(), "reference_file": ref_name, "reference_hash": ref_hash,
                     "seed_base": final_test_seed(seed), "replay_lead": lead}
     try:
         sc = EditSearchConf(object_centric=bool(m["object_centric"]), ramp=edit.ramp, select=select, replay_lead=lead)
@@ -526,7 +529,7 @@ def retest(result_dir: Path, episodes: int | None = None, reference: str | None 
     m["retest"] = record
     m.update(new)
     m["reference_hash"] = ref_hash
-    m["reference_file"] = ref_path or "shipped"
+    m["reference_file"] = ref_name
     m["selected_on_test_case"] = select == "best_heldout" and sigma == 0.0
     m["replay_lead"] = lead
     write_json_atomic(path, m)

@@ -62,6 +62,14 @@ def git_commit() -> str:
         return "unknown"
 
 
+def repo_relative(path: str | Path) -> str:
+    """`path` relative to the repository root when it lies inside it (so metrics name files portably)."""
+    try:
+        return Path(path).resolve().relative_to(REPO_ROOT.resolve()).as_posix()
+    except ValueError:
+        return str(path)
+
+
 def is_dirty(commit: str | None) -> bool:
     return str(commit or "").endswith("-dirty")
 
