@@ -183,11 +183,16 @@ def _commanded17(env: Any, fallback: Any) -> Any:
     return np.concatenate([t13[:7], expand_hand(t13[7:])])
 
 
-def reference_targets(qpos: np.ndarray, horizon: int = HORIZON) -> np.ndarray:
-    """Per-step absolute targets [horizon, 17] from a reference, on the env's own frame schedule."""
+def reference_targets(qpos, horizon: int = HORIZON) -> np.ndarray:
+    """Per-step absolute targets [horizon, 17] from a reference (a RobotReference, or its qpos [T, 17]),
+    on the env's own frame schedule: a real-time reference at its frame rate, an older one spread."""
     from adadex.envs import reference_schedule
 
-    class _Ref:  # reference_schedule only reads num_frames
+    if hasattr(qpos, "qpos"):  # a RobotReference: its own schedule (target of step t = frame at its end)
+        idx = np.asarray(reference_schedule(qpos, horizon, control_freq=int(CONTROL_FREQ)))
+        return np.asarray(qpos.qpos, dtype=np.float64)[idx]
+
+    class _Ref:  # a bare qpos array: the spread schedule of the version-1 references
         num_frames = int(np.asarray(qpos).shape[0])
 
     idx = np.asarray(reference_schedule(_Ref(), horizon + 1))[1:]  # target of step t = frame of step t + 1
@@ -204,10 +209,11 @@ def track(env: Any, obs: Any, targets: np.ndarray, render: bool = False) -> Roll
     return rollout(env, obs, step, horizon=len(targets), render=render)
 
 
-def load_reference_qpos(name: str) -> np.ndarray:
+def load_reference_qpos(name: str):
+    """The skill's RobotReference (reference_targets reads its qpos and schedule)."""
     from adadex.retarget import load_reference  # builds + caches if missing
 
-    return load_reference(name).qpos
+    return load_reference(name)
 
 
 class ReplayExecutor:
