@@ -86,3 +86,29 @@ def test_reference_version_labels(tmp_path):
     assert agg.reference_label(data["references"]["sugar_pose2"]) == "v1"
     assert agg.reference_label(None, "sugar_pose2") == "v1"  # no hash: made before References v2
     assert agg.reference_label("0123456789abcdef", "sugar_pose2").startswith("0123456789ab")
+
+
+def test_output_folders_do_not_make_the_tree_dirty(tmp_path):
+    """A re-test rewrites tracked files under results/; that must not label the next re-test -dirty."""
+    import shutil
+    import subprocess
+
+    repo = tmp_path / "repo"
+    (repo / "results").mkdir(parents=True)
+    (repo / "code.py").write_text("x = 1\n")
+    (repo / "results" / "metrics.json").write_text("{}\n")
+    git = ["git", "-c", "user.email=t@t", "-c", "user.name=t"]
+    subprocess.run([*git, "init", "-q"], cwd=repo, check=True)
+    subprocess.run([*git, "add", "."], cwd=repo, check=True)
+    subprocess.run([*git, "commit", "-q", "-m", "x"], cwd=repo, check=True)
+    old = results.REPO_ROOT
+    try:
+        results.REPO_ROOT = repo
+        assert not results.git_commit().endswith("-dirty")
+        (repo / "results" / "metrics.json").write_text('{"retest": 1}\n')
+        assert not results.git_commit().endswith("-dirty")
+        (repo / "code.py").write_text("x = 2\n")
+        assert results.git_commit().endswith("-dirty")
+    finally:
+        results.REPO_ROOT = old
+    shutil.rmtree(repo)

@@ -50,12 +50,19 @@ def result_dir(results_dir: str | Path, sweep: str, exp: str, env: str, seed: in
     return d
 
 
+# Tracked output folders: their uncommitted changes (results being written, re-tested or annotated,
+# regenerated tables) do not change the code that makes a result, so they do not make a tree dirty.
+OUTPUT_DIRS = ("results", "paper_tables/generated")
+
+
 def git_commit() -> str:
-    """Full sha of HEAD, plus `-dirty` when tracked files differ from it (untracked files do not count)."""
+    """Full sha of HEAD, plus `-dirty` when tracked files outside OUTPUT_DIRS differ from it (untracked
+    files do not count)."""
     root = REPO_ROOT
     try:
         sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".",
+                                *(f":(exclude){d}" for d in OUTPUT_DIRS)], cwd=root,
                                capture_output=True, text=True, timeout=10).stdout.strip()
         return (sha + ("-dirty" if dirty else "")) if sha else "unknown"
     except Exception:  # noqa: BLE001
