@@ -83,17 +83,36 @@ def _resolve(ref: RobotReference, base_targets: list[pin.SE3], hand13: np.ndarra
     base_pose = np.empty((T, 7))
     tips_rel = np.empty((T, 5, 7))
     ik_pos, ik_rot = np.empty(T), np.empty(T)
+    corr = _tip_corrections(ref)
     for t in range(T):
         base, tips = k.fk(qpos[t])
         base_pose[t] = se3_to_pose(base)
         ik_pos[t], ik_rot[t] = pose_error(base, base_targets[t])
         inv = pose_to_se3(object_pose[t]).inverse()
         for i, tip in enumerate(tips):
-            tips_rel[t, i] = se3_to_pose(inv * tip)
+            tips_rel[t, i] = se3_to_pose(inv * (tip if corr is None else tip * corr[t][i]))
     return replace(
         ref, name=name, qpos=qpos, fingertip_rel_obj=tips_rel, hand_base_pose=base_pose,
         object_pose=object_pose, ik_err_pos=ik_pos, ik_err_rot=ik_rot, provenance=provenance,
     )
+
+
+def _tip_corrections(ref: RobotReference) -> list[list[pin.SE3]] | None:
+    """Per frame and finger, the stored fingertip pose relative to FK of the stored joints (None when they
+    agree, as in version-1 references). Version-2 references keep the closure squeeze in the joints but
+    the fingertips of the unsqueezed closure (adadex.retarget.build); an edit keeps that relation."""
+    k = robot_kinematics()
+    out, worst = [], 0.0
+    for t in range(ref.num_frames):
+        _, tips = k.fk(ref.qpos[t])
+        obj = pose_to_se3(ref.object_pose[t])
+        row = []
+        for i, tip in enumerate(tips):
+            c = tip.inverse() * (obj * pose_to_se3(ref.fingertip_rel_obj[t, i]))
+            worst = max(worst, float(np.linalg.norm(c.translation)))
+            row.append(c)
+        out.append(row)
+    return out if worst > 1e-6 else None
 
 
 def edit_reference(ref: RobotReference, edit: ReferenceEdit) -> RobotReference:
