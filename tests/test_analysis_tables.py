@@ -331,3 +331,50 @@ def test_beyond_table_charges_pretrain_steps(tmp_path):
     md = beyond.table_md(runs.reset_index())
     assert "edit search (CEM), object-centric" in md and "85 %" in md
     assert beyond.curves_figure(agg.load_results(res), runs.reset_index(), tmp_path / "fig").is_file()
+
+
+def test_missing_report_lists_only_defined_cells(tmp_path):
+    """Issue 15.6: cells a sweep does not define, and budgets a defined cell never ran at, are not 'missing'."""
+    res = tmp_path / "results"
+    sd = tmp_path / "sweep"
+    sd.mkdir()
+    (sd / "scan.yaml").write_text("hydra:\n  sweeper:\n    params:\n      +exp: a,b\n      env: sugar_pose1\n      seed: range(2)\n")
+    for seed in (0, 1):
+        write_run(res, "scan", "a", "sugar_pose1", seed, 0.5, budget="short", curve=False)
+    write_run(res, "scan", "b", "sugar_pose1", 0, 0.5, budget="long", curve=False)
+    write_run(res, "scan", "extra", "sugar_pose1", 0, 0.5, budget="cpu", curve=False)  # not in the definition
+    write_run(res, "free_check", "x", "sugar_pose1", 1, 0.5, curve=False)  # a sweep without a definition
+    missing = agg.missing_report(agg.load_results(res), sweep_dirs=[sd])
+    assert missing == ["missing seeds 1 in scan/b/sugar_pose1 (budget long): 1/2 present"]
+
+
+def test_reference_versions_and_full_commits_in_captions(tmp_path):
+    res = tmp_path / "results"
+    v1 = json.loads((paper.REPO_ROOT / "adadex" / "data" / "reference_versions_v1.json").read_text())["references"]
+    d0 = write_run(res, "main_table", "ours", "sugar_pose2", 0, 0.5, curve=False)
+    d1 = write_run(res, "main_table", "ours", "sugar_pose2", 1, 0.7, curve=False)
+    m = json.loads((d1 / "metrics.json").read_text())
+    m.update(reference_hash="feedfacefeedface", git_commit="a" * 40 + "-dirty", eval_sigma=0.0)
+    (d1 / "metrics.json").write_text(json.dumps(m))
+    results = agg.load_results(res)
+    runs = results.runs.set_index("seed")
+    assert runs.loc[0, "reference"] == "v1" and runs.loc[0, "reference_hash"] == v1["sugar_pose2"]  # no hash: v1
+    assert runs.loc[1, "reference"] == "feedfacefeed" and bool(runs.loc[1, "dirty"]) and bool(runs.loc[1, "fixed_pose"])
+    cells = agg.aggregate(results)
+    assert len(cells) == 2 and set(cells["n"]) == {1}  # two reference versions never share a cell
+    md, tex, _ = tables.env_table(paper.ENV_TABLES[0], cells)
+    assert "a" * 40 + "-dirty" in md and "robot reference v1" in md and "robot reference feedfacefeed" in md
+    assert "[d,h,f]" in md and "[d] from a tree with uncommitted changes" in md
+    _check_latex(tex)
+    assert d0.is_dir()
+
+
+def test_beyond_table_has_a_caption_and_commits(tmp_path):
+    from adadex.analysis import beyond
+
+    res = tmp_path / "results"
+    write_run(res, "beyond", "ours_fixed", "mustard_pose1", 0, 0.0, steps=5000)
+    results = agg.load_results(res)
+    md = beyond.table_md(beyond.run_table(results), results)
+    assert md.startswith("**Beyond the paper: steps and final test per variant**")
+    assert "Provenance" in md and "abc1234def" in md and "| v1 |" in md
