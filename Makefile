@@ -28,7 +28,9 @@ test: setup lint
 # `make run` writes only git-ignored output (outputs/make_run/), so it never dirties the tree.
 run: setup
 	$(PY) run.py +exp=ours env=sugar_pose2 budget=demo results_dir=outputs/make_run/results $(ARGS)
+	$(PY) -m adadex.rl.baselines --policy zero +exp=ours env=sugar_pose2 budget=demo results_dir=outputs/make_run/results $(ARGS)
 	$(PY) -m adadex.analysis.tables --results outputs/make_run/results --out outputs/make_run/tables --quick
+	@$(PY) -m adadex.analysis.headline --results outputs/make_run/results --exp ours --env sugar_pose2
 
 tables: $(STAMP)
 	$(PY) -m adadex.analysis.tables --results results --out paper_tables/generated

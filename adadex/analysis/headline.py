@@ -1,0 +1,75 @@
+"""One line a person reads after `make run`: the run's test result beside the zero-action baseline (same
+env, same protocol) and the paper's number for that method and env.
+
+    python -m adadex.analysis.headline --results outputs/make_run/results --exp ours --env sugar_pose2
+
+Reads only result files (metrics.json of the run and of `baseline_zero`) and the paper's CSVs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from adadex.analysis.paper import ENV_TABLES, env_table
+
+
+def _metrics(results: Path, exp: str, env: str, sigma: float | None = None) -> dict | None:
+    """The newest finished run of exp/env under results (any sweep), tested at `sigma` when given."""
+    found = sorted(results.glob(f"*/{exp}/{env}/seed_*/metrics.json"), key=lambda p: p.stat().st_mtime)
+    for path in reversed(found):
+        m = json.loads(path.read_text())
+        if m.get("status") == "ok" and (sigma is None or float(m.get("eval_sigma", m.get("test_sigma", -1))) == sigma):
+            return m
+    return None
+
+
+def paper_number(exp: str, env: str) -> float | None:
+    """The paper's success rate (percent) for `exp` on `env`, from Table I or II; None if it gives none."""
+    for spec in ENV_TABLES:
+        value = env_table(spec).get((exp, env))
+        if value is not None:
+            return float(value)
+    return None
+
+
+def headline(results: Path, exp: str, env: str) -> str:
+    run = _metrics(results, exp, env)
+    if run is None:
+        raise FileNotFoundError(f"no finished {exp} run for {env} under {results}")
+    zero = _metrics(results, "baseline_zero", env, float(run.get("eval_sigma", run.get("test_sigma", 1.0))))
+    paper = paper_number(exp, env)
+
+    def fmt(m: dict | None) -> str:
+        if m is None:
+            return "n/a"
+        return (f"success {100 * m['test_success_rate']:.0f} %, demo progress {m['test_demo_progress']:.3f}, "
+                f"contact rate {m['test_contact_rate']:.3f}")
+
+    steps = run["total_steps"]
+    return (f"{exp} on {env} ({run['budget']}: {steps:,} steps, tested at sigma {run.get('eval_sigma', '?')} over "
+            f"{run['test_episodes']} episodes): {fmt(run)}\n"
+            f"  zero-action baseline, same protocol: {fmt(zero)}\n"
+            f"  paper ({exp}, {env}, 200M steps on a GPU): "
+            + (f"{paper:.2f} % success" if paper is not None else "no number for this cell"))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m adadex.analysis.headline", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--results", type=Path, required=True)
+    ap.add_argument("--exp", default="ours")
+    ap.add_argument("--env", default="sugar_pose2")
+    args = ap.parse_args(argv)
+    try:
+        print(headline(args.results, args.exp, args.env))
+    except (FileNotFoundError, KeyError, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

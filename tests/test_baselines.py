@@ -1,0 +1,78 @@
+"""Zero-action and uniform-random baselines (adadex.rl.baselines) and the `make run` headline."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SMALL = ["env.horizon=16", "eval.episodes=2", "logger=none", "sim=cpu", "sim.num_envs=1"]
+
+
+@pytest.mark.parametrize("policy", ["zero", "random"])
+def test_baseline_writes_the_result_contract(tmp_path, policy):
+    from adadex.rl.baselines import main
+
+    rc = main(["--policy", policy, "+exp=ours", "env=sugar_pose2", "curriculum=fixed", "eval.sigma=0", "seed=3",
+               f"results_dir={tmp_path}", "sweep_name=t", *SMALL])
+    assert rc == 0
+    out = tmp_path / "t" / f"baseline_{policy}" / "sugar_pose2" / "seed_3"
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["exp"] == f"baseline_{policy}" and m["status"] == "ok" and m["total_steps"] == 0
+    assert m["test_episodes"] == 2 and m["eval_sigma"] == 0.0 and m["baseline_of"] == "ours"
+    assert 0.0 <= m["test_demo_progress"] <= 1.0 and len(m["reference_hash"]) == 16
+    assert (out / "curve.csv").read_text().startswith("step,")
+
+
+def test_zero_action_holds_the_start_and_random_moves(tmp_path):
+    """The zero-action policy earns the start state's progress (the robot starts on frame 0); random
+    actions, seeded, give the same numbers twice."""
+    from adadex.rl.baselines import main
+
+    got = {}
+    for policy, folder in (("zero", "a"), ("random", "b"), ("random", "c")):
+        assert main(["--policy", policy, "+exp=ours", "env=sugar_pose2", "curriculum=fixed", "eval.sigma=0",
+                     f"results_dir={tmp_path / folder}", "sweep_name=t", *SMALL]) == 0
+        got[folder] = json.loads(next((tmp_path / folder).glob("t/*/sugar_pose2/seed_0/metrics.json")).read_text())
+    assert got["a"]["test_demo_progress"] > 0.0
+    for k in ("test_demo_progress", "test_contact_rate", "test_return"):
+        assert got["b"][k] == got["c"][k]
+
+
+def test_baseline_bad_input_is_one_line(capsys):
+    from adadex.rl.baselines import main
+
+    assert main(["--policy", "zero", "+exp=ours", "env=sugar_pose2", "algo.max_grad_norm=-1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "max_grad_norm" in err
+
+
+def _write(path: Path, **m) -> None:
+    path.mkdir(parents=True, exist_ok=True)
+    (path / "metrics.json").write_text(json.dumps({"status": "ok", "budget": "demo", "test_episodes": 4, **m}))
+
+
+def test_headline_prints_the_run_the_baseline_and_the_paper(tmp_path):
+    from adadex.analysis.headline import headline, main
+
+    _write(tmp_path / "single" / "ours" / "sugar_pose2" / "seed_0", total_steps=1000, eval_sigma=1.0,
+           test_success_rate=0.25, test_demo_progress=0.3, test_contact_rate=0.1)
+    _write(tmp_path / "single" / "baseline_zero" / "sugar_pose2" / "seed_0", total_steps=0, eval_sigma=1.0,
+           test_success_rate=0.0, test_demo_progress=0.05, test_contact_rate=0.0)
+    text = headline(tmp_path, "ours", "sugar_pose2")
+    lines = text.splitlines()
+    assert len(lines) == 3 and "success 25 %" in lines[0] and "demo progress 0.050" in lines[1]
+    assert "98.61 %" in lines[2]  # the paper's Table I number for ours on sugar_pose2
+    assert main(["--results", str(tmp_path / "nothing"), "--exp", "ours", "--env", "sugar_pose2"]) == 2
+
+
+def test_make_run_prints_the_headline_beside_the_zero_baseline():
+    dry = subprocess.run(["make", "-n", "run", f"PY={sys.executable}"], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    lines = dry.stdout.splitlines()
+    at = {k: next(i for i, ln in enumerate(lines) if k in ln)
+          for k in (" run.py ", "adadex.rl.baselines --policy zero", "adadex.analysis.headline")}
+    assert at[" run.py "] < at["adadex.rl.baselines --policy zero"] < at["adadex.analysis.headline"]
