@@ -59,7 +59,7 @@ def _info(t, palm, tips, contacts, obj_init, obj, lift):
 
 
 def test_pregrasp_stage_terms():
-    r = build_reward(RewardConfig(kind="mapping"), REF, 1, "cpu", H)
+    r = build_reward(RewardConfig(kind="mapping", map_contact_groups="fingers"), REF, 1, "cpu", H)
     k = 1  # t = 2
     palm = ref_palm_rel(k).clone()
     palm[0] += 0.01
@@ -78,7 +78,7 @@ def test_pregrasp_stage_terms():
 
 
 def test_manipulation_stage_terms():
-    r = build_reward(RewardConfig(kind="mapping"), REF, 1, "cpu", H)
+    r = build_reward(RewardConfig(kind="mapping", map_contact_groups="fingers"), REF, 1, "cpu", H)
     k = 4  # t = 8; reference object moved +0.10 m in z since frame 0
     palm, tips = ref_palm_rel(k), torch.tensor(REF.fingertip_rel_obj[k])
     init = torch.cat([torch.tensor([0.3, 0.1, 0.05], dtype=torch.float64), quat_from_axis_angle(Z, torch.tensor(1.0, dtype=torch.float64))])
@@ -103,3 +103,16 @@ def test_manipulation_stage_terms():
     _, terms = r2.compute(_info(8, palm, tips, [1, 1, 1, 0, 0], init, obj, 0.09))
     assert terms["map_contact"].item() == pytest.approx(1.0)  # thumb group + other-fingers group
     assert terms["map_obj"].item() == pytest.approx(r_obj, rel=1e-4)
+
+
+def test_default_contact_term_is_the_papers_gate():
+    """The paper's ViViDex contact term "follows Sec. III-B": contact_reward when the thumb and >= 2 other
+    fingers touch, nothing for fewer (ViViDex's own per-finger term is map_contact_groups="fingers")."""
+    cfg = RewardConfig(kind="mapping")
+    assert cfg.map_contact_groups == "gate"
+    r = build_reward(cfg, REF, 1, "cpu", H)
+    palm, tips = ref_palm_rel(1), torch.tensor(REF.fingertip_rel_obj[1])
+    init = torch.tensor([0.0, 0.0, 0.1, 1, 0, 0, 0], dtype=torch.float64)
+    for touching, want in (([1, 1, 1, 0, 0], cfg.contact_reward), ([1, 1, 0, 0, 0], 0.0), ([0, 1, 1, 1, 1], 0.0)):
+        _, terms = r.compute(_info(2, palm, tips, touching, init, init, 0.0))
+        assert terms["map_contact"].item() == pytest.approx(want), touching

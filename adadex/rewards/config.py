@@ -44,7 +44,10 @@ class RewardConfig:
     map_hand_decay: float = 10.0  # [vividex]
     map_hand_rot_weight: float = 0.1  # [ours] e_hand += w * (palm + mean tip rotation angle) / pi
     map_contact_per_group: float = 0.5  # [vividex] per finger group in contact
-    map_contact_groups: str = "fingers"  # [ours] "fingers": each finger a group (max 2.5); "thumb_other": {thumb}, {any other}
+    # [paper] "gate": contact_reward when thumb + >= contact_min_other fingers touch (the paper says its ViViDex
+    # contact term "follows Sec. III-B"); [vividex] "fingers": map_contact_per_group per finger in contact
+    # (max 2.5; every ViViDex result before this default changed used it); [ours] "thumb_other": {thumb}, {any other}
+    map_contact_groups: str = "gate"
     map_obj_scale: float = 10.0  # [vividex] r_obj = scale * exp(-decay * (e_pos + rot_w * e_rot / pi))
     map_obj_decay: float = 50.0  # [vividex]
     map_obj_rot_weight: float = 0.1  # [vividex]
@@ -57,8 +60,8 @@ class RewardConfig:
             raise ValueError(f"RewardConfig.kind must be one of {KINDS}, got {self.kind!r}")
         if self.traj_frames not in TRAJ_FRAMES:
             raise ValueError(f"RewardConfig.traj_frames must be one of {TRAJ_FRAMES}, got {self.traj_frames!r}")
-        if self.map_contact_groups not in ("thumb_other", "fingers"):
-            raise ValueError(f"RewardConfig.map_contact_groups must be 'thumb_other' or 'fingers', got {self.map_contact_groups!r}")
+        if self.map_contact_groups not in ("gate", "thumb_other", "fingers"):
+            raise ValueError(f"RewardConfig.map_contact_groups must be 'gate', 'thumb_other' or 'fingers', got {self.map_contact_groups!r}")
         if self.eps <= 0:
             raise ValueError(f"RewardConfig.eps must be > 0, got {self.eps}")
         if self.target_height <= 0:

@@ -4,7 +4,8 @@ Reference frame by episode progress: k = floor(t / H * (T - 1) + 0.5), t = elaps
 Per-pose error e(x, y) = |x.pos - y.pos| + w_rot * angle(x.rot, y.rot) / pi.
   e_hand  = e(palm, ref palm) + mean_i e(tip_i, ref tip_i)          (all in the object frame)
   r_hand  = hand_scale * exp(-hand_decay * e_hand)
-  r_cont  = per_group * (#finger groups in contact)
+  r_cont  = contact_reward * [thumb + >= 2 fingers touch] (map_contact_groups="gate", the paper's Sec. III-B
+            term, default), or per_group * (#finger groups in contact) (ViViDex's public code: "fingers")
   pre-grasp stage (k <= pregrasp_index): r = r_hand + r_cont
   manipulation stage: r = r_hand + r_cont + r_obj + r_lift with
   r_obj   = obj_scale * exp(-obj_decay * (e_obj_pos + obj_rot_w * e_obj_rot / pi)),
@@ -72,11 +73,15 @@ class TrajectoryMapping:
         r_hand = c.map_hand_scale * torch.exp(-c.map_hand_decay * e_hand)
 
         contacts = info["contacts"].bool()
-        if c.map_contact_groups == "fingers":
-            groups = contacts.sum(dim=1).to(dt)
-        else:  # "thumb_other"
-            groups = contacts[:, 0].to(dt) + contacts[:, 1:].any(dim=1).to(dt)
-        r_contact = c.map_contact_per_group * groups
+        if c.map_contact_groups == "gate":  # the paper: "the contact reward follows Sec. III-B"
+            gated = contacts[:, 0] & (contacts[:, 1:].sum(dim=1) >= c.contact_min_other)
+            r_contact = c.contact_reward * gated.to(dt)
+        else:
+            if c.map_contact_groups == "fingers":
+                groups = contacts.sum(dim=1).to(dt)
+            else:  # "thumb_other"
+                groups = contacts[:, 0].to(dt) + contacts[:, 1:].any(dim=1).to(dt)
+            r_contact = c.map_contact_per_group * groups
 
         motion = pose_relative(info["obj_init_pose"].to(dt), info["obj_pose"].to(dt))
         e_obj_pos, e_obj_rot = pose_error(motion, self.ref_obj_motion[k])
