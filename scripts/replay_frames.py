@@ -28,38 +28,28 @@ def main() -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import torch
 
     from adadex.envs import make_env
-    from adadex.envs.replay import pd_lead_steps
-    from adadex.envs.tasks import reference_schedule, render_camera_image
+    from adadex.envs.replay import replay_trace
+    from adadex.envs.tasks import render_camera_image
     from adadex.retarget import load_reference
-    from adadex.robot import ACTUATED_JOINTS, REFERENCE_JOINTS
 
     ref = load_reference(args.task)
     env = make_env(args.task, reference=ref, render_mode="rgb_array")
-    u = env.unwrapped
     env.reset(seed=args.seed)
-    idx = [REFERENCE_JOINTS.index(j) for j in ACTUATED_JOINTS]
-    horizon = u.horizon
-    sched = reference_schedule(ref, horizon, control_freq=u.control_freq)
-    lead = pd_lead_steps(u.control_freq)
-    lo, hi = env.action_space.low, env.action_space.high
     tiles, labels = [], []
     if 0 in args.steps:
         tiles.append(render_camera_image(env))
         labels.append("start")
-    for t in range(horizon):
-        target = torch.tensor(ref.qpos[sched[min(t + lead, horizon - 1)], idx], dtype=torch.float32)
-        a = np.clip((target - u.agent.actuated_targets()[0].cpu()).numpy(), lo, hi)
-        _, _, term, trunc, info = env.step(a)
-        if t + 1 in args.steps or bool(term[0]):
+
+    def grab(t: int, info, done: bool) -> None:
+        if t + 1 in args.steps or (done and bool(info["success"][0])):
             touching = [d for d, c in zip(DIGITS, info["contacts"][0].tolist()) if c]
             tiles.append(render_camera_image(env))
             labels.append(f"step {t + 1}: lift {100 * float(info['obj_lift'][0]):.1f} cm\n"
                           f"touching: {', '.join(touching) or 'none'}" + (" (success)" if bool(info["success"][0]) else ""))
-        if bool(term[0]) or bool(trunc[0]):
-            break
+
+    replay_trace(env, ref, env.unwrapped.horizon, on_step=grab)
     env.close()
     fig, axes = plt.subplots(1, len(tiles), figsize=(3.2 * len(tiles), 3.6))
     for ax, img, lab in zip(np.atleast_1d(axes), tiles, labels):

@@ -54,10 +54,11 @@ def pd_lead_steps(control_freq: int) -> int:
     return int(round(ARM_DAMPING / ARM_STIFFNESS * control_freq))
 
 
-def replay_trace(env, reference, horizon: int, lead: int | None = None) -> ReplayTrace:
+def replay_trace(env, reference, horizon: int, lead: int | None = None, on_step=None) -> ReplayTrace:
     """Step `env` (already reset, one sub-env) toward the reference's actuated joints: at step t the target
     is the frame scheduled `lead` steps later (default pd_lead_steps), the delta clipped to the action
-    bounds. Stops at the first termination (the env ends an episode at success)."""
+    bounds. Stops at the first termination (the env ends an episode at success). `on_step(t, info, done)`
+    is called after each step (e.g. to render a frame)."""
     u = env.unwrapped
     if lead is None:
         lead = pd_lead_steps(u.control_freq)
@@ -75,7 +76,10 @@ def replay_trace(env, reference, horizon: int, lead: int | None = None) -> Repla
         rows["lift"].append(float(info["obj_lift"][0]))
         rows["success"].append(bool(info["success"][0]))
         rows["delta"].append(raw)
-        if bool(term[0]) or bool(trunc[0]):
+        done = bool(term[0]) or bool(trunc[0])
+        if on_step is not None:
+            on_step(t, info, done)
+        if done:
             break
     return ReplayTrace(
         frames=np.asarray(rows["frames"], dtype=int), tips=np.asarray(rows["tips"], dtype=np.float64),
