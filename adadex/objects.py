@@ -27,6 +27,11 @@ OBJECTS: dict[str, ObjectSpec] = {
 DEXYCB_ID_TO_NAME = {spec.dexycb_id: name for name, spec in OBJECTS.items()}
 
 
+def object_spec_for(object_id: str) -> ObjectSpec | None:
+    """The spec of a demo's / reference's object_id (project name or ManiSkill YCB folder); None if unknown."""
+    return OBJECTS.get(object_id) or next((o for o in OBJECTS.values() if o.ycb_folder == object_id), None)
+
+
 def get_object_spec(name: str) -> ObjectSpec:
     try:
         return OBJECTS[name]

@@ -16,8 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hydra import compose, initialize_config_dir
-from hydra.core.global_hydra import GlobalHydra
+from hydra import compose
 
 from adadex.config import (
     ConfigError,
@@ -26,22 +25,12 @@ from adadex.config import (
     check_paths,
     num_envs,
     preflight,
-    register_configs,
     result_variant,
     validate,
 )
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF = ROOT / "conf"
-
-
-@pytest.fixture(scope="module")
-def hydra_ctx():
-    register_configs()
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        yield
-    GlobalHydra.instance().clear()
 
 
 def _preflight(overrides: list[str], tmp_path: Path | None = None, paths: bool = False) -> None:

@@ -12,8 +12,9 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from adadex.demos.human_demo import HumanDemo
-from adadex.objects import OBJECTS, world_sdf
+from adadex.demos.human_demo import DemoError, HumanDemo
+from adadex.demos.synthetic import quat_to_matrix
+from adadex.objects import OBJECTS, object_spec_for, world_sdf
 
 DIGITS = ("thumb", "index", "middle", "ring", "little")
 # keypoints of each digit's two distal bones (MANO order): the part that touches in a grasp
@@ -41,12 +42,6 @@ class GraspCheck:
         return {**asdict(self), "valid": self.valid}
 
 
-def _obj_frames(demo: HumanDemo):
-    from adadex.demos.synthetic import quat_to_matrix
-
-    return quat_to_matrix(demo.object_pose[:, 3:]), demo.object_pose[:, :3]
-
-
 def grasp_frame(demo: HumanDemo) -> int:
     """Provenance "grasp_frame" (synthetic demos) or the last frame before the object starts to rise."""
     if "grasp_frame" in demo.provenance:
@@ -57,8 +52,10 @@ def grasp_frame(demo: HumanDemo) -> int:
 
 def check_grasp(demo: HumanDemo) -> GraspCheck:
     """Measure the demo's grasp (see the module docstring); `problems` lists each failed condition."""
-    obj = OBJECTS.get(demo.object_id) or next(o for o in OBJECTS.values() if o.ycb_folder == demo.object_id)
-    R, p = _obj_frames(demo)
+    obj = object_spec_for(demo.object_id)
+    if obj is None:
+        raise DemoError(f"demo {demo.name!r}: unknown object {demo.object_id!r}; known: {', '.join(OBJECTS)}")
+    R, p = quat_to_matrix(demo.object_pose[:, 3:]), demo.object_pose[:, :3]
     g = grasp_frame(demo)
     touching = []
     for d in DIGITS:
@@ -68,8 +65,6 @@ def check_grasp(demo: HumanDemo) -> GraspCheck:
             touching.append(d)
     pen = max(float(-np.min(world_sdf(obj, R[t], p[t], demo.keypoints[t]))) for t in range(demo.num_frames))
     lift0 = g + 1
-    from adadex.demos.synthetic import quat_to_matrix
-
     wr = quat_to_matrix(demo.wrist_quat[lift0:])
     rel = np.einsum("tji,tj->ti", wr, p[lift0:] - demo.wrist[lift0:])
     follow = float(np.sqrt(np.mean(np.sum((rel - rel.mean(axis=0)) ** 2, axis=1)))) if len(rel) else 0.0

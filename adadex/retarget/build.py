@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from adadex.demos.human_demo import DemoError, HumanDemo
-from adadex.objects import OBJECTS
+from adadex.objects import object_spec_for
 from adadex.optional import optional_import
 from adadex.retarget.arm import ArmSettings, pose_error, solve_arm
 from adadex.retarget.clearance import clear_palm, palm_clearance
@@ -164,14 +164,20 @@ def rate_limit(q13: np.ndarray, fps: float, s: RetargetSettings) -> np.ndarray:
     return out
 
 
+def _time_grid(T: int, fps_in: float, fps_out: float) -> tuple[np.ndarray, np.ndarray]:
+    """Sample times of T frames at fps_in and of the same duration at fps_out (last time clamped)."""
+    t_in = np.arange(T) / fps_in
+    n_out = int(round((T - 1) * fps_out / fps_in)) + 1
+    return t_in, np.minimum(np.arange(n_out) / fps_out, t_in[-1])
+
+
 def _resample(x: np.ndarray, fps_in: float, fps_out: float) -> np.ndarray:
     """[T, ...] sampled at fps_in -> [T', ...] at fps_out over the same duration (cubic spline, natural ends)."""
     from scipy.interpolate import CubicSpline
 
     T = x.shape[0]
-    t_in = np.arange(T) / fps_in
-    n_out = int(round((T - 1) * fps_out / fps_in)) + 1
-    t_out = np.minimum(np.arange(n_out) / fps_out, t_in[-1])
+    t_in, t_out = _time_grid(T, fps_in, fps_out)
+    n_out = len(t_out)
     return CubicSpline(t_in, x.reshape(T, -1), axis=0, bc_type="natural")(t_out).reshape((n_out,) + x.shape[1:])
 
 
@@ -179,10 +185,7 @@ def _resample_pose(pose: np.ndarray, fps_in: float, fps_out: float) -> np.ndarra
     """[T, 7] (pos + quat wxyz) -> [T', 7]: linear positions, slerped rotations."""
     from scipy.spatial.transform import Rotation, Slerp
 
-    T = pose.shape[0]
-    t_in = np.arange(T) / fps_in
-    n_out = int(round((T - 1) * fps_out / fps_in)) + 1
-    t_out = np.minimum(np.arange(n_out) / fps_out, t_in[-1])
+    t_in, t_out = _time_grid(pose.shape[0], fps_in, fps_out)
     pos = np.stack([np.interp(t_out, t_in, pose[:, i]) for i in range(3)], axis=1)
     rot = Slerp(t_in, Rotation.from_quat(pose[:, [4, 5, 6, 3]]))(t_out).as_quat()  # xyzw
     q = rot[:, [3, 0, 1, 2]]
@@ -211,7 +214,7 @@ def build_reference(
         raise DemoError(f"demo {demo.name!r}: the robot hand would need a wrist offset of "
                         f"{1e3 * np.linalg.norm(off_p):.0f} mm (> {1e3 * s.wrist_offset.max_offset:.0f} mm) to reach the contacts")
     hs = replace(s.hand, base_offset=tuple(float(v) for v in off_p), base_rot_offset=tuple(float(v) for v in off_r))
-    spec = OBJECTS.get(demo.object_id) or next((o for o in OBJECTS.values() if o.ycb_folder == demo.object_id), None)
+    spec = object_spec_for(demo.object_id)
     obj_R_demo = matrix_from_quat_wxyz(demo.object_pose[:, 3:])
     k_pre_demo, k_how = pregrasp_index(demo, s)
     palm_shift_mm = [0.0, 0.0, 0.0]

@@ -13,7 +13,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from adadex.objects import ObjectSpec, world_sdf
+from adadex.objects import ObjectSpec, surface_normal, world_sdf
 from adadex.optional import optional_import
 from adadex.robot import HAND_BASE_LINK, urdf_path
 
@@ -54,13 +54,6 @@ def palm_clearance(base_pos: np.ndarray, base_rot: np.ndarray, spec: ObjectSpec,
     return float(sd[i]), p[i]
 
 
-def _sdf_normal(spec: ObjectSpec, obj_rot, obj_pos, p: np.ndarray, h: float = 1e-4) -> np.ndarray:
-    g = np.array([(world_sdf(spec, obj_rot, obj_pos, p + h * e) - world_sdf(spec, obj_rot, obj_pos, p - h * e)) / (2 * h)
-                  for e in np.eye(3)])
-    n = float(np.linalg.norm(g))
-    return g / n if n > 1e-9 else np.zeros(3)
-
-
 def clear_palm(base_pos: np.ndarray, base_rot: np.ndarray, spec: ObjectSpec, obj_rot: np.ndarray,
                obj_pos: np.ndarray, margin: float, iters: int = 30) -> np.ndarray:
     """World translation [3] to add to every hand base pose of [F] frames so that the palm clears the
@@ -74,5 +67,5 @@ def clear_palm(base_pos: np.ndarray, base_rot: np.ndarray, spec: ObjectSpec, obj
                 worst, where, f_worst = sd, p, f
         if worst >= margin - 1e-4:
             break
-        shift = shift + (margin - worst + 5e-4) * _sdf_normal(spec, obj_rot[f_worst], obj_pos[f_worst], where)
+        shift = shift + (margin - worst + 5e-4) * surface_normal(spec, obj_rot[f_worst], obj_pos[f_worst], where)
     return shift
