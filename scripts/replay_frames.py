@@ -10,6 +10,7 @@ step, the object lift and the digits touching written under it.
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +25,11 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=1000)
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
+    from adadex.envs import TASKS
+
+    if args.task not in TASKS:
+        print(f"error: unknown task {args.task!r}; known: {', '.join(TASKS)}", file=sys.stderr)
+        raise SystemExit(2)
     import matplotlib
 
     matplotlib.use("Agg")

@@ -19,6 +19,7 @@ from adadex.objects import OBJECTS, object_spec_for, world_sdf
 DIGITS = ("thumb", "index", "middle", "ring", "little")
 # keypoints of each digit's two distal bones (MANO order): the part that touches in a grasp
 DISTAL_CHAINS = {"thumb": (2, 3, 4), "index": (6, 7, 8), "middle": (10, 11, 12), "ring": (14, 15, 16), "little": (18, 19, 20)}
+# Thresholds below are project choices (the paper validates no demonstration).
 TOUCH_TOL = 0.001  # m: a digit touches when its distal chain comes within this of the surface
 MAX_PENETRATION = 0.015  # m: deeper than this is not a plausible MANO fit (the generator caps 12 mm before jitter)
 MAX_FOLLOW_ERR = 0.003  # m: RMS wander of the object position in the wrist frame during the lift (capture jitter)
