@@ -39,6 +39,7 @@ RETARGET_VERSION = 3
 DATA_DIR = Path(__file__).resolve().parents[1] / "data"
 DEMO_DIR = DATA_DIR / "demos"
 REFERENCE_DIR = DATA_DIR / "references"
+REFINED_DIR = DATA_DIR / "references_refined"  # adadex.retarget.refine ("version 3")
 
 
 @dataclass(frozen=True)
@@ -398,17 +399,35 @@ def build_cached(
     return ref, False
 
 
-def load_reference(name_or_path: str | Path, settings: RetargetSettings | None = None) -> RobotReference:
-    """A shipped demo's name -> its reference (rebuilt if missing or the demo/settings changed);
-    a path to a reference .npz -> that file."""
-    p = Path(name_or_path)
-    if p.suffix == ".npz" or p.exists():
-        return RobotReference.load(p)
-    name = str(name_or_path)
+def load_kinematic_reference(name: str, settings: RetargetSettings | None = None) -> RobotReference:
+    """A shipped demo's kinematic (retargeted, "version 2") reference, rebuilt if missing or stale."""
     dp = demo_path(name)
     if not dp.exists():
         raise ReferenceError(f"no demo named {name!r} (looked for {dp}); known: {demo_names()}")
     ref, _ = build_cached(dp, settings)
+    return ref
+
+
+def load_reference(name_or_path: str | Path, settings: RetargetSettings | None = None) -> RobotReference:
+    """A shipped demo's name -> its shipped reference: the one refined in simulation
+    (adadex/data/references_refined/, adadex.retarget.refine) where there is one, else the kinematic one
+    (rebuilt if missing or the demo changed). Explicit `settings` always give the kinematic reference of
+    those settings. A path to a reference .npz -> that file. A refined file whose kinematic base has
+    changed since it was refined is refused (one line naming the command that refreshes it)."""
+    p = Path(name_or_path)
+    if p.suffix == ".npz" or p.exists():
+        return RobotReference.load(p)
+    name = str(name_or_path)
+    base = load_kinematic_reference(name, settings)
+    refined = REFINED_DIR / f"{name}.npz"
+    if settings is not None or not refined.exists():
+        return base
+    ref = RobotReference.load(refined)
+    want = ref.provenance.get("refined", {}).get("base_reference_hash")
+    if want != base.content_hash():
+        raise ReferenceError(
+            f"refined reference {refined} was made from kinematic reference {want}, but {name!r} now retargets to "
+            f"{base.content_hash()}: refresh it with `python -m adadex.retarget.refine {name}` (or delete the file)")
     return ref
 
 

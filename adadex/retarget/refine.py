@@ -1,0 +1,298 @@
+"""References refined in simulation ("version 3"): the kinematic reference, made a grasp the simulator holds.
+
+Kinematic retargeting (adadex.retarget.build, "version 2") matches the human fingertips, but a rigid robot
+hand tracked by PD drives does not end where its kinematics say: the fingers stop at the surface, the object
+shifts as they close, the arm lags. Two steps turn it into a reference the robot can follow and grasp with:
+
+1. **A grasp edit found in simulation.** CEM over `ReferenceEdit` (hand base toward / beside / above the
+   object, a flexor squeeze, extra lift), each candidate replayed open loop at the fixed initial pose
+   (sigma = 0). Score: success, else a share for lift, plus a share for steps with the contact gate on.
+   The edited joints are rate limited to the retargeting's joint speed limits, so the timing contract holds.
+2. **Targets the robot reaches.** The best candidate is replayed once more and recorded. The refined
+   reference keeps the edited joint *commands* (`qpos`, what a replay sends), but its fingertips, hand base
+   and object poses are the *recorded* ones, resampled onto the reference's frame times. The reward's
+   targets are then states the simulated robot has actually been in while the object moved in its hand.
+
+The refined file records the hash of the kinematic reference it came from; `load_reference` refuses a stale
+one. Every simulated step of the search is counted in the provenance.
+
+    python -m adadex.retarget.refine [task ...] [--generations 12] [--seed 0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from adadex.retarget.build import REFINED_DIR, RetargetSettings, frame_gap, rate_limit
+from adadex.retarget.edit import ReferenceEdit, edit_reference
+from adadex.retarget.reference import RobotReference
+from adadex.robot import expand_hand
+
+REFINE_VERSION = 1
+PARAMS = ("approach", "lateral", "height", "squeeze", "extra_lift")
+
+
+@dataclass(frozen=True)
+class RefineSettings:
+    """CEM over one grasp edit at the fixed pose (project choices; docs/retargeting.md, version 3)."""
+
+    generations: int = 12
+    population: int = 24
+    elites: int = 6
+    smoothing: float = 0.6  # new mean / std = smoothing * elite statistic + (1 - smoothing) * old
+    uniform_generations: int = 1  # the first generation samples the whole box
+    min_std_fraction: float = 0.08
+    lower: tuple[float, ...] = (-0.02, -0.04, -0.06, 0.0, 0.0)  # m, m, m, rad, m (PARAMS order)
+    upper: tuple[float, ...] = (0.06, 0.04, 0.04, 1.0, 0.08)
+    init_mean: tuple[float, ...] = (0.0, 0.0, 0.0, 0.4, 0.02)
+    ramp_s: float = 0.5  # the edit fades in over this long before the pre-grasp (and the squeeze after it)
+    gate_credit: float = 0.25  # score share for the contact gate: gate_credit * min(gate steps, gate_steps_full) / gate_steps_full
+    gate_steps_full: int = 10
+    lift_credit: float = 0.5  # a failed candidate scores lift_credit * lift / success height
+    # a successful candidate is replayed robust_episodes more times with the object's initial pose perturbed
+    # (pose noise robust_sigma: 1 cm, 6 deg at 0.2) and scores robust_credit * its success rate there, so the
+    # search prefers a grasp with a margin over a knife-edge one
+    robust_episodes: int = 2
+    robust_sigma: float = 0.2
+    robust_credit: float = 0.5
+    horizon: int = 80
+    control_freq: int = 20
+    lead: int | None = None  # replay lead (None: pd_lead_steps)
+    seed: int = 0
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class Candidate:
+    x: np.ndarray
+    score: float
+    success: bool
+    max_lift: float
+    gate_steps: int
+    steps: int
+
+
+@dataclass
+class Recording:
+    """States of one replay: index 0 = after reset, i = after control step i (qpos in REFERENCE order)."""
+
+    qpos: np.ndarray  # [S+1, 17]
+    tips: np.ndarray  # [S+1, 5, 7] object frame
+    hand: np.ndarray  # [S+1, 7] world
+    obj: np.ndarray  # [S+1, 7] world
+    success: bool
+    max_lift: float
+    gate_steps: int
+    steps: int = 0
+    extra: dict = field(default_factory=dict)
+
+
+def edited(ref: RobotReference, x: np.ndarray, s: RefineSettings, limits: RetargetSettings | None = None) -> RobotReference:
+    """`ref` with the edit x (PARAMS order) applied, ramped over ramp_s, the joints rate limited."""
+    edit = ReferenceEdit(**{k: float(v) for k, v in zip(PARAMS, x)}, ramp=max(int(round(s.ramp_s * ref.fps)), 1))
+    out = edit_reference(ref, edit)
+    if out is ref:
+        return ref
+    lim = limits or RetargetSettings()
+    q13 = np.concatenate([out.qpos[:, :7], out.qpos[:, 7:][:, [0, 1, 2, 4, 6, 8]]], axis=1)
+    q13 = rate_limit(q13, ref.fps, lim)
+    qpos = np.concatenate([q13[:, :7], expand_hand(q13[:, 7:])], axis=1)
+    return replace(out, qpos=qpos, provenance=dict(out.provenance))
+
+
+def record(env, ref: RobotReference, s: RefineSettings, sigma: float = 0.0, seed: int | None = None) -> Recording:
+    """Reset `env` (pose noise sigma) and replay `ref` open loop, recording the state after reset and every step."""
+    from adadex.envs.replay import replay_trace
+
+    u = env.unwrapped
+    u.set_pose_noise(float(sigma))
+    env.reset(seed=s.seed if seed is None else seed)
+    rows: dict[str, list] = {"qpos": [], "tips": [], "hand": [], "obj": []}
+
+    def grab(*_):
+        tips_w, hand, obj = u._world_poses()
+        rows["qpos"].append(u._fetch_state()["qpos"][0].cpu().numpy().astype(np.float64))
+        rows["hand"].append(hand[0].cpu().numpy().astype(np.float64))
+        rows["obj"].append(obj[0].cpu().numpy().astype(np.float64))
+        rows["tips"].append(u._relative()["rel_obj"][0, :5].cpu().numpy().astype(np.float64))
+
+    grab()
+    tr = replay_trace(env, ref, s.horizon, lead=s.lead, on_step=grab)
+    arr = {k: np.asarray(v) for k, v in rows.items()}
+    return Recording(qpos=arr["qpos"], tips=arr["tips"], hand=arr["hand"], obj=arr["obj"],
+                     success=bool(tr.success.any()), max_lift=tr.max_lift, gate_steps=int(tr.contact_gate().sum()),
+                     steps=len(tr.frames), extra={"lead": tr.lead})
+
+
+def score_of(rec: Recording, s: RefineSettings, success_lift: float) -> float:
+    gate = s.gate_credit * min(rec.gate_steps, s.gate_steps_full) / s.gate_steps_full
+    lift = 1.0 if rec.success else s.lift_credit * min(max(rec.max_lift, 0.0) / success_lift, 1.0)
+    return float(lift + gate)
+
+
+def search(env, ref: RobotReference, s: RefineSettings, progress=None) -> tuple[Candidate, list[dict], int]:
+    """CEM over the edit box; returns (best candidate seen, per-generation rows, simulated steps)."""
+    rng = np.random.default_rng(s.seed)
+    lo, hi = np.asarray(s.lower, dtype=float), np.asarray(s.upper, dtype=float)
+    width = hi - lo
+    mean = np.clip(np.asarray(s.init_mean, dtype=float), lo, hi)
+    std = 0.35 * width
+    success_lift = float(env.unwrapped.success_lift)
+    best: Candidate | None = None
+    rows, steps = [], 0
+    for g in range(s.generations):
+        if g < s.uniform_generations:
+            xs = lo + width * rng.random((s.population, len(PARAMS)))
+        else:
+            xs = np.clip(mean + std * rng.standard_normal((s.population, len(PARAMS))), lo, hi)
+        xs[0] = mean if g else np.clip(np.asarray(s.init_mean, dtype=float), lo, hi)
+        cands = []
+        for x in xs:
+            cand = edited(ref, x, s)
+            rec = record(env, cand, s)
+            steps += rec.steps
+            score = score_of(rec, s, success_lift)
+            if rec.success and s.robust_episodes > 0:
+                wins = 0
+                for e in range(s.robust_episodes):
+                    r = record(env, cand, s, sigma=s.robust_sigma, seed=10_000 * (s.seed + 1) + e)
+                    steps += r.steps
+                    wins += r.success
+                score += s.robust_credit * wins / s.robust_episodes
+            c = Candidate(x.copy(), score, rec.success, rec.max_lift, rec.gate_steps, rec.steps)
+            cands.append(c)
+            if best is None or c.score > best.score:
+                best = c
+        order = np.argsort([-c.score for c in cands], kind="stable")
+        elite = np.stack([cands[i].x for i in order[: s.elites]])
+        a = s.smoothing if g >= s.uniform_generations else 1.0
+        mean = a * elite.mean(0) + (1 - a) * mean
+        std = np.maximum(a * elite.std(0) + (1 - a) * std, s.min_std_fraction * width)
+        row = {"generation": g + 1, "steps": steps, "best_score": best.score, "best_success": best.success,
+               "best_lift": round(best.max_lift, 4), "gen_success": float(np.mean([c.success for c in cands])),
+               "mean": [round(float(v), 4) for v in mean]}
+        rows.append(row)
+        if progress is not None:
+            progress(row)
+    assert best is not None
+    return best, rows, steps
+
+
+def _interp_rows(t_out: np.ndarray, t_in: np.ndarray, x: np.ndarray) -> np.ndarray:
+    flat = x.reshape(len(t_in), -1)
+    return np.stack([np.interp(t_out, t_in, flat[:, i]) for i in range(flat.shape[1])], axis=1).reshape((len(t_out),) + x.shape[1:])
+
+
+def _interp_poses(t_out: np.ndarray, t_in: np.ndarray, poses: np.ndarray) -> np.ndarray:
+    """[N, K, 7] or [N, 7] poses at times t_in -> at t_out (linear positions, slerped rotations)."""
+    from scipy.spatial.transform import Rotation, Slerp
+
+    single = poses.ndim == 2
+    p = poses[:, None] if single else poses
+    out = np.empty((len(t_out), p.shape[1], 7))
+    for k in range(p.shape[1]):
+        out[:, k, :3] = _interp_rows(t_out, t_in, p[:, k, :3])
+        rot = Slerp(t_in, Rotation.from_quat(p[:, k][:, [4, 5, 6, 3]]))(t_out).as_quat()
+        q = rot[:, [3, 0, 1, 2]]
+        out[:, k, 3:] = np.where(q[:, :1] < 0, -q, q)
+    return out[:, 0] if single else out
+
+
+def refined_reference(ref: RobotReference, rec: Recording, control_freq: int, lead: int,
+                      provenance: dict) -> RobotReference:
+    """The refined reference: `ref`'s joint commands, the recorded states as targets (see module doc).
+
+    Recorded state i is the state at time i / control_freq. A replay commands the frame `lead` steps
+    ahead, so the commands run `lead` steps past the last recorded state; there the state is held."""
+    t_rec = np.arange(len(rec.qpos)) / control_freq
+    t_end = min(t_rec[-1] + lead / control_freq, (ref.num_frames - 1) / ref.fps)
+    n = int(np.floor(t_end * ref.fps + 1e-9)) + 1
+    t_ref = np.arange(n) / ref.fps
+    t_state = np.minimum(t_ref, t_rec[-1])
+    tips = _interp_poses(t_state, t_rec, rec.tips)
+    hand = _interp_poses(t_state, t_rec, rec.hand)
+    obj = _interp_poses(t_state, t_rec, rec.obj)
+    pre = min(ref.pregrasp_index, n - 1)
+    return RobotReference(
+        name=ref.name, object_id=ref.object_id, qpos=ref.qpos[:n], fingertip_rel_obj=tips, hand_base_pose=hand,
+        object_pose=obj, pregrasp_index=pre, fingertip_err=ref.fingertip_err[:n], ik_err_pos=ref.ik_err_pos[:n],
+        ik_err_rot=ref.ik_err_rot[:n], fps=ref.fps, provenance=provenance,
+    )
+
+
+def refine(task: str, s: RefineSettings | None = None, base: RobotReference | None = None, progress=None
+           ) -> RobotReference:
+    """Search, record and build the refined reference of `task` from its kinematic reference."""
+    from adadex.envs.replay import pd_lead_steps
+    from adadex.envs.tasks import make_env
+    from adadex.retarget.build import load_kinematic_reference
+    from adadex.rl.results import git_commit
+
+    s = s or RefineSettings()
+    base = base if base is not None else load_kinematic_reference(task)
+    env = make_env(task, reference=base, horizon=s.horizon, control_freq=s.control_freq)
+    try:
+        t0 = time.time()
+        best, rows, steps = search(env, base, s, progress)
+        ref_edit = edited(base, best.x, s)
+        rec = record(env, ref_edit, s)
+        steps += rec.steps
+        lead = s.lead if s.lead is not None else pd_lead_steps(s.control_freq)
+        prov = dict(ref_edit.provenance)
+        prov["refined"] = {
+            "version": REFINE_VERSION, "base_reference_hash": base.content_hash(), "task": task,
+            "edit": {k: round(float(v), 6) for k, v in zip(PARAMS, best.x)}, "score": best.score,
+            "success": rec.success, "max_lift_m": round(rec.max_lift, 4), "contact_gate_steps": rec.gate_steps,
+            "recorded_steps": rec.steps, "lead_steps": lead, "simulated_steps": steps,
+            "settings": s.to_dict(), "curve": rows, "git_commit": git_commit(), "wall_s": round(time.time() - t0, 1),
+        }
+        out = refined_reference(ref_edit, rec, s.control_freq, lead, prov)
+        out.provenance["refined"]["max_consecutive_dist"] = round(frame_gap(out.fingertip_rel_obj), 4)
+        return out
+    finally:
+        env.close()
+
+
+def refined_path(task: str) -> Path:
+    return REFINED_DIR / f"{task}.npz"
+
+
+def main(argv: list[str] | None = None) -> int:
+    from adadex.envs.tasks import TASKS
+
+    ap = argparse.ArgumentParser(prog="python -m adadex.retarget.refine", description=__doc__.splitlines()[0])
+    ap.add_argument("tasks", nargs="*", help=f"tasks (default: all {len(TASKS)})")
+    ap.add_argument("--generations", type=int, default=RefineSettings.generations)
+    ap.add_argument("--population", type=int, default=RefineSettings.population)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", type=Path, default=REFINED_DIR)
+    a = ap.parse_args(argv)
+    tasks = a.tasks or list(TASKS)
+    unknown = [t for t in tasks if t not in TASKS]
+    if unknown:
+        print(f"refine: unknown task(s) {unknown}; known: {sorted(TASKS)}", file=sys.stderr)
+        return 2
+    s = RefineSettings(generations=a.generations, population=a.population, seed=a.seed)
+    for task in tasks:
+        def show(row, task=task):
+            print(f"[{task}] gen {row['generation']:2d}/{s.generations} steps {row['steps']:6d} best {row['best_score']:.3f} "
+                  f"success {row['best_success']} lift {row['best_lift']:.3f} gen-success {row['gen_success']:.2f}", flush=True)
+
+        ref = refine(task, s, progress=show)
+        r = ref.provenance["refined"]
+        ref.save(a.out / f"{task}.npz")
+        print(f"[{task}] wrote {a.out / (task + '.npz')}: success {r['success']} lift {r['max_lift_m']} gate "
+              f"{r['contact_gate_steps']} gap {r['max_consecutive_dist']} edit {r['edit']} ({r['simulated_steps']} steps)", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
