@@ -43,10 +43,12 @@ class EnvConf:
     horizon: int = 80  # control steps per episode
     control_freq: int = 20  # Hz
     kwargs: dict[str, Any] = field(default_factory=dict)  # extra make_env keyword arguments
-    # The robot reference file the env replays / rewards against: null = the shipped one
-    # (adadex/data/references/<task>.npz, rebuilt from the demo when stale); a path to a reference .npz;
-    # or "v1" = the version-1 file kept for re-testing results made before References v2
-    # (adadex/data/references_v1/<task>.npz). Its content hash is recorded as reference_hash.
+    # The robot reference file the env replays / rewards against: null = the shipped one (version 3, refined
+    # in simulation, adadex/data/references_refined/<task>.npz, where there is one; else the kinematic one);
+    # "v2" = the kinematic reference (adadex/data/references/<task>.npz, rebuilt from the demo when stale);
+    # "v1" = the version-1 file kept for re-testing results made before References v2
+    # (adadex/data/references_v1/<task>.npz); or a path to a reference .npz. Its content hash is recorded
+    # as reference_hash.
     reference: str | None = None
     # Project choice: a sub-env whose physics blows up ends its episode as a failure and is counted
     # (train/nan_resets, test_nan_resets) instead of killing the run; "raise" stops at the first one.
@@ -331,7 +333,9 @@ def num_envs(cfg: DictConfig) -> int:
     return 4096 if sim_backend(cfg) == "physx_cuda" else 1
 
 
-REFERENCE_VERSION_DIRS = {"v1": "references_v1"}  # env.reference=<name> -> adadex/data/<folder>/<task>.npz
+# env.reference=<name> -> adadex/data/<folder>/<task>.npz. null = the shipped one (refined where there is one,
+# adadex.retarget.build.load_reference); "v2" = the kinematic reference (no refinement in simulation).
+REFERENCE_VERSION_DIRS = {"v1": "references_v1", "v2": "references"}
 
 
 def reference_source(cfg: DictConfig) -> str | None:

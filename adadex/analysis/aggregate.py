@@ -93,20 +93,32 @@ def _v1_hashes() -> dict[str, str]:
         return {}
 
 
-_SHIPPED: dict[str, tuple[str, object] | None] = {}
+# Docs' names of the shipped reference versions: kinematic references by their retargeting version
+# (RETARGET_VERSION 3 = "version 2", docs/retargeting.md), refined ones by adadex.retarget.refine's version.
+KINEMATIC_LABELS = {3: "v2"}
+REFINED_LABELS = {1: "v3"}
+_SHIPPED: dict[str, dict[str, str]] = {}
 
 
-def _shipped(task: str) -> tuple[str, object] | None:
-    """(content hash, retarget version) of the shipped reference file of `task` (read, never rebuilt)."""
+def _shipped(task: str) -> dict[str, str]:
+    """{content hash: version label} of the shipped reference files of `task`, kinematic
+    (adadex/data/references/) and refined (adadex/data/references_refined/); read, never rebuilt."""
     if task not in _SHIPPED:
-        path = DATA_DIR / "references" / f"{task}.npz"
-        try:
-            from adadex.retarget.reference import RobotReference
+        from adadex.retarget.reference import RobotReference
 
-            ref = RobotReference.load(path)
-            _SHIPPED[task] = (ref.content_hash(), ref.provenance.get("retarget_version"))
-        except Exception:  # noqa: BLE001 - no such task / file: no shipped label
-            _SHIPPED[task] = None
+        out: dict[str, str] = {}
+        for folder in ("references", "references_refined"):
+            try:
+                ref = RobotReference.load(DATA_DIR / folder / f"{task}.npz")
+            except Exception:  # noqa: BLE001 - no such task / file: no shipped label
+                continue
+            if folder == "references":
+                v = ref.provenance.get("retarget_version")
+                out[ref.content_hash()] = KINEMATIC_LABELS.get(v, f"retarget-v{v}")
+            else:
+                v = ref.provenance.get("refined", {}).get("version")
+                out[ref.content_hash()] = REFINED_LABELS.get(v, f"refined-v{v}")
+        _SHIPPED[task] = out
     return _SHIPPED[task]
 
 
@@ -117,16 +129,17 @@ def effective_reference_hash(h: str | None, task: str | None) -> str | None:
 
 def reference_label(h: str | None, task: str | None = None, version=None) -> str:
     """Version label of a reference hash: "v1" (adadex/data/reference_versions_v1.json; also any result
-    without a hash), "v<k>" for the shipped reference file, else "v<k> <hash>" / "<hash>"; "none" for an env
-    without a reference (a built-in ManiSkill env)."""
+    without a hash), "v2" / "v3" for the shipped kinematic / refined file (KINEMATIC_LABELS,
+    REFINED_LABELS), else "v<k> <hash>" / "<hash>"; "none" for an env without a reference (a built-in
+    ManiSkill env)."""
     h = effective_reference_hash(h, task)
     if not h:
         return "none"
     if h in set(_v1_hashes().values()):
         return "v1"
-    shipped = _shipped(str(task)) if task else None
-    if shipped and shipped[0] == h:
-        return f"v{shipped[1]}" if shipped[1] is not None else f"shipped {h[:8]}"
+    shipped = _shipped(str(task)) if task else {}
+    if h in shipped:
+        return shipped[h]
     return f"v{version} {h[:8]}" if version is not None else h[:12]
 
 

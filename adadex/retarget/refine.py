@@ -22,6 +22,7 @@ one. Every simulated step of the search is counted in the provenance.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from dataclasses import asdict, dataclass, field, replace
@@ -47,6 +48,7 @@ class RefineSettings:
     elites: int = 6
     smoothing: float = 0.6  # new mean / std = smoothing * elite statistic + (1 - smoothing) * old
     uniform_generations: int = 1  # the first generation samples the whole box
+    restart_after: int = 6  # generations without a success after which the search starts over (uniform again)
     min_std_fraction: float = 0.08
     lower: tuple[float, ...] = (-0.02, -0.04, -0.06, 0.0, 0.0)  # m, m, m, rad, m (PARAMS order)
     upper: tuple[float, ...] = (0.06, 0.04, 0.04, 1.0, 0.08)
@@ -148,12 +150,18 @@ def search(env, ref: RobotReference, s: RefineSettings, progress=None) -> tuple[
     success_lift = float(env.unwrapped.success_lift)
     best: Candidate | None = None
     rows, steps = [], 0
+    top = 1.0 + s.gate_credit + (s.robust_credit if s.robust_episodes > 0 else 0.0)  # the best score there is
+    start = 0  # generation the current (re)start began at
     for g in range(s.generations):
-        if g < s.uniform_generations:
+        if best is not None and best.score >= top - 1e-9:
+            break  # a grasp with the full contact and robustness credit: nothing left to find
+        if not (best and best.success) and g - start >= s.restart_after:
+            start, mean, std = g, np.clip(np.asarray(s.init_mean, dtype=float), lo, hi), 0.35 * width
+        if g - start < s.uniform_generations:
             xs = lo + width * rng.random((s.population, len(PARAMS)))
         else:
             xs = np.clip(mean + std * rng.standard_normal((s.population, len(PARAMS))), lo, hi)
-        xs[0] = mean if g else np.clip(np.asarray(s.init_mean, dtype=float), lo, hi)
+        xs[0] = mean
         cands = []
         for x in xs:
             cand = edited(ref, x, s)
@@ -173,12 +181,12 @@ def search(env, ref: RobotReference, s: RefineSettings, progress=None) -> tuple[
                 best = c
         order = np.argsort([-c.score for c in cands], kind="stable")
         elite = np.stack([cands[i].x for i in order[: s.elites]])
-        a = s.smoothing if g >= s.uniform_generations else 1.0
+        a = s.smoothing if g - start >= s.uniform_generations else 1.0
         mean = a * elite.mean(0) + (1 - a) * mean
         std = np.maximum(a * elite.std(0) + (1 - a) * std, s.min_std_fraction * width)
         row = {"generation": g + 1, "steps": steps, "best_score": best.score, "best_success": best.success,
                "best_lift": round(best.max_lift, 4), "gen_success": float(np.mean([c.success for c in cands])),
-               "mean": [round(float(v), 4) for v in mean]}
+               "mean": [round(float(v), 4) for v in mean], "restart_at": start + 1}
         rows.append(row)
         if progress is not None:
             progress(row)
@@ -206,34 +214,62 @@ def _interp_poses(t_out: np.ndarray, t_in: np.ndarray, poses: np.ndarray) -> np.
     return out[:, 0] if single else out
 
 
-def refined_reference(ref: RobotReference, rec: Recording, control_freq: int, lead: int,
-                      provenance: dict) -> RobotReference:
+def _gap_fps(rec: Recording, ref: RobotReference, control_freq: int, max_gap: float, max_fps: float) -> float:
+    """Smallest frame rate (the reference's, or a multiple of control_freq above it) at which the recorded
+    fingertips, interpolated, lie <= max_gap apart frame to frame (capped at max_fps)."""
+    fps = float(ref.fps)
+    while fps < max_fps:
+        t = np.arange(int(np.floor(len(rec.tips) - 1) * fps / control_freq) + 1) / fps
+        if frame_gap(_interp_poses(np.minimum(t, (len(rec.tips) - 1) / control_freq),
+                                   np.arange(len(rec.tips)) / control_freq, rec.tips)) <= max_gap:
+            break
+        fps = (np.floor(fps / control_freq) + 1) * control_freq
+    return min(fps, max_fps)
+
+
+def refined_reference(ref: RobotReference, rec: Recording, control_freq: int, lead: int, provenance: dict,
+                      max_gap: float | None = None, max_fps: float = 400.0) -> RobotReference:
     """The refined reference: `ref`'s joint commands, the recorded states as targets (see module doc).
 
     Recorded state i is the state at time i / control_freq. A replay commands the frame `lead` steps
-    ahead, so the commands run `lead` steps past the last recorded state; there the state is held."""
+    ahead, so the commands run `lead` steps past the last recorded state; there the state is held.
+    With `max_gap`, the frames are made denser (commands interpolated linearly) until consecutive
+    recorded fingertip poses lie <= max_gap apart in the trajectory-following distance."""
+    fps = _gap_fps(rec, ref, control_freq, max_gap, max_fps) if max_gap is not None else float(ref.fps)
     t_rec = np.arange(len(rec.qpos)) / control_freq
     t_end = min(t_rec[-1] + lead / control_freq, (ref.num_frames - 1) / ref.fps)
-    n = int(np.floor(t_end * ref.fps + 1e-9)) + 1
-    t_ref = np.arange(n) / ref.fps
-    t_state = np.minimum(t_ref, t_rec[-1])
-    tips = _interp_poses(t_state, t_rec, rec.tips)
-    hand = _interp_poses(t_state, t_rec, rec.hand)
-    obj = _interp_poses(t_state, t_rec, rec.obj)
-    pre = min(ref.pregrasp_index, n - 1)
+    n = int(np.floor(t_end * fps + 1e-9)) + 1
+    t_out = np.arange(n) / fps
+    t_state = np.minimum(t_out, t_rec[-1])
+    t_ref = np.arange(ref.num_frames) / ref.fps
+    same = fps == float(ref.fps)
+
+    def per_frame(x):
+        return x[:n] if same else _interp_rows(t_out, t_ref, x)
+
+    pre = int(np.argmin(np.abs(t_out - ref.pregrasp_index / ref.fps)))
+    prov = dict(provenance)
+    for key in ("closure_index",):  # frame indices in the provenance
+        if key in prov and not same:
+            prov[key] = int(np.argmin(np.abs(t_out - int(prov[key]) / ref.fps)))
     return RobotReference(
-        name=ref.name, object_id=ref.object_id, qpos=ref.qpos[:n], fingertip_rel_obj=tips, hand_base_pose=hand,
-        object_pose=obj, pregrasp_index=pre, fingertip_err=ref.fingertip_err[:n], ik_err_pos=ref.ik_err_pos[:n],
-        ik_err_rot=ref.ik_err_rot[:n], fps=ref.fps, provenance=provenance,
+        name=ref.name, object_id=ref.object_id, qpos=per_frame(ref.qpos),
+        fingertip_rel_obj=_interp_poses(t_state, t_rec, rec.tips), hand_base_pose=_interp_poses(t_state, t_rec, rec.hand),
+        object_pose=_interp_poses(t_state, t_rec, rec.obj), pregrasp_index=min(pre, n - 1),
+        fingertip_err=per_frame(ref.fingertip_err), ik_err_pos=per_frame(ref.ik_err_pos),
+        ik_err_rot=per_frame(ref.ik_err_rot), fps=fps, provenance=prov,
     )
 
 
-def refine(task: str, s: RefineSettings | None = None, base: RobotReference | None = None, progress=None
-           ) -> RobotReference:
-    """Search, record and build the refined reference of `task` from its kinematic reference."""
+def refine(task: str, s: RefineSettings | None = None, base: RobotReference | None = None, progress=None,
+           edit: dict | None = None, search_record: dict | None = None) -> RobotReference:
+    """Search, record and build the refined reference of `task` from its kinematic reference.
+    With `edit` (PARAMS -> value) the search is skipped and `search_record` (the "refined" provenance of
+    the search that found the edit: its curve, steps and commit) is carried over; the steps still count."""
     from adadex.envs.replay import pd_lead_steps
     from adadex.envs.tasks import make_env
     from adadex.retarget.build import load_kinematic_reference
+    from adadex.rewards import RewardConfig
     from adadex.rl.results import git_commit
 
     s = s or RefineSettings()
@@ -241,20 +277,28 @@ def refine(task: str, s: RefineSettings | None = None, base: RobotReference | No
     env = make_env(task, reference=base, horizon=s.horizon, control_freq=s.control_freq)
     try:
         t0 = time.time()
-        best, rows, steps = search(env, base, s, progress)
-        ref_edit = edited(base, best.x, s)
+        if edit is None:
+            best, rows, steps = search(env, base, s, progress)
+            x, score, search_commit = best.x, best.score, git_commit()
+        else:
+            x = np.array([float(edit[k]) for k in PARAMS])
+            rec0 = search_record or {}
+            rows, steps = rec0.get("curve", []), int(rec0.get("search_steps", rec0.get("simulated_steps", 0)))
+            score, search_commit = rec0.get("score"), rec0.get("search_git_commit", rec0.get("git_commit"))
+        ref_edit = edited(base, x, s)
         rec = record(env, ref_edit, s)
-        steps += rec.steps
         lead = s.lead if s.lead is not None else pd_lead_steps(s.control_freq)
         prov = dict(ref_edit.provenance)
         prov["refined"] = {
             "version": REFINE_VERSION, "base_reference_hash": base.content_hash(), "task": task,
-            "edit": {k: round(float(v), 6) for k, v in zip(PARAMS, best.x)}, "score": best.score,
+            "edit": {k: round(float(v), 6) for k, v in zip(PARAMS, x)}, "score": score,
             "success": rec.success, "max_lift_m": round(rec.max_lift, 4), "contact_gate_steps": rec.gate_steps,
-            "recorded_steps": rec.steps, "lead_steps": lead, "simulated_steps": steps,
-            "settings": s.to_dict(), "curve": rows, "git_commit": git_commit(), "wall_s": round(time.time() - t0, 1),
+            "recorded_steps": rec.steps, "lead_steps": lead, "search_steps": steps,
+            "simulated_steps": steps + rec.steps, "settings": s.to_dict(), "curve": rows,
+            "search_git_commit": search_commit, "git_commit": git_commit(), "wall_s": round(time.time() - t0, 1),
         }
-        out = refined_reference(ref_edit, rec, s.control_freq, lead, prov)
+        eps = RewardConfig().eps
+        out = refined_reference(ref_edit, rec, s.control_freq, lead, prov, max_gap=eps / 2)
         out.provenance["refined"]["max_consecutive_dist"] = round(frame_gap(out.fingertip_rel_obj), 4)
         return out
     finally:
@@ -265,15 +309,31 @@ def refined_path(task: str) -> Path:
     return REFINED_DIR / f"{task}.npz"
 
 
+def is_grasp(ref: RobotReference, eps: float) -> tuple[bool, str]:
+    """Ship a refined reference only when its recorded replay is a grasp that fits the timing contract."""
+    r = ref.provenance["refined"]
+    if not r["success"]:
+        return False, f"no lifting grasp found (best lift {r['max_lift_m']:.3f} m, contact gate {r['contact_gate_steps']} steps)"
+    if r["max_consecutive_dist"] > eps / 2 + 1e-4:
+        return False, f"recorded frames {r['max_consecutive_dist']} apart (> eps / 2)"
+    return True, "grasp"
+
+
 def main(argv: list[str] | None = None) -> int:
     from adadex.envs.tasks import TASKS
+    from adadex.io import write_text_atomic
+    from adadex.rewards import RewardConfig
 
     ap = argparse.ArgumentParser(prog="python -m adadex.retarget.refine", description=__doc__.splitlines()[0])
     ap.add_argument("tasks", nargs="*", help=f"tasks (default: all {len(TASKS)})")
     ap.add_argument("--generations", type=int, default=RefineSettings.generations)
     ap.add_argument("--population", type=int, default=RefineSettings.population)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--out", type=Path, default=REFINED_DIR)
+    ap.add_argument("--out", type=Path, default=REFINED_DIR, help="where grasps are written (default: the shipped folder)")
+    ap.add_argument("--report", type=Path, default=Path("results/refine"),
+                    help="one JSON per task (grasp or not: the search's result) goes here")
+    ap.add_argument("--from-dir", type=Path, default=None,
+                    help="rebuild from the edits in this folder's <task>.json reports (no search)")
     a = ap.parse_args(argv)
     tasks = a.tasks or list(TASKS)
     unknown = [t for t in tasks if t not in TASKS]
@@ -281,16 +341,35 @@ def main(argv: list[str] | None = None) -> int:
         print(f"refine: unknown task(s) {unknown}; known: {sorted(TASKS)}", file=sys.stderr)
         return 2
     s = RefineSettings(generations=a.generations, population=a.population, seed=a.seed)
+    eps = RewardConfig().eps
     for task in tasks:
-        def show(row, task=task):
-            print(f"[{task}] gen {row['generation']:2d}/{s.generations} steps {row['steps']:6d} best {row['best_score']:.3f} "
+        def show(row, task=task, gens=s.generations):
+            print(f"[{task}] gen {row['generation']:2d}/{gens} steps {row['steps']:6d} best {row['best_score']:.3f} "
                   f"success {row['best_success']} lift {row['best_lift']:.3f} gen-success {row['gen_success']:.2f}", flush=True)
 
-        ref = refine(task, s, progress=show)
+        edit = record0 = None
+        if a.from_dir is not None:
+            src = a.from_dir / f"{task}.json"
+            if src.is_file():
+                record0 = json.loads(src.read_text())["refined"]
+            elif (a.from_dir / f"{task}.npz").is_file():  # a refined reference file: its provenance
+                record0 = RobotReference.load(a.from_dir / f"{task}.npz").provenance["refined"]
+            else:
+                print(f"refine: no report {src} (or .npz) to rebuild {task} from", file=sys.stderr)
+                return 2
+            edit, s = record0["edit"], RefineSettings(**{k: tuple(v) if isinstance(v, list) else v
+                                                          for k, v in record0["settings"].items()})
+        ref = refine(task, s, progress=show, edit=edit, search_record=record0)
         r = ref.provenance["refined"]
-        ref.save(a.out / f"{task}.npz")
-        print(f"[{task}] wrote {a.out / (task + '.npz')}: success {r['success']} lift {r['max_lift_m']} gate "
-              f"{r['contact_gate_steps']} gap {r['max_consecutive_dist']} edit {r['edit']} ({r['simulated_steps']} steps)", flush=True)
+        ok, why = is_grasp(ref, eps)
+        r["shipped"] = ok
+        a.report.mkdir(parents=True, exist_ok=True)
+        write_text_atomic(a.report / f"{task}.json", json.dumps({"task": task, "reason": why, "refined": r}, indent=1) + "\n")
+        if ok:
+            ref.save(a.out / f"{task}.npz")
+        print(f"[{task}] {'wrote ' + str(a.out / (task + '.npz')) if ok else 'not shipped: ' + why}: success {r['success']} "
+              f"lift {r['max_lift_m']} gate {r['contact_gate_steps']} gap {r['max_consecutive_dist']} fps {ref.fps:g} "
+              f"edit {r['edit']} ({r['simulated_steps']} steps)", flush=True)
     return 0
 
 

@@ -1,0 +1,99 @@
+"""References refined in simulation (version 3, adadex.retarget.refine): built from recordings, fresh
+against their kinematic base, reproduced by an open-loop replay, refused when stale."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from adadex.retarget.build import REFINED_DIR, load_kinematic_reference
+from adadex.retarget.reference import ReferenceError, RobotReference
+from adadex.retarget.refine import Recording, RefineSettings, refine, refined_reference
+
+SHIPPED = sorted(p.stem for p in REFINED_DIR.glob("*.npz"))
+
+
+def _fake_recording(ref: RobotReference, steps: int, cf: int) -> Recording:
+    """States at i / cf taken from the kinematic reference's own frames (so interpolation is checkable)."""
+    idx = np.minimum(np.round(np.arange(steps + 1) * ref.fps / cf).astype(int), ref.num_frames - 1)
+    return Recording(qpos=ref.qpos[idx], tips=ref.fingertip_rel_obj[idx], hand=ref.hand_base_pose[idx],
+                     obj=ref.object_pose[idx], success=True, max_lift=0.2, gate_steps=5, steps=steps)
+
+
+def test_refined_reference_keeps_commands_and_takes_recorded_states():
+    ref = load_kinematic_reference("sugar_pose2")
+    cf, lead, steps = 20, 2, 30
+    rec = _fake_recording(ref, steps, cf)
+    out = refined_reference(ref, rec, cf, lead, {"schedule": "realtime", "refined": {}})
+    n_expected = int(np.floor((steps + lead) / cf * ref.fps + 1e-9)) + 1
+    assert out.num_frames == n_expected
+    np.testing.assert_array_equal(out.qpos, ref.qpos[:n_expected])  # the commands run `lead` steps past the recording
+    k = 4 * int(ref.fps / cf)  # a frame time that coincides with recorded state 4 (fps is a multiple of cf)
+    np.testing.assert_allclose(out.fingertip_rel_obj[k], rec.tips[4], atol=1e-9)
+    np.testing.assert_allclose(out.object_pose[k], rec.obj[4], atol=1e-9)
+    last = int(round(steps / cf * ref.fps))
+    np.testing.assert_allclose(out.fingertip_rel_obj[last:], np.broadcast_to(rec.tips[-1], out.fingertip_rel_obj[last:].shape), atol=1e-9)
+    assert out.pregrasp_index <= out.num_frames - 1
+
+
+@pytest.mark.parametrize("task", SHIPPED)
+def test_shipped_refined_reference_is_fresh_and_provenanced(task):
+    ref = RobotReference.load(REFINED_DIR / f"{task}.npz")
+    r = ref.provenance["refined"]
+    assert r["base_reference_hash"] == load_kinematic_reference(task).content_hash(), "stale: run python -m adadex.retarget.refine"
+    assert r["simulated_steps"] > 0 and r["recorded_steps"] > 0 and 1 <= len(r["curve"]) <= r["settings"]["generations"]
+    assert not str(r["git_commit"]).endswith("-dirty"), "refined from a dirty tree"
+    assert ref.provenance.get("schedule") == "realtime"
+    json.dumps(ref.provenance)  # serialisable
+
+
+@pytest.mark.parametrize("task", SHIPPED)
+def test_refined_reference_replay_reproduces_its_recording(task):
+    """At the fixed pose an open-loop replay of the refined reference is the recorded rollout again: the
+    same success and contact-gate steps, and fingertips on the reference's scheduled frames (<= 1 mm summed)."""
+    from adadex.envs import make_env
+    from adadex.envs.replay import replay_trace
+
+    ref = RobotReference.load(REFINED_DIR / f"{task}.npz")
+    r = ref.provenance["refined"]
+    env = make_env(task, reference=ref)
+    try:
+        env.unwrapped.set_pose_noise(0.0)
+        env.reset(seed=1000)
+        tr = replay_trace(env, ref, 80, lead=r["lead_steps"])
+    finally:
+        env.close()
+    assert bool(tr.success.any()) == r["success"]
+    assert abs(int(tr.contact_gate().sum()) - r["contact_gate_steps"]) <= 1
+    err = np.linalg.norm(tr.tips[:, :, :3] - ref.fingertip_rel_obj[tr.frames, :, :3], axis=-1).sum(-1)
+    assert err.max() <= 1e-3, err.max()
+
+
+def test_stale_refined_reference_is_refused(tmp_path, monkeypatch):
+    import adadex.retarget.build as build
+    from adadex.retarget import load_reference
+
+    base = load_kinematic_reference("sugar_pose2")
+    stale = replace(base, provenance=dict(base.provenance, refined={"base_reference_hash": "0" * 16}))
+    monkeypatch.setattr(build, "REFINED_DIR", tmp_path)
+    stale.save(tmp_path / "sugar_pose2.npz")
+    with pytest.raises(ReferenceError, match="refresh it with `python -m adadex.retarget.refine sugar_pose2`"):
+        load_reference("sugar_pose2")
+    assert load_reference("sugar_pose2", build.RetargetSettings()).content_hash() == base.content_hash()
+    fresh = replace(base, provenance=dict(base.provenance, refined={"base_reference_hash": base.content_hash()}))
+    fresh.save(tmp_path / "sugar_pose2.npz")
+    assert load_reference("sugar_pose2").provenance["refined"]["base_reference_hash"] == base.content_hash()
+
+
+def test_refine_counts_every_simulated_step():
+    s = RefineSettings(generations=1, population=2, robust_episodes=0)
+    ref = refine("sugar_pose2", s)
+    r = ref.provenance["refined"]
+    assert r["curve"][-1]["steps"] == r["search_steps"] and r["search_steps"] + r["recorded_steps"] == r["simulated_steps"]
+    assert 2 <= r["curve"][0]["steps"] <= 2 * s.horizon
+    lo, hi = np.array(s.lower), np.array(s.upper)
+    x = np.array([r["edit"][k] for k in ("approach", "lateral", "height", "squeeze", "extra_lift")])
+    assert np.all(x >= lo - 1e-9) and np.all(x <= hi + 1e-9)
