@@ -5,6 +5,9 @@
 
 One JSON line per env and sigma (names are a contract, DESIGN.md section 2; other tools read them):
   within_eps_frac          steps whose fingertips (object frame) lie within eps of the scheduled frame
+  demo_progress            the trajectory-following reward's best matched frame / (frames - 1), as training logs it
+  action_noise             Gaussian noise on every command, in action bounds (--action-noise; 0 = the plain replay)
+  reference_version        "v3 (refined)" (adadex.retarget.refine) or "v2 (kinematic)"
   pregrasp_tip_err_sum_mm  summed 5-fingertip position error at the step scheduled at the pre-grasp frame
   closure_tip_err_sum_mm   the same at the end of the closure (fingers on the object)
   (*_per_finger_mm)        the same errors as a per-finger mean
@@ -81,6 +84,7 @@ def episode_metrics(trace, ref, cfg) -> dict:
     clo, clo_f = err_at(closure_index(ref))
     return {
         "within_eps_frac": float((d_sched < cfg.eps).double().mean()),
+        "demo_progress": float(tf.demo_progress()[0]),
         "pregrasp_tip_err_sum_mm": pre, "pregrasp_tip_err_per_finger_mm": pre_f,
         "closure_tip_err_sum_mm": clo, "closure_tip_err_per_finger_mm": clo_f,
         "contact_gate_steps": int(trace.contact_gate(cfg.contact_min_other).sum()),
@@ -105,6 +109,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--horizon", type=int, default=80)
     ap.add_argument("--control-freq", type=int, default=20)
     ap.add_argument("--lead", type=int, default=None, help="control steps the replay leads the reference (default: PD lag)")
+    ap.add_argument("--action-noise", nargs="*", type=float, default=[0.0],
+                    help="Gaussian noise on every replay command, in action bounds (std); one line per value")
     ap.add_argument("--build", action="store_true", help="build missing references (else report them missing)")
     args = ap.parse_args(argv)
     bad = [t for t in args.tasks if t not in TASKS]
@@ -126,16 +132,19 @@ def main(argv: list[str] | None = None) -> int:
         ref = load_reference(task)
         checks = reference_checks(ref, args.horizon, args.control_freq, cfg)
         env = make_env(task, reference=ref, horizon=args.horizon, control_freq=args.control_freq)
-        for sigma in args.sigmas:
+        version = "v3 (refined)" if "refined" in ref.provenance else "v2 (kinematic)"
+        for sigma, noise in [(s, n) for s in args.sigmas for n in args.action_noise]:
             env.unwrapped.set_pose_noise(sigma)
             eps_ = []
             for ep in range(args.episodes):
                 env.reset(seed=1000 + ep)
-                eps_.append(episode_metrics(replay_trace(env, ref, args.horizon, lead), ref, cfg))
+                rng = np.random.default_rng(1000 + ep)
+                eps_.append(episode_metrics(replay_trace(env, ref, args.horizon, lead, action_noise=noise, rng=rng), ref, cfg))
             mean = {k: float(np.nanmean([e[k] for e in eps_])) for k in eps_[0]}
             line = {
-                "bench": "replay", "env": task, "sigma": sigma, "episodes": args.episodes, "lead_steps": lead,
-                "within_eps_frac": round(mean["within_eps_frac"], 3),
+                "bench": "replay", "env": task, "sigma": sigma, "action_noise": noise, "episodes": args.episodes,
+                "lead_steps": lead, "reference_version": version,
+                "within_eps_frac": round(mean["within_eps_frac"], 3), "demo_progress": round(mean["demo_progress"], 3),
                 "pregrasp_tip_err_sum_mm": round(mean["pregrasp_tip_err_sum_mm"], 1),
                 "pregrasp_tip_err_per_finger_mm": round(mean["pregrasp_tip_err_per_finger_mm"], 1),
                 "closure_tip_err_sum_mm": round(mean["closure_tip_err_sum_mm"], 1),

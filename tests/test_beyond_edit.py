@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from adadex.retarget import load_reference
+from adadex.retarget.build import load_kinematic_reference
 from adadex.retarget.edit import (
     ReferenceEdit,
     approach_frame,
@@ -25,7 +25,7 @@ TASK = "mustard_pose1"
 
 @pytest.fixture(scope="module")
 def ref():
-    return load_reference(TASK)
+    return load_kinematic_reference(TASK)  # the edit's geometry on the retargeted (FK-consistent) reference
 
 
 def test_identity_edit_is_the_reference(ref):

@@ -39,6 +39,29 @@ def test_refined_reference_keeps_commands_and_takes_recorded_states():
     assert out.pregrasp_index <= out.num_frames - 1
 
 
+def test_refined_references_ship_for_most_envs():
+    """Issue 14's acceptance: a grasp the robot can follow on >= 6 of the 8 object-pose envs."""
+    from adadex.envs import ENV_TASKS
+
+    assert len(set(SHIPPED) & set(ENV_TASKS)) >= 6, SHIPPED
+
+
+def test_noisy_replay_of_a_refined_reference_still_lifts():
+    """The refined grasp is not a knife edge: Gaussian noise of 0.1 action bounds on every command of an
+    open-loop replay still lifts mustard_pose1 to success."""
+    from adadex.envs import make_env
+    from adadex.envs.replay import replay_trace
+
+    ref = RobotReference.load(REFINED_DIR / "mustard_pose1.npz")
+    env = make_env("mustard_pose1", reference=ref)
+    try:
+        env.reset(seed=1000)
+        tr = replay_trace(env, ref, 80, action_noise=0.1, rng=np.random.default_rng(1000))
+    finally:
+        env.close()
+    assert tr.success.any() and np.abs(tr.commanded_delta).max() > 0
+
+
 @pytest.mark.parametrize("task", SHIPPED)
 def test_shipped_refined_reference_is_fresh_and_provenanced(task):
     ref = RobotReference.load(REFINED_DIR / f"{task}.npz")

@@ -122,18 +122,20 @@ def test_replay_bench_prints_the_contract_keys(capsys):
                 "tf_return", "reference_hash", "git_commit"):
         assert key in line, key
     assert line["bench"] == "replay" and line["env"] == "sugar_pose2"
+    assert line["action_noise"] == 0.0 and 0.0 <= line["demo_progress"] <= 1.0
+    assert line["reference_version"] in ("v2 (kinematic)", "v3 (refined)")
     assert 0.0 <= line["within_eps_frac"] <= 1.0
     assert bench_replay.main(["--tasks", "nope"]) == 2
 
 
-def test_mustard_pose1_reference_alone_grasps_and_lifts():
-    """The one shipped reference whose open-loop replay lifts (bench replay, issue 14): contact gate on
-    during the closure and a 0.20 m lift at sigma = 0."""
+def test_mustard_pose1_kinematic_reference_alone_grasps_and_lifts():
+    """The version-2 (kinematic) reference whose open-loop replay lifts (bench replay, issue 14): contact
+    gate on during the closure and a 0.20 m lift at sigma = 0."""
     from adadex.envs import make_env
     from adadex.envs.replay import replay_trace
-    from adadex.retarget import load_reference
+    from adadex.retarget.build import load_kinematic_reference
 
-    ref = load_reference("mustard_pose1")
+    ref = load_kinematic_reference("mustard_pose1")
     env = make_env("mustard_pose1", reference=ref)
     env.reset(seed=1000)
     tr = replay_trace(env, ref, 80)

@@ -54,11 +54,14 @@ def pd_lead_steps(control_freq: int) -> int:
     return int(round(ARM_DAMPING / ARM_STIFFNESS * control_freq))
 
 
-def replay_trace(env, reference, horizon: int, lead: int | None = None, on_step=None) -> ReplayTrace:
+def replay_trace(env, reference, horizon: int, lead: int | None = None, on_step=None, action_noise: float = 0.0,
+                 rng: np.random.Generator | None = None) -> ReplayTrace:
     """Step `env` (already reset, one sub-env) toward the reference's actuated joints: at step t the target
     is the frame scheduled `lead` steps later (default pd_lead_steps), the delta clipped to the action
     bounds. Stops at the first termination (the env ends an episode at success). `on_step(t, info, done)`
-    is called after each step (e.g. to render a frame)."""
+    is called after each step (e.g. to render a frame). `action_noise` > 0 adds Gaussian noise of that
+    many action bounds (std) to every command before clipping (`rng`, default seeded 0): how much does a
+    grasp survive an imperfect follower?"""
     u = env.unwrapped
     if lead is None:
         lead = pd_lead_steps(u.control_freq)
@@ -66,9 +69,13 @@ def replay_trace(env, reference, horizon: int, lead: int | None = None, on_step=
     sched = reference_schedule(reference, horizon, control_freq=u.control_freq)
     lo, hi = env.action_space.low, env.action_space.high
     rows: dict[str, list] = {k: [] for k in ("frames", "tips", "contacts", "lift", "success", "delta")}
+    if action_noise > 0 and rng is None:
+        rng = np.random.default_rng(0)
     for t in range(horizon):
         target = torch.tensor(reference.qpos[sched[min(t + lead, horizon - 1)], idx], dtype=torch.float32)
         raw = (target - u.agent.actuated_targets()[0].cpu()).numpy()
+        if action_noise > 0:
+            raw = raw + action_noise * hi * rng.standard_normal(raw.shape)
         _, _, term, trunc, info = env.step(np.clip(raw, lo, hi))
         rows["frames"].append(int(sched[t]))
         rows["tips"].append(info["tip_rel_obj"][0].cpu().numpy())

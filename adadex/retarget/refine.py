@@ -287,6 +287,9 @@ def refine(task: str, s: RefineSettings | None = None, base: RobotReference | No
             score, search_commit = rec0.get("score"), rec0.get("search_git_commit", rec0.get("git_commit"))
         ref_edit = edited(base, x, s)
         rec = record(env, ref_edit, s)
+        # The env places the object at reference.object_pose[0]; the recorded pose after reset has settled
+        # ~0.3 mm from it. Keep the placement the search replayed, so a replay of the refined file is that one.
+        rec.obj[0] = base.object_pose[0]
         lead = s.lead if s.lead is not None else pd_lead_steps(s.control_freq)
         prov = dict(ref_edit.provenance)
         prov["refined"] = {
@@ -319,6 +322,25 @@ def is_grasp(ref: RobotReference, eps: float) -> tuple[bool, str]:
     return True, "grasp"
 
 
+def report_table(report_dir: Path) -> str:
+    """Markdown table of the per-task search reports in `report_dir` (<task>.json)."""
+    lines = ["| task | shipped | success | contact-gate steps | perturbed-pose replays lifted | edit (approach, lateral, height m; squeeze rad; extra lift m) "
+             "| population x generations run | simulated steps | search commit |", "|---|---|---|---|---|---|---|---|---|"]
+    for f in sorted(Path(report_dir).glob("*.json")):
+        d = json.loads(f.read_text())
+        r = d["refined"]
+        e, st = r["edit"], r["settings"]
+        robust = "-"
+        if r["success"] and st["robust_episodes"] > 0 and r.get("score") is not None:  # score = 1 + gate share + robust share
+            gate = st["gate_credit"] * min(r["contact_gate_steps"], st["gate_steps_full"]) / st["gate_steps_full"]
+            robust = f"{round((r['score'] - 1.0 - gate) / st['robust_credit'] * st['robust_episodes'])} of {st['robust_episodes']}"
+        lines.append(f"| {d['task']} | {'yes' if r.get('shipped') else 'no: ' + d['reason']} | {r['success']} | "
+                     f"{r['contact_gate_steps']} | {robust} | {e['approach']:.3f}, {e['lateral']:.3f}, {e['height']:.3f}; "
+                     f"{e['squeeze']:.2f}; {e['extra_lift']:.3f} | {r['settings']['population']} x {len(r['curve'])} | "
+                     f"{r['simulated_steps']:,} | {str(r['search_git_commit'])[:7]} |")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     from adadex.envs.tasks import TASKS
     from adadex.io import write_text_atomic
@@ -334,7 +356,11 @@ def main(argv: list[str] | None = None) -> int:
                     help="one JSON per task (grasp or not: the search's result) goes here")
     ap.add_argument("--from-dir", type=Path, default=None,
                     help="rebuild from the edits in this folder's <task>.json reports (no search)")
+    ap.add_argument("--table", type=Path, default=None, help="print the markdown table of this report folder and exit")
     a = ap.parse_args(argv)
+    if a.table is not None:
+        print(report_table(a.table))
+        return 0
     tasks = a.tasks or list(TASKS)
     unknown = [t for t in tasks if t not in TASKS]
     if unknown:
