@@ -10,7 +10,7 @@ import yaml
 
 from adadex.demos import DemoError, load_demo
 from adadex.demos.dexycb import read_dexycb_sequence
-from adadex.demos.synthetic import quat_to_matrix, rot_axis
+from adadex.geometry import axis_angle_to_matrix_np, matrix_to_quat_np, quat_to_matrix_np
 
 SERIALS = ["836212060125", "840412060917"]
 MASTER = "840412060917"
@@ -18,7 +18,7 @@ GAP = 40  # an interior frame without hand labels
 
 
 def _rt(axis, angle, t):
-    return rot_axis(axis, angle), np.asarray(t, dtype=np.float64)
+    return axis_angle_to_matrix_np(axis, angle), np.asarray(t, dtype=np.float64)
 
 
 # tag (table) -> master and camera -> master, arbitrary but fixed
@@ -45,10 +45,9 @@ def write_fixture(root: Path, demo, sides=("right",), ycb_ids=(1, 5, 12), grasp_
             "num_frames": t_total, "serials": SERIALS, "ycb_grasp_ind": grasp_ind, "ycb_ids": list(ycb_ids)}
     (seq / "meta.yml").write_text(yaml.safe_dump(meta))
     pose_y = np.tile(np.array([0, 0, 0, 1, 0, 0, 0], np.float64), (t_total, len(ycb_ids), 1))
-    r_m = R_TAG @ quat_to_matrix(demo.object_pose[:, 3:])
-    from adadex.demos.synthetic import matrix_to_quat
+    r_m = R_TAG @ quat_to_matrix_np(demo.object_pose[:, 3:])
 
-    q = matrix_to_quat(r_m)  # wxyz
+    q = matrix_to_quat_np(r_m)  # wxyz
     pose_y[:, grasp_ind, :4] = q[:, [1, 2, 3, 0]]
     pose_y[:, grasp_ind, 4:] = demo.object_pose[:, :3] @ R_TAG.T + T_TAG
     np.savez(seq / "pose.npz", pose_y=pose_y.astype(np.float32), pose_m=np.zeros((t_total, 1, 51), np.float32))

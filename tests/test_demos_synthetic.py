@@ -8,6 +8,7 @@ import pytest
 from adadex.demos import DATA_DIR, DEMO_NAMES, DemoError, HumanDemo, load_demo
 from adadex.demos import synthetic as syn
 from adadex.demos.__main__ import main as cli
+from adadex.geometry import quat_to_matrix_np
 from adadex.objects import OBJECTS
 from adadex.robot import ROBOT_BASE_POSITION
 
@@ -38,7 +39,7 @@ def test_fingertips_on_surface_at_grasp(demos):
     for name, d in demos.items():
         obj = OBJECTS[d.object_id]
         g = d.provenance["grasp_frame"]
-        r = syn.quat_to_matrix(d.object_pose[g, 3:])
+        r = quat_to_matrix_np(d.object_pose[g, 3:])
         sd = syn.world_sdf(obj, r, d.object_pose[g, :3], d.fingertips[g])
         fingers = ("thumb", "index", "middle", "ring", "little")
         for i, f in enumerate(fingers):
@@ -46,7 +47,7 @@ def test_fingertips_on_surface_at_grasp(demos):
                 assert abs(sd[i]) < 0.01, (name, f, sd[i])
         # at the pre-grasp the open hand is near but not touching
         pre = d.provenance["pregrasp_frame"]
-        r = syn.quat_to_matrix(d.object_pose[pre, 3:])
+        r = quat_to_matrix_np(d.object_pose[pre, 3:])
         sd_pre = syn.world_sdf(obj, r, d.object_pose[pre, :3], d.keypoints[pre])
         assert np.min(sd_pre) > -0.002 and np.min(sd_pre) < 0.05, name
 
@@ -57,11 +58,11 @@ def test_lift_and_rigid_object_motion(demos):
         lift0 = d.provenance["lift_start_frame"]
         assert np.max(np.abs(d.object_pose[:lift0, :3] - d.object_pose[0, :3])) < 0.003, name
         # object stays fixed relative to the wrist during the lift (up to jitter)
-        rel = [syn.quat_to_matrix(d.wrist_quat[t]).T @ (d.object_pose[t, :3] - d.wrist[t]) for t in range(lift0, d.num_frames)]
+        rel = [quat_to_matrix_np(d.wrist_quat[t]).T @ (d.object_pose[t, :3] - d.wrist[t]) for t in range(lift0, d.num_frames)]
         assert np.max(np.ptp(np.array(rel), axis=0)) < 0.01, name
     lying = demos["bleach_lying"]
-    z_axis_end = syn.quat_to_matrix(lying.object_pose[-1, 3:])[:, 2]
-    z_axis_start = syn.quat_to_matrix(lying.object_pose[0, 3:])[:, 2]
+    z_axis_end = quat_to_matrix_np(lying.object_pose[-1, 3:])[:, 2]
+    z_axis_start = quat_to_matrix_np(lying.object_pose[0, 3:])[:, 2]
     assert abs(z_axis_start[2]) < 0.05 and z_axis_end[2] > 0.99  # rotated upright
 
 
@@ -89,7 +90,7 @@ def test_wrist_reachability_box(demos):
 
 def test_wrist_quat_matches_keypoint_convention(demos):
     d = demos["sugar_pose2"]
-    r = syn.quat_to_matrix(d.wrist_quat)
+    r = quat_to_matrix_np(d.wrist_quat)
     x = d.keypoints[:, 9] - d.keypoints[:, 0]
     assert np.min(np.sum(r[:, :, 0] * x / np.linalg.norm(x, axis=1, keepdims=True), axis=1)) > 0.9999
     # palm normal points toward the object at the grasp

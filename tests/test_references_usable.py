@@ -85,13 +85,13 @@ def test_rate_limit_clips_only_where_the_demo_is_too_fast():
 def test_wrist_offset_is_regularised_toward_the_human_wrist():
     from dataclasses import replace
 
+    from adadex.geometry import quat_to_matrix_np
     from adadex.retarget.build import RetargetSettings, grasp_index
     from adadex.retarget.hand import retarget_hand, solve_wrist_offset, tip_errors, wrist_to_base
-    from adadex.retarget.kinematics import matrix_from_quat_wxyz
 
     d = load_demo("sugar_pose2")
     s = RetargetSettings()
-    R = matrix_from_quat_wxyz(d.wrist_quat)
+    R = quat_to_matrix_np(d.wrist_quat)
     g = grasp_index(d, s)
     frames = np.arange(g - 2, g + 1)
     loose, loose_rot = solve_wrist_offset(d.fingertips, d.wrist, R, frames, s.hand, replace(s.wrist_offset, weight=0.005))

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 import torch
 
+from adadex.geometry import quat_angle_torch, quat_from_axis_angle_torch
 from adadex.retarget.reference import RobotReference
 from adadex.rewards import TERM_KEYS, RewardConfig, build_reward
 from adadex.rewards.contact import grasp_gate
-from adadex.rewards.geometry import quat_angle, quat_from_axis_angle
 from adadex.rewards.height import height_reward
 from adadex.rewards.trajectory_following import TrajectoryFollowing
 
@@ -43,7 +43,7 @@ def state(k: int, dy: float = 0.0, yaw: float = 0.0) -> torch.Tensor:
     """Fingertips at reference frame k, each shifted dy in y and rotated yaw about z: dist = 5 (dy + 0.03 yaw)."""
     s = torch.tensor(ref_tips()[k], dtype=torch.float32)
     s[:, 1] += dy
-    s[:, 3:] = quat_from_axis_angle(torch.tensor([0.0, 0.0, 1.0]), torch.tensor(yaw)).expand(5, 4)
+    s[:, 3:] = quat_from_axis_angle_torch(torch.tensor([0.0, 0.0, 1.0]), torch.tensor(yaw)).expand(5, 4)
     return s
 
 
@@ -70,9 +70,9 @@ def pay(d: float, k: int) -> float:
 
 
 def test_quat_angle_basics():
-    q = quat_from_axis_angle(torch.tensor([0.0, 0.0, 1.0]), torch.tensor(0.3))
-    assert quat_angle(q, torch.tensor([1.0, 0, 0, 0])).item() == pytest.approx(0.3, abs=1e-6)
-    assert quat_angle(q, -q).item() == pytest.approx(0.0, abs=1e-6)  # double cover
+    q = quat_from_axis_angle_torch(torch.tensor([0.0, 0.0, 1.0]), torch.tensor(0.3))
+    assert quat_angle_torch(q, torch.tensor([1.0, 0, 0, 0])).item() == pytest.approx(0.3, abs=1e-6)
+    assert quat_angle_torch(q, -q).item() == pytest.approx(0.0, abs=1e-6)  # double cover
 
 
 def test_trajectory_payments_sequence_and_partial_reset():

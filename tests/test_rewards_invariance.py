@@ -8,10 +8,10 @@ import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from adadex.geometry import pose_compose_torch, pose_relative_torch, quat_from_axis_angle_torch
 from adadex.retarget.reference import RobotReference
 from adadex.rewards import RewardConfig
 from adadex.rewards.compose import GraspReward
-from adadex.rewards.geometry import pose_compose, pose_relative, quat_from_axis_angle
 
 T = 5
 
@@ -36,7 +36,7 @@ vec3 = st.tuples(unit, unit, unit).filter(lambda v: sum(x * x for x in v) > 1e-3
 
 
 def _pose(pos, axis, angle) -> torch.Tensor:
-    q = quat_from_axis_angle(torch.tensor(axis, dtype=torch.float64), torch.tensor(angle, dtype=torch.float64))
+    q = quat_from_axis_angle_torch(torch.tensor(axis, dtype=torch.float64), torch.tensor(angle, dtype=torch.float64))
     return torch.cat([torch.tensor(pos, dtype=torch.float64), q])
 
 
@@ -53,14 +53,14 @@ def test_rigid_transform_invariance(frames, near, obj_pos, obj_axis, obj_angle, 
     rel = torch.stack([ref_tips[k] + torch.tensor([0.0, 0.002 if n else 0.02, 0.0] + [0.0] * 4) for k, n in zip(frames, near)])
     obj = _pose(obj_pos, obj_axis, obj_angle).expand(3, 7)
     g = _pose(g_pos, g_axis, g_angle)
-    tips_world = pose_compose(obj.unsqueeze(1), rel)  # [3,5,7]
-    obj2 = pose_compose(g.expand(3, 7), obj)
-    tips_world2 = pose_compose(g.expand(3, 5, 7), tips_world)
+    tips_world = pose_compose_torch(obj.unsqueeze(1), rel)  # [3,5,7]
+    obj2 = pose_compose_torch(g.expand(3, 7), obj)
+    tips_world2 = pose_compose_torch(g.expand(3, 5, 7), tips_world)
 
     outs = []
     for o, tw in ((obj, tips_world), (obj2, tips_world2)):
         r = GraspReward(RewardConfig(), REF, 3, "cpu", 80, dtype=torch.float64)
-        rel_o = pose_relative(o.unsqueeze(1).expand(3, 5, 7), tw)
+        rel_o = pose_relative_torch(o.unsqueeze(1).expand(3, 5, 7), tw)
         info = {
             "tip_rel_obj": rel_o, "contacts": torch.zeros(3, 5, dtype=torch.bool), "obj_lift": torch.zeros(3),
             "elapsed_steps": torch.ones(3, dtype=torch.long),

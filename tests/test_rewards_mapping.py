@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 import torch
 
+from adadex.geometry import pose_compose_torch, quat_from_axis_angle_torch
 from adadex.retarget.reference import RobotReference
 from adadex.rewards import TERM_KEYS, RewardConfig, build_reward
-from adadex.rewards.geometry import pose_compose, quat_from_axis_angle
 from adadex.rewards.trajectory_mapping import progress_frame
 
 T, H, PRE = 5, 8, 2
@@ -63,7 +63,7 @@ def test_pregrasp_stage_terms():
     k = 1  # t = 2
     palm = ref_palm_rel(k).clone()
     palm[0] += 0.01
-    palm[3:] = quat_from_axis_angle(Z, torch.tensor(math.pi / 2, dtype=torch.float64))  # +0.1 * 0.5
+    palm[3:] = quat_from_axis_angle_torch(Z, torch.tensor(math.pi / 2, dtype=torch.float64))  # +0.1 * 0.5
     tips = torch.tensor(REF.fingertip_rel_obj[k]).clone()
     tips[:, 2] += 0.02
     init = torch.tensor([0.0, 0.0, 0.1, 1, 0, 0, 0], dtype=torch.float64)
@@ -81,11 +81,11 @@ def test_manipulation_stage_terms():
     r = build_reward(RewardConfig(kind="mapping", map_contact_groups="fingers"), REF, 1, "cpu", H)
     k = 4  # t = 8; reference object moved +0.10 m in z since frame 0
     palm, tips = ref_palm_rel(k), torch.tensor(REF.fingertip_rel_obj[k])
-    init = torch.cat([torch.tensor([0.3, 0.1, 0.05], dtype=torch.float64), quat_from_axis_angle(Z, torch.tensor(1.0, dtype=torch.float64))])
+    init = torch.cat([torch.tensor([0.3, 0.1, 0.05], dtype=torch.float64), quat_from_axis_angle_torch(Z, torch.tensor(1.0, dtype=torch.float64))])
     # object moved 0.09 m up (0.01 short) and turned 0.2 rad about its own x axis
     delta = torch.cat([torch.tensor([0.0, 0.0, 0.09], dtype=torch.float64),
-                       quat_from_axis_angle(torch.tensor([1.0, 0, 0], dtype=torch.float64), torch.tensor(0.2, dtype=torch.float64))])
-    obj = pose_compose(init, delta)
+                       quat_from_axis_angle_torch(torch.tensor([1.0, 0, 0], dtype=torch.float64), torch.tensor(0.2, dtype=torch.float64))])
+    obj = pose_compose_torch(init, delta)
     total, terms = r.compute(_info(8, palm, tips, [1, 1, 1, 1, 1], init, obj, 0.09))
     r_obj = 10 * math.exp(-50 * (0.01 + 0.1 * 0.2 / math.pi))
     assert terms["map_hand"].item() == pytest.approx(10.0, rel=1e-5)

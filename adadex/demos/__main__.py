@@ -74,7 +74,8 @@ def plot(demo: HumanDemo, out: Path, frames=None) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from adadex.demos.synthetic import HAND, object_corners, quat_to_matrix
+    from adadex.demos.synthetic import HAND, object_corners
+    from adadex.geometry import quat_to_matrix_np
     from adadex.objects import OBJECTS
 
     t_total = demo.num_frames
@@ -93,7 +94,7 @@ def plot(demo: HumanDemo, out: Path, frames=None) -> None:
         for a, b in HAND.bone_pairs():
             ax.plot(*zip(kp[a], kp[b]), color=c, lw=1.5)
         ax.scatter(*kp[[4, 8, 12, 16, 20]].T, color=c, s=10)
-        r = quat_to_matrix(demo.object_pose[t, 3:])
+        r = quat_to_matrix_np(demo.object_pose[t, 3:])
         w = demo.object_pose[t, :3] + corners @ r.T
         for i, j in edges:
             ax.plot(*zip(w[i], w[j]), color=c, lw=0.8, ls="--")

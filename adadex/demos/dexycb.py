@@ -22,7 +22,8 @@ from typing import Any
 import numpy as np
 
 from adadex.demos.human_demo import DemoError, HumanDemo
-from adadex.demos.synthetic import matrix_to_quat, quat_continuous, quat_to_matrix, wrist_quat_from_keypoints
+from adadex.demos.synthetic import wrist_quat_from_keypoints
+from adadex.geometry import matrix_to_quat_np, quat_continuous_np, quat_to_matrix_np
 from adadex.io import read_yaml
 from adadex.objects import DEXYCB_ID_TO_NAME
 
@@ -153,7 +154,7 @@ def read_dexycb_sequence(seq_dir: str | Path, calib_dir: str | Path, name: str |
     if not np.any(obj_valid):
         raise DemoError(f"{pose_path}: the grasped object has no valid pose")
     r_obj = np.zeros((num_frames, 3, 3))
-    r_obj[obj_valid] = r_tag.T @ quat_to_matrix(q_master[obj_valid])
+    r_obj[obj_valid] = r_tag.T @ quat_to_matrix_np(q_master[obj_valid])
     p_obj = master_to_table(py[:, 4:])
 
     idx = np.flatnonzero(hand_valid)
@@ -169,10 +170,10 @@ def read_dexycb_sequence(seq_dir: str | Path, calib_dir: str | Path, name: str |
         # hold the nearest valid pose at the ends, interpolate inside
         t_all = np.arange(len(obj_valid))
         p_obj = np.stack([np.interp(t_all, t_all[obj_valid], p_obj[obj_valid, k]) for k in range(3)], axis=1)
-        q = quat_continuous(matrix_to_quat(r_obj[obj_valid]))
+        q = quat_continuous_np(matrix_to_quat_np(r_obj[obj_valid]))
         qi = np.stack([np.interp(t_all, t_all[obj_valid], q[:, k]) for k in range(4)], axis=1)
-        r_obj = quat_to_matrix(qi / np.linalg.norm(qi, axis=1, keepdims=True))
-    obj_quat = quat_continuous(matrix_to_quat(r_obj))
+        r_obj = quat_to_matrix_np(qi / np.linalg.norm(qi, axis=1, keepdims=True))
+    obj_quat = quat_continuous_np(matrix_to_quat_np(r_obj))
 
     provenance: dict[str, Any] = {
         "source": "dexycb",

@@ -19,6 +19,14 @@ from typing import Any
 import numpy as np
 
 from adadex.demos.human_demo import FINGERTIP_KEYPOINTS, DemoError, HumanDemo
+from adadex.geometry import (
+    axis_angle_to_matrix_np,
+    matrix_to_quat_np,
+    quat_continuous_np,
+    rot_z_np,
+    rotvec_to_matrix_np,
+    slerp_matrix_np,
+)
 from adadex.objects import OBJECTS, ObjectSpec, object_sdf, surface_normal, world_sdf  # noqa: F401  (re-exported)
 
 GENERATOR = "adadex.demos.synthetic/2"  # /1: fingers stopped 4 mm short of the surface (pre-issue-14)
@@ -38,82 +46,7 @@ APPROACH_CLEARANCE = 0.012  # m
 ROUND_DECIMALS = 9  # stored values rounded to 1e-9 so files are byte-stable across CPUs/libms
 
 # --------------------------------------------------------------------------------------------------
-# rotations (quaternions are wxyz)
-
-
-def rot_axis(axis: np.ndarray | tuple, angle: float) -> np.ndarray:
-    a = np.asarray(axis, dtype=np.float64)
-    a = a / np.linalg.norm(a)
-    k = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
-    return np.eye(3) + np.sin(angle) * k + (1.0 - np.cos(angle)) * (k @ k)
-
-
-def rot_z(angle: float) -> np.ndarray:
-    return rot_axis((0.0, 0.0, 1.0), angle)
-
-
-def rotvec_to_matrix(v: np.ndarray) -> np.ndarray:
-    n = float(np.linalg.norm(v))
-    return np.eye(3) if n < 1e-15 else rot_axis(v / n, n)
-
-
-def matrix_to_rotvec(r: np.ndarray) -> np.ndarray:
-    q = matrix_to_quat(r)
-    if q[0] < 0:
-        q = -q
-    s = np.linalg.norm(q[1:])
-    if s < 1e-15:
-        return np.zeros(3)
-    return q[1:] / s * 2.0 * np.arctan2(s, q[0])
-
-
-def matrix_to_quat(r: np.ndarray) -> np.ndarray:
-    """[..., 3, 3] rotation matrices -> [..., 4] wxyz (w >= 0)."""
-    r = np.asarray(r, dtype=np.float64)
-    m = r.reshape(-1, 3, 3)
-    out = np.empty((m.shape[0], 4))
-    for i, a in enumerate(m):
-        tr = a[0, 0] + a[1, 1] + a[2, 2]
-        if tr > 0:
-            s = 2.0 * np.sqrt(tr + 1.0)
-            q = (0.25 * s, (a[2, 1] - a[1, 2]) / s, (a[0, 2] - a[2, 0]) / s, (a[1, 0] - a[0, 1]) / s)
-        elif a[0, 0] > a[1, 1] and a[0, 0] > a[2, 2]:
-            s = 2.0 * np.sqrt(1.0 + a[0, 0] - a[1, 1] - a[2, 2])
-            q = ((a[2, 1] - a[1, 2]) / s, 0.25 * s, (a[0, 1] + a[1, 0]) / s, (a[0, 2] + a[2, 0]) / s)
-        elif a[1, 1] > a[2, 2]:
-            s = 2.0 * np.sqrt(1.0 + a[1, 1] - a[0, 0] - a[2, 2])
-            q = ((a[0, 2] - a[2, 0]) / s, (a[0, 1] + a[1, 0]) / s, 0.25 * s, (a[1, 2] + a[2, 1]) / s)
-        else:
-            s = 2.0 * np.sqrt(1.0 + a[2, 2] - a[0, 0] - a[1, 1])
-            q = ((a[1, 0] - a[0, 1]) / s, (a[0, 2] + a[2, 0]) / s, (a[1, 2] + a[2, 1]) / s, 0.25 * s)
-        q = np.asarray(q)
-        q = q / np.linalg.norm(q)
-        out[i] = -q if q[0] < 0 else q
-    return out.reshape(r.shape[:-2] + (4,))
-
-
-def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    """[..., 4] wxyz -> [..., 3, 3]."""
-    q = np.asarray(q, dtype=np.float64)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        -2,
-    )
-
-
-def quat_continuous(q: np.ndarray) -> np.ndarray:
-    """Flip signs so consecutive quaternions [T, 4] lie in the same hemisphere."""
-    q = np.array(q, dtype=np.float64)
-    for t in range(1, len(q)):
-        if np.dot(q[t], q[t - 1]) < 0:
-            q[t] = -q[t]
-    return q
+# wrist frame (rotation helpers: adadex.geometry; quaternions are wxyz)
 
 
 def wrist_rotation_from_keypoints(kp: np.ndarray) -> np.ndarray:
@@ -134,7 +67,7 @@ def wrist_rotation_from_keypoints(kp: np.ndarray) -> np.ndarray:
 
 def wrist_quat_from_keypoints(kp: np.ndarray) -> np.ndarray:
     """[T, 21, 3] -> [T, 4] wxyz, sign-continuous over time."""
-    return quat_continuous(matrix_to_quat(wrist_rotation_from_keypoints(kp)))
+    return quat_continuous_np(matrix_to_quat_np(wrist_rotation_from_keypoints(kp)))
 
 
 def min_jerk(u: np.ndarray | float) -> np.ndarray:
@@ -325,7 +258,7 @@ def _frame_from(x: np.ndarray, z_hint: np.ndarray) -> np.ndarray:
 
 
 def _object_initial_pose(spec: DemoSpec, obj: ObjectSpec) -> tuple[np.ndarray, np.ndarray]:
-    yaw = rot_z(np.deg2rad(spec.obj_yaw_deg))
+    yaw = rot_z_np(np.deg2rad(spec.obj_yaw_deg))
     if spec.lying:
         # lying on its largest face: object x up, object z (the cap) toward world +y, object y along +x
         base = np.stack([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], axis=-1)
@@ -339,7 +272,7 @@ def _object_initial_pose(spec: DemoSpec, obj: ObjectSpec) -> tuple[np.ndarray, n
 
 def _hand_rotation(spec: DemoSpec, obj_rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Hand rotation (world) and the direction from which the palm closes in (the palm normal)."""
-    yaw = rot_z(np.deg2rad(spec.obj_yaw_deg))
+    yaw = rot_z_np(np.deg2rad(spec.obj_yaw_deg))
     pitch = np.deg2rad(spec.hand_pitch_deg)
     if spec.grasp_type == "side_wrap":
         psi = np.deg2rad(spec.hand_yaw_deg)
@@ -473,10 +406,6 @@ def _solve_grasp(spec: DemoSpec, obj: ObjectSpec, obj_rot: np.ndarray, obj_pos: 
 # generation
 
 
-def _slerp_matrix(r0: np.ndarray, r1: np.ndarray, u: float) -> np.ndarray:
-    return r0 @ rotvec_to_matrix(u * matrix_to_rotvec(r0.T @ r1))
-
-
 # Project choice: in the closure every digit reaches the surface at this fraction of it, then presses in, so
 # the object is squeezed from all sides at once instead of being pushed away by the first finger to arrive.
 TOUCH_AT = 0.6
@@ -503,7 +432,7 @@ def _trajectory(spec: DemoSpec, obj: ObjectSpec, grasp: Grasp, obj_rot0, obj_pos
     n_app, n_close, n_hold, n_lift, n_end = PHASES
     t_total = sum(PHASES)
     side = np.asarray(spec.approach_from)  # extra start offset (world), fades out before the palm normal part
-    start_rot = rot_z(np.deg2rad(spec.start_rot_deg)) @ grasp.rot
+    start_rot = rot_z_np(np.deg2rad(spec.start_rot_deg)) @ grasp.rot
     # pre-shape at the end of the approach: a fraction of the way from the open hand to the grasp
     pre_fs = OPEN_S + preshape * (grasp.finger_s - OPEN_S)
     pre_phi = OPEN_THUMB[0] + thumb_preshape * (grasp.thumb_phi - OPEN_THUMB[0])
@@ -537,7 +466,7 @@ def _trajectory(spec: DemoSpec, obj: ObjectSpec, grasp: Grasp, obj_rot0, obj_pos
     touch.append(_first_touch(grid, [chain_sd(FINGERTIP_KEYPOINTS[0], pre_fs, *thumb_at(v)) for v in grid]))
 
     if spec.lying:  # rotate upright about world x (cap +y -> up) while lifting
-        obj_rot_end = rot_axis((1.0, 0.0, 0.0), np.pi / 2.0) @ obj_rot0
+        obj_rot_end = axis_angle_to_matrix_np((1.0, 0.0, 0.0), np.pi / 2.0) @ obj_rot0
     else:
         obj_rot_end = obj_rot0
     obj_pos_end = obj_pos0 + np.array([0.0, 0.0, LIFT_HEIGHT])
@@ -552,7 +481,7 @@ def _trajectory(spec: DemoSpec, obj: ObjectSpec, grasp: Grasp, obj_rot0, obj_pos
             v = t / (n_app - 1)
             u = float(min_jerk(v))
             uf = float(min_jerk(min(1.0, 1.3 * v)))
-            rot = _slerp_matrix(start_rot, grasp.rot, uf)
+            rot = slerp_matrix_np(start_rot, grasp.rot, uf)
             wrist = grasp.wrist - (1.0 - u) * spec.approach_normal * grasp.rot[:, 1] + (1.0 - u) ** 2 * side
             fs = 0.25 + uf * (pre_fs - 0.25)
             phi, ts = 0.1 + uf * (pre_phi - 0.1), 0.15 + uf * (pre_ts - 0.15)
@@ -568,7 +497,7 @@ def _trajectory(spec: DemoSpec, obj: ObjectSpec, grasp: Grasp, obj_rot0, obj_pos
             u = float(min_jerk(k / (n_lift - 1))) if k >= 0 else 0.0
             u_rot = float(min_jerk((k / (n_lift - 1) - 0.25) / 0.75)) if k >= 0 else 0.0  # tilt after clearing
             o_p = obj_pos0 + u * (obj_pos_end - obj_pos0)
-            o_r = _slerp_matrix(obj_rot0, obj_rot_end, u_rot)
+            o_r = slerp_matrix_np(obj_rot0, obj_rot_end, u_rot)
             rot = o_r @ hand_in_obj_rot
             wrist = o_p + o_r @ hand_in_obj_pos
             fs, phi, ts = grasp.finger_s, grasp.thumb_phi, grasp.thumb_s
@@ -640,13 +569,13 @@ def generate_demo(name: str) -> HumanDemo:
     obj_dr = clipped(np.deg2rad(0.2) / np.sqrt(3), (t_total, 3))
     for t in range(t_total):
         c = kps[t, 0]
-        kps[t] = (kps[t] - c) @ rotvec_to_matrix(hand_dr[t]).T + c + hand_dt[t] + kp_noise[t]
-        obj_rot[t] = rotvec_to_matrix(obj_dr[t]) @ obj_rot[t]
+        kps[t] = (kps[t] - c) @ rotvec_to_matrix_np(hand_dr[t]).T + c + hand_dt[t] + kp_noise[t]
+        obj_rot[t] = rotvec_to_matrix_np(obj_dr[t]) @ obj_rot[t]
         obj_pos[t] = obj_pos[t] + obj_dt[t]
 
     kps = np.round(kps, ROUND_DECIMALS)
     wrist_quat = np.round(wrist_quat_from_keypoints(kps), ROUND_DECIMALS)
-    obj_quat = quat_continuous(matrix_to_quat(obj_rot))
+    obj_quat = quat_continuous_np(matrix_to_quat_np(obj_rot))
     object_pose = np.round(np.concatenate([obj_pos, obj_quat], axis=1), ROUND_DECIMALS)
     provenance: dict[str, Any] = {
         "source": "synthetic",

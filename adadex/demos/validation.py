@@ -13,7 +13,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from adadex.demos.human_demo import DemoError, HumanDemo
-from adadex.demos.synthetic import quat_to_matrix
+from adadex.geometry import quat_to_matrix_np
 from adadex.objects import OBJECTS, object_spec_for, world_sdf
 
 DIGITS = ("thumb", "index", "middle", "ring", "little")
@@ -56,7 +56,7 @@ def check_grasp(demo: HumanDemo) -> GraspCheck:
     obj = object_spec_for(demo.object_id)
     if obj is None:
         raise DemoError(f"demo {demo.name!r}: unknown object {demo.object_id!r}; known: {', '.join(OBJECTS)}")
-    R, p = quat_to_matrix(demo.object_pose[:, 3:]), demo.object_pose[:, :3]
+    R, p = quat_to_matrix_np(demo.object_pose[:, 3:]), demo.object_pose[:, :3]
     g = grasp_frame(demo)
     touching = []
     for d in DIGITS:
@@ -66,7 +66,7 @@ def check_grasp(demo: HumanDemo) -> GraspCheck:
             touching.append(d)
     pen = max(float(-np.min(world_sdf(obj, R[t], p[t], demo.keypoints[t]))) for t in range(demo.num_frames))
     lift0 = g + 1
-    wr = quat_to_matrix(demo.wrist_quat[lift0:])
+    wr = quat_to_matrix_np(demo.wrist_quat[lift0:])
     rel = np.einsum("tji,tj->ti", wr, p[lift0:] - demo.wrist[lift0:])
     follow = float(np.sqrt(np.mean(np.sum((rel - rel.mean(axis=0)) ** 2, axis=1)))) if len(rel) else 0.0
     lift = float(p[-1, 2] - p[0, 2])

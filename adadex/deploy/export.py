@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from adadex.geometry import matrix_to_quat_np
 from adadex.io import atomic_path, write_json_atomic, write_text_atomic
 from adadex.robot import REFERENCE_JOINTS
 from adadex.skills.library import Skill, SkillError, SkillLibrary
@@ -70,24 +71,8 @@ def validate_pose_matrix(m: np.ndarray, where: str = "object pose") -> np.ndarra
 
 def matrix_to_pose7(m: np.ndarray) -> np.ndarray:
     """4x4 -> [x, y, z, qw, qx, qy, qz] (qw >= 0)."""
-    r = np.asarray(m, dtype=np.float64)[:3, :3]
-    tr = np.trace(r)
-    if tr > 0:
-        s = np.sqrt(tr + 1.0) * 2
-        q = [0.25 * s, (r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s]
-    elif r[0, 0] > r[1, 1] and r[0, 0] > r[2, 2]:
-        s = np.sqrt(1.0 + r[0, 0] - r[1, 1] - r[2, 2]) * 2
-        q = [(r[2, 1] - r[1, 2]) / s, 0.25 * s, (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s]
-    elif r[1, 1] > r[2, 2]:
-        s = np.sqrt(1.0 + r[1, 1] - r[0, 0] - r[2, 2]) * 2
-        q = [(r[0, 2] - r[2, 0]) / s, (r[0, 1] + r[1, 0]) / s, 0.25 * s, (r[1, 2] + r[2, 1]) / s]
-    else:
-        s = np.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1]) * 2
-        q = [(r[1, 0] - r[0, 1]) / s, (r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, 0.25 * s]
-    q = np.asarray(q) / np.linalg.norm(q)
-    if q[0] < 0:
-        q = -q
-    return np.concatenate([np.asarray(m, dtype=np.float64)[:3, 3], q])
+    m = np.asarray(m, dtype=np.float64)
+    return np.concatenate([m[:3, 3], matrix_to_quat_np(m[:3, :3])])
 
 
 @dataclass

@@ -45,6 +45,15 @@ ACTION_MODES = ("delta", "residual")
 QVEL_GUARD = 1e3
 
 
+# ---- pose maths of the per-step hot path ----------------------------------------------------------
+# Quaternion products and rotation matrices as products with constant [16, k] tables: one outer product
+# and one matmul instead of ~20 small ops, so the same code runs on torch (GPU, plain CPU path) and numpy
+# (the CPU fast path), and a one-sub-env CPU step pays few per-op dispatches. This is a performance
+# device, not a second rotation implementation: the general helpers are in adadex.geometry. Its floats
+# differ from those (summation order), and the fast path is tested bit for bit against the plain path
+# (tests/test_envs_fastpath.py), so both paths keep using these tables.
+
+
 def _quat_mul_table(conj_a: bool) -> torch.Tensor:
     """[16, 4] M with (a (x) b) = (a[..., :, None] * b[..., None, :]).reshape(..., 16) @ M (Hamilton, wxyz)."""
     m = torch.zeros(4, 4, 4)  # [j (a), k (b), i (out)]
@@ -108,14 +117,10 @@ def _cat(xs, axis: int = -1):
 
 
 def _quat_mul(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    """Hamilton product a (x) b (wxyz, broadcasting)."""
+    """Hamilton product a (x) b (wxyz, broadcasting), by the table: the reset's yaw noise uses it, and
+    geometry.quat_mul_torch would move the reset poses' last bits (and every seeded run after them)."""
     a, b = torch.broadcast_tensors(a, b)
     return _outer16(a, b) @ _table("mul", a)
-
-
-def quat_to_matrix(q):
-    """[..., 4] unit quaternions (wxyz) -> [..., 3, 3] rotation matrices (torch or numpy)."""
-    return (_outer16(q, q) @ _table("rot", q)).reshape(q.shape[:-1] + (3, 3))
 
 
 def frame_inverse_ops(frames):

@@ -21,8 +21,9 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 import pinocchio as pin
 
+from adadex.geometry import quat_to_matrix_np
 from adadex.retarget.arm import ArmSettings, clik, pose_error
-from adadex.retarget.kinematics import hand_bounds, matrix_from_quat_wxyz, pose_to_se3, robot_kinematics, se3_to_pose
+from adadex.retarget.kinematics import hand_bounds, pose_to_se3, robot_kinematics, se3_to_pose
 from adadex.retarget.reference import RobotReference
 from adadex.robot import FINGER_Q1_CAP, expand_hand
 
@@ -152,8 +153,8 @@ def yaw_about(center: np.ndarray, dxy: np.ndarray, yaw: float) -> pin.SE3:
 
 def object_shift(reference, obj_init_pose: np.ndarray) -> tuple[np.ndarray, float]:
     """(dxy [2], yaw) of the object's initial pose relative to the reference's first object pose."""
-    r0 = matrix_from_quat_wxyz(np.asarray(reference.object_pose[0, 3:], dtype=np.float64))
-    r1 = matrix_from_quat_wxyz(np.asarray(obj_init_pose[3:], dtype=np.float64))
+    r0 = quat_to_matrix_np(np.asarray(reference.object_pose[0, 3:], dtype=np.float64))
+    r1 = quat_to_matrix_np(np.asarray(obj_init_pose[3:], dtype=np.float64))
     d = r1 @ r0.T
     yaw = float(np.arctan2(d[1, 0], d[0, 0]))
     return np.asarray(obj_init_pose[:2] - reference.object_pose[0, :2], dtype=np.float64), yaw

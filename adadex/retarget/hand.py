@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from adadex.geometry import rodrigues_np, skew_np
 from adadex.optional import optional_import
 from adadex.retarget.kinematics import hand_bounds, robot_kinematics
 
@@ -83,15 +84,10 @@ def wrist_to_base(wrist_pos: np.ndarray, wrist_R: np.ndarray, s: HandSettings) -
 
 
 def _rotvec(v: np.ndarray) -> np.ndarray:
+    # Not geometry.rotvec_to_matrix_np: that one re-normalises the axis once more, which moves the last
+    # bits, and the shipped references must rebuild bit-identical.
     n = float(np.linalg.norm(v))
-    if n < 1e-15:
-        return np.eye(3)
-    k = _skew(v / n)
-    return np.eye(3) + np.sin(n) * k + (1.0 - np.cos(n)) * (k @ k)
-
-
-def _skew(v: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    return np.eye(3) if n < 1e-15 else rodrigues_np(v / n, n)
 
 
 class _FrameProblem:
@@ -138,7 +134,7 @@ class _FrameProblem:
             rl = r @ Ew  # Ew^T r_i
             gw = np.zeros(3)
             for i in range(5):
-                gw += _skew(V[i]) @ rl[i]
+                gw += skew_np(V[i]) @ rl[i]
             gw = 2.0 * Jr.T @ gw + 2.0 * s.wrist_rot_weight * dw
             if self.smooth:
                 gp += 2.0 * s.base_smooth_pos * dp

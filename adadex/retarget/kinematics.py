@@ -17,6 +17,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from adadex.geometry import matrix_to_quat_eigen_np, quat_to_matrix_np
 from adadex.optional import optional_import
 from adadex.robot import (
     ARM_JOINTS,
@@ -35,43 +36,20 @@ from adadex.robot import (
 pin = optional_import("pinocchio", "building robot references (retargeting)", "pin")
 
 
-def quat_wxyz_from_matrix(R: np.ndarray) -> np.ndarray:
-    """[..., 3, 3] rotation matrices -> [..., 4] unit quaternions wxyz (w >= 0)."""
-    R = np.asarray(R, dtype=np.float64)
-    flat = R.reshape(-1, 3, 3)
-    out = np.empty((flat.shape[0], 4))
-    for i, m in enumerate(flat):
-        c = pin.Quaternion(m).coeffs()  # xyzw
-        q = np.array([c[3], c[0], c[1], c[2]])
-        out[i] = q if q[0] >= 0 else -q
-    return out.reshape(R.shape[:-2] + (4,))
-
-
-def matrix_from_quat_wxyz(q: np.ndarray) -> np.ndarray:
-    """[..., 4] quaternions wxyz -> [..., 3, 3] rotation matrices."""
-    q = np.asarray(q, dtype=np.float64)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    R = np.empty(q.shape[:-1] + (3, 3))
-    R[..., 0, 0] = 1 - 2 * (y * y + z * z)
-    R[..., 0, 1] = 2 * (x * y - w * z)
-    R[..., 0, 2] = 2 * (x * z + w * y)
-    R[..., 1, 0] = 2 * (x * y + w * z)
-    R[..., 1, 1] = 1 - 2 * (x * x + z * z)
-    R[..., 1, 2] = 2 * (y * z - w * x)
-    R[..., 2, 0] = 2 * (x * z - w * y)
-    R[..., 2, 1] = 2 * (y * z + w * x)
-    R[..., 2, 2] = 1 - 2 * (x * x + y * y)
-    return R
+# The rotation helpers live in adadex.geometry; these two names stay because adadex.retarget.build and
+# the tests import them from here. The matrix -> quaternion one is Pinocchio's algorithm (bit for bit),
+# as the shipped references were built with pin.Quaternion.
+quat_wxyz_from_matrix = matrix_to_quat_eigen_np
+matrix_from_quat_wxyz = quat_to_matrix_np
 
 
 def pose_to_se3(pose7: np.ndarray) -> pin.SE3:
     pose7 = np.asarray(pose7, dtype=np.float64)
-    return pin.SE3(matrix_from_quat_wxyz(pose7[3:]), pose7[:3].copy())
+    return pin.SE3(quat_to_matrix_np(pose7[3:]), pose7[:3].copy())
 
 
 def se3_to_pose(T: pin.SE3) -> np.ndarray:
-    return np.concatenate([T.translation, quat_wxyz_from_matrix(T.rotation)])
+    return np.concatenate([T.translation, matrix_to_quat_eigen_np(T.rotation)])
 
 
 def hand_bounds() -> tuple[np.ndarray, np.ndarray]:

@@ -8,9 +8,9 @@ from dataclasses import asdict
 import numpy as np
 import torch
 
+from adadex.geometry import pose_relative_torch
 from adadex.rewards.config import RewardConfig
 from adadex.rewards.contact import grasp_gate
-from adadex.rewards.geometry import pose_relative
 from adadex.rewards.height import height_reward
 from adadex.rewards.trajectory_following import TrajectoryFollowing, as_index
 from adadex.rewards.trajectory_mapping import TrajectoryMapping
@@ -66,8 +66,8 @@ class GraspReward:
         self.mapping = None
         if c.kind == "mapping":
             obj = t(reference.object_pose)
-            palm = pose_relative(obj, t(reference.hand_base_pose))
-            motion = pose_relative(obj[:1].expand_as(obj), obj)
+            palm = pose_relative_torch(obj, t(reference.hand_base_pose))
+            motion = pose_relative_torch(obj[:1].expand_as(obj), obj)
             self.mapping = TrajectoryMapping(tips, palm, motion, self.pregrasp_index, self.horizon, c)
 
     def _to(self, device: torch.device) -> None:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import torch
 
-from adadex.rewards.geometry import quat_angle
+from adadex.geometry import quat_angle_torch
 
 
 def trajectory_dist(tips: torch.Tensor, ref_tips: torch.Tensor, a1: float, a2: float) -> torch.Tensor:
@@ -19,7 +19,7 @@ def trajectory_dist(tips: torch.Tensor, ref_tips: torch.Tensor, a1: float, a2: f
     s = tips.unsqueeze(1)  # [B,1,5,7]
     d = ref_tips.unsqueeze(0)  # [1,T,5,7]
     pos = (s[..., :3] - d[..., :3]).norm(dim=-1)  # [B,T,5]
-    rot = quat_angle(s[..., 3:], d[..., 3:])  # [B,T,5]
+    rot = quat_angle_torch(s[..., 3:], d[..., 3:])  # [B,T,5]
     return (a1 * pos + a2 * rot).sum(dim=-1)
 
 

@@ -21,7 +21,7 @@ import math
 
 import torch
 
-from adadex.rewards.geometry import pose_error, pose_relative
+from adadex.geometry import pose_error_torch, pose_relative_torch
 
 
 def progress_frame(elapsed_steps: torch.Tensor, horizon: int, num_frames: int) -> torch.Tensor:
@@ -56,7 +56,7 @@ class TrajectoryMapping:
         return self
 
     def _e(self, a: torch.Tensor, b: torch.Tensor, rot_w: float) -> torch.Tensor:
-        pos, ang = pose_error(a, b)
+        pos, ang = pose_error_torch(a, b)
         return pos + rot_w * ang / math.pi
 
     def compute(self, info: dict) -> dict[str, torch.Tensor]:
@@ -83,8 +83,8 @@ class TrajectoryMapping:
                 groups = contacts[:, 0].to(dt) + contacts[:, 1:].any(dim=1).to(dt)
             r_contact = c.map_contact_per_group * groups
 
-        motion = pose_relative(info["obj_init_pose"].to(dt), info["obj_pose"].to(dt))
-        e_obj_pos, e_obj_rot = pose_error(motion, self.ref_obj_motion[k])
+        motion = pose_relative_torch(info["obj_init_pose"].to(dt), info["obj_pose"].to(dt))
+        e_obj_pos, e_obj_rot = pose_error_torch(motion, self.ref_obj_motion[k])
         r_obj = c.map_obj_scale * torch.exp(-c.map_obj_decay * (e_obj_pos + c.map_obj_rot_weight * e_obj_rot / math.pi))
         gate = manip
         if c.map_obj_needs_contact:

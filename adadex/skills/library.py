@@ -14,6 +14,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from adadex.geometry import quat_to_matrix_np
 from adadex.io import read_yaml
 
 DEFAULT_MANIFEST = Path(__file__).with_name("skills.yaml")
@@ -204,18 +205,11 @@ class SkillLibrary:
 
 
 def quat_wxyz_to_matrix(q: Any) -> np.ndarray:
-    w, x, y, z = (float(v) for v in np.asarray(q, dtype=np.float64).reshape(4))
-    n = np.sqrt(w * w + x * x + y * y + z * z)
-    if n < 1e-9:
+    """One object quaternion (wxyz, any 4 numbers) -> [3, 3]; a zero quaternion is a SkillError, not NaNs."""
+    q = np.asarray(q, dtype=np.float64).reshape(4)
+    if np.linalg.norm(q) < 1e-9:
         raise SkillError("object quaternion has zero norm")
-    w, x, y, z = w / n, x / n, y / n, z / n
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+    return quat_to_matrix_np(q)
 
 
 def orientation_from_pose(pose: Any) -> str:
