@@ -1,5 +1,9 @@
 """Hydra entry point: one run = train (PPO) + evaluate (test protocol) + write results.
 
+The run itself is `adadex.train.train(cfg)` (the library entry point); this file composes the config
+(Hydra, the pre-flight callback adadex.config.ComposedCallback), condenses Hydra's compose errors to one
+line, passes each job its Hydra job folder and result variant, and turns failures into exit codes.
+
     python run.py +exp=ours env=sugar_pose2 seed=0
     python run.py -m +sweep=main_table budget=cpu [hydra/launcher=joblib]
 
@@ -20,8 +24,6 @@ import io
 import os
 import re
 import sys
-import time
-import traceback
 from contextlib import redirect_stderr
 from pathlib import Path
 
@@ -34,18 +36,10 @@ from adadex.config import (
     SWEPT_KEYS_ENV,
     ConfigError,
     check_overrides,
-    check_paths,
-    config_hash,
-    curriculum_config,
-    learner_device,
-    num_envs,
     parse_overrides,
-    reference_source,
     register_configs,
     result_variant,
-    sim_backend,
     swept_keys,
-    validate,
 )
 
 register_configs()
@@ -53,11 +47,6 @@ register_configs()
 _FAILED_JOBS: list[str] = []
 _SWEEP_RETURNS: list = []  # what Hydra's sweeper returned (JobReturns, also from joblib / submitit workers)
 _JOB_STARTED = COMPOSED  # set once the config composed and passed the pre-flight (callback) or a job runs
-
-
-def _one_line(exc: BaseException) -> str:
-    msg = str(exc).strip().splitlines()
-    return f"{type(exc).__name__}: {msg[0] if msg else ''}".strip()
 
 
 def _is_multirun() -> bool:
@@ -95,236 +84,23 @@ def _variant(cfg: DictConfig) -> str | None:
     return result_variant([str(x) for x in OmegaConf.to_container(hc.overrides.task, resolve=False)], swept)
 
 
-def _publish_latest(cfg: DictConfig, run_dir: Path) -> None:
-    """In the default layout, point <seed folder>/{checkpoint.pt, config.yaml, latest} at this run
-    (relative symlinks; copies where links fail), so consumers of <sweep>/<exp>/<env>/seed_<k>/checkpoint.pt
-    (the skill library, load_policy) find the last completed run."""
-    seed_dir = Path(str(cfg.runs_dir)) / str(cfg.sweep_name) / str(cfg.exp_name) / str(cfg.env.name) / f"seed_{cfg.seed}"
-    try:
-        if run_dir.parent.resolve() != seed_dir.resolve():
-            return
-        for name in ("checkpoint.pt", "config.yaml", "latest"):
-            src = run_dir if name == "latest" else run_dir / name
-            if not src.exists():
-                continue
-            tmp = seed_dir / f".{name}.{os.getpid()}.tmp"
-            if tmp.is_symlink() or tmp.exists():
-                tmp.unlink()
-            try:
-                os.symlink(run_dir.name if name == "latest" else f"{run_dir.name}/{name}", tmp)
-            except OSError:
-                if name == "latest":
-                    continue
-                import shutil
-
-                shutil.copy2(src, tmp)
-            os.replace(tmp, seed_dir / name)
-    except OSError as e:  # the run itself is complete; only the convenience links are missing
-        print(f"[run] note: could not link the latest run in {seed_dir}: {e}", file=sys.stderr, flush=True)
-
-
-class RunDirBusy(RuntimeError):
-    pass
-
-
-def _lock_run_dir(run_dir: Path):
-    """Hold an exclusive lock on <run_dir>/.lock for the whole job: two runs of one config (the same
-    keyed run dir, e.g. a sweep over resume / logger / fail_at_step, which the key leaves out) must not
-    write one checkpoint at the same time. The lock dies with the process."""
-    try:
-        import fcntl
-    except ImportError:  # pragma: no cover - not POSIX
-        return None
-    run_dir.mkdir(parents=True, exist_ok=True)
-    f = open(run_dir / ".lock", "a+")  # noqa: SIM115 - held open for the job's lifetime
-    try:
-        fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        f.close()
-        raise RunDirBusy(f"run dir {run_dir} is in use by another run of the same config; wait for it "
-                         "or give this one its own folder (hydra.run.dir=...)") from None
-    return f
-
-
-def _env_kwargs(cfg: DictConfig) -> dict:
-    kwargs = OmegaConf.to_container(cfg.env.kwargs, resolve=True)
-    if not cfg.env.maniskill_id:  # the AdaDex task knows the NaN policy; built-in ManiSkill envs do not
-        kwargs.setdefault("nan_policy", cfg.env.nan_policy)
-        src = reference_source(cfg)
-        if src is not None:
-            if kwargs.get("reference") not in (None, src):
-                raise ConfigError("set the reference file once: env.reference or env.kwargs.reference, not both")
-            kwargs["reference"] = src
-    return kwargs
-
-
-def _reference_info(cfg: DictConfig) -> dict:
-    """reference_hash (DESIGN.md section 7): content hash of the reference file the env loads (shipped or
-    env.reference), its retarget version, and the hash after a searched edit when env.kwargs.reference_edit
-    applies one. None for a built-in ManiSkill env, which has no reference."""
-    if cfg.env.maniskill_id:
-        return {"reference_hash": None}
-    from adadex.envs.tasks import resolve_task
-
-    src = reference_source(cfg) or OmegaConf.select(cfg, "env.kwargs.reference", default=None)
-    ref = resolve_task(cfg.env.task, src)[1]
-    from adadex.rl.results import repo_relative
-
-    info = {"reference_hash": ref.content_hash(), "reference_version": ref.provenance.get("retarget_version"),
-            "reference_file": repo_relative(src) if src else "shipped"}
-    spec = OmegaConf.select(cfg, "env.kwargs.reference_edit", default=None)
-    if spec:
-        from adadex.retarget.edit import edit_reference, load_edit
-
-        spec = OmegaConf.to_container(spec, resolve=True) if not isinstance(spec, str) else spec
-        info["edited_reference_hash"] = edit_reference(ref, load_edit(spec)[0]).content_hash()
-    return info
-
-
 def run_job(cfg: DictConfig) -> dict:
-    """Train + evaluate + write results for one (exp, env, seed). Returns the metrics dict."""
-    import torch
+    """One Hydra job: adadex.train.train with Hydra's job folder and result variant. A bad config of a
+    single run prints one line and exits 2 (nothing recorded); a failed single run exits 1; a multirun
+    job records either and returns its metrics (the multirun exits 1 at the end)."""
+    from adadex.train import train
 
-    from adadex.curriculum import Curriculum
-    from adadex.rl.evaluate import evaluate
-    from adadex.rl.logging import RunLogger
-    from adadex.rl.ppo import PPOTrainer, seed_everything
-    from adadex.rl.results import (
-        dirty_tree_refusal,
-        git_commit,
-        is_dirty,
-        machine,
-        result_dir,
-        versions,
-        write_failure,
-        write_results,
-    )
-    from adadex.rl.torchrl_env import env_factory
-
-    t0 = time.time()
-    out_dir: Path | None = None
-    base: dict = {}
-    env = None
-    lock = None
+    multirun = _is_multirun()
     try:
-        commit = git_commit()
-        refusal = dirty_tree_refusal(str(cfg.results_dir), bool(cfg.get("allow_dirty", False)), commit)
-        if refusal:  # before anything is written: a refused run records nothing
-            raise ConfigError(refusal)
-        base = {
-            "exp": cfg.exp_name, "env": cfg.env.name, "seed": int(cfg.seed), "budget": cfg.budget.name,
-            "sweep": cfg.sweep_name, "git_commit": commit, "machine": machine(), "versions": versions(),
-        }
-        if is_dirty(commit):
-            base["allow_dirty"] = bool(cfg.get("allow_dirty", False))
-        variant = _variant(cfg)
-        try:  # a name that would leave results_dir is refused by validate() below; record nothing then
-            out_dir = result_dir(cfg.results_dir, cfg.sweep_name, cfg.exp_name, cfg.env.name, cfg.seed, variant)
-        except ValueError:
-            out_dir = None
-        base["variant"] = variant
-        base["config_hash"] = config_hash(cfg)
-        validate(cfg)
-        run_dir = _run_dir(cfg)
-        base["run_dir"] = str(run_dir)
-        check_paths(cfg, run_dir)  # before any training: an unwritable folder is found now, not after
-        base.update(_reference_info(cfg))
-        config_text = OmegaConf.to_yaml(cfg, resolve=True)  # written beside metrics.json
-        lock = _lock_run_dir(run_dir)
-        backend = sim_backend(cfg)
-        device = learner_device(cfg)
-        n = num_envs(cfg)
-        if device == "cpu":
-            torch.set_num_threads(1)
-        seed_everything(int(cfg.seed))
-        if cfg.algo.name == "edit_search":  # beyond the paper: no PPO, a CEM over one reference edit
-            from adadex.rl.edit_search import run_edit_search
-
-            found, rows = run_edit_search(cfg, run_dir, env_kwargs=_env_kwargs(cfg), config_hash=base["config_hash"])
-            metrics = {**base, **found}
-            write_results(out_dir, metrics, rows, config=config_text)
-            (out_dir / "failed.json").unlink(missing_ok=True)
-            _publish_latest(cfg, run_dir)
-            print(f"[run] {cfg.exp_name}/{cfg.env.name}/seed_{cfg.seed}: test_success_rate={metrics['test_success_rate']:.3f} "
-                  f"steps={metrics['total_steps']} first_success={metrics['first_success_step']} -> {out_dir}", flush=True)
-            return metrics
-        edit_spec = _env_kwargs(cfg).get("reference_edit")
-        if edit_spec:  # a searched reference edit: its search steps count toward this variant's budget
-            from adadex.retarget.edit import load_edit
-
-            info = load_edit(edit_spec)[1]
-            base["pretrain_steps"], base["pretrain_first_success_step"] = info["steps"], info["first_success_step"]
-        make_env = env_factory(cfg, int(cfg.seed), env_kwargs=_env_kwargs(cfg))
-        env = make_env()
-        trainer = PPOTrainer(cfg, env, run_dir, device=device, config_hash=base["config_hash"], env_factory=make_env)
-        trainer.curriculum = Curriculum(curriculum_config(cfg), trainer.total_steps)
-        trainer.maybe_resume(cfg.resume)
-        run_dir.mkdir(parents=True, exist_ok=True)
-        OmegaConf.save(cfg, run_dir / "config.yaml", resolve=True)
-        logger = RunLogger(run_dir / "tb", tensorboard=cfg.logger.tensorboard, progress_bar=cfg.logger.progress_bar,
-                           total=trainer.total_steps, initial=trainer.global_step,
-                           desc=f"{cfg.exp_name}/{cfg.env.name}/seed_{cfg.seed}")
-        try:
-            res = trainer.train(logger)
-            t_eval = time.time()
-            episodes = cfg.eval.episodes if cfg.eval.episodes is not None else cfg.budget.eval_episodes
-            trace: list[dict] = []
-            test = evaluate(env, trainer.actor, int(episodes), float(cfg.eval.sigma),
-                            deterministic=cfg.eval.deterministic, seed=int(cfg.seed) + 1_000_003, trace=trace)
-            eval_s = time.time() - t_eval
-            logger.scalars(res.total_steps, {f"test/{k}": v for k, v in test.items()})
-        finally:
-            logger.close()
-        metrics = {
-            **base, "status": "ok", "total_steps": res.total_steps, **test,
-            "wall_clock_s": res.train_wall_s + eval_s, "train_wall_s": res.train_wall_s, "eval_wall_s": eval_s,
-            "frames_per_s": res.frames_per_s, "env_frames_per_s": res.env_frames_per_s,
-            "final_sigma": res.sigma, "sigma_full_step": res.sigma_full_step, "iterations": res.iterations,
-            "resumed_from": res.resumed_from, "num_envs": n, "sim_backend": backend,
-            "reward_kind": cfg.reward.kind, "curriculum_mode": cfg.curriculum.mode,
-            "eval_sigma": float(cfg.eval.sigma), "run_dir": str(run_dir),
-        }
-        write_results(out_dir, metrics, res.curve, trace=trace, config=config_text)
-        (out_dir / "failed.json").unlink(missing_ok=True)
-        _publish_latest(cfg, run_dir)
-        print(f"[run] {cfg.exp_name}/{cfg.env.name}/seed_{cfg.seed}: test_success_rate={metrics['test_success_rate']:.3f} "
-              f"steps={res.total_steps} wall={metrics['wall_clock_s']:.1f}s -> {out_dir}", flush=True)
-        return metrics
-    except Exception as exc:  # noqa: BLE001 - recorded, reported in one line
-        line = _one_line(exc)
-        if isinstance(exc, ConfigError):
-            line = f"config error: {exc}"
-            if not _is_multirun():  # a single run with a bad config is no run: nothing goes to results/
-                print(line, file=sys.stderr, flush=True)
-                sys.exit(2)
-        metrics = {**base, "status": "failed", "error": line, "total_steps": 0, "test_success_rate": None,
-                   "test_episodes": 0, "wall_clock_s": time.time() - t0}
-        metrics.setdefault("config_hash", "unknown")
-        metrics.setdefault("reference_hash", None)
-        where = None
-        if out_dir is not None:
-            try:
-                where = write_failure(out_dir, metrics)
-            except Exception:  # noqa: BLE001
-                where = None
-        if os.environ.get("ADADEX_TRACEBACK"):
-            traceback.print_exc()
-        name = "/".join(str(OmegaConf.select(cfg, k, default="?", throw_on_resolution_failure=False))
-                        for k in ("exp_name", "env.name"))
-        print(f"[run] FAILED {name}/seed_{OmegaConf.select(cfg, 'seed', default='?', throw_on_resolution_failure=False)}: "
-              f"{line} (recorded in {where})", file=sys.stderr, flush=True)
-        _FAILED_JOBS.append(line)
-        if not _is_multirun():
+        metrics = train(cfg, run_dir=_run_dir(cfg), variant=_variant(cfg), record_config_errors=multirun)
+    except ConfigError as exc:
+        print(f"config error: {exc}", file=sys.stderr, flush=True)
+        sys.exit(2)
+    if metrics.get("status") != "ok":
+        _FAILED_JOBS.append(metrics["error"])
+        if not multirun:
             sys.exit(1)
-        return metrics
-    finally:
-        if env is not None:
-            try:
-                env.close()
-            except Exception:  # noqa: BLE001
-                pass
-        if lock is not None:
-            lock.close()
+    return metrics
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="config")

@@ -333,6 +333,26 @@ def num_envs(cfg: DictConfig) -> int:
     return 4096 if sim_backend(cfg) == "physx_cuda" else 1
 
 
+@dataclass(frozen=True)
+class StepPlan:
+    """A PPO run's step accounting, fixed by the config before any env or trainer is built:
+    frames_per_batch = rollout_steps * num_envs, iterations = ceil(budget.total_steps / frames_per_batch),
+    total_steps = iterations * frames_per_batch (what a run ends at, also after any number of resumes)."""
+
+    num_envs: int
+    frames_per_batch: int
+    iterations: int
+    total_steps: int
+
+
+def step_plan(cfg: DictConfig, n: int | None = None) -> StepPlan:
+    """The step plan of `cfg` with `n` sub-envs (default: num_envs(cfg), the sub-envs the run builds)."""
+    n = num_envs(cfg) if n is None else int(n)
+    frames = int(cfg.budget.rollout_steps) * n
+    iterations = max(1, -(-int(cfg.budget.total_steps) // frames))
+    return StepPlan(num_envs=n, frames_per_batch=frames, iterations=iterations, total_steps=iterations * frames)
+
+
 # env.reference=<name> -> adadex/data/<folder>/<task>.npz. null = the shipped one (refined where there is one,
 # adadex.retarget.build.load_reference); "v2" = the kinematic reference (no refinement in simulation).
 REFERENCE_VERSION_DIRS = {"v1": "references_v1", "v2": "references"}

@@ -81,17 +81,9 @@ def worker_ppo(n: int, iters: int) -> None:
         from hydra import compose, initialize_config_dir
         from omegaconf import OmegaConf
 
-        from adadex.config import (
-            config_hash,
-            curriculum_config,
-            learner_device,
-            register_configs,
-            reward_config,
-            sim_backend,
-        )
-        from adadex.curriculum import Curriculum
-        from adadex.rl.ppo import PPOTrainer, seed_everything
-        from adadex.rl.torchrl_env import make_torchrl_env
+        from adadex.config import register_configs
+        from adadex.rl.ppo import seed_everything
+        from adadex.train import build_env_factory, build_trainer
     except Exception as e:  # noqa: BLE001  (the trainer is not there yet)
         _emit({"part": "ppo", "num_envs": n, "skipped": f"adadex.rl trainer not importable: {type(e).__name__}: {e}"})
         return
@@ -102,13 +94,10 @@ def worker_ppo(n: int, iters: int) -> None:
     rollout = int(cfg.budget.rollout_steps)
     cfg = OmegaConf.merge(cfg, {"budget": {"total_steps": iters * rollout * n}})
     seed_everything(0)
-    env = make_torchrl_env(cfg.env.task, n, sim_backend=sim_backend(cfg), parallel=False, reward_cfg=reward_config(cfg),
-                           horizon=cfg.env.horizon, control_freq=cfg.env.control_freq, seed=0,
-                           maniskill_id=cfg.env.maniskill_id, env_kwargs=OmegaConf.to_container(cfg.env.kwargs, resolve=True))
+    env = build_env_factory(cfg, seed=0)()  # the env run.py trains on (one batched GPU sim)
     try:
         with tempfile.TemporaryDirectory() as tmp:
-            tr = PPOTrainer(cfg, env, Path(tmp), device=learner_device(cfg), config_hash=config_hash(cfg))
-            tr.curriculum = Curriculum(curriculum_config(cfg), tr.total_steps)
+            tr = build_trainer(cfg, env, tmp)  # learner_device(cfg), config_hash(cfg), the run's curriculum
             t0 = time.perf_counter()
             res = tr.train(None)
             torch.cuda.synchronize()

@@ -68,16 +68,9 @@ def _bench(args, overrides: list[str]) -> dict:
     import torch
     from hydra import compose, initialize_config_dir
 
-    from adadex.config import (
-        config_hash,
-        curriculum_config,
-        learner_device,
-        num_envs,
-        sim_backend,
-    )
-    from adadex.curriculum import Curriculum
-    from adadex.rl.ppo import PPOTrainer, seed_everything
-    from adadex.rl.torchrl_env import env_factory
+    from adadex.config import learner_device, num_envs, sim_backend
+    from adadex.rl.ppo import seed_everything
+    from adadex.train import build_env_factory, build_trainer
 
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
         cfg = compose("config", overrides=overrides)
@@ -86,13 +79,12 @@ def _bench(args, overrides: list[str]) -> dict:
         torch.set_num_threads(1)
     seed_everything(0)
     n = num_envs(cfg)
-    make_env = env_factory(cfg, seed=0)
+    make_env = build_env_factory(cfg, seed=0)  # the env run.py trains on (same kwargs)
     env = make_env()
     try:
         env_before = _env_only_fps(env, args.steps // 2, n)  # env only: random actions, before and after the
         with tempfile.TemporaryDirectory() as tmp:
-            tr = PPOTrainer(cfg, env, Path(tmp), device=device, config_hash=config_hash(cfg), env_factory=make_env)
-            tr.curriculum = Curriculum(curriculum_config(cfg), tr.total_steps)
+            tr = build_trainer(cfg, env, tmp, device=device, env_factory=make_env)  # with the run's curriculum
             t1 = time.time()
             res = tr.train(None)
             wall = time.time() - t1

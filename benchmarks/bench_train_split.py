@@ -37,10 +37,10 @@ def main() -> None:
     import torchrl  # noqa: F401  (it sets its logger's level on import; ours comes after)
     from hydra import compose, initialize_config_dir
 
-    from adadex.config import config_hash, register_configs
+    from adadex.config import register_configs
     from adadex.rl.policy import FastCollectPolicy
-    from adadex.rl.ppo import PPOTrainer, seed_everything
-    from adadex.rl.torchrl_env import env_factory
+    from adadex.rl.ppo import seed_everything
+    from adadex.train import build_env_factory, build_trainer
 
     logging.getLogger("torchrl").setLevel(logging.WARNING)
     register_configs()
@@ -50,10 +50,10 @@ def main() -> None:
         cfg = compose("config", overrides=overrides)
     torch.set_num_threads(1)
     seed_everything(0)
-    make_env = env_factory(cfg, seed=0)
+    make_env = build_env_factory(cfg, seed=0)  # the env run.py trains on (same kwargs)
     env_train, env_only = make_env(), make_env()
     try:
-        tr = PPOTrainer(cfg, env_train, Path(tempfile.mkdtemp()), config_hash=config_hash(cfg))  # writes nothing
+        tr = build_trainer(cfg, env_train, tempfile.mkdtemp(), device="cpu")  # writes nothing (no train(), no save)
         batches = iter(tr._collector())
         policy = FastCollectPolicy(tr.actor)
         F = tr.frames_per_batch

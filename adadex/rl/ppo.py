@@ -21,7 +21,6 @@ not exact (docs/performance.md).
 from __future__ import annotations
 
 import functools
-import math
 import random
 import time
 from collections.abc import Callable
@@ -38,6 +37,7 @@ from torchrl.data.replay_buffers.samplers import SamplerWithoutReplacement
 from torchrl.envs import EnvBase
 from torchrl.objectives import ClipPPOLoss, ValueEstimators
 
+from adadex.config import step_plan
 from adadex.curriculum import Curriculum
 from adadex.rl.checkpoint import CKPT_NAME, load_checkpoint, save_checkpoint, set_rng_state
 from adadex.rl.logging import RunLogger
@@ -104,10 +104,14 @@ class PPOTrainer:
         self.config_hash = config_hash
         a = cfg.algo
         self.n = int(torch.Size(env.batch_size).numel())  # ParallelEnv of 1-env sims: batch [N, 1]
-        self.frames_per_batch = int(cfg.budget.rollout_steps) * self.n
-        self.iterations = max(1, math.ceil(int(cfg.budget.total_steps) / self.frames_per_batch))
-        self.total_steps = self.iterations * self.frames_per_batch
+        plan = step_plan(cfg, self.n)  # the formula adadex.train uses before it builds anything
+        self.frames_per_batch, self.iterations, self.total_steps = plan.frames_per_batch, plan.iterations, plan.total_steps
+        # the sigma schedule (adadex.train.build_trainer passes Curriculum(cfg.curriculum, planned total steps));
+        # None: sigma stays 0
         self.curriculum = curriculum
+        if curriculum is not None and int(curriculum.total_steps) != self.total_steps:
+            raise ValueError(f"the curriculum plans {curriculum.total_steps} steps, this trainer {self.total_steps} "
+                             f"({self.n} sub-envs x {cfg.budget.rollout_steps} rollout steps x {self.iterations} iterations)")
         obs_dim = env.observation_spec["observation"].shape[-1]
         self.actor, self.critic, self.norm = build_policy(
             obs_dim, env.action_spec, list(a.actor_hidden), list(a.critic_hidden),

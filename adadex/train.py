@@ -1,0 +1,361 @@
+"""One run as a library call: `train(cfg) -> metrics` (train + evaluate + write results).
+
+run.py is its Hydra front end (composition, the pre-flight callback, one-line errors, multirun exit
+codes); the benchmarks build their trainer with `build_trainer` / `build_env_factory` from here, so a
+run is assembled in one place:
+
+    from adadex.train import train
+    metrics = train(cfg)            # cfg: the composed run config (conf/config.yaml + overrides)
+
+Order of a run (each step before the next is built, as run.py always did): dirty-tree refusal (nothing
+recorded), the base metrics keys, `validate(cfg)`, the algorithm (`ALGORITHMS[cfg.algo.name]`) and PPO's
+step plan (`adadex.config.step_plan`: frames per batch, iterations, total steps, from the config alone),
+writable folders, reference hashes, the run-dir lock, seeding; then the algorithm runs and
+`write_results` puts metrics.json (+ curve.csv, episode_trace.csv, config.yaml) in
+results/<sweep>/<exp>/<env>/seed_<k>[/<variant>], and the seed folder links the latest run.
+
+Failures: a ConfigError is raised (nothing recorded) unless `record_config_errors` (a multirun job: it is
+recorded like any failure); any other exception is recorded (metrics.json status "failed", or failed.json
+beside a previous good result), reported in one line on stderr, and the failed metrics are returned.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+import traceback
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from omegaconf import DictConfig, OmegaConf
+
+from adadex.config import (
+    ConfigError,
+    StepPlan,
+    check_paths,
+    config_hash,
+    curriculum_config,
+    learner_device,
+    num_envs,
+    reference_source,
+    sim_backend,
+    step_plan,
+    validate,
+)
+
+if TYPE_CHECKING:  # torch / torchrl load on first use
+    from torchrl.envs import EnvBase
+
+    from adadex.rl.ppo import PPOTrainer
+
+
+# ---------------------------------------------------------------------------------------------- pieces
+def env_kwargs(cfg: DictConfig) -> dict:
+    """The env keyword arguments of a run: env.kwargs, plus env.nan_policy and the reference file
+    (env.reference) for an AdaDex task."""
+    kwargs = OmegaConf.to_container(cfg.env.kwargs, resolve=True)
+    if not cfg.env.maniskill_id:  # the AdaDex task knows the NaN policy; built-in ManiSkill envs do not
+        kwargs.setdefault("nan_policy", cfg.env.nan_policy)
+        src = reference_source(cfg)
+        if src is not None:
+            if kwargs.get("reference") not in (None, src):
+                raise ConfigError("set the reference file once: env.reference or env.kwargs.reference, not both")
+            kwargs["reference"] = src
+    return kwargs
+
+
+def build_env_factory(cfg: DictConfig, seed: int | None = None) -> Callable[[], EnvBase]:
+    """The run's picklable env factory (adadex.rl.torchrl_env.env_factory with `env_kwargs(cfg)`);
+    `seed` defaults to cfg.seed."""
+    from adadex.rl.torchrl_env import env_factory
+
+    return env_factory(cfg, int(cfg.seed) if seed is None else int(seed), env_kwargs=env_kwargs(cfg))
+
+
+def build_trainer(cfg: DictConfig, env: EnvBase, run_dir: str | Path, *, device: str | None = None,
+                  config_hash: str | None = None, env_factory: Callable[[], EnvBase] | None = None,
+                  plan: StepPlan | None = None) -> PPOTrainer:
+    """PPOTrainer on `env` with the run's curriculum (Curriculum(cfg.curriculum, planned total steps)),
+    constructed with it. `device` defaults to learner_device(cfg), `config_hash` to config_hash(cfg),
+    `plan` to step_plan(cfg); an env whose sub-env count differs from the plan's is a ValueError."""
+    from adadex.curriculum import Curriculum
+    from adadex.rl.ppo import PPOTrainer
+
+    plan = step_plan(cfg) if plan is None else plan
+    return PPOTrainer(cfg, env, Path(run_dir), curriculum=Curriculum(curriculum_config(cfg), plan.total_steps),
+                      device=learner_device(cfg) if device is None else device,
+                      config_hash=_config_hash(cfg) if config_hash is None else config_hash, env_factory=env_factory)
+
+
+_config_hash = config_hash  # build_trainer's keyword shadows the function
+
+
+def reference_info(cfg: DictConfig) -> dict:
+    """reference_hash (DESIGN.md section 7): content hash of the reference file the env loads (shipped or
+    env.reference), its retarget version, and the hash after a searched edit when env.kwargs.reference_edit
+    applies one. None for a built-in ManiSkill env, which has no reference."""
+    if cfg.env.maniskill_id:
+        return {"reference_hash": None}
+    from adadex.envs.tasks import resolve_task
+
+    src = reference_source(cfg) or OmegaConf.select(cfg, "env.kwargs.reference", default=None)
+    ref = resolve_task(cfg.env.task, src)[1]
+    from adadex.rl.results import repo_relative
+
+    info = {"reference_hash": ref.content_hash(), "reference_version": ref.provenance.get("retarget_version"),
+            "reference_file": repo_relative(src) if src else "shipped"}
+    spec = OmegaConf.select(cfg, "env.kwargs.reference_edit", default=None)
+    if spec:
+        from adadex.retarget.edit import edit_reference, load_edit
+
+        spec = OmegaConf.to_container(spec, resolve=True) if not isinstance(spec, str) else spec
+        info["edited_reference_hash"] = edit_reference(ref, load_edit(spec)[0]).content_hash()
+    return info
+
+
+def publish_latest(cfg: DictConfig, run_dir: Path) -> None:
+    """In the default layout, point <seed folder>/{checkpoint.pt, config.yaml, latest} at this run
+    (relative symlinks; copies where links fail), so consumers of <sweep>/<exp>/<env>/seed_<k>/checkpoint.pt
+    (the skill library, load_policy) find the last completed run."""
+    seed_dir = Path(str(cfg.runs_dir)) / str(cfg.sweep_name) / str(cfg.exp_name) / str(cfg.env.name) / f"seed_{cfg.seed}"
+    try:
+        if run_dir.parent.resolve() != seed_dir.resolve():
+            return
+        for name in ("checkpoint.pt", "config.yaml", "latest"):
+            src = run_dir if name == "latest" else run_dir / name
+            if not src.exists():
+                continue
+            tmp = seed_dir / f".{name}.{os.getpid()}.tmp"
+            if tmp.is_symlink() or tmp.exists():
+                tmp.unlink()
+            try:
+                os.symlink(run_dir.name if name == "latest" else f"{run_dir.name}/{name}", tmp)
+            except OSError:
+                if name == "latest":
+                    continue
+                import shutil
+
+                shutil.copy2(src, tmp)
+            os.replace(tmp, seed_dir / name)
+    except OSError as e:  # the run itself is complete; only the convenience links are missing
+        print(f"[run] note: could not link the latest run in {seed_dir}: {e}", file=sys.stderr, flush=True)
+
+
+class RunDirBusy(RuntimeError):
+    pass
+
+
+def lock_run_dir(run_dir: Path):
+    """Hold an exclusive lock on <run_dir>/.lock for the whole job: two runs of one config (the same
+    keyed run dir, e.g. a sweep over resume / logger / fail_at_step, which the key leaves out) must not
+    write one checkpoint at the same time. The lock dies with the process."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        return None
+    run_dir.mkdir(parents=True, exist_ok=True)
+    f = open(run_dir / ".lock", "a+")  # noqa: SIM115 - held open for the job's lifetime
+    try:
+        fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        f.close()
+        raise RunDirBusy(f"run dir {run_dir} is in use by another run of the same config; wait for it "
+                         "or give this one its own folder (hydra.run.dir=...)") from None
+    return f
+
+
+def one_line(exc: BaseException) -> str:
+    msg = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {msg[0] if msg else ''}".strip()
+
+
+# ---------------------------------------------------------------------------------------------- algorithms
+@dataclass
+class Job:
+    """What every algorithm gets. `base` holds the metrics keys every run records; an algorithm may add
+    its own (PPO: the pretrain steps of a searched reference edit), which a failure record then keeps."""
+
+    cfg: DictConfig
+    run_dir: Path
+    base: dict[str, Any]
+    device: str
+    sim_backend: str
+    num_envs: int
+    plan: StepPlan  # PPO's step plan (edit_search counts its own steps against budget.total_steps)
+
+
+@dataclass
+class Outcome:
+    """An algorithm's result: its metrics keys (after the base ones in metrics.json), curve rows,
+    an optional episode trace, and the tail of the one-line progress report."""
+
+    metrics: dict[str, Any]
+    curve: list[dict[str, Any]]
+    trace: list[dict[str, Any]] | None
+    summary: str
+
+
+def run_ppo(job: Job) -> Outcome:
+    """algo=ppo (the paper's method): PPOTrainer with the curriculum, then the test protocol."""
+    from adadex.rl.evaluate import evaluate
+    from adadex.rl.logging import RunLogger
+
+    cfg, run_dir, base = job.cfg, job.run_dir, job.base
+    edit_spec = env_kwargs(cfg).get("reference_edit")
+    if edit_spec:  # a searched reference edit: its search steps count toward this variant's budget
+        from adadex.retarget.edit import load_edit
+
+        info = load_edit(edit_spec)[1]
+        base["pretrain_steps"], base["pretrain_first_success_step"] = info["steps"], info["first_success_step"]
+    make_env = build_env_factory(cfg)
+    env = make_env()
+    try:
+        trainer = build_trainer(cfg, env, run_dir, device=job.device, config_hash=base["config_hash"],
+                                env_factory=make_env, plan=job.plan)
+        trainer.maybe_resume(cfg.resume)
+        run_dir.mkdir(parents=True, exist_ok=True)
+        OmegaConf.save(cfg, run_dir / "config.yaml", resolve=True)
+        logger = RunLogger(run_dir / "tb", tensorboard=cfg.logger.tensorboard, progress_bar=cfg.logger.progress_bar,
+                           total=trainer.total_steps, initial=trainer.global_step,
+                           desc=f"{cfg.exp_name}/{cfg.env.name}/seed_{cfg.seed}")
+        try:
+            res = trainer.train(logger)
+            t_eval = time.time()
+            episodes = cfg.eval.episodes if cfg.eval.episodes is not None else cfg.budget.eval_episodes
+            trace: list[dict] = []
+            test = evaluate(env, trainer.actor, int(episodes), float(cfg.eval.sigma),
+                            deterministic=cfg.eval.deterministic, seed=int(cfg.seed) + 1_000_003, trace=trace)
+            eval_s = time.time() - t_eval
+            logger.scalars(res.total_steps, {f"test/{k}": v for k, v in test.items()})
+        finally:
+            logger.close()
+    finally:
+        try:
+            env.close()
+        except Exception:  # noqa: BLE001
+            pass
+    metrics = {
+        "status": "ok", "total_steps": res.total_steps, **test,
+        "wall_clock_s": res.train_wall_s + eval_s, "train_wall_s": res.train_wall_s, "eval_wall_s": eval_s,
+        "frames_per_s": res.frames_per_s, "env_frames_per_s": res.env_frames_per_s,
+        "final_sigma": res.sigma, "sigma_full_step": res.sigma_full_step, "iterations": res.iterations,
+        "resumed_from": res.resumed_from, "num_envs": job.num_envs, "sim_backend": job.sim_backend,
+        "reward_kind": cfg.reward.kind, "curriculum_mode": cfg.curriculum.mode,
+        "eval_sigma": float(cfg.eval.sigma), "run_dir": str(run_dir),
+    }
+    return Outcome(metrics, res.curve, trace, f"steps={res.total_steps} wall={metrics['wall_clock_s']:.1f}s")
+
+
+def run_edit_search(job: Job) -> Outcome:
+    """algo=edit_search (beyond the paper): no PPO, a CEM over one reference edit (adadex.rl.edit_search;
+    settings in the `search` node)."""
+    from adadex.rl.edit_search import run_edit_search as search
+
+    found, rows = search(job.cfg, job.run_dir, env_kwargs=env_kwargs(job.cfg), config_hash=job.base["config_hash"])
+    return Outcome(found, rows, None, f"steps={found['total_steps']} first_success={found['first_success_step']}")
+
+
+ALGORITHMS: dict[str, Callable[[Job], Outcome]] = {"ppo": run_ppo, "edit_search": run_edit_search}
+
+
+def algorithm(name: str) -> Callable[[Job], Outcome]:
+    """The runner of algo.name `name`; an unknown name is a one-line ConfigError."""
+    try:
+        return ALGORITHMS[str(name)]
+    except KeyError:
+        raise ConfigError(f"unknown algo.name {name!r}; known: {', '.join(ALGORITHMS)}") from None
+
+
+# ---------------------------------------------------------------------------------------------- the run
+def train(cfg: DictConfig, run_dir: str | Path | None = None, variant: str | None = None,
+          record_config_errors: bool = False) -> dict:
+    """Train + evaluate + write results for one (exp, env, seed); returns the metrics dict (what
+    metrics.json holds). `run_dir`: checkpoints / TensorBoard (default cfg.run_dir; run.py passes Hydra's
+    job folder); `variant`: the result sub-folder of a multirun job. See the module docstring for failures."""
+    import torch
+
+    from adadex.rl.ppo import seed_everything
+    from adadex.rl.results import (
+        dirty_tree_refusal,
+        git_commit,
+        is_dirty,
+        machine,
+        result_dir,
+        versions,
+        write_failure,
+        write_results,
+    )
+
+    t0 = time.time()
+    out_dir: Path | None = None
+    base: dict = {}
+    lock = None
+    try:
+        commit = git_commit()
+        refusal = dirty_tree_refusal(str(cfg.results_dir), bool(cfg.get("allow_dirty", False)), commit)
+        if refusal:  # before anything is written: a refused run records nothing
+            raise ConfigError(refusal)
+        base = {
+            "exp": cfg.exp_name, "env": cfg.env.name, "seed": int(cfg.seed), "budget": cfg.budget.name,
+            "sweep": cfg.sweep_name, "git_commit": commit, "machine": machine(), "versions": versions(),
+        }
+        if is_dirty(commit):
+            base["allow_dirty"] = bool(cfg.get("allow_dirty", False))
+        try:  # a name that would leave results_dir is refused by validate() below; record nothing then
+            out_dir = result_dir(cfg.results_dir, cfg.sweep_name, cfg.exp_name, cfg.env.name, cfg.seed, variant)
+        except ValueError:
+            out_dir = None
+        base["variant"] = variant
+        base["config_hash"] = config_hash(cfg)
+        validate(cfg)
+        run = algorithm(cfg.algo.name)
+        plan = step_plan(cfg)  # from the config alone, before any env or trainer is built
+        run_dir = Path(cfg.run_dir) if run_dir is None else Path(run_dir)
+        base["run_dir"] = str(run_dir)
+        check_paths(cfg, run_dir)  # before any training: an unwritable folder is found now, not after
+        base.update(reference_info(cfg))
+        config_text = OmegaConf.to_yaml(cfg, resolve=True)  # written beside metrics.json
+        lock = lock_run_dir(run_dir)
+        device = learner_device(cfg)
+        job = Job(cfg=cfg, run_dir=run_dir, base=base, device=device, sim_backend=sim_backend(cfg),
+                  num_envs=num_envs(cfg), plan=plan)
+        if device == "cpu":
+            torch.set_num_threads(1)
+        seed_everything(int(cfg.seed))
+        outcome = run(job)
+        metrics = {**base, **outcome.metrics}
+        write_results(out_dir, metrics, outcome.curve, trace=outcome.trace, config=config_text)
+        (out_dir / "failed.json").unlink(missing_ok=True)
+        publish_latest(cfg, run_dir)
+        print(f"[run] {cfg.exp_name}/{cfg.env.name}/seed_{cfg.seed}: test_success_rate={metrics['test_success_rate']:.3f} "
+              f"{outcome.summary} -> {out_dir}", flush=True)
+        return metrics
+    except Exception as exc:  # noqa: BLE001 - recorded, reported in one line
+        line = one_line(exc)
+        if isinstance(exc, ConfigError):
+            if not record_config_errors:  # a single run with a bad config is no run: nothing goes to results/
+                raise
+            line = f"config error: {exc}"
+        metrics = {**base, "status": "failed", "error": line, "total_steps": 0, "test_success_rate": None,
+                   "test_episodes": 0, "wall_clock_s": time.time() - t0}
+        metrics.setdefault("config_hash", "unknown")
+        metrics.setdefault("reference_hash", None)
+        where = None
+        if out_dir is not None:
+            try:
+                where = write_failure(out_dir, metrics)
+            except Exception:  # noqa: BLE001
+                where = None
+        if os.environ.get("ADADEX_TRACEBACK"):
+            traceback.print_exc()
+        name = "/".join(str(OmegaConf.select(cfg, k, default="?", throw_on_resolution_failure=False))
+                        for k in ("exp_name", "env.name"))
+        print(f"[run] FAILED {name}/seed_{OmegaConf.select(cfg, 'seed', default='?', throw_on_resolution_failure=False)}: "
+              f"{line} (recorded in {where})", file=sys.stderr, flush=True)
+        return metrics
+    finally:
+        if lock is not None:
+            lock.close()
