@@ -120,3 +120,31 @@ def test_refine_counts_every_simulated_step():
     lo, hi = np.array(s.lower), np.array(s.upper)
     x = np.array([r["edit"][k] for k in ("approach", "lateral", "height", "squeeze", "extra_lift")])
     assert np.all(x >= lo - 1e-9) and np.all(x <= hi + 1e-9)
+
+
+def test_rebuild_from_the_report_is_the_same_reference():
+    """The report keeps the exact edit (a grasp can hinge on its 7th digit): rebuilding from it gives the
+    same reference, bit for bit."""
+    s = RefineSettings(generations=1, population=2, robust_episodes=0)
+    first = refine("sugar_pose2", s)
+    r = first.provenance["refined"]
+    again = refine("sugar_pose2", s, edit=json.loads(json.dumps(r["edit"])), search_record=json.loads(json.dumps(r)))
+    assert again.content_hash() == first.content_hash()
+    assert again.provenance["refined"]["simulated_steps"] == r["simulated_steps"]
+
+
+def test_only_robust_grasps_ship():
+    from adadex.retarget.refine import is_grasp
+
+    ref = load_kinematic_reference("sugar_pose2")
+
+    def with_(**kw):
+        r = {"success": True, "max_lift_m": 0.2, "contact_gate_steps": 12, "robust_wins": 1, "max_consecutive_dist": 0.015,
+             "settings": {"robust_episodes": 2}}
+        r.update(kw)
+        return replace(ref, provenance=dict(ref.provenance, refined=r))
+
+    assert is_grasp(with_(), 0.04) == (True, "grasp")
+    assert not is_grasp(with_(success=False, max_lift_m=0.05), 0.04)[0]
+    assert "knife-edge" in is_grasp(with_(robust_wins=0), 0.04)[1]
+    assert "apart" in is_grasp(with_(max_consecutive_dist=0.03), 0.04)[1]

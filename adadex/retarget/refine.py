@@ -80,6 +80,7 @@ class Candidate:
     max_lift: float
     gate_steps: int
     steps: int
+    robust_wins: int = 0
 
 
 @dataclass
@@ -167,15 +168,14 @@ def search(env, ref: RobotReference, s: RefineSettings, progress=None) -> tuple[
             cand = edited(ref, x, s)
             rec = record(env, cand, s)
             steps += rec.steps
-            score = score_of(rec, s, success_lift)
+            score, wins = score_of(rec, s, success_lift), 0
             if rec.success and s.robust_episodes > 0:
-                wins = 0
                 for e in range(s.robust_episodes):
                     r = record(env, cand, s, sigma=s.robust_sigma, seed=10_000 * (s.seed + 1) + e)
                     steps += r.steps
                     wins += r.success
                 score += s.robust_credit * wins / s.robust_episodes
-            c = Candidate(x.copy(), score, rec.success, rec.max_lift, rec.gate_steps, rec.steps)
+            c = Candidate(x.copy(), score, rec.success, rec.max_lift, rec.gate_steps, rec.steps, int(wins))
             cands.append(c)
             if best is None or c.score > best.score:
                 best = c
@@ -279,12 +279,13 @@ def refine(task: str, s: RefineSettings | None = None, base: RobotReference | No
         t0 = time.time()
         if edit is None:
             best, rows, steps = search(env, base, s, progress)
-            x, score, search_commit = best.x, best.score, git_commit()
+            x, score, wins, search_commit = best.x, best.score, best.robust_wins, git_commit()
         else:
             x = np.array([float(edit[k]) for k in PARAMS])
             rec0 = search_record or {}
             rows, steps = rec0.get("curve", []), int(rec0.get("search_steps", rec0.get("simulated_steps", 0)))
-            score, search_commit = rec0.get("score"), rec0.get("search_git_commit", rec0.get("git_commit"))
+            score, wins = rec0.get("score"), rec0.get("robust_wins")
+            search_commit = rec0.get("search_git_commit", rec0.get("git_commit"))
         ref_edit = edited(base, x, s)
         rec = record(env, ref_edit, s)
         # The env places the object at reference.object_pose[0]; the recorded pose after reset has settled
@@ -294,7 +295,7 @@ def refine(task: str, s: RefineSettings | None = None, base: RobotReference | No
         prov = dict(ref_edit.provenance)
         prov["refined"] = {
             "version": REFINE_VERSION, "base_reference_hash": base.content_hash(), "task": task,
-            "edit": {k: round(float(v), 6) for k, v in zip(PARAMS, x)}, "score": score,
+            "edit": {k: float(v) for k, v in zip(PARAMS, x)}, "score": score, "robust_wins": wins,
             "success": rec.success, "max_lift_m": round(rec.max_lift, 4), "contact_gate_steps": rec.gate_steps,
             "recorded_steps": rec.steps, "lead_steps": lead, "search_steps": steps,
             "simulated_steps": steps + rec.steps, "settings": s.to_dict(), "curve": rows,
@@ -313,10 +314,14 @@ def refined_path(task: str) -> Path:
 
 
 def is_grasp(ref: RobotReference, eps: float) -> tuple[bool, str]:
-    """Ship a refined reference only when its recorded replay is a grasp that fits the timing contract."""
+    """Ship a refined reference only when its recorded replay is a grasp that also lifts from at least one
+    perturbed initial pose (not a knife edge) and fits the timing contract."""
     r = ref.provenance["refined"]
     if not r["success"]:
         return False, f"no lifting grasp found (best lift {r['max_lift_m']:.3f} m, contact gate {r['contact_gate_steps']} steps)"
+    need = 1 if r["settings"].get("robust_episodes", 0) > 0 else 0
+    if (r.get("robust_wins") or 0) < need:
+        return False, f"a knife-edge grasp: it lifts at the fixed pose only (0 of {r['settings']['robust_episodes']} perturbed poses)"
     if r["max_consecutive_dist"] > eps / 2 + 1e-4:
         return False, f"recorded frames {r['max_consecutive_dist']} apart (> eps / 2)"
     return True, "grasp"
@@ -330,10 +335,7 @@ def report_table(report_dir: Path) -> str:
         d = json.loads(f.read_text())
         r = d["refined"]
         e, st = r["edit"], r["settings"]
-        robust = "-"
-        if r["success"] and st["robust_episodes"] > 0 and r.get("score") is not None:  # score = 1 + gate share + robust share
-            gate = st["gate_credit"] * min(r["contact_gate_steps"], st["gate_steps_full"]) / st["gate_steps_full"]
-            robust = f"{round((r['score'] - 1.0 - gate) / st['robust_credit'] * st['robust_episodes'])} of {st['robust_episodes']}"
+        robust = f"{r['robust_wins']} of {st['robust_episodes']}" if r["success"] and r.get("robust_wins") is not None else "-"
         lines.append(f"| {d['task']} | {'yes' if r.get('shipped') else 'no: ' + d['reason']} | {r['success']} | "
                      f"{r['contact_gate_steps']} | {robust} | {e['approach']:.3f}, {e['lateral']:.3f}, {e['height']:.3f}; "
                      f"{e['squeeze']:.2f}; {e['extra_lift']:.3f} | {r['settings']['population']} x {len(r['curve'])} | "
