@@ -7,10 +7,10 @@ BENCH ?=
 ARGS ?=
 PYTEST_WORKERS ?= 2
 
-.PHONY: setup test lint run tables bench bench-gpu demos references videos help
+.PHONY: setup test lint run tables bench bench-gpu demos references refine videos help
 
 help:
-	@echo "make setup | test | lint | run | tables | bench [BENCH=name] | bench-gpu | demos | references"
+	@echo "make setup | test | lint | run | tables | bench [BENCH=name] | bench-gpu | demos | references | refine"
 
 $(STAMP): pyproject.toml scripts/install_python_deps.sh
 	@bash scripts/install_python_deps.sh "$(VENV)"
@@ -46,6 +46,12 @@ demos: $(STAMP)
 
 references: $(STAMP)
 	$(PY) -m adadex.retarget build-all
+
+# Version 3: refine each reference in simulation (CEM grasp edit + recorded targets; about 1-15 min per task
+# on one core). Grasps go to adadex/data/references_refined/, every search's report to results/refine/.
+# TASKS="sugar_pose2 bleach_lying" limits it; REFINE_ARGS="--generations 30 --seed 1" passes settings.
+refine: $(STAMP)
+	$(PY) -m adadex.retarget.refine $(TASKS) $(REFINE_ARGS)
 
 # The robot replaying each reference open-loop (ManiSkill's recorder; needs a render device).
 videos: setup
