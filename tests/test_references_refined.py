@@ -75,8 +75,10 @@ def test_shipped_refined_reference_is_fresh_and_provenanced(task):
 
 @pytest.mark.parametrize("task", SHIPPED)
 def test_refined_reference_replay_reproduces_its_recording(task):
-    """At the fixed pose an open-loop replay of the refined reference is the recorded rollout again: the
-    same success and contact-gate steps, and fingertips on the reference's scheduled frames (<= 1 mm summed)."""
+    """At the fixed pose an open-loop replay of the refined reference is the recorded rollout again: the same
+    success, and fingertips on the reference's scheduled frames (<= 1 mm summed) until the first contact.
+    (After contact a rollout is chaotic: on this machine it matches to the bit, but PhysX on another CPU can
+    differ in the last bits; the refined grasps lift from perturbed poses too, so success must still hold.)"""
     from adadex.envs import make_env
     from adadex.envs.replay import replay_trace
 
@@ -90,9 +92,10 @@ def test_refined_reference_replay_reproduces_its_recording(task):
     finally:
         env.close()
     assert bool(tr.success.any()) == r["success"]
-    assert abs(int(tr.contact_gate().sum()) - r["contact_gate_steps"]) <= 1
     err = np.linalg.norm(tr.tips[:, :, :3] - ref.fingertip_rel_obj[tr.frames, :, :3], axis=-1).sum(-1)
-    assert err.max() <= 1e-3, err.max()
+    touch = np.nonzero(tr.contacts.any(axis=1))[0]
+    first = int(touch[0]) if touch.size else len(err)
+    assert first > 10 and err[:first].max() <= 1e-3, (first, err[:first].max())
 
 
 def test_stale_refined_reference_is_refused(tmp_path, monkeypatch):

@@ -120,6 +120,17 @@ def machine() -> dict[str, Any]:
 
     info: dict[str, Any] = {"host": platform.node(), "platform": platform.platform(), "cpu": platform.processor() or platform.machine(),
                             "cpu_count": os.cpu_count()}
+    # The CPU model and its vector extensions: PhysX's CPU results can differ in the last bits between them,
+    # and a contact-rich rollout can turn that into a different outcome (docs/retargeting.md, version 3).
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+        model = next((ln.split(":", 1)[1].strip() for ln in text.splitlines() if ln.startswith("model name")), None)
+        flags = next((ln.split(":", 1)[1].split() for ln in text.splitlines() if ln.startswith("flags")), [])
+        if model:
+            info["cpu_model"] = model
+        info["cpu_simd"] = sorted(f for f in set(flags) if f in ("sse4_2", "avx", "avx2", "fma", "avx512f"))
+    except OSError:  # not Linux
+        pass
     if torch.cuda.is_available():
         info["gpu"] = torch.cuda.get_device_name(0)
     return info
