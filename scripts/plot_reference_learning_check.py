@@ -1,8 +1,9 @@
-"""The issue-14 learning check: `ours` on the version-2 references, demo progress / contact rate / success
+"""The issue-14 learning check: `ours` on the shipped references, demo progress / contact rate / success
 against training steps, one panel row per env, beside the zero-action and uniform-random baselines
 (evaluated by the same protocol, adadex.rl.baselines) drawn as horizontal lines.
 
     python scripts/plot_reference_learning_check.py [--results results/learning_check] [--out docs/figures/learning_check_v2.png]
+    python scripts/plot_reference_learning_check.py --results results/learning_check_v3 --out docs/figures/learning_check_v3.png
 
 Training curves are the trainer's logged batch statistics (curve.csv); the baselines are test numbers
 (deterministic policy, the run's test sigma), so the lines mark what standing still / flailing earns.

@@ -107,7 +107,7 @@ def test_residual_zero_action_replays_the_reference(ref):
     a.reset(seed=3)
     replay_reference(a, edited, 40, lead=0)  # the residual base is the schedule itself, without the PD lead
     qa = a.unwrapped.agent.robot.get_qpos()[0].numpy().copy()
-    b = make_env(TASK, horizon=40, reference_edit=edit, action_mode="residual")
+    b = make_env(TASK, horizon=40, reference=ref, reference_edit=edit, action_mode="residual")
     b.reset(seed=3)
     qb, _ = _run_zero(b, 40)
     assert np.array_equal(qa, qb)

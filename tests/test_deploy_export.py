@@ -27,7 +27,9 @@ LIB = SkillLibrary.load()
 # Real env, replaying exported joint positions as targets (measured 0.15 max, ~0 at the end: PD lag only)
 ROUND_TRIP_TOL = 0.25  # rad, max |replayed - exported| over all joints and steps
 ROUND_TRIP_RMS = 0.06  # rad
-ROUND_TRIP_FINAL = 0.02  # rad, last step
+# rad, last step. A refined (version-3) reference ends at the success step with the arm still lifting, so the
+# last step lags like a moving arm (0.021 rad measured on bleach_bottom), not like a held pose (< 0.02).
+ROUND_TRIP_FINAL = 0.03
 
 
 def _pose(yaw=0.3, xy=(0.02, -0.01), z=0.125):

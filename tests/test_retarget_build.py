@@ -11,6 +11,7 @@ from adadex.retarget.build import (
     demo_from_robot,
     demo_names,
     example_robot_motion,
+    load_kinematic_reference,
     pregrasp_index,
     reference_path,
 )
@@ -112,7 +113,7 @@ IK_KNOWN_FAILURES = {"bleach_pose2", "cracker_pose1", "bleach_upper_middle", "bl
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(strict=True, reason="IK residual, issue 14"))
                                   if n in IK_KNOWN_FAILURES else n for n in SHIPPED])
 def test_shipped_reference_meets_acceptance(name):
-    ref = load_reference(name)  # rebuilt here if the shipped file is stale
+    ref = load_kinematic_reference(name)  # the retargeting's output (rebuilt here if the shipped file is stale)
     assert ref.ik_err_pos.max() < 5e-3, f"{name}: IK residual {1e3 * ref.ik_err_pos.max():.2f} mm"
     assert np.degrees(ref.ik_err_rot.max()) < 2.0
     # fingertip error of the floating hand (the retargeting's own objective); the reference's error
