@@ -3,7 +3,7 @@ against training steps, one panel row per env, beside the zero-action and unifor
 (evaluated by the same protocol, adadex.rl.baselines) drawn as horizontal lines.
 
     python scripts/plot_reference_learning_check.py [--results results/learning_check] [--out docs/figures/learning_check_v2.png]
-    python scripts/plot_reference_learning_check.py --results results/learning_check_v3 --out docs/figures/learning_check_v3.png
+    python scripts/plot_reference_learning_check.py --results results/learning_check_v3 --out docs/figures/learning_check_v3.png --references "the shipped (version-3) references"
 
 Training curves are the trainer's logged batch statistics (curve.csv); the baselines are test numbers
 (deterministic policy, the run's test sigma), so the lines mark what standing still / flailing earns.
@@ -30,6 +30,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--results", type=Path, default=ROOT / "results" / "learning_check")
     ap.add_argument("--exp", default="ours")
+    ap.add_argument("--references", default="the version-2 references", help="what the title says the runs used")
     ap.add_argument("--smooth", type=int, default=8, help="rolling mean over this many logged batches")
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "figures" / "learning_check_v2.png")
     args = ap.parse_args()
@@ -57,7 +58,7 @@ def main() -> None:
             ax.set_xlabel("env steps")
             ax.grid(alpha=0.3)
             ax.legend(fontsize=6)
-    fig.suptitle(f"{args.exp} on the version-2 references, budget=cpu (CPU, 2 cores); training-batch curves, "
+    fig.suptitle(f"{args.exp} on {args.references}, budget=cpu (CPU, 2 cores); training-batch curves, "
                  "baselines = test numbers", fontsize=10)
     fig.tight_layout()
     args.out.parent.mkdir(parents=True, exist_ok=True)
