@@ -25,7 +25,7 @@ import argparse
 import json
 import sys
 import time
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -95,7 +95,6 @@ class Recording:
     max_lift: float
     gate_steps: int
     steps: int = 0
-    extra: dict = field(default_factory=dict)
 
 
 def edited(ref: RobotReference, x: np.ndarray, s: RefineSettings, limits: RetargetSettings | None = None) -> RobotReference:
@@ -132,7 +131,7 @@ def record(env, ref: RobotReference, s: RefineSettings, sigma: float = 0.0, seed
     arr = {k: np.asarray(v) for k, v in rows.items()}
     return Recording(qpos=arr["qpos"], tips=arr["tips"], hand=arr["hand"], obj=arr["obj"],
                      success=bool(tr.success.any()), max_lift=tr.max_lift, gate_steps=int(tr.contact_gate().sum()),
-                     steps=len(tr.frames), extra={"lead": tr.lead})
+                     steps=len(tr.frames))
 
 
 def score_of(rec: Recording, s: RefineSettings, success_lift: float) -> float:
@@ -219,7 +218,7 @@ def _gap_fps(rec: Recording, ref: RobotReference, control_freq: int, max_gap: fl
     fingertips, interpolated, lie <= max_gap apart frame to frame (capped at max_fps)."""
     fps = float(ref.fps)
     while fps < max_fps:
-        t = np.arange(int(np.floor(len(rec.tips) - 1) * fps / control_freq) + 1) / fps
+        t = np.arange(int(np.floor((len(rec.tips) - 1) * fps / control_freq)) + 1) / fps
         if frame_gap(_interp_poses(np.minimum(t, (len(rec.tips) - 1) / control_freq),
                                    np.arange(len(rec.tips)) / control_freq, rec.tips)) <= max_gap:
             break
@@ -307,10 +306,6 @@ def refine(task: str, s: RefineSettings | None = None, base: RobotReference | No
         return out
     finally:
         env.close()
-
-
-def refined_path(task: str) -> Path:
-    return REFINED_DIR / f"{task}.npz"
 
 
 def is_grasp(ref: RobotReference, eps: float) -> tuple[bool, str]:
