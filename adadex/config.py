@@ -75,6 +75,13 @@ class PPOConf:
     norm_obs: bool = True
     samples_mc_entropy: int = 1
     anneal_lr: bool = False
+    # [ours] stop an update's epochs once a minibatch's approximate KL to the collecting policy exceeds this
+    # (CleanRL's target_kl); None: always all epochs x minibatches. Without it, 8 epochs of 32-sample
+    # minibatches reached KL 0.1-3 and clip fraction 0.6 per update on mustard_pose1 (docs/experiments.md).
+    target_kl: float | None = None
+    # [ours] rewards are multiplied by this before GAE and the critic (returns reach ~1e3 with eta = 30;
+    # an unscaled critic loss of ~1e3 dominates the shared gradient clip). Logged curves keep raw rewards.
+    reward_scale: float = 1.0
     # sync: collect, then update (on-policy). A resume continues exactly as the uninterrupted run would
     # (CPU sim): every checkpoint is an episode boundary in every run (tests/test_rl_resume_exact.py).
     # async: TorchRL's AsyncCollector steps the env in a worker process while the learner updates, so

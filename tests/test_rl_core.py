@@ -170,3 +170,39 @@ def test_trainer_logs_each_reward_term_from_the_packed_tensor(tmp_path):
     for name in names:
         assert np.isfinite(row[f"reward/{name}"]), name
     assert not any(k.startswith("reward/reward_terms") for k in row)
+
+
+def _smoke_trainer(tmp_path, *overrides):
+    from pathlib import Path
+
+    from hydra import compose, initialize_config_dir
+
+    from adadex.config import register_configs, reward_config
+    from adadex.rl.ppo import PPOTrainer
+
+    register_configs()
+    with initialize_config_dir(config_dir=str(Path(__file__).resolve().parents[1] / "conf"), version_base="1.3"):
+        cfg = compose("config", overrides=["+exp=ours", "env=sugar_pose2", "budget=smoke", "budget.total_steps=32",
+                                           "budget.rollout_steps=32", "algo.epochs=3", "algo.num_minibatches=4",
+                                           *overrides])
+    env = make_torchrl_env(cfg.env.task, 1, reward_cfg=reward_config(cfg), horizon=cfg.env.horizon, seed=0)
+    return PPOTrainer(cfg, env, tmp_path), env
+
+
+def test_target_kl_stops_the_update_and_reward_scale_reaches_gae(tmp_path):
+    """target_kl: an update stops at the first minibatch whose KL to the collecting policy exceeds it
+    (the first minibatch has KL ~0, within float rounding, so a tiny target leaves exactly one step); reward_scale scales the
+    batch's rewards before GAE."""
+    tr, env = _smoke_trainer(tmp_path, "algo.target_kl=1e-6", "algo.reward_scale=0.25")
+    try:
+        collector = tr._collector()
+        data = next(iter(collector))
+        collector.shutdown(close_env=False)
+        raw = data["next", "reward"].clone()
+        stats = tr._update(data)
+        assert stats["train/minibatch_steps"] == 1.0
+        torch.testing.assert_close(data["next", "reward"], raw * 0.25)
+        tr.cfg.algo.target_kl = None
+        assert tr._update(data)["train/minibatch_steps"] == 12.0  # 3 epochs x 4 minibatches
+    finally:
+        env.close()

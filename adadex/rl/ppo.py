@@ -202,6 +202,9 @@ class PPOTrainer:
         replacement from a TensorDictReplayBuffer (SamplerWithoutReplacement: a fresh permutation per
         epoch). The buffer holds only the loss's input keys, which keeps its indexing cheap."""
         a = self.cfg.algo
+        scale = float(a.get("reward_scale", 1.0))
+        if scale != 1.0:  # the critic and GAE see scaled rewards; the caller's curve read the raw ones already
+            data.set(("next", "reward"), data["next", "reward"] * scale)
         with torch.no_grad():
             self.loss.value_estimator(data)
         flat = data.reshape(-1)
@@ -220,9 +223,20 @@ class PPOTrainer:
         log_keys = ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl_approx", "clip_fraction")
         sums: dict[str, list[torch.Tensor]] = {}
         params = list(self.loss.parameters())
+        target_kl = a.get("target_kl", None)
+        steps = 0
+        stop = False
         for _ in range(a.epochs):
+            if stop:
+                break
             for _ in range(a.num_minibatches):
                 out = self.loss(rb.sample())
+                if target_kl is not None and float(out["kl_approx"].mean()) > float(target_kl):
+                    # this minibatch already strays too far from the collecting policy: keep the
+                    # update as it is (CleanRL's target_kl check, made before the step)
+                    sums.setdefault("kl_approx", []).append(out["kl_approx"].detach().mean())
+                    stop = True
+                    break
                 total = out["loss_objective"] + out["loss_critic"]
                 if "loss_entropy" in out.keys():
                     total = total + out["loss_entropy"]
@@ -234,9 +248,11 @@ class PPOTrainer:
                     if k in out.keys():
                         sums.setdefault(k, []).append(out[k].detach().mean())
                 sums.setdefault("grad_norm", []).append(gn.detach())
+                steps += 1
         self.norm.update(flat["observation"])
         stats = {f"train/{k}": float(torch.stack(v).float().mean()) for k, v in sums.items()}
         stats["train/lr"] = self.optim.param_groups[0]["lr"]
+        stats["train/minibatch_steps"] = float(steps)
         stats["train/log_std"] = float(self.actor.module[0].module.log_std.detach().mean())
         return stats
 
@@ -315,6 +331,7 @@ class PPOTrainer:
                             self._reward_term_names = reward_term_names(self.env)
                         means = info["reward_terms"].reshape(-1, len(self._reward_term_names)).float().mean(0)
                         reward_terms = {f"reward/{k}": float(v) for k, v in zip(self._reward_term_names, means)}
+                    step_reward = _mean(nxt["reward"])  # raw: _update may scale the batch's rewards (algo.reward_scale)
                     stats = self._update(data)
                     if "nan_reset" in info.keys():
                         nan_resets = float(info["nan_reset"].sum())
@@ -337,7 +354,7 @@ class PPOTrainer:
                             "demo_progress": _mean(cat["prog"]), "contact_rate": _mean(cat["contact"]),
                             "episode_return": _mean(cat["ret"]), "episodes": int(cat["succ"].numel()),
                             "frames_per_s": fps, "wall_clock_s": self.prev_wall + time.time() - self._t0,
-                            "step_reward": _mean(nxt["reward"]),
+                            "step_reward": step_reward,
                             "nan_resets": int(cat["nan"].sum()),
                         }
                         self.curve.append(row)
