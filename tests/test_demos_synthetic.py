@@ -101,10 +101,10 @@ def test_wrist_quat_matches_keypoint_convention(demos):
     assert np.dot(r[g, :, 2], d.keypoints[g, 1] - d.keypoints[g, 17]) > 0
 
 
-def test_determinism_and_jitter():
-    a, b = syn.generate_demo("sugar_pose1"), syn.generate_demo("sugar_pose1")
-    assert np.array_equal(a.keypoints, b.keypoints) and np.array_equal(a.object_pose, b.object_pose)
-    v = np.diff(a.keypoints[:20], axis=0)  # jitter present but small
+def test_jitter_present_but_small():
+    """(Determinism: test_shipped_files_are_byte_identical_to_regeneration regenerates every demo.)"""
+    a = load_demo("sugar_pose1")
+    v = np.diff(a.keypoints[:20], axis=0)
     assert 0 < np.std(np.diff(v, axis=0)) < 0.002
 
 

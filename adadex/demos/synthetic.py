@@ -123,15 +123,18 @@ class HandModel:
         return pairs
 
     def local_keypoints(self, finger_s: np.ndarray, thumb_phi: float, thumb_s: float,
-                        profile: tuple[float, float] = (1.0, 1.0)) -> np.ndarray:
+                        profile: tuple[float, float] = (1.0, 1.0), only: int | None = None) -> np.ndarray:
         """[21, 3] keypoints in the hand frame. finger_s: 4 closures in [0, 1] (index..little);
         thumb_phi: opposition in [0, 1]; thumb_s: thumb closure in [0, 1]; profile scales the MCP and
-        PIP ranges (a wrap flexes the MCP more, a pinch less)."""
+        PIP ranges (a wrap flexes the MCP more, a pinch less). only: compute one chain (0-3 a finger,
+        4 the thumb; the other rows stay 0): the same numbers for that chain at a fifth of the cost."""
         kp = np.zeros((21, 3))
         y = np.array([0.0, 1.0, 0.0])
         mcp_max = np.deg2rad(self.finger_max_deg[0]) * profile[0]
         pip_max = np.deg2rad(self.finger_max_deg[1]) * profile[1]
         for i, f in enumerate(self.FINGERS):
+            if only is not None and only != i:
+                continue
             s = float(finger_s[i])
             sp = np.deg2rad(self.splay_deg[f]) * (1.0 - 0.6 * s)  # fingers close together as they curl
             d0 = np.array([np.cos(sp), 0.0, np.sin(sp)])
@@ -143,6 +146,8 @@ class HandModel:
             for k, (length, ang) in enumerate(zip(self.phalanges[f], angles)):
                 p = p + length * (np.cos(ang) * d0 + np.sin(ang) * y)
                 kp[b + 1 + k] = p
+        if only is not None and only != 4:
+            return kp
         # thumb: metacarpal direction blends from open to opposed; joints bend toward the palm/fingers
         d_open = np.asarray(self.thumb_open_dir) / np.linalg.norm(self.thumb_open_dir)
         d_opp = np.asarray(self.thumb_opposed_dir) / np.linalg.norm(self.thumb_opposed_dir)
@@ -163,8 +168,9 @@ class HandModel:
 HAND = HandModel()
 
 
-def hand_keypoints(rot: np.ndarray, wrist: np.ndarray, finger_s, thumb_phi, thumb_s, profile=(1.0, 1.0)):
-    return HAND.local_keypoints(np.asarray(finger_s), thumb_phi, thumb_s, profile) @ rot.T + wrist
+def hand_keypoints(rot: np.ndarray, wrist: np.ndarray, finger_s, thumb_phi, thumb_s, profile=(1.0, 1.0),
+                   only: int | None = None):
+    return HAND.local_keypoints(np.asarray(finger_s), thumb_phi, thumb_s, profile, only) @ rot.T + wrist
 
 
 # --------------------------------------------------------------------------------------------------
@@ -451,7 +457,8 @@ def _trajectory(spec: DemoSpec, obj: ObjectSpec, grasp: Grasp, obj_rot0, obj_pos
         return (float(pre_phi + u_phi * (grasp.thumb_phi - pre_phi)), float(pre_ts + u_ts * (grasp.thumb_s - pre_ts)))
 
     def chain_sd(idx: int, fs, phi: float, ts: float) -> float:
-        kp = hand_keypoints(grasp.rot, grasp.wrist, fs, phi, ts, spec.profile)
+        digit = 4 if idx == FINGERTIP_KEYPOINTS[0] else FINGERTIP_KEYPOINTS.index(idx) - 1
+        kp = hand_keypoints(grasp.rot, grasp.wrist, fs, phi, ts, spec.profile, only=digit)
         chain = kp[idx - 2 : idx + 1] if idx != FINGERTIP_KEYPOINTS[0] else kp[1:5]
         pts = np.concatenate([chain, 0.5 * (chain[1:] + chain[:-1])])
         return float(np.min(world_sdf(obj, obj_rot0, obj_pos0, pts)))
