@@ -82,6 +82,12 @@ class PPOConf:
     # [ours] rewards are multiplied by this before GAE and the critic (returns reach ~1e3 with eta = 30;
     # an unscaled critic loss of ~1e3 dominates the shared gradient clip). Logged curves keep raw rewards.
     reward_scale: float = 1.0
+    # [ours] warm start (adadex.rl.warmstart; beyond the paper, 0 = off = the paper's method): behaviour
+    # cloning of this many noisy open-loop replays of the reference before PPO; every replay step counts
+    warmstart_episodes: int = 0
+    warmstart_noise: float = 0.2  # action bounds (std) of the replays' execution noise (labels are noise-free)
+    warmstart_epochs: int = 50
+    warmstart_lr: float = 1e-3
     # sync: collect, then update (on-policy). A resume continues exactly as the uninterrupted run would
     # (CPU sim): every checkpoint is an episode boundary in every run (tests/test_rl_resume_exact.py).
     # async: TorchRL's AsyncCollector steps the env in a worker process while the learner updates, so

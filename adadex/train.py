@@ -216,6 +216,15 @@ def run_ppo(job: Job) -> Outcome:
         trainer = build_trainer(cfg, env, run_dir, device=job.device, config_hash=base["config_hash"],
                                 env_factory=make_env, plan=job.plan)
         trainer.maybe_resume(cfg.resume)
+        if int(cfg.algo.get("warmstart_episodes", 0)) > 0 and trainer.global_step == 0:
+            demo_cfg = cfg.copy()  # the replays run in their own one-sub-env, in-process env
+            OmegaConf.update(demo_cfg, "sim.num_envs", 1)
+            OmegaConf.update(demo_cfg, "sim.parallel", False)
+            demo_env = build_env_factory(demo_cfg)()
+            try:
+                trainer.warm_start(demo_env)
+            finally:
+                demo_env.close()
         run_dir.mkdir(parents=True, exist_ok=True)
         OmegaConf.save(cfg, run_dir / "config.yaml", resolve=True)
         logger = RunLogger(run_dir / "tb", tensorboard=cfg.logger.tensorboard, progress_bar=cfg.logger.progress_bar,
@@ -246,6 +255,9 @@ def run_ppo(job: Job) -> Outcome:
         "reward_kind": cfg.reward.kind, "curriculum_mode": cfg.curriculum.mode,
         "eval_sigma": float(cfg.eval.sigma), "run_dir": str(run_dir),
     }
+    if res.warmstart is not None:  # beyond the paper: its replay steps are already in total_steps
+        metrics["warmstart"] = res.warmstart
+        metrics["warmstart_steps"] = int(res.warmstart["steps"])
     return Outcome(metrics, res.curve, trace, f"steps={res.total_steps} wall={metrics['wall_clock_s']:.1f}s")
 
 

@@ -206,3 +206,40 @@ def test_target_kl_stops_the_update_and_reward_scale_reaches_gae(tmp_path):
         assert tr._update(data)["train/minibatch_steps"] == 12.0  # 3 epochs x 4 minibatches
     finally:
         env.close()
+
+
+def test_returns_to_go_restart_at_each_episode_end():
+    from adadex.rl.warmstart import returns_to_go
+
+    r = torch.tensor([1.0, 2.0, 3.0, 4.0, 5.0])
+    done = torch.tensor([False, False, True, False, True])
+    out = returns_to_go(r, done, 0.5)
+    torch.testing.assert_close(out, torch.tensor([1 + 0.5 * (2 + 0.5 * 3), 2 + 0.5 * 3, 3.0, 4 + 0.5 * 5, 5.0]))
+
+
+def test_warm_start_clones_the_replay_and_counts_its_steps(tmp_path):
+    """The cloned policy's actions approach the replay's labels (its loss falls well below the untrained
+    policy's); every replay and test step is counted; the warm start survives a checkpoint round trip."""
+    from adadex.rl.warmstart import collect_replays, pretrain
+
+    tr, env = _smoke_trainer(tmp_path, "algo.warmstart_episodes=3", "algo.warmstart_epochs=30", "algo.warmstart_lr=3e-3")
+    try:
+        data, info = collect_replays(env, 2, 0.2, seed=0)
+        assert info["steps"] == len(data) == 2 * tr.cfg.env.horizon  # 16-step smoke episodes: no success
+        spec = env.action_spec.space
+        lo, hi = spec.low.reshape(-1), spec.high.reshape(-1)
+        assert bool(((data["action"] >= lo - 1e-6) & (data["action"] <= hi + 1e-6)).all())
+        bc0, _ = pretrain(tr.actor, tr.critic, tr.norm, data, lo, hi, epochs=1, lr=0.0, gamma=0.99, reward_scale=1.0, seed=0)
+        res = tr.warm_start(env)
+        assert res["bc_loss"] < 0.5 * bc0
+        assert res["steps"] == 3 * 16 + 16 or res["test_success"]  # replays + one deterministic test episode
+        assert tr.step_offset == res["steps"]
+        tr.save()
+        tr2, env2 = _smoke_trainer(tmp_path, "algo.warmstart_episodes=3", "algo.warmstart_epochs=30", "algo.warmstart_lr=3e-3")
+        try:
+            tr2.config_hash = tr.config_hash
+            assert tr2.maybe_resume("auto") and tr2.warmstart == res and tr2.step_offset == res["steps"]
+        finally:
+            env2.close()
+    finally:
+        env.close()

@@ -42,11 +42,13 @@ def _check_result(tmp_path, exp, sweep="single", seed=0, env=ENV):
     for k in REQUIRED:
         assert k in m, k
     assert m["status"] == "ok" and m["exp"] == exp and m["env"] == env and m["seed"] == seed
-    assert m["budget"] == "smoke" and m["total_steps"] == 192 and m["test_episodes"] == 2
+    warm = m.get("warmstart_steps", 0)  # ours_warmstart: the replays before PPO count too
+    assert (warm > 0) == exp.endswith("warmstart")
+    assert m["budget"] == "smoke" and m["total_steps"] == 192 + warm and m["test_episodes"] == 2
     assert 0.0 <= m["test_success_rate"] <= 1.0
     rows = list(csv.DictReader((d / "curve.csv").open()))
     assert rows and all(c in rows[0] for c in COLUMNS)
-    assert int(rows[-1]["step"]) == 192
+    assert int(rows[-1]["step"]) == 192 + warm
     assert "nan_resets" in rows[0] and m["test_nan_resets"] == 0
     trace = list(csv.DictReader((d / "episode_trace.csv").open()))  # first test episode, step by step
     assert [int(r["step"]) for r in trace] == list(range(1, len(trace) + 1)) and len(trace) >= 1

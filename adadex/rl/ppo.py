@@ -64,6 +64,7 @@ class TrainResult:
     sigma_full_step: int | None
     curve: list[dict[str, Any]] = field(default_factory=list)
     resumed_from: int | None = None
+    warmstart: dict[str, Any] | None = None  # adadex.rl.warmstart.WarmStartResult.as_dict(); its steps are in total_steps
 
 
 def boundary_seed(seed: int, global_step: int) -> int:
@@ -133,6 +134,8 @@ class PPOTrainer:
         self.resumed_from: int | None = None
         self._pending: dict[str, list[torch.Tensor]] | None = None
         self._reward_term_names: list[str] | None = None  # columns of info "reward_terms", asked once
+        self.warmstart: dict[str, Any] | None = None
+        self.step_offset = 0  # simulated steps before PPO's first batch (the warm start's); curves count them
 
     # ------------------------------------------------------------------ checkpoints
     @property
@@ -149,6 +152,7 @@ class PPOTrainer:
             "config_hash": self.config_hash,
             "policy_spec": self.policy_spec(),
             "pending": getattr(self, "_pending", None),  # episode stats not yet in a curve row (log_every > 1)
+            "warmstart": self.warmstart,
         }
 
     def policy_spec(self) -> dict[str, Any]:
@@ -193,10 +197,27 @@ class PPOTrainer:
             self.curriculum.load_state_dict(st["curriculum"])
         set_rng_state(st["rng"])
         self._pending = st.get("pending")
+        self.warmstart = st.get("warmstart")
+        self.step_offset = int(self.warmstart["steps"]) if self.warmstart else 0
         self.resumed_from = self.global_step
         return True
 
     # ------------------------------------------------------------------ training
+    def warm_start(self, env: EnvBase) -> dict[str, Any]:
+        """algo.warmstart_episodes > 0: clone the reference's replays in `env` (one in-process sub-env, not
+        the collecting env) before the first batch (adadex.rl.warmstart); its steps shift every curve row."""
+        from adadex.rl.warmstart import warm_start
+
+        if self.global_step:
+            raise RuntimeError("the warm start comes before the first PPO batch (a resumed run already has it)")
+        a = self.cfg.algo
+        res = warm_start(env, self.actor, self.critic, self.norm, episodes=int(a.warmstart_episodes),
+                         noise=float(a.warmstart_noise), epochs=int(a.warmstart_epochs), lr=float(a.warmstart_lr),
+                         gamma=float(a.gamma), reward_scale=float(a.get("reward_scale", 1.0)), seed=int(self.cfg.seed))
+        self.warmstart = res.as_dict()
+        self.step_offset = res.steps
+        return self.warmstart
+
     def _update(self, data) -> dict[str, float]:
         """GAE, then `epochs` x `num_minibatches` ClipPPOLoss steps on minibatches drawn without
         replacement from a TensorDictReplayBuffer (SamplerWithoutReplacement: a fresh permutation per
@@ -349,7 +370,7 @@ class PPOTrainer:
                     if self.iteration % cfg.budget.log_every == 0 or self.iteration == self.iterations:
                         cat = {k: torch.cat(v) if v else torch.zeros(0) for k, v in pending.items()}
                         row = {
-                            "step": self.global_step,
+                            "step": self.global_step + self.step_offset,
                             "success_rate": _mean(cat["succ"]), "sigma": float(sigma),
                             "demo_progress": _mean(cat["prog"]), "contact_rate": _mean(cat["contact"]),
                             "episode_return": _mean(cat["ret"]), "episodes": int(cat["succ"].numel()),
@@ -362,7 +383,7 @@ class PPOTrainer:
                         if logger is not None:
                             curve_tags = {f"curve/{k}": row[k] for k in ("success_rate", "sigma", "demo_progress",
                                                                           "contact_rate", "episode_return", "step_reward")}
-                            logger.scalars(self.global_step, {**curve_tags, **stats, **reward_terms,
+                            logger.scalars(self.global_step + self.step_offset, {**curve_tags, **stats, **reward_terms,
                                                               "train/frames_per_s": fps, "train/env_frames_per_s": env_fps})
                     if logger is not None:
                         logger.progress(self.frames_per_batch, {"sigma": float(sigma), "succ": self.curve[-1]["success_rate"] if self.curve else 0.0,
@@ -385,9 +406,9 @@ class PPOTrainer:
                 torch.set_num_threads(threads)
         wall = time.time() - self._t0
         return TrainResult(
-            total_steps=self.global_step, iterations=self.iteration, train_wall_s=self.prev_wall + wall,
+            total_steps=self.global_step + self.step_offset, iterations=self.iteration, train_wall_s=self.prev_wall + wall,
             frames_per_s=frames_done / max(collect_s + train_s, 1e-9) if frames_done else None,
             env_frames_per_s=frames_done / max(collect_s, 1e-9) if frames_done else None,
             sigma=float(sigma), sigma_full_step=(self.curriculum.full_step if self.curriculum else None),
-            curve=self.curve, resumed_from=self.resumed_from,
+            curve=self.curve, resumed_from=self.resumed_from, warmstart=self.warmstart,
         )

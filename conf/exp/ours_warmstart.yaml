@@ -1,0 +1,20 @@
+# @package _global_
+# Beyond the paper: ours (trajectory-following reward + curriculum) started from a behaviour-cloned
+# policy of the reference's noisy open-loop replays (adadex.rl.warmstart; the replay steps count).
+# The PPO settings below are project choices for fine-tuning a cloned policy (docs/experiments.md,
+# "Warm start"): little exploration noise (std ~0.2 of the action bounds, as the replays' noise), a small
+# learning rate, a KL stop and scaled rewards, without which PPO undid the cloned grasp within 3 updates.
+defaults:
+  - override /reward: following
+  - override /curriculum: curriculum
+
+algo:
+  warmstart_episodes: 20
+  warmstart_noise: 0.2
+  warmstart_epochs: 100
+  init_log_std: -1.6
+  lr: 3.0e-5
+  target_kl: 0.02
+  reward_scale: 0.02
+
+exp_name: ours_warmstart
