@@ -86,6 +86,7 @@ class PPOConf:
     # cloning of this many noisy open-loop replays of the reference before PPO; every replay step counts
     warmstart_episodes: int = 0
     warmstart_noise: float = 0.2  # action bounds (std) of the replays' execution noise (labels are noise-free)
+    warmstart_sigma: float = 0.0  # pose noise of the replays (> 0: the reference moved with the object)
     warmstart_epochs: int = 50
     warmstart_lr: float = 1e-3
     # sync: collect, then update (on-policy). A resume continues exactly as the uninterrupted run would

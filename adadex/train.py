@@ -220,11 +220,17 @@ def run_ppo(job: Job) -> Outcome:
             demo_cfg = cfg.copy()  # the replays run in their own one-sub-env, in-process env
             OmegaConf.update(demo_cfg, "sim.num_envs", 1)
             OmegaConf.update(demo_cfg, "sim.parallel", False)
-            demo_env = build_env_factory(demo_cfg)()
+            demo_kwargs = {**env_kwargs(cfg), "object_centric": True}  # the reference moves with the object
+            from adadex.rl.torchrl_env import env_factory
+
+            demo_env = env_factory(demo_cfg, int(cfg.seed), env_kwargs=demo_kwargs)()
             try:
-                trainer.warm_start(demo_env)
+                ws = trainer.warm_start(demo_env)
             finally:
                 demo_env.close()
+            print(f"[run] warm start: {ws['episodes']} replays at sigma {cfg.algo.warmstart_sigma} ({ws['replay_success']:.0%} "
+                  f"succeed), BC loss {ws['bc_loss']:.4f}; the cloned policy's fixed-pose episode: success "
+                  f"{ws['test_success']}, demo progress {ws['test_demo_progress']:.2f}; {ws['steps']} steps", flush=True)
         run_dir.mkdir(parents=True, exist_ok=True)
         OmegaConf.save(cfg, run_dir / "config.yaml", resolve=True)
         logger = RunLogger(run_dir / "tb", tensorboard=cfg.logger.tensorboard, progress_bar=cfg.logger.progress_bar,

@@ -224,6 +224,8 @@ def test_warm_start_clones_the_replay_and_counts_its_steps(tmp_path):
 
     tr, env = _smoke_trainer(tmp_path, "algo.warmstart_episodes=3", "algo.warmstart_epochs=30", "algo.warmstart_lr=3e-3")
     try:
+        with pytest.raises(ValueError, match="object-centric"):  # blind replays at other poses: refused
+            collect_replays(env, 1, 0.2, seed=0, sigma=0.5)
         data, info = collect_replays(env, 2, 0.2, seed=0)
         assert info["steps"] == len(data) == 2 * tr.cfg.env.horizon  # 16-step smoke episodes: no success
         spec = env.action_spec.space

@@ -212,7 +212,7 @@ def test_gpu_smoke(tmp_path):
     assert m["status"] == "ok" and m["sim_backend"] == "physx_cuda" and m["total_steps"] == 512  # one batch of 32 x 16
 
 
-def test_edit_search_then_residual_ppo(tmp_path):
+def test_edit_search_then_residual_ppo(tmp_path, capsys):
     """+exp=demo_edit_oc (CEM, counted steps, edit recorded), then +exp=residual_edit_oc on its result."""
     r = _run(["+exp=demo_edit_oc", f"env={ENV}", "sweep_name=beyond", "search.population=4", "search.elites=2",
               "search.episodes_per_candidate=1", "search.test_episodes=1"], tmp_path)
@@ -249,20 +249,19 @@ def test_edit_search_then_residual_ppo(tmp_path):
     assert mb["test_cases"] == 1 and mb["selected_on_test_case"]  # sigma 0: one deterministic case
     assert mb["test_distinct_outcomes"] == 1
     db = tmp_path / "results" / "beyond" / "demo_edit_best" / ENV / "seed_0"
-    r = subprocess.run([sys.executable, "-m", "adadex.rl.edit_search", "retest", str(db), "--heldout", "--episodes", "3"],
-                       cwd=ROOT, capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0, r.stderr[-2000:]
+    from adadex.rl.edit_search import _main as edit_search_cli  # in-process: the CLI's logic, not a 2nd import of torch
+
+    assert edit_search_cli(["retest", str(db), "--heldout", "--episodes", "3"]) == 0, capsys.readouterr().err[-2000:]
     mr = json.loads((db / "metrics.json").read_text())
     assert mr["test_episodes"] == 3 and mr["retest"]["heldout"]["generations"] == len(rows_b)
     assert mr["total_steps"] == mr["train_steps"] + mr["heldout_steps"] and mr["retest"]["reference_file"] == "shipped"
     assert mr["retest"]["previous"]["test_episodes"] == mb["test_episodes"] and mr["retest"]["commit"]
-    r = subprocess.run([sys.executable, "-m", "adadex.rl.edit_search", "retest", str(db), "--reference", "v1"],
-                       cwd=ROOT, capture_output=True, text=True, timeout=300)
-    assert r.returncode == 2 and "was made with" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    capsys.readouterr()
+    assert edit_search_cli(["retest", str(db), "--reference", "v1"]) == 2
+    err = capsys.readouterr().err
+    assert "was made with" in err and len(err.strip().splitlines()) == 1
     # the retest utility re-runs the final test on held-out seeds and keeps the previous numbers
-    r = subprocess.run([sys.executable, "-m", "adadex.rl.edit_search", "retest", str(d)], cwd=ROOT, capture_output=True,
-                       text=True, timeout=300)
-    assert r.returncode == 0, r.stderr[-2000:]
+    assert edit_search_cli(["retest", str(d)]) == 0, capsys.readouterr().err[-2000:]
     m_re = json.loads((d / "metrics.json").read_text())
     assert m_re["retest"]["previous"]["test_success_rate"] == m["test_success_rate"] and m_re["test_episodes"] == 2
     r = _run(["+exp=residual_edit_oc", f"env={ENV}"], tmp_path)

@@ -486,9 +486,10 @@ class AdaDexGraspEnv(BaseEnv):
             moved = transform_reference(self.reference, dxy, yaw)
             self._ref_targets[i] = torch.as_tensor(moved.qpos[sched][:, idx13], dtype=torch.float32, device=self.device)
 
-    def reference_targets(self) -> torch.Tensor:
-        """[B, 13] the (object-centric, when enabled) reference's actuated joints at the current step."""
-        t = self._elapsed_steps.reshape(-1).long().clamp(0, self.horizon - 1).to(self._ref_targets.device)
+    def reference_targets(self, offset: int = 0) -> torch.Tensor:
+        """[B, 13] the (object-centric, when enabled) reference's actuated joints at the current step
+        (+ `offset` steps, held at the last)."""
+        t = (self._elapsed_steps.reshape(-1).long() + int(offset)).clamp(0, self.horizon - 1).to(self._ref_targets.device)
         return self._ref_targets[torch.arange(self.num_envs, device=t.device), t]
 
     def set_object_pose(self, pose7: torch.Tensor, env_idx: torch.Tensor | None = None) -> None:

@@ -213,7 +213,8 @@ class PPOTrainer:
         a = self.cfg.algo
         res = warm_start(env, self.actor, self.critic, self.norm, episodes=int(a.warmstart_episodes),
                          noise=float(a.warmstart_noise), epochs=int(a.warmstart_epochs), lr=float(a.warmstart_lr),
-                         gamma=float(a.gamma), reward_scale=float(a.get("reward_scale", 1.0)), seed=int(self.cfg.seed))
+                         gamma=float(a.gamma), reward_scale=float(a.get("reward_scale", 1.0)), seed=int(self.cfg.seed),
+                         sigma=float(a.get("warmstart_sigma", 0.0)))
         self.warmstart = res.as_dict()
         self.step_offset = res.steps
         return self.warmstart

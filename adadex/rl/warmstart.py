@@ -5,10 +5,12 @@ The paper's policy starts from scratch and finds the reference only through the 
 reward (80M steps in the paper). A refined reference (adadex.retarget.refine) already lifts the object
 when its joint commands are replayed at the fixed pose, so the policy can start where the replay ends:
 
-1. `collect_replays`: `episodes` replays of the env's reference in a one-sub-env TorchRL env, at the
-   fixed pose. Each step executes the replay's command plus Gaussian noise of `noise` action bounds and
-   records the noise-free command as the label (DART: the labels show how to return to the reference
-   from states the noise led to). Every simulated step is counted.
+1. `collect_replays`: `episodes` replays of the env's reference in a one-sub-env TorchRL env, the object
+   placed with pose noise `sigma` (0: the fixed pose) and the reference moved rigidly with it (the env's
+   object-centric reference; at sigma 0 it is the reference itself). Each step executes the replay's
+   command plus Gaussian noise of `noise` action bounds and records the noise-free command as the label
+   (DART: the labels show how to return to the reference from states the noise led to). Every simulated
+   step is counted.
 2. `pretrain`: the actor's deterministic action (tanh of its mean, in action-bound units) regresses onto
    the labels; the critic onto the episodes' discounted returns-to-go (rewards times algo.reward_scale,
    as PPO will see them). A fresh Adam, so PPO's optimiser state starts clean.
@@ -51,27 +53,29 @@ def _adapter(env: EnvBase):
     return inner.unwrapped
 
 
-def collect_replays(env: EnvBase, episodes: int, noise: float, seed: int) -> tuple[TensorDict, dict]:
-    """Noisy replays of `env`'s reference (module docstring); returns the labelled steps
-    (observation, action, reward, done) and {"steps", "successes"}."""
-    from adadex.envs.replay import pd_lead_steps, reference_command
-    from adadex.envs.tasks import reference_schedule
+def collect_replays(env: EnvBase, episodes: int, noise: float, seed: int, sigma: float = 0.0) -> tuple[TensorDict, dict]:
+    """Noisy replays of `env`'s reference at pose noise `sigma` (module docstring; sigma > 0 needs an
+    object-centric env); returns the labelled steps (observation, action, reward, done) and
+    {"steps", "successes"}."""
+    from adadex.envs.replay import pd_lead_steps
 
     u = _adapter(env)
-    ref, horizon = u.reference, int(u.horizon)
-    sched = reference_schedule(ref, horizon, control_freq=u.control_freq)
+    if sigma > 0 and not getattr(u, "object_centric", False):
+        raise ValueError("warm-start replays at sigma > 0 need the object-centric reference (env kwarg object_centric)")
+    horizon = int(u.horizon)
     lead = pd_lead_steps(u.control_freq)
     lo = env.action_spec.space.low.reshape(-1).cpu().numpy()
     hi = env.action_spec.space.high.reshape(-1).cpu().numpy()
     rng = np.random.default_rng(seed)
-    env.set_pose_noise(0.0)
+    env.set_pose_noise(float(sigma))
     env.set_seed(int(seed))
     rows: dict[str, list] = {k: [] for k in ("observation", "action", "reward", "done")}
     steps = successes = 0
     for _ in range(int(episodes)):
         td = env.reset()
         for t in range(horizon):
-            cmd = reference_command(u, ref, sched, t, lead)
+            # the replay's command (adadex.envs.replay.reference_command), from the env's (moved) reference
+            cmd = (u.reference_targets(offset=lead)[0] - u.agent.actuated_targets()[0]).cpu().numpy()
             label = np.clip(cmd, lo, hi)
             act = np.clip(cmd + noise * hi * rng.standard_normal(cmd.shape), lo, hi) if noise > 0 else label
             td["action"] = torch.as_tensor(act, dtype=torch.float32).reshape(1, -1)
@@ -150,9 +154,9 @@ def test_episode(env: EnvBase, actor, seed: int) -> tuple[bool, float, int]:
 
 
 def warm_start(env: EnvBase, actor, critic, norm, *, episodes: int, noise: float, epochs: int, lr: float,
-               gamma: float, reward_scale: float, seed: int) -> WarmStartResult:
+               gamma: float, reward_scale: float, seed: int, sigma: float = 0.0) -> WarmStartResult:
     """collect_replays -> pretrain -> test_episode (module docstring)."""
-    data, info = collect_replays(env, episodes, noise, seed)
+    data, info = collect_replays(env, episodes, noise, seed, sigma)
     spec = env.action_spec.space
     bc, vl = pretrain(actor, critic, norm, data, spec.low.reshape(-1), spec.high.reshape(-1), epochs=epochs, lr=lr,
                       gamma=gamma, reward_scale=reward_scale, seed=seed)
