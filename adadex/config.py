@@ -89,6 +89,9 @@ class PPOConf:
     warmstart_sigma: float = 0.0  # pose noise of the replays (> 0: the reference moved with the object)
     warmstart_epochs: int = 50
     warmstart_lr: float = 1e-3
+    # DAPG-style anchor: PPO's loss + coef * decay^iteration * the cloning loss on the warm start's replays
+    warmstart_bc_coef: float = 0.0
+    warmstart_bc_decay: float = 1.0
     # sync: collect, then update (on-policy). A resume continues exactly as the uninterrupted run would
     # (CPU sim): every checkpoint is an episode boundary in every run (tests/test_rl_resume_exact.py).
     # async: TorchRL's AsyncCollector steps the env in a worker process while the learner updates, so

@@ -222,7 +222,8 @@ def test_warm_start_clones_the_replay_and_counts_its_steps(tmp_path):
     policy's); every replay and test step is counted; the warm start survives a checkpoint round trip."""
     from adadex.rl.warmstart import collect_replays, pretrain
 
-    tr, env = _smoke_trainer(tmp_path, "algo.warmstart_episodes=3", "algo.warmstart_epochs=30", "algo.warmstart_lr=3e-3")
+    ws = ("algo.warmstart_episodes=3", "algo.warmstart_epochs=30", "algo.warmstart_lr=3e-3", "algo.warmstart_bc_coef=1.0")
+    tr, env = _smoke_trainer(tmp_path, *ws)
     try:
         with pytest.raises(ValueError, match="object-centric"):  # blind replays at other poses: refused
             collect_replays(env, 1, 0.2, seed=0, sigma=0.5)
@@ -236,11 +237,16 @@ def test_warm_start_clones_the_replay_and_counts_its_steps(tmp_path):
         assert res["bc_loss"] < 0.5 * bc0
         assert res["steps"] == 3 * 16 + 16 or res["test_success"]  # replays + one deterministic test episode
         assert tr.step_offset == res["steps"]
+        collector = tr._collector()
+        batch = next(iter(collector))
+        collector.shutdown(close_env=False)
+        assert np.isfinite(tr._update(batch)["train/bc_loss"])  # the DAPG-style anchor on the replays
         tr.save()
-        tr2, env2 = _smoke_trainer(tmp_path, "algo.warmstart_episodes=3", "algo.warmstart_epochs=30", "algo.warmstart_lr=3e-3")
+        tr2, env2 = _smoke_trainer(tmp_path, *ws)
         try:
             tr2.config_hash = tr.config_hash
             assert tr2.maybe_resume("auto") and tr2.warmstart == res and tr2.step_offset == res["steps"]
+            assert torch.equal(tr2._demos["target"], tr._demos["target"])  # the anchor survives a resume
         finally:
             env2.close()
     finally:

@@ -134,6 +134,7 @@ class PPOTrainer:
         self.resumed_from: int | None = None
         self._pending: dict[str, list[torch.Tensor]] | None = None
         self._reward_term_names: list[str] | None = None  # columns of info "reward_terms", asked once
+        self._demos: dict[str, torch.Tensor] | None = None  # the warm start's labelled replays (the BC anchor)
         self.warmstart: dict[str, Any] | None = None
         self.step_offset = 0  # simulated steps before PPO's first batch (the warm start's); curves count them
 
@@ -153,6 +154,7 @@ class PPOTrainer:
             "policy_spec": self.policy_spec(),
             "pending": getattr(self, "_pending", None),  # episode stats not yet in a curve row (log_every > 1)
             "warmstart": self.warmstart,
+            "demos": self._demos,
         }
 
     def policy_spec(self) -> dict[str, Any]:
@@ -198,6 +200,7 @@ class PPOTrainer:
         set_rng_state(st["rng"])
         self._pending = st.get("pending")
         self.warmstart = st.get("warmstart")
+        self._demos = st.get("demos")
         self.step_offset = int(self.warmstart["steps"]) if self.warmstart else 0
         self.resumed_from = self.global_step
         return True
@@ -211,12 +214,18 @@ class PPOTrainer:
         if self.global_step:
             raise RuntimeError("the warm start comes before the first PPO batch (a resumed run already has it)")
         a = self.cfg.algo
-        res = warm_start(env, self.actor, self.critic, self.norm, episodes=int(a.warmstart_episodes),
+        res, data = warm_start(env, self.actor, self.critic, self.norm, episodes=int(a.warmstart_episodes),
                          noise=float(a.warmstart_noise), epochs=int(a.warmstart_epochs), lr=float(a.warmstart_lr),
                          gamma=float(a.gamma), reward_scale=float(a.get("reward_scale", 1.0)), seed=int(self.cfg.seed),
                          sigma=float(a.get("warmstart_sigma", 0.0)))
         self.warmstart = res.as_dict()
         self.step_offset = res.steps
+        if float(a.get("warmstart_bc_coef", 0.0)) > 0:
+            from adadex.rl.warmstart import bc_targets
+
+            spec = env.action_spec.space
+            self._demos = {"observation": data["observation"].to(self.device),
+                           "target": bc_targets(data, spec.low.reshape(-1), spec.high.reshape(-1)).to(self.device)}
         return self.warmstart
 
     def _update(self, data) -> dict[str, float]:
@@ -246,6 +255,12 @@ class PPOTrainer:
         sums: dict[str, list[torch.Tensor]] = {}
         params = list(self.loss.parameters())
         target_kl = a.get("target_kl", None)
+        bc_coef = 0.0
+        if self._demos is not None:
+            from adadex.rl.warmstart import bc_loss
+
+            net = self.actor.module[0].module
+            bc_coef = float(a.get("warmstart_bc_coef", 0.0)) * float(a.get("warmstart_bc_decay", 1.0)) ** self.iteration
         steps = 0
         stop = False
         for _ in range(a.epochs):
@@ -262,6 +277,12 @@ class PPOTrainer:
                 total = out["loss_objective"] + out["loss_critic"]
                 if "loss_entropy" in out.keys():
                     total = total + out["loss_entropy"]
+                if bc_coef > 0:  # the DAPG-style anchor on the warm start's replays
+                    j = torch.randint(0, len(self._demos["target"]), (self.frames_per_batch // a.num_minibatches,),
+                                      device=self.device)
+                    lb = bc_loss(net, self._demos["observation"][j], self._demos["target"][j])
+                    total = total + bc_coef * lb
+                    sums.setdefault("bc_loss", []).append(lb.detach())
                 self.optim.zero_grad(set_to_none=True)
                 total.backward()
                 gn = torch.nn.utils.clip_grad_norm_(params, a.max_grad_norm)

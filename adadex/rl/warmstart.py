@@ -16,6 +16,10 @@ when its joint commands are replayed at the fixed pose, so the policy can start 
    as PPO will see them). A fresh Adam, so PPO's optimiser state starts clean.
 3. One deterministic test episode of the cloned policy (counted too) says whether cloning worked.
 
+Optionally PPO keeps the cloning loss on these replays as an anchor (algo.warmstart_bc_coef, decayed by
+algo.warmstart_bc_decay per iteration): DAPG's demonstration-augmented policy gradient (Rajeswaran et al.
+2018), here added to PPO's clipped objective.
+
 Choices (all [ours]): labels clipped to the action bounds; 256-sample minibatches; the log-std stays at
 algo.init_log_std.
 """
@@ -115,10 +119,9 @@ def pretrain(actor, critic, norm, data: TensorDict, low: torch.Tensor, high: tor
     """Behaviour cloning of the actor's deterministic action and regression of the critic on the
     returns-to-go; returns the last epoch's (action MSE in bound units, critic MSE)."""
     net = actor.module[0].module  # _ActorNet: (loc, scale) from the observation
-    obs, act = data["observation"], data["action"]
+    obs = data["observation"]
     norm.update(obs)
-    mid, half = (high + low) / 2, (high - low) / 2
-    target = ((act - mid) / half).clamp(-1.0, 1.0)
+    target = bc_targets(data, low, high)
     ret = returns_to_go(data["reward"] * reward_scale, data["done"], gamma).unsqueeze(-1)
     params = [p for p in net.mlp.parameters()] + [p for p in critic.parameters()]
     opt = torch.optim.Adam(params, lr=lr)
@@ -130,8 +133,7 @@ def pretrain(actor, critic, norm, data: TensorDict, low: torch.Tensor, high: tor
         bc_sum = vl_sum = 0.0
         for i in range(0, n, batch_size):
             b = perm[i : i + batch_size]
-            loc, _ = net(obs[b])
-            loss_bc = (torch.tanh(loc) - target[b]).pow(2).mean()
+            loss_bc = bc_loss(net, obs[b], target[b])
             loss_v = (critic.module(obs[b]) - ret[b]).pow(2).mean()
             opt.zero_grad(set_to_none=True)
             (loss_bc + loss_v).backward()
@@ -153,9 +155,22 @@ def test_episode(env: EnvBase, actor, seed: int) -> tuple[bool, float, int]:
             float(info["ep_demo_progress"].reshape(-1)[-1]), int(out.numel()))
 
 
+def bc_targets(data: TensorDict, low: torch.Tensor, high: torch.Tensor) -> torch.Tensor:
+    """The labels in action-bound units ([-1, 1]): what tanh of the actor's mean regresses onto."""
+    mid, half = (high + low) / 2, (high - low) / 2
+    return ((data["action"] - mid) / half).clamp(-1.0, 1.0)
+
+
+def bc_loss(net, obs: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Mean squared error of tanh(actor mean) against the labels (action-bound units)."""
+    loc, _ = net(obs)
+    return (torch.tanh(loc) - target).pow(2).mean()
+
+
 def warm_start(env: EnvBase, actor, critic, norm, *, episodes: int, noise: float, epochs: int, lr: float,
-               gamma: float, reward_scale: float, seed: int, sigma: float = 0.0) -> WarmStartResult:
-    """collect_replays -> pretrain -> test_episode (module docstring)."""
+               gamma: float, reward_scale: float, seed: int, sigma: float = 0.0) -> tuple[WarmStartResult, TensorDict]:
+    """collect_replays -> pretrain -> test_episode (module docstring); also returns the labelled replay
+    steps (PPO's optional anchor, algo.warmstart_bc_coef)."""
     data, info = collect_replays(env, episodes, noise, seed, sigma)
     spec = env.action_spec.space
     bc, vl = pretrain(actor, critic, norm, data, spec.low.reshape(-1), spec.high.reshape(-1), epochs=epochs, lr=lr,
@@ -163,4 +178,4 @@ def warm_start(env: EnvBase, actor, critic, norm, *, episodes: int, noise: float
     ok, prog, test_steps = test_episode(env, actor, seed + 1)
     return WarmStartResult(episodes=int(episodes), steps=info["steps"] + test_steps,
                            replay_success=info["successes"] / max(int(episodes), 1), bc_loss=bc, critic_loss=vl,
-                           test_success=ok, test_demo_progress=prog)
+                           test_success=ok, test_demo_progress=prog), data
