@@ -3,7 +3,9 @@
 # policy of the reference's noisy open-loop replays (adadex.rl.warmstart; the replay steps count).
 # The PPO settings below are project choices for fine-tuning a cloned policy (docs/experiments.md,
 # "Warm start"): little exploration noise (std ~0.2 of the action bounds, as the replays' noise), a small
-# learning rate, a KL stop and scaled rewards, without which PPO undid the cloned grasp within 3 updates.
+# learning rate, a KL stop and scaled rewards (without them PPO undid the cloned grasp within 3 updates),
+# and the cloning loss kept as an anchor (DAPG-style; without it the grasp decayed to 0 % within 40k steps
+# on mustard_pose1).
 defaults:
   - override /reward: following
   - override /curriculum: curriculum
@@ -16,5 +18,6 @@ algo:
   lr: 3.0e-5
   target_kl: 0.02
   reward_scale: 0.02
+  warmstart_bc_coef: 1.0
 
 exp_name: ours_warmstart
