@@ -25,12 +25,16 @@ lint: $(STAMP)
 test: setup lint
 	$(PY) -m pytest -q -n $(PYTEST_WORKERS) -m "not gpu" $(ARGS)
 
-# `make run` writes only git-ignored output (outputs/make_run/), so it never dirties the tree.
+# `make run`: the recommended preset (ours_warmstart: the paper's reward, started from a clone of the refined
+# reference's replays) trained and tested at the fixed pose on mustard_pose1 (budget demo, 30k PPO steps),
+# beside the zero-action baseline and the paper's fixed-pose number (Table II, its method = ablation_full).
+# It writes only git-ignored output (outputs/make_run/), so it never dirties the tree.
+RUN_EXP := +exp=ours_warmstart env=mustard_pose1 curriculum=fixed eval.sigma=0 budget=demo
 run: setup
-	$(PY) run.py +exp=ours env=sugar_pose2 budget=demo results_dir=outputs/make_run/results $(ARGS)
-	$(PY) -m adadex.rl.baselines --policy zero +exp=ours env=sugar_pose2 budget=demo results_dir=outputs/make_run/results $(ARGS)
+	$(PY) run.py $(RUN_EXP) results_dir=outputs/make_run/results $(ARGS)
+	$(PY) -m adadex.rl.baselines --policy zero $(RUN_EXP) results_dir=outputs/make_run/results $(ARGS)
 	$(PY) -m adadex.analysis.tables --results outputs/make_run/results --out outputs/make_run/tables --quick
-	@$(PY) -m adadex.analysis.headline --results outputs/make_run/results --exp ours --env sugar_pose2
+	@$(PY) -m adadex.analysis.headline --results outputs/make_run/results --exp ours_warmstart --env mustard_pose1 --paper-exp ablation_full
 
 tables: $(STAMP)
 	$(PY) -m adadex.analysis.tables --results results --out paper_tables/generated

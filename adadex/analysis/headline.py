@@ -35,12 +35,15 @@ def paper_number(exp: str, env: str) -> float | None:
     return None
 
 
-def headline(results: Path, exp: str, env: str) -> str:
+def headline(results: Path, exp: str, env: str, paper_exp: str | None = None) -> str:
+    """`paper_exp`: the paper's row to print beside the run (default `exp`; e.g. ablation_full, the paper's
+    method at the fixed pose, for a run trained and tested there)."""
     run = _metrics(results, exp, env)
     if run is None:
         raise FileNotFoundError(f"no finished {exp} run for {env} under {results}")
     zero = _metrics(results, "baseline_zero", env, float(run.get("eval_sigma", run.get("test_sigma", 1.0))))
-    paper = paper_number(exp, env)
+    paper_exp = paper_exp or exp
+    paper = paper_number(paper_exp, env)
 
     def fmt(m: dict | None) -> str:
         if m is None:
@@ -49,10 +52,13 @@ def headline(results: Path, exp: str, env: str) -> str:
                 f"contact rate {m['test_contact_rate']:.3f}")
 
     steps = run["total_steps"]
+    cases = run.get("test_cases", run["test_episodes"])
+    tested = (f"{run['test_episodes']} episodes" if cases == run["test_episodes"] else
+              f"{run['test_episodes']} episodes of {cases} deterministic case{'s' if cases != 1 else ''}")
     return (f"{exp} on {env} ({run['budget']}: {steps:,} steps, tested at sigma {run.get('eval_sigma', '?')} over "
-            f"{run['test_episodes']} episodes): {fmt(run)}\n"
+            f"{tested}): {fmt(run)}\n"
             f"  zero-action baseline, same protocol: {fmt(zero)}\n"
-            f"  paper ({exp}, {env}, 200M steps on a GPU): "
+            f"  paper ({paper_exp}, {env}, 200M steps on a GPU): "
             + (f"{paper:.2f} % success" if paper is not None else "no number for this cell"))
 
 
@@ -62,9 +68,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--results", type=Path, required=True)
     ap.add_argument("--exp", default="ours")
     ap.add_argument("--env", default="sugar_pose2")
+    ap.add_argument("--paper-exp", default=None, help="the paper's row to compare with (default: --exp)")
     args = ap.parse_args(argv)
     try:
-        print(headline(args.results, args.exp, args.env))
+        print(headline(args.results, args.exp, args.env, args.paper_exp))
     except (FileNotFoundError, KeyError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
