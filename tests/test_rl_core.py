@@ -234,7 +234,7 @@ def test_warm_start_clones_the_replay_and_counts_its_steps(tmp_path):
         spec = env.action_spec.space
         lo, hi = spec.low.reshape(-1), spec.high.reshape(-1)
         assert bool(((data["action"] >= lo - 1e-6) & (data["action"] <= hi + 1e-6)).all())
-        bc0, _ = pretrain(tr.actor, tr.critic, tr.norm, data, lo, hi, epochs=1, lr=0.0, gamma=0.99, reward_scale=1.0, seed=0)
+        bc0, _ = pretrain(tr.actor, tr.critic, tr.norm, data, epochs=1, lr=0.0, gamma=0.99, reward_scale=1.0, seed=0)
         res = tr.warm_start(env)
         assert res["bc_loss"] < 0.5 * bc0
         assert res["steps"] == 3 * 16 + 16 or res["test_success"]  # replays + one deterministic test episode

@@ -54,14 +54,6 @@ def pd_lead_steps(control_freq: int) -> int:
     return int(round(ARM_DAMPING / ARM_STIFFNESS * control_freq))
 
 
-def reference_command(u, reference, sched: np.ndarray, t: int, lead: int) -> np.ndarray:
-    """[13] the open-loop replay's unclipped action at step t: the reference's actuated joints at the frame
-    scheduled `lead` steps later minus the drive targets of sub-env 0 of the unwrapped env `u`."""
-    idx = [REFERENCE_JOINTS.index(j) for j in ACTUATED_JOINTS]
-    target = torch.tensor(reference.qpos[sched[min(t + lead, len(sched) - 1)], idx], dtype=torch.float32)
-    return (target - u.agent.actuated_targets()[0].cpu()).numpy()
-
-
 def replay_trace(env, reference, horizon: int, lead: int | None = None, on_step=None, action_noise: float = 0.0,
                  rng: np.random.Generator | None = None) -> ReplayTrace:
     """Step `env` (already reset, one sub-env) toward the reference's actuated joints: at step t the target
@@ -73,13 +65,15 @@ def replay_trace(env, reference, horizon: int, lead: int | None = None, on_step=
     u = env.unwrapped
     if lead is None:
         lead = pd_lead_steps(u.control_freq)
+    idx = [REFERENCE_JOINTS.index(j) for j in ACTUATED_JOINTS]
     sched = reference_schedule(reference, horizon, control_freq=u.control_freq)
     lo, hi = env.action_space.low, env.action_space.high
     rows: dict[str, list] = {k: [] for k in ("frames", "tips", "contacts", "lift", "success", "delta")}
     if action_noise > 0 and rng is None:
         rng = np.random.default_rng(0)
     for t in range(horizon):
-        raw = reference_command(u, reference, sched, t, lead)
+        target = torch.tensor(reference.qpos[sched[min(t + lead, horizon - 1)], idx], dtype=torch.float32)
+        raw = (target - u.agent.actuated_targets()[0].cpu()).numpy()
         if action_noise > 0:
             raw = raw + action_noise * hi * rng.standard_normal(raw.shape)
         _, _, term, trunc, info = env.step(np.clip(raw, lo, hi))

@@ -215,17 +215,13 @@ class PPOTrainer:
             raise RuntimeError("the warm start comes before the first PPO batch (a resumed run already has it)")
         a = self.cfg.algo
         res, data = warm_start(env, self.actor, self.critic, self.norm, episodes=int(a.warmstart_episodes),
-                         noise=float(a.warmstart_noise), epochs=int(a.warmstart_epochs), lr=float(a.warmstart_lr),
-                         gamma=float(a.gamma), reward_scale=float(a.get("reward_scale", 1.0)), seed=int(self.cfg.seed),
-                         sigma=float(a.get("warmstart_sigma", 0.0)))
+                               noise=float(a.warmstart_noise), epochs=int(a.warmstart_epochs), lr=float(a.warmstart_lr),
+                               gamma=float(a.gamma), reward_scale=float(a.get("reward_scale", 1.0)),
+                               seed=int(self.cfg.seed), sigma=float(a.get("warmstart_sigma", 0.0)))
         self.warmstart = res.as_dict()
         self.step_offset = res.steps
         if float(a.get("warmstart_bc_coef", 0.0)) > 0:
-            from adadex.rl.warmstart import bc_targets
-
-            spec = env.action_spec.space
-            self._demos = {"observation": data["observation"].to(self.device),
-                           "target": bc_targets(data, spec.low.reshape(-1), spec.high.reshape(-1)).to(self.device)}
+            self._demos = {k: data[k].to(self.device) for k in ("observation", "target")}
         return self.warmstart
 
     def _update(self, data) -> dict[str, float]:

@@ -59,8 +59,8 @@ def _adapter(env: EnvBase):
 
 def collect_replays(env: EnvBase, episodes: int, noise: float, seed: int, sigma: float = 0.0) -> tuple[TensorDict, dict]:
     """Noisy replays of `env`'s reference at pose noise `sigma` (module docstring; sigma > 0 needs an
-    object-centric env); returns the labelled steps (observation, action, reward, done) and
-    {"steps", "successes"}."""
+    object-centric env); returns the labelled steps (observation, action = the label, target = the label
+    in action-bound units, reward, done) and {"steps", "successes"}."""
     from adadex.envs.replay import pd_lead_steps
 
     u = _adapter(env)
@@ -78,7 +78,8 @@ def collect_replays(env: EnvBase, episodes: int, noise: float, seed: int, sigma:
     for _ in range(int(episodes)):
         td = env.reset()
         for t in range(horizon):
-            # the replay's command (adadex.envs.replay.reference_command), from the env's (moved) reference
+            # replay_trace's command (the frame `lead` steps ahead minus the drive targets), read from the
+            # env's own reference, which the object-centric env has moved with the object
             cmd = (u.reference_targets(offset=lead)[0] - u.agent.actuated_targets()[0]).cpu().numpy()
             label = np.clip(cmd, lo, hi)
             act = np.clip(cmd + noise * hi * rng.standard_normal(cmd.shape), lo, hi) if noise > 0 else label
@@ -95,8 +96,10 @@ def collect_replays(env: EnvBase, episodes: int, noise: float, seed: int, sigma:
                 successes += int(float(nxt["info", "ep_success_once"].reshape(-1)[0]) > 0.5)
                 break
             td = step_mdp(td)
+    action = torch.stack(rows["action"])
     data = TensorDict({
-        "observation": torch.stack(rows["observation"]), "action": torch.stack(rows["action"]),
+        "observation": torch.stack(rows["observation"]), "action": action,
+        "target": bc_targets(action, torch.as_tensor(lo), torch.as_tensor(hi)),
         "reward": torch.tensor(rows["reward"], dtype=torch.float32), "done": torch.tensor(rows["done"]),
     }, batch_size=[len(rows["reward"])])
     return data, {"steps": steps, "successes": successes}
@@ -114,16 +117,15 @@ def returns_to_go(reward: torch.Tensor, done: torch.Tensor, gamma: float) -> tor
     return out
 
 
-def pretrain(actor, critic, norm, data: TensorDict, low: torch.Tensor, high: torch.Tensor, *, epochs: int,
-             lr: float, gamma: float, reward_scale: float, seed: int, batch_size: int = 256) -> tuple[float, float]:
+def pretrain(actor, critic, norm, data: TensorDict, *, epochs: int, lr: float, gamma: float, reward_scale: float,
+             seed: int, batch_size: int = 256) -> tuple[float, float]:
     """Behaviour cloning of the actor's deterministic action and regression of the critic on the
     returns-to-go; returns the last epoch's (action MSE in bound units, critic MSE)."""
     net = actor.module[0].module  # _ActorNet: (loc, scale) from the observation
-    obs = data["observation"]
+    obs, target = data["observation"], data["target"]
     norm.update(obs)
-    target = bc_targets(data, low, high)
     ret = returns_to_go(data["reward"] * reward_scale, data["done"], gamma).unsqueeze(-1)
-    params = [p for p in net.mlp.parameters()] + [p for p in critic.parameters()]
+    params = [*net.mlp.parameters(), *critic.parameters()]
     opt = torch.optim.Adam(params, lr=lr)
     gen = torch.Generator().manual_seed(int(seed))
     n = len(obs)
@@ -155,10 +157,10 @@ def test_episode(env: EnvBase, actor, seed: int) -> tuple[bool, float, int]:
             float(info["ep_demo_progress"].reshape(-1)[-1]), int(out.numel()))
 
 
-def bc_targets(data: TensorDict, low: torch.Tensor, high: torch.Tensor) -> torch.Tensor:
-    """The labels in action-bound units ([-1, 1]): what tanh of the actor's mean regresses onto."""
+def bc_targets(action: torch.Tensor, low: torch.Tensor, high: torch.Tensor) -> torch.Tensor:
+    """Labels in action-bound units ([-1, 1]): what tanh of the actor's mean regresses onto."""
     mid, half = (high + low) / 2, (high - low) / 2
-    return ((data["action"] - mid) / half).clamp(-1.0, 1.0)
+    return ((action - mid) / half).clamp(-1.0, 1.0)
 
 
 def bc_loss(net, obs: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
@@ -172,9 +174,7 @@ def warm_start(env: EnvBase, actor, critic, norm, *, episodes: int, noise: float
     """collect_replays -> pretrain -> test_episode (module docstring); also returns the labelled replay
     steps (PPO's optional anchor, algo.warmstart_bc_coef)."""
     data, info = collect_replays(env, episodes, noise, seed, sigma)
-    spec = env.action_spec.space
-    bc, vl = pretrain(actor, critic, norm, data, spec.low.reshape(-1), spec.high.reshape(-1), epochs=epochs, lr=lr,
-                      gamma=gamma, reward_scale=reward_scale, seed=seed)
+    bc, vl = pretrain(actor, critic, norm, data, epochs=epochs, lr=lr, gamma=gamma, reward_scale=reward_scale, seed=seed)
     ok, prog, test_steps = test_episode(env, actor, seed + 1)
     return WarmStartResult(episodes=int(episodes), steps=info["steps"] + test_steps,
                            replay_success=info["successes"] / max(int(episodes), 1), bc_loss=bc, critic_loss=vl,
