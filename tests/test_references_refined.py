@@ -152,3 +152,11 @@ def test_only_robust_grasps_ship():
     assert not is_grasp(with_(success=False, max_lift_m=0.05), 0.04)[0]
     assert "knife-edge" in is_grasp(with_(robust_wins=0), 0.04)[1]
     assert "apart" in is_grasp(with_(max_consecutive_dist=0.03), 0.04)[1]
+
+
+def test_refine_cli_takes_a_search_box_and_refuses_an_empty_one(capsys):
+    from adadex.retarget.refine import main
+
+    assert main(["sugar_pose1", "--lower", "0", "0", "0", "0", "0", "--upper", "0", "1", "1", "1", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "search box is empty" in err and "approach" in err

@@ -348,6 +348,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--generations", type=int, default=RefineSettings.generations)
     ap.add_argument("--population", type=int, default=RefineSettings.population)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--lower", type=float, nargs=len(PARAMS), default=None, metavar="X",
+                    help=f"the search box's lower corner, {', '.join(PARAMS)} (default: {RefineSettings.lower})")
+    ap.add_argument("--upper", type=float, nargs=len(PARAMS), default=None, metavar="X",
+                    help=f"the search box's upper corner (default: {RefineSettings.upper})")
     ap.add_argument("--out", type=Path, default=REFINED_DIR, help="where grasps are written (default: the shipped folder)")
     ap.add_argument("--report", type=Path, default=Path("results/refine"),
                     help="one JSON per task (grasp or not: the search's result) goes here")
@@ -363,7 +367,12 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         print(f"refine: unknown task(s) {unknown}; known: {sorted(TASKS)}", file=sys.stderr)
         return 2
-    s = RefineSettings(generations=a.generations, population=a.population, seed=a.seed)
+    box = {k: tuple(v) for k, v in (("lower", a.lower), ("upper", a.upper)) if v is not None}
+    s = RefineSettings(generations=a.generations, population=a.population, seed=a.seed, **box)
+    if any(lo >= hi for lo, hi in zip(s.lower, s.upper)):
+        print(f"refine: the search box is empty: lower {s.lower} must be below upper {s.upper} ({', '.join(PARAMS)})",
+              file=sys.stderr)
+        return 2
     eps = RewardConfig().eps
     for task in tasks:
         def show(row, task=task, gens=s.generations):
