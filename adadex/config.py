@@ -315,6 +315,9 @@ def validate(cfg: DictConfig) -> None:
         raise ConfigError(f"fail_at_step must be >= 0 (or null), got {cfg.fail_at_step}")
     if cfg.env.maniskill_id and OmegaConf.select(cfg, "env.reference", default=None) not in (None, ""):
         raise ConfigError("env.reference applies to the AdaDex tasks only, not to a built-in ManiSkill env (env.maniskill_id)")
+    if cfg.env.maniskill_id and int(OmegaConf.select(cfg, "algo.warmstart_episodes", default=0) or 0) > 0:
+        raise ConfigError("algo.warmstart_episodes replays an AdaDex task's reference; a built-in ManiSkill env "
+                          "(env.maniskill_id) has none: set algo.warmstart_episodes=0")
     if not cfg.env.maniskill_id:
         tasks = _known_tasks()
         if tasks is not None and cfg.env.task not in tasks:

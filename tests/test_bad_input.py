@@ -83,6 +83,7 @@ REFUSED = [
     (["curriculum.zeta=1"], "curriculum.zeta"),
     (["budget.log_every=0"], "budget.log_every"),
     (["fail_at_step=-1"], "fail_at_step"),
+    (["+exp=ours_warmstart", "+env.maniskill_id=PickCube-v1"], "algo.warmstart_episodes"),
 ]
 
 
