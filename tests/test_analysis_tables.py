@@ -19,6 +19,16 @@ ENVS = list(paper.ENVS)
 # ------------------------------------------------------------------------------------------ fixtures
 
 
+# The resolved-config fields the analysis reads (aggregate.CONFIG_COLUMNS) of each preset the fixtures use;
+# test_fixture_configs_are_the_presets checks them against the composed presets.
+FIXTURE_CONFIG = {
+    "ours": ("curriculum", 0.8, "following"), "direct": ("direct", 0.8, "following"),
+    "vividex": ("direct", 0.8, "mapping"), "vividex_curriculum": ("curriculum", 0.8, "mapping"),
+    **{f"ablation_{a}": ("fixed", 0.8, "following") for a in ("full", "no_traj", "no_contact", "no_height")},
+    **{f"zeta_{z}": ("curriculum", z, "following") for z in (0.5, 0.6, 0.7, 0.8, 0.9)},
+}
+
+
 def write_run(root: Path, sweep: str, exp: str, env: str, seed: int, sr: float, budget: str = "cpu",
               steps: int = 200_000, curve: bool = True, trace: bool = False, status: str | None = None,
               zeta: float | None = None, rng: np.random.Generator | None = None) -> Path:
@@ -58,8 +68,19 @@ def write_run(root: Path, sweep: str, exp: str, env: str, seed: int, sr: float, 
         height = np.where(t > 40, (0.25 if follow else 0.02) * np.clip((t - 40) / 30, 0, 1), 0.0)
         pd.DataFrame(dict(step=t, fingertip_dist_pregrasp=dist + rng.normal(0, 0.003, t.size),
                           obj_height=height + rng.normal(0, 0.002, t.size))).to_csv(d / "episode_trace.csv", index=False)
+    if exp in FIXTURE_CONFIG:  # as a run since ad91da1 writes it (only the fields the analysis reads)
+        mode, z, kind = FIXTURE_CONFIG[exp]
+        (d / "config.yaml").write_text(f"curriculum:\n  mode: {mode}\n  zeta: {z}\nreward:\n  kind: {kind}\n")
     (d / "metrics.json").write_text(json.dumps(m))
     return d
+
+
+def test_fixture_configs_are_the_presets(hydra_ctx):
+    from hydra import compose
+
+    for exp, (mode, z, kind) in FIXTURE_CONFIG.items():
+        cfg = compose("config", overrides=[f"+exp={exp}"])
+        assert (cfg.curriculum.mode, cfg.curriculum.zeta, cfg.reward.kind) == (mode, z, kind), exp
 
 
 def realistic_tree(root: Path, small: bool = False) -> Path:
@@ -184,7 +205,8 @@ def test_sweep_definition_grid(tmp_path):
     sd.mkdir()
     (sd / "myscan.yaml").write_text("# @package _global_\nhydra:\n  sweeper:\n    params:\n      +exp: ours,direct\n"
                                     "      env: bleach_pose1\n      seed: range(2)\n")
-    assert agg._parse_values("range(1, 7, 2)") == ["1", "3", "5"] and agg._parse_values([0, 1]) == ["0", "1"]
+    assert agg._parse_values("seed", "range(1, 7, 2)") == ["1", "3", "5"] and agg._parse_values("seed", [0, 1]) == ["0", "1"]
+    assert agg._parse_values("seed", "choice(3,4)") == ["3", "4"] and agg._parse_values("env", "a") == ["a"]
     missing = agg.missing_report(agg.load_results(res), sweep_dirs=[sd])
     assert "missing seeds 1 in myscan/ours/bleach_pose1 (budget cpu): 1/2 present" in missing
     assert any("myscan/direct/bleach_pose1" in m for m in missing)
@@ -378,3 +400,34 @@ def test_beyond_table_has_a_caption_and_commits(tmp_path):
     md = beyond.table_md(beyond.run_table(results), results)
     assert md.startswith("**Beyond the paper: steps and final test per variant**")
     assert "Provenance" in md and "abc1234def" in md and "| v1 |" in md
+
+
+def test_curriculum_figure_chooses_runs_by_their_config_not_their_name(tmp_path):
+    from adadex.analysis import figures
+
+    res = tmp_path / "results"
+    for seed in range(2):
+        for exp, (mode, z, kind) in {"scan_a": ("curriculum", 0.6, "following"), "zeta_0.7": ("curriculum", 0.7, "mapping"),
+                                     "straight": ("direct", 0.8, "following")}.items():
+            d = write_run(res, "curriculum_figure", exp, "sugar_pose1", seed, 0.5, zeta=z)
+            (d / "config.yaml").write_text(f"curriculum:\n  mode: {mode}\n  zeta: {z}\nreward:\n  kind: {kind}\n")
+        write_run(res, "curriculum_figure", "zeta_0.9", "sugar_pose2", seed, 0.5, zeta=0.9)
+        (res / "curriculum_figure" / "zeta_0.9" / "sugar_pose2" / f"seed_{seed}" / "config.yaml").unlink()  # a pre-ad91da1 run
+    results = agg.load_results(res)
+    runs = figures.curriculum_runs(results.ok)
+    assert sorted(set(runs["exp"])) == ["scan_a", "straight"]
+    assert figures._curriculum_lines(runs) == [("scan_a", "$\\zeta$ = 0.6", False),
+                                               ("straight", "direct ($\\sigma$ = 1 from the start)", True)]
+    notes: list[str] = []
+    produced = figures.curriculum_figure(results, tmp_path / "figs", notes)
+    assert len(produced) == 1 and produced[0][2] == 4, (produced, notes)
+
+
+def test_analysis_reads_config_fields_and_flags_an_unreadable_config(tmp_path):
+    res = tmp_path / "results"
+    write_run(res, "s", "zeta_0.6", "sugar_pose1", 0, 0.5, zeta=0.6)
+    bad = write_run(res, "s", "ours", "sugar_pose1", 1, 0.5)
+    (bad / "config.yaml").write_text("curriculum: [unclosed\n")
+    runs = agg.load_results(res).runs.set_index("seed")
+    assert (runs.loc[0, "curriculum_mode"], runs.loc[0, "zeta"], runs.loc[0, "reward_kind"]) == ("curriculum", 0.6, "following")
+    assert runs.loc[1, "status"] == "failed" and "config.yaml unreadable" in runs.loc[1, "error"]

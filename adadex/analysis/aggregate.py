@@ -39,8 +39,11 @@ RUN_COLUMNS = [
     "sweep", "exp", "env", "seed", "budget", "status", "test_success_rate", "total_steps", "test_episodes",
     "git_commit", "sigma_reached_1_step", "error", "later_failure", "run_dir",
     "reference", "reference_hash", "test_commit", "dirty", "before_history_fix", "fixed_pose", "selected_on_test",
-    "test_cases",
+    "test_cases", "curriculum_mode", "zeta", "reward_kind",
 ]
+# Columns read from the run's resolved config (config.yaml beside metrics.json, written since ad91da1):
+# the analysis groups by these, never by parsing a preset's name. Older runs have none (None / NaN).
+CONFIG_COLUMNS = {"curriculum_mode": "curriculum.mode", "zeta": "curriculum.zeta", "reward_kind": "reward.kind"}
 # Episodes became independent of the previous one in the same env at this commit (issue 15.1).
 HISTORY_FIX_COMMIT = "460bee0"
 TAG_LEGEND = {
@@ -221,6 +224,7 @@ def _run_record(run_dir: Path, root: Path) -> dict:
         errors.append(msg)
         for k, v in (f or {}).items():
             data.setdefault(k, v)
+    _config_fields(rec, run_dir, errors)
     if isinstance(data.get("budget"), dict):  # a whole budget config: its name identifies it
         data["budget"] = data["budget"].get("name")
     for k in ("sweep", "exp", "env", "budget", "git_commit", "error"):
@@ -255,6 +259,25 @@ def _run_record(run_dir: Path, root: Path) -> dict:
         if rec[k] is None:
             rec[k] = "unknown"
     return rec
+
+
+def _config_fields(rec: dict, run_dir: Path, errors: list[str]) -> None:
+    """CONFIG_COLUMNS from run_dir/config.yaml, when the run wrote one."""
+    path = run_dir / "config.yaml"
+    if not path.is_file():
+        return
+    import yaml
+
+    try:
+        cfg = yaml.safe_load(path.read_text()) or {}
+    except (yaml.YAMLError, OSError) as e:
+        errors.append(f"config.yaml unreadable: {str(e).splitlines()[0] if str(e) else type(e).__name__}")
+        return
+    for col, dotted in CONFIG_COLUMNS.items():
+        v = cfg
+        for part in dotted.split("."):
+            v = v.get(part) if isinstance(v, dict) else None
+        rec[col] = _float_or_nan(v) if col == "zeta" else (None if v is None else str(v))
 
 
 def _provenance(rec: dict, data: dict) -> None:
@@ -382,15 +405,18 @@ def aggregate(results: Results | pd.DataFrame, strict_budget: bool = False) -> p
 # -------------------------------------------------------------------------------------- expected grid
 
 
-def _parse_values(v) -> list[str]:
+def _parse_values(key: str, v) -> list[str]:
+    """The values a sweeper param takes, parsed by Hydra's own override grammar (a,b / range() / choice())."""
     if isinstance(v, (list, tuple)):
         return [str(x) for x in v]
-    s = str(v).strip()
-    m = re.fullmatch(r"range\(\s*(-?\d+)\s*(?:,\s*(-?\d+)\s*)?(?:,\s*(-?\d+)\s*)?\)", s)
-    if m:  # Hydra's range(stop) / range(start, stop[, step])
-        a, b, c = (0, int(m.group(1)), 1) if m.group(2) is None else (int(m.group(1)), int(m.group(2)), int(m.group(3) or 1))
-        return [str(x) for x in range(a, b, c)]
-    return [x.strip() for x in s.split(",") if x.strip()]
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import HydraException
+
+    try:
+        o = OverridesParser.create().parse_overrides([f"{key}={v}"])[0]
+    except HydraException:
+        return []
+    return list(o.sweep_string_iterator()) if o.is_sweep_override() else [o.get_value_element_as_str()]
 
 
 def sweep_definition(sweep: str, sweep_dirs: Iterable[Path]) -> dict[str, list[str]]:
@@ -413,7 +439,7 @@ def sweep_definition(sweep: str, sweep_dirs: Iterable[Path]) -> dict[str, list[s
             for k, v in params.items():
                 name = str(k).lstrip("+~").split("/")[-1]
                 if name in ("exp", "env", "seed"):
-                    out[name] = _parse_values(v)
+                    out[name] = _parse_values(name, v)
             return out
     return {}
 

@@ -75,12 +75,24 @@ def _mean_band(curves: list[pd.DataFrame], col: str, x: str = "step") -> tuple[n
     return grid, mean, std
 
 
-def _zeta_value(exp: str) -> float | None:
-    m = re.fullmatch(r"zeta_([0-9.]+)", exp)
-    try:
-        return float(m.group(1)) if m else None
-    except ValueError:
-        return None
+def curriculum_runs(ok: pd.DataFrame) -> pd.DataFrame:
+    """Runs of the curriculum figure, chosen by their resolved config (config.yaml): the paper's
+    trajectory-following reward, trained with the sigma/zeta curriculum or directly at sigma = 1, on the
+    figure's sugar envs. Runs without a config.yaml (before ad91da1) carry no such fields and are not chosen."""
+    return ok[ok["curriculum_mode"].isin(["curriculum", "direct"]) & (ok["reward_kind"] == "following")
+              & ok["env"].isin(paper.CURRICULUM_ENVS)]
+
+
+def _curriculum_lines(g: pd.DataFrame) -> list[tuple[str, str, bool]]:
+    """(exp, label, direct) per exp of one figure, zeta ascending then direct, labelled from the config."""
+    lines = []
+    for exp, ge in g.groupby("exp", sort=True):
+        direct = bool((ge["curriculum_mode"] == "direct").all())
+        zeta = float(ge["zeta"].iloc[0])
+        lines.append((exp, "direct ($\\sigma$ = 1 from the start)" if direct else f"$\\zeta$ = {zeta:g}", direct, zeta))
+    lines.sort(key=lambda t: (t[2], t[3] if np.isfinite(t[3]) else 0.0, t[0]))
+    counts = pd.Series([lab for _, lab, _, _ in lines]).value_counts()
+    return [(exp, lab + (f" [{exp}]" if counts[lab] > 1 else ""), direct) for exp, lab, direct, _ in lines]
 
 
 def _curves_for(results: agg.Results, rows: pd.DataFrame) -> list[tuple[pd.Series, pd.DataFrame]]:
@@ -100,23 +112,27 @@ def _ref_suffix(runs: pd.DataFrame, sweep: str, budget: str, reference: str) -> 
 
 def curriculum_figure(results: agg.Results, out: Path, notes: list[str]) -> Produced:
     """Success rate and sigma vs steps per zeta and direct training; sugar_pose1 / sugar_pose2 panels."""
-    ok = results.ok
-    is_cur = ok["exp"].map(lambda e: _zeta_value(e) is not None or e == "direct")
-    cur = ok[is_cur & ok["env"].isin(paper.CURRICULUM_ENVS)]
+    cur = curriculum_runs(results.ok)
     if cur.empty:
-        notes.append("curriculum figure skipped: no zeta_<v> or direct runs on sugar_pose1/sugar_pose2")
+        notes.append("curriculum figure skipped: no runs on sugar_pose1/sugar_pose2 whose config.yaml says the "
+                     "following reward with the curriculum or direct training")
         return []
     # prefer the curriculum sweep; a zeta run in another sweep is a different protocol
     if (cur["sweep"] == paper.CURRICULUM_SWEEP).any():
         cur = cur[cur["sweep"] == paper.CURRICULUM_SWEEP]
     produced: Produced = []
     for (sweep, budget, reference), g in cur.groupby(["sweep", "budget", "reference"], sort=True):
+        lines = _curriculum_lines(g)
+        if len(lines) < 2 and sweep != paper.CURRICULUM_SWEEP:
+            continue  # one curriculum run type in another sweep (e.g. ours in main_table) compares nothing
         rsuf = _ref_suffix(cur, sweep, budget, reference)
-        exps = sorted(set(g["exp"]), key=lambda e: (e == "direct", _zeta_value(e) or 0.0, e))
-        zetas = [e for e in exps if e != "direct"]
+        labels = {exp: lab for exp, lab, _ in lines}
+        exps = [exp for exp, _, _ in lines]
+        is_direct = {exp: d for exp, _, d in lines}
+        zetas = [e for e in exps if not is_direct[e]]
         cmap = plt.get_cmap("viridis")
         colors = {e: cmap(i / max(1, len(zetas) - 1) * 0.85) for i, e in enumerate(zetas)}
-        colors["direct"] = "black"
+        colors.update({e: "black" for e in exps if is_direct[e]})
         data = {}
         max_step = 1.0
         for (exp, env), ge in g.groupby(["exp", "env"], sort=True):
@@ -139,9 +155,8 @@ def curriculum_figure(results: agg.Results, out: Path, notes: list[str]) -> Prod
                     continue
                 n_used += len(pairs)
                 curves = [c for _, c in pairs]
-                label = "direct ($\\sigma$ = 1 from the start)" if exp == "direct" else f"$\\zeta$ = {_zeta_value(exp):g}"
-                label += f" (n={len(curves)})"
-                ls = "--" if exp == "direct" else "-"
+                label = labels[exp] + f" (n={len(curves)})"
+                ls = "--" if is_direct[exp] else "-"
                 for ax, col, f in ((ax_s, "success_rate", 100.0), (ax_g, "sigma", 1.0)):
                     mb = _mean_band(curves, col)
                     if mb is None:
@@ -149,7 +164,7 @@ def curriculum_figure(results: agg.Results, out: Path, notes: list[str]) -> Prod
                     x, m, s = mb
                     ax.plot(x / scale, m * f, ls, color=colors[exp], label=label, lw=1.5)
                     ax.fill_between(x / scale, (m - s) * f, (m + s) * f, color=colors[exp], alpha=0.15, lw=0)
-                if exp == "direct":
+                if is_direct[exp]:
                     continue
                 hits = [agg.sigma_reached_1(r, c) for r, c in pairs]
                 hits = [h for h in hits if np.isfinite(h)]
@@ -177,6 +192,9 @@ def curriculum_figure(results: agg.Results, out: Path, notes: list[str]) -> Prod
         fig.tight_layout()
         name = f"curriculum_{_slug(sweep)}_{_slug(budget)}{rsuf}.png"
         produced.append((_save(fig, out, name), f"curriculum figure (sweep {sweep}, budget {budget}, reference {reference})", n_used))
+    if not produced:
+        notes.append(f"curriculum figure skipped: the chosen runs ({', '.join(sorted(set(cur['exp'])))}) have no curves, "
+                     "or are one run type outside the curriculum sweep (nothing to compare)")
     return produced
 
 
