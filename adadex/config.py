@@ -169,6 +169,12 @@ def register_configs() -> None:
 
     cs = ConfigStore.instance()
     cs.store(name="run_schema", node=RunConfig)
+    # One `env` option per AdaDex task (env=<task>), from the task registry instead of a two-line YAML per
+    # task; conf/env/ keeps only envs that set more (pickcube: a built-in ManiSkill env).
+    from adadex.envs.tasks import TASKS
+
+    for task in TASKS:
+        cs.store(group="env", name=task, node={"name": task, "task": task})
 
 
 def _known_tasks() -> tuple[str, ...] | None:

@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 CONF = ROOT / "conf"
 EXPS = sorted(p.stem for p in (CONF / "exp").glob("*.yaml"))
 SWEEPS = sorted(p.stem for p in (CONF / "sweep").glob("*.yaml"))
-ENVS = sorted(p.stem for p in (CONF / "env").glob("*.yaml"))
+ENV_FILES = sorted(p.stem for p in (CONF / "env").glob("*.yaml"))
 
 
 def test_groups_present():
@@ -29,8 +29,18 @@ def test_groups_present():
     assert {"main_table", "ablation_table", "curriculum_figure", "skills"} <= set(SWEEPS)
     from adadex.envs import TASKS
 
-    assert set(TASKS) <= set(ENVS)
+    assert ENV_FILES == ["pickcube"]  # the AdaDex tasks' env options come from the registry (register_configs)
+    assert not set(TASKS) & set(ENV_FILES)
     assert {p.stem for p in (CONF / "budget").glob("*.yaml")} >= {"paper", "cpu", "demo", "smoke"}
+
+
+def test_every_task_is_an_env_option(hydra_ctx):
+    from adadex.envs import TASKS
+
+    for task in TASKS:
+        cfg = compose("config", overrides=[f"env={task}"])
+        assert (cfg.env.name, cfg.env.task, cfg.env.maniskill_id, cfg.env.horizon) == (task, task, None, 80)
+        validate(cfg)
 
 
 @pytest.mark.parametrize("exp", EXPS)

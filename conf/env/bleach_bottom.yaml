@@ -1,2 +1,0 @@
-name: bleach_bottom
-task: bleach_bottom

@@ -1,2 +1,0 @@
-name: bleach_lying
-task: bleach_lying

@@ -1,2 +1,0 @@
-name: bleach_pose1
-task: bleach_pose1

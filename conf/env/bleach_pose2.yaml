@@ -1,2 +1,0 @@
-name: bleach_pose2
-task: bleach_pose2

@@ -1,2 +1,0 @@
-name: bleach_upper_middle
-task: bleach_upper_middle

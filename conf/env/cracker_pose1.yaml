@@ -1,2 +1,0 @@
-name: cracker_pose1
-task: cracker_pose1

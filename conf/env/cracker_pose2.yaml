@@ -1,2 +1,0 @@
-name: cracker_pose2
-task: cracker_pose2

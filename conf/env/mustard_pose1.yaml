@@ -1,2 +1,0 @@
-name: mustard_pose1
-task: mustard_pose1

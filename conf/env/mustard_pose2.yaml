@@ -1,2 +1,0 @@
-name: mustard_pose2
-task: mustard_pose2

@@ -1,2 +1,0 @@
-name: sugar_pose1
-task: sugar_pose1

@@ -1,2 +1,0 @@
-name: sugar_pose2
-task: sugar_pose2
