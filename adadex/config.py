@@ -127,6 +127,11 @@ class EvalConf:
     sigma: float = 1.0  # test protocol: sigma = 1 (ablations: 0, fixed pose)
     episodes: int | None = None  # None: budget.eval_episodes
     deterministic: bool = True
+    # beyond the paper's protocol: also test at every checkpoint before the last (same seed, so the same
+    # initial poses as the final test), for a test-success-vs-steps curve (metrics.json "test_curve").
+    # Those episodes train nothing; their steps are counted apart ("checkpoint_test_steps").
+    at_checkpoints: bool = False
+    checkpoint_episodes: int | None = None  # None: the final test's episode count
 
 
 @dataclass

@@ -200,8 +200,9 @@ class Outcome:
 
 def run_ppo(job: Job) -> Outcome:
     """algo=ppo (the paper's method): PPOTrainer with the curriculum, then the test protocol."""
-    from adadex.rl.evaluate import evaluate
+    from adadex.rl.evaluate import evaluate, protocol_seed
     from adadex.rl.logging import RunLogger
+    from adadex.rl.ppo import TEST_CURVE_KEYS
 
     cfg, run_dir, base = job.cfg, job.run_dir, job.base
     edit_spec = env_kwargs(cfg).get("reference_edit")
@@ -242,7 +243,7 @@ def run_ppo(job: Job) -> Outcome:
             episodes = cfg.eval.episodes if cfg.eval.episodes is not None else cfg.budget.eval_episodes
             trace: list[dict] = []
             test = evaluate(env, trainer.actor, int(episodes), float(cfg.eval.sigma),
-                            deterministic=cfg.eval.deterministic, seed=int(cfg.seed) + 1_000_003, trace=trace)
+                            deterministic=cfg.eval.deterministic, seed=protocol_seed(int(cfg.seed)), trace=trace)
             eval_s = time.time() - t_eval
             logger.scalars(res.total_steps, {f"test/{k}": v for k, v in test.items()})
         finally:
@@ -261,6 +262,10 @@ def run_ppo(job: Job) -> Outcome:
         "reward_kind": cfg.reward.kind, "curriculum_mode": cfg.curriculum.mode,
         "eval_sigma": float(cfg.eval.sigma), "run_dir": str(run_dir),
     }
+    if res.test_curve:  # eval.at_checkpoints (beyond the paper's protocol): the final test is the curve's last row
+        final = {"step": res.total_steps, **{k: test[k] for k in TEST_CURVE_KEYS}, "wall_s": round(eval_s, 2)}
+        metrics["test_curve"] = [*res.test_curve, final]
+        metrics["checkpoint_test_steps"] = int(sum(r["test_steps"] for r in res.test_curve))
     if res.warmstart is not None:  # beyond the paper: its replay steps are already in total_steps
         metrics["warmstart"] = res.warmstart
         metrics["warmstart_steps"] = int(res.warmstart["steps"])

@@ -20,6 +20,12 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 
 @torch.no_grad()
+def protocol_seed(seed: int) -> int:
+    """Seed of the test protocol's episodes for run seed `seed` (the final test, every checkpoint test and
+    the baselines: the same initial poses)."""
+    return int(seed) + 1_000_003
+
+
 def evaluate(env: EnvBase, actor, episodes: int, sigma: float, deterministic: bool = True,
              seed: int | None = None, max_steps: int = 10_000, trace: list | None = None) -> dict[str, float]:
     """Run the protocol; when `trace` is a list, append the first episode's per-step rows to it
@@ -31,6 +37,7 @@ def evaluate(env: EnvBase, actor, episodes: int, sigma: float, deterministic: bo
     keys = ("ep_success_once", "ep_success_end", "ep_demo_progress", "ep_contact_rate", "ep_return", "ep_len")
     acc: dict[str, list[float]] = {k: [] for k in keys}
     nan_resets = 0
+    steps = 0  # simulated steps, every sub-env's, also those of a sub-env whose episode already ended
     rounds = math.ceil(episodes / n)
     etype = ExplorationType.DETERMINISTIC if deterministic else ExplorationType.RANDOM
     with set_exploration_type(etype):
@@ -42,6 +49,7 @@ def evaluate(env: EnvBase, actor, episodes: int, sigma: float, deterministic: bo
             for t in range(max_steps):
                 td = actor(td)
                 out, td = env.step_and_maybe_reset(td)
+                steps += n
                 done = out["next", "done"].reshape(n).cpu()
                 info = out["next", "info"]
                 if "nan_reset" in info.keys():
@@ -75,4 +83,5 @@ def evaluate(env: EnvBase, actor, episodes: int, sigma: float, deterministic: bo
         "test_cases": 1 if float(sigma) == 0.0 and n_eps else n_eps,
         "test_distinct_outcomes": len(outcomes),
         "test_nan_resets": nan_resets,
+        "test_steps": steps,
     }

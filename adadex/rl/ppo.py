@@ -65,12 +65,17 @@ class TrainResult:
     curve: list[dict[str, Any]] = field(default_factory=list)
     resumed_from: int | None = None
     warmstart: dict[str, Any] | None = None  # adadex.rl.warmstart.WarmStartResult.as_dict(); its steps are in total_steps
+    test_curve: list[dict[str, Any]] = field(default_factory=list)  # eval.at_checkpoints rows (steps not in total_steps)
 
 
 def boundary_seed(seed: int, global_step: int) -> int:
     """Reset seed of the episodes that start right after a checkpoint at `global_step` (distinct per run
     seed and step; disjoint from the test protocol's seed + 1_000_003 for any budget below ~1e9 steps)."""
     return (10_000_019 * (int(seed) + 1) + int(global_step)) % (2**31 - 1)
+
+
+TEST_CURVE_KEYS = ("test_success_rate", "test_demo_progress", "test_contact_rate", "test_return", "test_episodes",
+                   "test_steps")
 
 
 def seed_everything(seed: int) -> None:
@@ -130,6 +135,7 @@ class PPOTrainer:
         self.global_step = 0
         self.iteration = 0
         self.curve: list[dict[str, Any]] = []
+        self.test_curve: list[dict[str, Any]] = []  # eval.at_checkpoints: one row per checkpoint test
         self.prev_wall = 0.0
         self.resumed_from: int | None = None
         self._pending: dict[str, list[torch.Tensor]] | None = None
@@ -149,6 +155,7 @@ class PPOTrainer:
             "norm": self.norm.state_dict(), "global_step": self.global_step, "iteration": self.iteration,
             "iterations": self.iterations, "frames_per_batch": self.frames_per_batch, "total_steps": self.total_steps,
             "curriculum": self.curriculum.state_dict() if self.curriculum else None, "curve": self.curve,
+            "test_curve": self.test_curve,
             "wall_s": self.prev_wall + (time.time() - self._t0 if hasattr(self, "_t0") else 0.0),
             "config_hash": self.config_hash,
             "policy_spec": self.policy_spec(),
@@ -194,6 +201,7 @@ class PPOTrainer:
         self.optim.load_state_dict(st["optim"])
         self.global_step, self.iteration = int(st["global_step"]), int(st["iteration"])
         self.curve = list(st["curve"])
+        self.test_curve = list(st.get("test_curve") or [])
         self.prev_wall = float(st["wall_s"])
         if self.curriculum is not None and st["curriculum"] is not None:
             self.curriculum.load_state_dict(st["curriculum"])
@@ -299,6 +307,30 @@ class PPOTrainer:
         """The batch keys ClipPPOLoss reads (its in_keys plus the GAE outputs)."""
         tk = self.loss.tensor_keys
         return list(dict.fromkeys([*self.loss.in_keys, tk.advantage, tk.value_target, tk.value]))
+
+    def _checkpoint_test(self, sigma: float, logger: RunLogger | None) -> None:
+        """eval.at_checkpoints: the test protocol on the idle training env, at a checkpoint (an episode
+        boundary: the episodes after it start from boundary_seed whether or not this ran) with the global
+        RNGs put back afterwards (the env's resets draw from them), so training is unchanged. Same seed as the
+        final test, so the same initial poses."""
+        from adadex.rl.checkpoint import rng_state
+        from adadex.rl.evaluate import evaluate, protocol_seed
+
+        e, t0 = self.cfg.eval, time.time()
+        n = e.get("checkpoint_episodes") or (e.episodes if e.episodes is not None else self.cfg.budget.eval_episodes)
+        rngs = rng_state()
+        try:
+            res = evaluate(self.env, self.actor, int(n), float(e.sigma), deterministic=bool(e.deterministic),
+                           seed=protocol_seed(int(self.cfg.seed)))
+        finally:
+            set_rng_state(rngs)
+        if not self._async:
+            self.env.set_pose_noise(sigma)  # evaluate set the test's; the collector's env trains at the curriculum's
+        step = self.global_step + self.step_offset
+        row = {"step": step, **{k: res[k] for k in TEST_CURVE_KEYS}, "wall_s": round(time.time() - t0, 2)}
+        self.test_curve.append(row)
+        if logger is not None:
+            logger.scalars(step, {f"test/{k}": res[k] for k in TEST_CURVE_KEYS if k != "test_steps"})
 
     def _set_sigma(self, sigma: float) -> None:
         """Curriculum noise to the env that collects: in-process, or through shared memory to the
@@ -409,6 +441,8 @@ class PPOTrainer:
                     ce = int(cfg.budget.checkpoint_every)
                     saved = self.iteration == self.iterations or \
                         (self.global_step // ce) > ((self.global_step - self.frames_per_batch) // ce)
+                    if saved and self.iteration < self.iterations and bool(cfg.eval.get("at_checkpoints", False)):
+                        self._checkpoint_test(float(sigma), logger)  # before save: a resume keeps its row
                     if saved:
                         self.save()
                     if cfg.fail_at_step is not None and self.global_step >= cfg.fail_at_step:
@@ -428,5 +462,5 @@ class PPOTrainer:
             frames_per_s=frames_done / max(collect_s + train_s, 1e-9) if frames_done else None,
             env_frames_per_s=frames_done / max(collect_s, 1e-9) if frames_done else None,
             sigma=float(sigma), sigma_full_step=(self.curriculum.full_step if self.curriculum else None),
-            curve=self.curve, resumed_from=self.resumed_from, warmstart=self.warmstart,
+            curve=self.curve, resumed_from=self.resumed_from, warmstart=self.warmstart, test_curve=self.test_curve,
         )
