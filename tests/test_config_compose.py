@@ -78,7 +78,7 @@ def test_compose_sweep(hydra_ctx, sweep):
     assert cfg.sweep_name == ("beyond" if sweep == "beyond_envs" else sweep)  # both fill results/beyond/
     grid = {k: _expand(v) for k, v in params.items()}
     expected = {"main_table": 120, "ablation_table": 160, "curriculum_figure": 60, "skills": 15, "beyond": 12,
-                "beyond_envs": 6}[sweep]
+                "beyond_envs": 6, "cpu_repro_budget": 3}[sweep]
     assert len(list(itertools.product(*grid.values()))) == expected
     # every (exp, env) cell composes and validates (seeds do not change composition)
     for exp, env in itertools.product(grid["+exp"], grid["env"]):
@@ -87,6 +87,8 @@ def test_compose_sweep(hydra_ctx, sweep):
         assert job.sweep_name == cfg.sweep_name and job.exp_name == exp and job.env.name == env
     if sweep == "ablation_table":
         assert all(e.startswith("ablation") for e in grid["+exp"])
+    if sweep == "cpu_repro_budget":  # issue 17's probe: ours at the fixed pose, tested at every checkpoint
+        assert (job.curriculum.mode, job.budget.total_steps, job.eval.sigma, job.eval.at_checkpoints) == ("fixed", 1_000_000, 0.0, True)
 
 
 def test_validate_ranges(hydra_ctx):
