@@ -1,0 +1,182 @@
+"""Issue 17's budget decision, read from the budget probe's results (`+sweep=cpu_repro_budget`).
+
+`budget=cpu_repro` is the smallest candidate step count at which the paper's method reaches the pass rate of
+fixed-pose test success on enough of the learning-check envs. Each probe run trains once to the largest
+candidate and is tested at every checkpoint (`eval.at_checkpoints`, metrics.json `test_curve`); with a constant
+learning rate and no curriculum a run's policy at step s is the final policy of a run with budget s, so one run
+answers every candidate. The test at a candidate is the first checkpoint test at or after it.
+
+    python -m adadex.analysis.budget --results results/cpu_repro_budget [--out results/cpu_repro_budget]
+
+Prints the decision and a per-env table; with --out also writes budget_decision.json, budget_probe.md and
+budget_probe.png there.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import pandas as pd
+
+CANDIDATES = (250_000, 500_000, 1_000_000)
+PASS_RATE = 0.5  # fixed-pose test success a candidate needs on an env
+ENVS_NEEDED = 2  # of the probe's envs
+FALLBACK = 500_000  # the budget when no candidate passes but some training success exists
+
+
+@dataclass
+class EnvProbe:
+    env: str
+    seed: int
+    total_steps: int
+    first_train_success_step: int | None  # first curve row with a training success (None: none)
+    test_at: dict[int, float | None]  # candidate -> test success there (None: the run did not get that far)
+    tested_step: dict[int, int | None]  # candidate -> step of the checkpoint test used
+    first_test_pass_step: int | None  # first checkpoint test >= PASS_RATE
+    git_commit: str = ""
+    reference_hash: str = ""
+
+
+@dataclass
+class Decision:
+    budget: int | None  # None: blocked (no training success anywhere)
+    reason: str
+    passing: dict[int, list[str]] = field(default_factory=dict)  # candidate -> envs that pass there
+    complete: bool = True  # every run reached the largest candidate
+
+    def to_dict(self) -> dict:
+        return {**asdict(self), "passing": {str(k): v for k, v in self.passing.items()}}
+
+
+def _first_success_step(curve_csv: Path) -> int | None:
+    if not curve_csv.is_file():
+        return None
+    c = pd.read_csv(curve_csv)
+    hit = c[c["success_rate"] > 0]
+    return int(hit["step"].iloc[0]) if len(hit) else None
+
+
+def read_probe(results: Path, exp: str = "ours") -> list[EnvProbe]:
+    """One EnvProbe per finished run of `exp` under `results` (<exp>/<env>/seed_<k>/metrics.json)."""
+    out = []
+    for path in sorted(Path(results).glob(f"{exp}/*/seed_*/metrics.json")):
+        m = json.loads(path.read_text())
+        if m.get("status", "ok") != "ok":
+            continue
+        if not m.get("test_curve"):
+            raise ValueError(f"{path}: no test_curve (the probe needs eval.at_checkpoints=true)")
+        tc = sorted(m["test_curve"], key=lambda r: r["step"])
+        test_at, tested_step = {}, {}
+        for c in CANDIDATES:
+            row = next((r for r in tc if r["step"] >= c), None)
+            test_at[c] = None if row is None else float(row["test_success_rate"])
+            tested_step[c] = None if row is None else int(row["step"])
+        passed = next((int(r["step"]) for r in tc if float(r["test_success_rate"]) >= PASS_RATE), None)
+        out.append(EnvProbe(env=str(m["env"]), seed=int(m["seed"]), total_steps=int(m["total_steps"]),
+                            first_train_success_step=_first_success_step(path.parent / "curve.csv"),
+                            test_at=test_at, tested_step=tested_step, first_test_pass_step=passed,
+                            git_commit=str(m.get("git_commit", "")), reference_hash=str(m.get("reference_hash", ""))))
+    return out
+
+
+def decide(probes: list[EnvProbe]) -> Decision:
+    """Issue 17's rule: the smallest candidate with >= ENVS_NEEDED envs at >= PASS_RATE; none by the largest:
+    FALLBACK, said so; no training success on any env by the largest: blocked (budget None)."""
+    if not probes:
+        raise ValueError("no finished probe runs")
+    complete = all(p.test_at[CANDIDATES[-1]] is not None for p in probes)
+    passing = {c: sorted(p.env for p in probes if (p.test_at[c] or 0.0) >= PASS_RATE) for c in CANDIDATES}
+    for c in CANDIDATES:
+        if len(passing[c]) >= ENVS_NEEDED:
+            return Decision(c, f"{len(passing[c])} of {len(probes)} envs reach >= {PASS_RATE:.0%} fixed-pose test "
+                               f"success by {c:,} steps ({', '.join(passing[c])})", passing, complete)
+    if not complete:
+        return Decision(None, "undecided: no candidate passes yet and not every run has reached "
+                              f"{CANDIDATES[-1]:,} steps (resume the sweep)", passing, complete)
+    if all(p.first_train_success_step is None for p in probes):
+        return Decision(None, f"blocked: no training success on any env by {CANDIDATES[-1]:,} steps", passing, complete)
+    return Decision(FALLBACK, f"no candidate passes by {CANDIDATES[-1]:,} steps; the issue's fallback "
+                              f"{FALLBACK:,} (training successes exist, tests stay below {PASS_RATE:.0%})", passing, complete)
+
+
+def table(probes: list[EnvProbe]) -> str:
+    def pct(v):
+        return "-" if v is None else f"{100 * v:.0f} %"
+
+    head = "| env | seed | steps run | first training success | " + " | ".join(f"test at {c // 1000}k" for c in CANDIDATES) + \
+        " | first test >= 50 % | commit |"
+    lines = [head, "|" + "---|" * (6 + len(CANDIDATES))]
+    for p in probes:
+        lines.append(f"| {p.env} | {p.seed} | {p.total_steps:,} | "
+                     f"{'-' if p.first_train_success_step is None else f'{p.first_train_success_step:,}'} | "
+                     + " | ".join(pct(p.test_at[c]) for c in CANDIDATES)
+                     + f" | {'-' if p.first_test_pass_step is None else f'{p.first_test_pass_step:,}'} | {p.git_commit[:7]} |")
+    return "\n".join(lines)
+
+
+def figure(results: Path, probes: list[EnvProbe], path: Path, exp: str = "ours") -> None:
+    """Fixed-pose test success at every checkpoint and the training success curve, one panel per env."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(probes), figsize=(4.2 * len(probes), 3.3), squeeze=False)
+    for ax, p in zip(axes[0], probes):
+        d = Path(results) / exp / p.env / f"seed_{p.seed}"
+        m = json.loads((d / "metrics.json").read_text())
+        tc = pd.DataFrame(m["test_curve"])
+        if (d / "curve.csv").is_file():
+            c = pd.read_csv(d / "curve.csv")
+            roll = c["success_rate"].rolling(20, min_periods=1).mean()
+            ax.plot(c["step"] / 1e3, 100 * roll, color="0.6", lw=1, label="training episodes (20-batch mean)")
+        ax.plot(tc["step"] / 1e3, 100 * tc["test_success_rate"], "o-", ms=3, color="C0", label="fixed-pose test")
+        for c in CANDIDATES:
+            ax.axvline(c / 1e3, color="C3", ls=":", lw=1)
+        ax.axhline(100 * PASS_RATE, color="C3", lw=0.8, alpha=0.5)
+        ax.set_title(f"{p.env}, seed {p.seed}", fontsize=9)
+        ax.set_xlabel("environment steps (thousands)")
+        ax.set_ylim(-3, 103)
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("success (%)")
+    axes[0][0].legend(fontsize=7, loc="upper left")
+    fig.suptitle(f"Budget probe ({exp}, fixed pose): dotted = candidates {', '.join(f'{c // 1000}k' for c in CANDIDATES)}, "
+                 f"line = {PASS_RATE:.0%}", fontsize=9)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    from adadex.io import write_text_atomic
+
+    ap = argparse.ArgumentParser(prog="python -m adadex.analysis.budget", description=__doc__.splitlines()[0])
+    ap.add_argument("--results", type=Path, default=Path("results/cpu_repro_budget"))
+    ap.add_argument("--exp", default="ours")
+    ap.add_argument("--out", type=Path, default=None, help="write budget_decision.json, budget_probe.md/.png here")
+    a = ap.parse_args(argv)
+    try:
+        probes = read_probe(a.results, a.exp)
+        decision = decide(probes)
+    except ValueError as e:
+        print(f"budget: {e} (under {a.results})", file=sys.stderr)
+        return 2
+    text = table(probes)
+    verdict = ("budget=cpu_repro: " + (f"{decision.budget:,} steps" if decision.budget else "none") + f" - {decision.reason}")
+    print(text + "\n\n" + verdict)
+    if a.out is not None:
+        write_text_atomic(a.out / "budget_decision.json", json.dumps(
+            {**decision.to_dict(), "probes": [asdict(p) for p in probes], "candidates": list(CANDIDATES),
+             "pass_rate": PASS_RATE, "envs_needed": ENVS_NEEDED}, indent=1, default=str) + "\n")
+        write_text_atomic(a.out / "budget_probe.md", f"{text}\n\n{verdict}\n")
+        figure(a.results, probes, a.out / "budget_probe.png", a.exp)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
