@@ -401,7 +401,10 @@ def reference_source(cfg: DictConfig) -> str | None:
     else:
         path = Path(v).expanduser()
     if not path.is_file():
-        raise ConfigError(f"env.reference: no reference file {path} (a .npz path, {', '.join(REFERENCE_VERSION_DIRS)}, or null)")
+        hint = " (an edit search's artifact: run the edit search first, +exp=demo_edit_oc on this env and seed)" \
+            if path.name == "edited_reference.npz" else ""
+        raise ConfigError(f"env.reference: no reference file {path} (a .npz path, {', '.join(REFERENCE_VERSION_DIRS)}, "
+                          f"or null){hint}")
     return str(path)
 
 

@@ -26,7 +26,7 @@ import sys
 import time
 import traceback
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -95,11 +95,12 @@ _config_hash = config_hash  # build_trainer's keyword shadows the function
 
 def reference_info(cfg: DictConfig) -> dict:
     """reference_hash (DESIGN.md section 7): content hash of the reference file the env loads (shipped or
-    env.reference), its retarget version, and the hash after a searched edit when env.kwargs.reference_edit
-    applies one. None for a built-in ManiSkill env, which has no reference."""
+    env.reference), its retarget version, and for an edit search's artifact (an edited reference) the hash
+    of the reference it was edited from. None for a built-in ManiSkill env, which has no reference."""
     if cfg.env.maniskill_id:
         return {"reference_hash": None}
     from adadex.envs.tasks import resolve_task
+    from adadex.retarget.edit import search_provenance
 
     src = reference_source(cfg) or OmegaConf.select(cfg, "env.kwargs.reference", default=None)
     ref = resolve_task(cfg.env.task, src)[1]
@@ -107,12 +108,9 @@ def reference_info(cfg: DictConfig) -> dict:
 
     info = {"reference_hash": ref.content_hash(), "reference_version": ref.provenance.get("retarget_version"),
             "reference_file": repo_relative(src) if src else "shipped"}
-    spec = OmegaConf.select(cfg, "env.kwargs.reference_edit", default=None)
-    if spec:
-        from adadex.retarget.edit import edit_reference, load_edit
-
-        spec = OmegaConf.to_container(spec, resolve=True) if not isinstance(spec, str) else spec
-        info["edited_reference_hash"] = edit_reference(ref, load_edit(spec)[0]).content_hash()
+    searched = search_provenance(ref)
+    if searched is not None:
+        info["edited_from_reference_hash"] = searched["base_reference_hash"]
     return info
 
 
@@ -196,6 +194,7 @@ class Outcome:
     curve: list[dict[str, Any]]
     trace: list[dict[str, Any]] | None
     summary: str
+    artifacts: dict[str, Any] = field(default_factory=dict)  # file name -> object with save(path), beside metrics.json
 
 
 def run_ppo(job: Job) -> Outcome:
@@ -205,12 +204,15 @@ def run_ppo(job: Job) -> Outcome:
     from adadex.rl.ppo import TEST_CURVE_KEYS
 
     cfg, run_dir, base = job.cfg, job.run_dir, job.base
-    edit_spec = env_kwargs(cfg).get("reference_edit")
-    if edit_spec:  # a searched reference edit: its search steps count toward this variant's budget
-        from adadex.retarget.edit import load_edit
+    src = env_kwargs(cfg).get("reference") if not cfg.env.maniskill_id else None
+    if src is not None:  # an edit search's artifact: the search's steps count toward this variant's budget
+        from adadex.retarget.edit import search_provenance
+        from adadex.retarget.reference import RobotReference
 
-        info = load_edit(edit_spec)[1]
-        base["pretrain_steps"], base["pretrain_first_success_step"] = info["steps"], info["first_success_step"]
+        searched = search_provenance(src if isinstance(src, RobotReference) else RobotReference.load(src))
+        if searched is not None:
+            base["pretrain_steps"] = int(searched.get("total_steps") or 0)
+            base["pretrain_first_success_step"] = searched.get("first_success_step")
     make_env = build_env_factory(cfg)
     env = make_env()
     try:
@@ -275,10 +277,12 @@ def run_ppo(job: Job) -> Outcome:
 def run_edit_search(job: Job) -> Outcome:
     """algo=edit_search (beyond the paper): no PPO, a CEM over one reference edit (adadex.rl.edit_search;
     settings in the `search` node)."""
+    from adadex.retarget.edit import EDITED_REFERENCE_NAME
     from adadex.rl.edit_search import run_edit_search as search
 
-    found, rows = search(job.cfg, job.run_dir, env_kwargs=env_kwargs(job.cfg), config_hash=job.base["config_hash"])
-    return Outcome(found, rows, None, f"steps={found['total_steps']} first_success={found['first_success_step']}")
+    found, rows, edited = search(job.cfg, job.run_dir, env_kwargs=env_kwargs(job.cfg), config_hash=job.base["config_hash"])
+    return Outcome(found, rows, None, f"steps={found['total_steps']} first_success={found['first_success_step']}",
+                   artifacts={EDITED_REFERENCE_NAME: edited})
 
 
 ALGORITHMS: dict[str, Callable[[Job], Outcome]] = {"ppo": run_ppo, "edit_search": run_edit_search}
@@ -350,7 +354,7 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None, variant: str | Non
         seed_everything(int(cfg.seed))
         outcome = run(job)
         metrics = {**base, **outcome.metrics}
-        write_results(out_dir, metrics, outcome.curve, trace=outcome.trace, config=config_text)
+        write_results(out_dir, metrics, outcome.curve, trace=outcome.trace, config=config_text, artifacts=outcome.artifacts)
         (out_dir / "failed.json").unlink(missing_ok=True)
         publish_latest(cfg, run_dir)
         print(f"[run] {cfg.exp_name}/{cfg.env.name}/seed_{cfg.seed}: test_success_rate={metrics['test_success_rate']:.3f} "

@@ -12,6 +12,7 @@ from adadex.retarget.edit import (
     ReferenceEdit,
     approach_frame,
     edit_reference,
+    edited_reference,
     load_edit,
     object_shift,
     transform_reference,
@@ -107,7 +108,8 @@ def test_residual_zero_action_replays_the_reference(ref):
     a.reset(seed=3)
     replay_reference(a, edited, 40, lead=0)  # the residual base is the schedule itself, without the PD lead
     qa = a.unwrapped.agent.robot.get_qpos()[0].numpy().copy()
-    b = make_env(TASK, horizon=40, reference=ref, reference_edit=edit, action_mode="residual")
+    b = make_env(TASK, horizon=40, reference=edited_reference(ref, ReferenceEdit(**edit), {"total_steps": 0}),
+                 action_mode="residual")
     b.reset(seed=3)
     qb, _ = _run_zero(b, 40)
     assert np.array_equal(qa, qb)
@@ -197,3 +199,30 @@ def test_best_heldout_generation_picks_the_latest_best():
     assert best_heldout_generation(rows) == 5
     assert generation_mean(rows[4]).tolist() == [5.0] * len(PARAMS)
     assert best_heldout_generation([{"test_success_rate": float("nan")}]) == 1  # nothing to choose from: the last
+
+
+def test_export_edited_reference_from_a_search_result(tmp_path, ref, capsys):
+    """A search run before searches wrote their artifact: the edited reference is rebuilt from its
+    metrics.json on the base reference its reference_hash names; an unknown hash is refused in one line."""
+    import json
+
+    from adadex.retarget.__main__ import main as retarget_cli
+    from adadex.retarget.edit import export_edited_reference
+    from adadex.retarget.reference import RobotReference
+
+    edit = {"approach": 0.01, "lateral": 0.0, "height": 0.0, "squeeze": 0.3, "extra_lift": 0.02, "ramp": 10}
+    m = {"exp": "demo_edit_oc", "env": TASK, "seed": 0, "edit": edit, "reference_hash": ref.content_hash(),
+         "total_steps": 1234, "first_success_step": 56, "git_commit": "abc"}
+    p = tmp_path / "metrics.json"
+    p.write_text(json.dumps(m))
+    out, where = export_edited_reference(p)
+    want = edit_reference(ref, ReferenceEdit(**edit))
+    assert out.content_hash() == want.content_hash() and where == str(tmp_path / "edited_reference.npz")
+    back = RobotReference.load(where)
+    assert back.content_hash() == want.content_hash()
+    prov = back.provenance["edit_search"]
+    assert prov["total_steps"] == 1234 and prov["base_reference_hash"] == ref.content_hash() and prov["edit"]["squeeze"] == 0.3
+    p.write_text(json.dumps({**m, "reference_hash": "0" * 16}))
+    assert retarget_cli(["export-edit", str(p)]) == 2
+    err = capsys.readouterr().err
+    assert "none of mustard_pose1's shipped files" in err and err.count("\n") == 1

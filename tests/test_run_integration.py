@@ -235,6 +235,14 @@ def test_edit_search_then_residual_ppo(tmp_path, capsys):
     # select=last: the held-out tests only watch the search; their steps are recorded, not counted
     assert m["heldout_steps"] > 0 and not m["heldout_steps_counted"] and m["total_steps"] == m["train_steps"]
     assert (d / "config.yaml").is_file() and m["reference_hash"] and m["reference_file"] == "shipped"
+    # the search's artifact: its reference with the edit applied, content-hashed, the search in its provenance
+    from adadex.retarget.reference import RobotReference
+
+    art = RobotReference.load(d / "edited_reference.npz")
+    prov = art.provenance["edit_search"]
+    assert art.content_hash() == m["edited_reference_hash"] != m["reference_hash"]
+    assert prov["base_reference_hash"] == m["reference_hash"] and prov["total_steps"] == m["total_steps"]
+    assert prov["edit"] == m["edit"] and prov["env"] == ENV
     # search.select=best_heldout: the final test uses the generation mean best on the held-out poses
     r = _run(["+exp=demo_edit_best", f"env={ENV}", "sweep_name=beyond", "search.population=4", "search.elites=2",
               "search.episodes_per_candidate=1", "search.test_episodes=2", "budget.total_steps=400"], tmp_path)
@@ -273,6 +281,7 @@ def test_edit_search_then_residual_ppo(tmp_path, capsys):
     assert r.returncode == 0, r.stderr[-3000:]
     m2 = _check_result(tmp_path, "residual_edit_oc")
     assert m2["pretrain_steps"] == m["total_steps"] and m2["eval_sigma"] == 1.0
-    # without the search result the residual preset fails in one line naming the missing file
+    assert m2["reference_hash"] == m["edited_reference_hash"] and m2["edited_from_reference_hash"] == m["reference_hash"]
+    # without the search's artifact the residual preset is refused in one line naming the missing file
     r = _run(["+exp=residual_edit_oc", "env=mustard_pose1"], tmp_path)
-    assert r.returncode == 1 and "run the edit search first" in r.stderr
+    assert r.returncode == 2 and "run the edit search first" in r.stderr and "edited_reference.npz" in r.stderr

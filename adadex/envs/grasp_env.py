@@ -241,7 +241,6 @@ class AdaDexGraspEnv(BaseEnv):
         use_ycb: bool | None = None,
         robot_uids: str = AGENT_UID,
         fast: bool = True,
-        reference_edit: dict | str | None = None,
         object_centric: bool = False,
         action_mode: str = "delta",
         residual_scale: float = 1.0,
@@ -260,10 +259,6 @@ class AdaDexGraspEnv(BaseEnv):
             raise ValueError(f"control_freq {control_freq} must divide the sim frequency {SIM_FREQ} Hz")
         self.task = task
         self.object_name, self.reference = resolve_task(task, reference)
-        if reference_edit:  # beyond the paper: a searched grasp correction (adadex.retarget.edit)
-            from adadex.retarget.edit import edit_reference, load_edit
-
-            self.reference = edit_reference(self.reference, load_edit(reference_edit)[0])
         self.object_centric = bool(object_centric)
         self.action_mode = action_mode
         self.residual_scale = float(residual_scale)

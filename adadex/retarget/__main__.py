@@ -1,4 +1,5 @@
-"""python -m adadex.retarget build-all [--force] | build NAME [--force] | plot NAME --out x.png | plot-all"""
+"""python -m adadex.retarget build-all [--force] | build NAME [--force] | plot NAME --out x.png | plot-all
+| export-edit METRICS.json ... (an edit search's edited_reference.npz, rebuilt beside its result)"""
 
 from __future__ import annotations
 
@@ -56,6 +57,9 @@ def main(argv: list[str] | None = None) -> int:
     pl.add_argument("name")
     pl.add_argument("--out", required=True)
     sub.add_parser("plot-all", help="docs/figures/retarget_<name>.png for every shipped reference")
+    ex = sub.add_parser("export-edit", help="rebuild an edit search's edited_reference.npz beside its metrics.json "
+                                            "(for searches run before they wrote one)")
+    ex.add_argument("metrics", nargs="+", type=Path)
     a = p.parse_args(argv)
     try:
         from adadex.retarget.build import demo_names, demo_path, load_reference
@@ -72,6 +76,17 @@ def main(argv: list[str] | None = None) -> int:
         if a.cmd == "plot":
             out = plot_reference(load_reference(a.name), HumanDemo.load(demo_path(a.name)), a.out)
             print(out)
+            return 0
+        if a.cmd == "export-edit":
+            from adadex.retarget.edit import export_edited_reference
+
+            for m in a.metrics:
+                try:
+                    ref, where = export_edited_reference(m)
+                except (OSError, ValueError) as e:
+                    print(f"export-edit: {e}", file=sys.stderr)
+                    return 2
+                print(f"{where}: {ref.content_hash()} (edited from {ref.provenance['edit_search']['base_reference_hash']})")
             return 0
         if a.cmd == "plot-all":
             for name in demo_names():

@@ -200,3 +200,60 @@ def load_edit(spec) -> tuple[ReferenceEdit, dict]:
         return ReferenceEdit(**fields), info
     except TypeError as e:
         raise ValueError(f"reference edit: {e}") from None
+
+
+EDITED_REFERENCE_NAME = "edited_reference.npz"  # the edit search's artifact, beside its metrics.json
+
+
+def edited_reference(ref: RobotReference, edit: ReferenceEdit, search: dict) -> RobotReference:
+    """The artifact an edit search leaves: `ref` with `edit` applied, its provenance carrying the search
+    (`search`: total_steps, first_success_step, exp / task / seed / commit ...) and the base reference's hash,
+    so a run that trains on it counts the search's steps and names what it started from. An env takes it
+    as any reference (`env.reference=<path>.npz`)."""
+    out = edit_reference(ref, edit)
+    prov = dict(out.provenance)
+    prov["edit_search"] = {**search, "edit": edit.as_dict(), "base_reference_hash": ref.content_hash()}
+    return replace(out, provenance=prov)
+
+
+def search_provenance(ref: RobotReference) -> dict | None:
+    """The `edit_search` provenance of an edited-reference artifact (None for any other reference)."""
+    info = ref.provenance.get("edit_search")
+    return dict(info) if isinstance(info, dict) else None
+
+
+def export_edited_reference(metrics_path, out_path=None) -> tuple[RobotReference, str]:
+    """Rebuild the artifact of an edit search from its metrics.json (a search run before searches wrote
+    one): the base reference is found by the result's `reference_hash` among the shipped kinematic,
+    refined and version-1 files of its task. Returns (reference, where it was written)."""
+    import json
+    from pathlib import Path
+
+    from adadex.retarget.build import REFINED_DIR, load_kinematic_reference
+
+    metrics_path = Path(metrics_path)
+    m = json.loads(metrics_path.read_text())
+    if "edit" not in m:
+        raise ValueError(f"{metrics_path}: no 'edit' entry (not an edit search's result)")
+    task, want = str(m["env"]), m.get("reference_hash")
+    candidates = []
+    try:
+        candidates.append(load_kinematic_reference(task))
+    except Exception:  # noqa: BLE001 - no kinematic file for this task
+        pass
+    data = Path(REFINED_DIR).parent
+    for path in (Path(REFINED_DIR) / f"{task}.npz", data / "references_v1" / f"{task}.npz"):
+        if path.is_file():
+            candidates.append(RobotReference.load(path))
+    base = next((r for r in candidates if r.content_hash() == want), None)
+    if base is None:
+        raise ValueError(f"{metrics_path}: its reference {want} is none of {task}'s shipped files "
+                         f"({', '.join(r.content_hash() for r in candidates)})")
+    info = {k: m.get(k) for k in ("exp", "env", "seed", "sweep", "git_commit", "total_steps", "first_success_step",
+                                  "test_success_rate", "test_sigma")}
+    info["exported_from"] = metrics_path.as_posix()
+    ref = edited_reference(base, ReferenceEdit(**m["edit"]), info)
+    out = Path(out_path) if out_path is not None else metrics_path.parent / EDITED_REFERENCE_NAME
+    ref.save(out)
+    return ref, str(out)
+

@@ -41,6 +41,7 @@ from adadex.io import write_json_atomic
 if TYPE_CHECKING:  # the config schema (adadex.config) imports this module: heavy imports stay lazy
     from adadex.curriculum import Curriculum
     from adadex.retarget.edit import ReferenceEdit
+    from adadex.retarget.reference import RobotReference
 
 PARAMS = ("approach", "lateral", "height", "squeeze", "extra_lift")
 # Reset seeds of the three kinds of episodes never meet: training rollouts use
@@ -312,10 +313,11 @@ def generation_mean(row: dict) -> np.ndarray:
 
 
 def run_edit_search(cfg, run_dir: Path, env_kwargs: dict | None = None, config_hash: str | None = None
-                    ) -> tuple[dict, list[dict]]:
+                    ) -> tuple[dict, list[dict], RobotReference]:
     """The `algo=edit_search` job of run.py: search, then the test protocol on the selected edit
     (`search.select`: the final CEM mean, or the generation mean best on the held-out poses).
-    Returns (metrics without the run.py base keys, curve rows)."""
+    Returns (metrics without the run.py base keys, curve rows, the edited reference: the artifact a
+    later run trains on, adadex.retarget.edit.edited_reference)."""
     from omegaconf import OmegaConf
 
     from adadex.curriculum import Curriculum
@@ -376,7 +378,16 @@ def run_edit_search(cfg, run_dir: Path, env_kwargs: dict | None = None, config_h
             "object_centric": sc.object_centric, "horizon": int(cfg.env.horizon),
             "control_freq": int(cfg.env.control_freq), "replay_lead": replay_lead_of(sc, int(cfg.env.control_freq)),
         }
-        return metrics, rows
+        from adadex.retarget.edit import edited_reference
+        from adadex.rl.results import git_commit
+
+        artifact = edited_reference(ref, search.edit_of(mean), {
+            "exp": cfg.exp_name, "env": cfg.env.name, "seed": int(cfg.seed), "sweep": cfg.sweep_name,
+            "git_commit": git_commit(), "total_steps": search.counted_steps,
+            "first_success_step": state.first_success_step, "test_success_rate": test["test_success_rate"],
+            "test_sigma": float(cfg.eval.sigma)})
+        metrics["edited_reference_hash"] = artifact.content_hash()
+        return metrics, rows, artifact
     finally:
         env.close()
 

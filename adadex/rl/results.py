@@ -175,9 +175,11 @@ def _clean(v: Any) -> Any:
 
 
 def write_results(out_dir: Path, metrics: dict[str, Any], rows: list[dict[str, Any]],
-                  trace: list[dict[str, Any]] | None = None, config: str | None = None) -> None:
+                  trace: list[dict[str, Any]] | None = None, config: str | None = None,
+                  artifacts: dict[str, Any] | None = None) -> None:
     """metrics.json + curve.csv (+ episode_trace.csv: one evaluation episode, step by step, for the
-    trajectory-following vs mapping figure; + config.yaml: the resolved config, YAML text).
+    trajectory-following vs mapping figure; + config.yaml: the resolved config, YAML text; + artifacts:
+    file name -> an object with an atomic `save(path)`, e.g. an edit search's edited reference).
     metrics.json is written last: its presence marks a whole run."""
     metrics = _clean(metrics)
     missing = [k for k in METRICS_REQUIRED if k not in metrics]
@@ -186,6 +188,8 @@ def write_results(out_dir: Path, metrics: dict[str, Any], rows: list[dict[str, A
     if config is not None:
         write_text_atomic(out_dir / CONFIG_NAME, config)
     write_text_atomic(out_dir / "curve.csv", curve_csv(rows))
+    for name, obj in (artifacts or {}).items():
+        obj.save(out_dir / name)
     if trace:
         write_text_atomic(out_dir / "episode_trace.csv", curve_csv(trace, TRACE_COLUMNS))
     write_json_atomic(out_dir / "metrics.json", metrics)

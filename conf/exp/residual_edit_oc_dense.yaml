@@ -10,10 +10,12 @@ defaults:
 
 exp_name: residual_edit_oc_dense
 env:
+  # the edit search's artifact: its reference with the searched edit applied (content-hashed; its search
+  # steps in the provenance)
+  reference: ${results_dir}/beyond/demo_edit_oc/${env.name}/seed_${seed}/edited_reference.npz
   kwargs:
     action_mode: residual
     object_centric: true
-    reference_edit: ${results_dir}/beyond/demo_edit_oc/${env.name}/seed_${seed}/metrics.json
 algo:
   init_log_std: -1.5  # project choice: exploration noise small next to the residual's range
 eval:
