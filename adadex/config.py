@@ -26,7 +26,6 @@ from omegaconf import MISSING, DictConfig, ListConfig, OmegaConf
 
 from adadex.curriculum import CurriculumConfig
 from adadex.rewards.config import RewardConfig
-from adadex.rl.edit_search import EditSearchConf
 
 ALGOS = ("ppo", "edit_search")
 
@@ -141,6 +140,40 @@ class LoggerConf:
     progress_bar: bool = True
 
 
+# The parameters of a ReferenceEdit an edit search varies (adadex.retarget.edit; also the refinement's CEM).
+EDIT_PARAMS = ("approach", "lateral", "height", "squeeze", "extra_lift")
+
+
+@dataclass
+class EditSearchConf:
+    """CEM settings and the edit's box (algo=edit_search, beyond the paper; project choices, docs/beyond_paper.md; adadex.retarget.edit_search)."""
+
+    population: int = 24  # candidates per generation
+    elites: int = 6  # best candidates that define the next mean / std
+    smoothing: float = 0.5  # new mean / std = smoothing * elite statistic + (1 - smoothing) * old
+    episodes_per_candidate: int = 2  # rollouts (object poses) per candidate
+    lower: list[float] = field(default_factory=lambda: [-0.02, -0.05, -0.08, 0.0, 0.0])  # m, m, m, rad, m
+    upper: list[float] = field(default_factory=lambda: [0.08, 0.05, 0.04, 1.2, 0.10])
+    init_mean: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0, 0.6, 0.03])  # a squeeze is always needed
+    uniform_generations: int = 2  # the first generations sample the whole box uniformly (global exploration)
+    init_std_fraction: float = 0.35  # initial std as a fraction of the box width
+    min_std_fraction: float = 0.1  # floor on the std (keeps exploring)
+    lift_credit: float = 0.5  # score of a failure = lift_credit * max_lift / success_lift (< lift_credit) ...
+    lift_floor: float = 0.02  # m ... when the object rose at least this much (a push or a tilt scores 0)
+    object_centric: bool = True  # replay the reference moved with the object's initial pose
+    test_episodes: int = 10  # held-out poses for the mean edit after each generation
+    ramp: int = 8  # ReferenceEdit.ramp (frames)
+    # the edit the final test uses: "last" = the final CEM mean; "best_heldout" = the generation mean
+    # with the highest held-out success (latest among ties), its held-out steps counted. The held-out
+    # reset seeds are disjoint from the final test's, so at sigma > 0 this is model selection on a
+    # validation set; at sigma = 0 both are the same single fixed-pose case. Project choice.
+    select: str = "last"
+    # control steps by which the open-loop replay commands the reference ahead of the PD drives' lag
+    # (adadex.envs.replay.replay_trace): null = pd_lead_steps (2 at 20 Hz; the replay's default since
+    # commit 9960693); 0 = the replay every search before that commit used (retest passes 0 for them).
+    replay_lead: int | None = None
+
+
 @dataclass
 class RunConfig:
     env: EnvConf = field(default_factory=EnvConf)
@@ -252,12 +285,10 @@ def validate(cfg: DictConfig) -> None:
             raise ConfigError(f"search.replay_lead must be null or in [0, env.horizon), got {sc.replay_lead}")
         if sc.select not in ("last", "best_heldout"):
             raise ConfigError(f"search.select must be last or best_heldout, got {sc.select!r}")
-        from adadex.rl.edit_search import PARAMS
-
-        if len(sc.init_mean) != len(PARAMS):
-            raise ConfigError(f"search.init_mean must be {len(PARAMS)} values ({', '.join(PARAMS)})")
-        if len(sc.lower) != len(PARAMS) or len(sc.upper) != len(PARAMS) or any(h <= lo for lo, h in zip(sc.lower, sc.upper)):
-            raise ConfigError(f"search.lower / search.upper must be {len(PARAMS)} values ({', '.join(PARAMS)}) with upper > lower")
+        if len(sc.init_mean) != len(EDIT_PARAMS):
+            raise ConfigError(f"search.init_mean must be {len(EDIT_PARAMS)} values ({', '.join(EDIT_PARAMS)})")
+        if len(sc.lower) != len(EDIT_PARAMS) or len(sc.upper) != len(EDIT_PARAMS) or any(h <= lo for lo, h in zip(sc.lower, sc.upper)):
+            raise ConfigError(f"search.lower / search.upper must be {len(EDIT_PARAMS)} values ({', '.join(EDIT_PARAMS)}) with upper > lower")
     if not 0.0 < a.gamma <= 1.0:
         raise ConfigError(f"algo.gamma must be in (0, 1], got {a.gamma}")
     if not 0.0 <= a.lmbda <= 1.0:

@@ -275,10 +275,10 @@ def run_ppo(job: Job) -> Outcome:
 
 
 def run_edit_search(job: Job) -> Outcome:
-    """algo=edit_search (beyond the paper): no PPO, a CEM over one reference edit (adadex.rl.edit_search;
+    """algo=edit_search (beyond the paper): no PPO, a CEM over one reference edit (adadex.retarget.edit_search;
     settings in the `search` node)."""
     from adadex.retarget.edit import EDITED_REFERENCE_NAME
-    from adadex.rl.edit_search import run_edit_search as search
+    from adadex.retarget.edit_search import run_edit_search as search
 
     found, rows, edited = search(job.cfg, job.run_dir, env_kwargs=env_kwargs(job.cfg), config_hash=job.base["config_hash"])
     return Outcome(found, rows, None, f"steps={found['total_steps']} first_success={found['first_success_step']}",

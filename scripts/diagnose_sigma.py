@@ -22,7 +22,7 @@ def main() -> None:
     from adadex.io import write_jsonl_atomic
     from adadex.retarget import load_reference
     from adadex.retarget.edit import edit_reference, load_edit, object_shift, transform_reference
-    from adadex.rl.edit_search import search_env
+    from adadex.retarget.edit_search import search_env
     from adadex.robot import ACTUATED_JOINTS, REFERENCE_JOINTS
 
     ap = argparse.ArgumentParser()

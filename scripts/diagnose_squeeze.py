@@ -18,7 +18,7 @@ def main() -> None:
     from adadex.io import write_jsonl_atomic
     from adadex.retarget import load_reference
     from adadex.retarget.edit import ReferenceEdit, edit_reference
-    from adadex.rl.edit_search import search_env
+    from adadex.retarget.edit_search import search_env
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--tasks", nargs="*", default=[t for t in TASKS if t.split("_")[-1] in ("pose1", "pose2")])

@@ -65,8 +65,8 @@ def test_env_reference_key(compose_cfg):
 
 
 def test_v1_reference_files_match_their_recorded_hashes():
+    from adadex.retarget.edit_search import retest_reference, v1_reference_hash
     from adadex.retarget.reference import RobotReference
-    from adadex.rl.edit_search import retest_reference, v1_reference_hash
 
     data = json.loads((ROOT / "adadex" / "data" / "reference_versions_v1.json").read_text())
     for task in ("mustard_pose1", "sugar_pose1", "cracker_pose2"):

@@ -4,7 +4,7 @@ Two uses, both beyond the paper:
 - `edit_reference`: a grasp correction applied to the whole reference from its pre-grasp on (the hand
   base moved toward / beside / above the object, the finger flexors closed further). The retargeted
   closure of a human demo stops at the object's surface, so tracking it gives no grip force; a few
-  millimetres closer and a squeeze turn it into a grasp. `adadex.skills.edit_search` picks the edit.
+  millimetres closer and a squeeze turn it into a grasp. `adadex.retarget.edit_search` picks the edit.
 - `transform_reference`: the object-centric reference. The whole hand trajectory moves rigidly with the
   object's initial pose (planar shift + yaw about the object's centre), so a curriculum's pose noise
   does not leave the reference grasping empty air.

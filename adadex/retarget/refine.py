@@ -30,13 +30,14 @@ from pathlib import Path
 
 import numpy as np
 
+from adadex.config import EDIT_PARAMS
 from adadex.retarget.build import REFINED_DIR, RetargetSettings, frame_gap, rate_limit
 from adadex.retarget.edit import ReferenceEdit, edit_reference
 from adadex.retarget.reference import RobotReference
 from adadex.robot import expand_hand
 
 REFINE_VERSION = 1
-PARAMS = ("approach", "lateral", "height", "squeeze", "extra_lift")
+PARAMS = EDIT_PARAMS
 
 
 @dataclass(frozen=True)

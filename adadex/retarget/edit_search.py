@@ -21,7 +21,7 @@ Fixed pose (sigma = 0): on the CPU backend every episode of one edit is the same
 (1 = deterministic, as expected). With `select=best_heldout` at sigma 0 the held-out case is the test
 case itself (`selected_on_test_case`).
 
-`python -m adadex.rl.edit_search retest DIR ...` re-runs a finished search's final test (and, with
+`python -m adadex.retarget.edit_search retest DIR ...` re-runs a finished search's final test (and, with
 --heldout, its per-generation held-out tests) with the reference it was made with (--reference).
 """
 
@@ -36,14 +36,15 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from adadex.config import EDIT_PARAMS, EditSearchConf, curriculum_config
 from adadex.io import write_json_atomic
 
-if TYPE_CHECKING:  # the config schema (adadex.config) imports this module: heavy imports stay lazy
+if TYPE_CHECKING:  # heavy imports stay lazy
     from adadex.curriculum import Curriculum
     from adadex.retarget.edit import ReferenceEdit
     from adadex.retarget.reference import RobotReference
 
-PARAMS = ("approach", "lateral", "height", "squeeze", "extra_lift")
+PARAMS = EDIT_PARAMS
 # Reset seeds of the three kinds of episodes never meet: training rollouts use
 # 1e6 * (seed + 1) + (generation * population + candidate) * episodes_per_candidate + episode (< 1e6 per seed
 # for any budget below ~1e8 steps), the per-generation held-out test and the final test protocol their own bases.
@@ -57,36 +58,6 @@ def heldout_seed(seed: int) -> int:
 
 def final_test_seed(seed: int) -> int:
     return FINAL_TEST_SEED_BASE + 1000 * int(seed)
-
-
-@dataclass
-class EditSearchConf:
-    """CEM settings and the edit's box (project choices, docs/beyond_paper.md)."""
-
-    population: int = 24  # candidates per generation
-    elites: int = 6  # best candidates that define the next mean / std
-    smoothing: float = 0.5  # new mean / std = smoothing * elite statistic + (1 - smoothing) * old
-    episodes_per_candidate: int = 2  # rollouts (object poses) per candidate
-    lower: list[float] = field(default_factory=lambda: [-0.02, -0.05, -0.08, 0.0, 0.0])  # m, m, m, rad, m
-    upper: list[float] = field(default_factory=lambda: [0.08, 0.05, 0.04, 1.2, 0.10])
-    init_mean: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0, 0.6, 0.03])  # a squeeze is always needed
-    uniform_generations: int = 2  # the first generations sample the whole box uniformly (global exploration)
-    init_std_fraction: float = 0.35  # initial std as a fraction of the box width
-    min_std_fraction: float = 0.1  # floor on the std (keeps exploring)
-    lift_credit: float = 0.5  # score of a failure = lift_credit * max_lift / success_lift (< lift_credit) ...
-    lift_floor: float = 0.02  # m ... when the object rose at least this much (a push or a tilt scores 0)
-    object_centric: bool = True  # replay the reference moved with the object's initial pose
-    test_episodes: int = 10  # held-out poses for the mean edit after each generation
-    ramp: int = 8  # ReferenceEdit.ramp (frames)
-    # the edit the final test uses: "last" = the final CEM mean; "best_heldout" = the generation mean
-    # with the highest held-out success (latest among ties), its held-out steps counted. The held-out
-    # reset seeds are disjoint from the final test's, so at sigma > 0 this is model selection on a
-    # validation set; at sigma = 0 both are the same single fixed-pose case. Project choice.
-    select: str = "last"
-    # control steps by which the open-loop replay commands the reference ahead of the PD drives' lag
-    # (adadex.envs.replay.replay_trace): null = pd_lead_steps (2 at 20 Hz; the replay's default since
-    # commit 9960693); 0 = the replay every search before that commit used (retest passes 0 for them).
-    replay_lead: int | None = None
 
 
 def rollout(env, reference, object_centric: bool, horizon: int, lead: int | None = None) -> tuple[bool, float, int]:
@@ -324,8 +295,6 @@ def run_edit_search(cfg, run_dir: Path, env_kwargs: dict | None = None, config_h
     from adadex.rl.logging import RunLogger
 
     sc = EditSearchConf(**OmegaConf.to_container(cfg.search, resolve=True))
-    from adadex.config import curriculum_config
-
     total = int(cfg.budget.total_steps)
     env = search_env(cfg.env.task, int(cfg.env.horizon), int(cfg.env.control_freq), int(cfg.seed), env_kwargs)
     ref = env.unwrapped.reference  # the shipped reference, or env.reference's file (run.py passes it in env_kwargs)
@@ -550,7 +519,7 @@ def retest(result_dir: Path, episodes: int | None = None, reference: str | None 
 def _main(argv: list[str] | None = None) -> int:
     import argparse
 
-    ap = argparse.ArgumentParser(prog="python -m adadex.rl.edit_search", description="edit-search utilities")
+    ap = argparse.ArgumentParser(prog="python -m adadex.retarget.edit_search", description="edit-search utilities")
     sub = ap.add_subparsers(dest="cmd", required=True)
     r = sub.add_parser("retest", help=retest.__doc__.split(".")[0])
     r.add_argument("result_dirs", nargs="+")
