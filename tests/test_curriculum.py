@@ -128,7 +128,8 @@ def _run_cfg(*overrides: str):
 def test_curriculum_override_changes_sampled_poses():
     """env_factory (the run's env builder) gives the env curriculum.p_max / theta_max_deg: at sigma = 1 and
     the same seed, doubling both doubles the sampled xy offset and yaw; the defaults are the env's own."""
-    from adadex.envs.grasp_env import POS_NOISE_MAX, YAW_NOISE_MAX_DEG, _quat_mul
+    from adadex.envs.grasp_env import POS_NOISE_MAX, YAW_NOISE_MAX_DEG
+    from adadex.envs.state_fetch import _quat_mul
     from adadex.rl.torchrl_env import env_factory
 
     def sampled(*overrides):

@@ -13,7 +13,7 @@ import torch
 
 from adadex.envs import make_env, reference_schedule
 from adadex.envs.agent import HAND_DELTA
-from adadex.envs.grasp_env import pose_in_frame, relative_state, relative_state_np1
+from adadex.envs.state_fetch import pose_in_frame, relative_state, relative_state_np1
 from adadex.robot import ACTUATED_JOINTS, REFERENCE_JOINTS
 
 STEPS = 55
