@@ -25,6 +25,7 @@ from typing import Any
 from omegaconf import MISSING, DictConfig, ListConfig, OmegaConf
 
 from adadex.curriculum import CurriculumConfig
+from adadex.envs.spec import CONTROL_FREQ, HORIZON, EnvSpec
 from adadex.rewards.config import RewardConfig
 
 ALGOS = ("ppo", "edit_search")
@@ -39,8 +40,8 @@ class EnvConf:
     name: str = MISSING  # results folder name (= task for the AdaDex envs)
     task: str = MISSING  # adadex.envs task (demo) name
     maniskill_id: str | None = None  # built-in ManiSkill id instead of AdaDexGrasp (dev / tests)
-    horizon: int = 80  # control steps per episode
-    control_freq: int = 20  # Hz
+    horizon: int = HORIZON  # control steps per episode (adadex.envs.spec)
+    control_freq: int = CONTROL_FREQ  # Hz
     kwargs: dict[str, Any] = field(default_factory=dict)  # extra make_env keyword arguments
     # The robot reference file the env replays / rewards against: null = the shipped one (version 3, refined
     # in simulation, adadex/data/references_refined/<task>.npz, where there is one; else the kinematic one);
@@ -437,6 +438,40 @@ def reference_source(cfg: DictConfig) -> str | None:
         raise ConfigError(f"env.reference: no reference file {path} (a .npz path, {', '.join(REFERENCE_VERSION_DIRS)}, "
                           f"or null){hint}")
     return str(path)
+
+
+def env_kwargs(cfg: DictConfig) -> dict:
+    """The env keyword arguments of a run: env.kwargs, plus env.nan_policy and the reference file
+    (env.reference) for an AdaDex task."""
+    kwargs = OmegaConf.to_container(cfg.env.kwargs, resolve=True)
+    if not cfg.env.maniskill_id:  # the AdaDex task knows the NaN policy; built-in ManiSkill envs do not
+        kwargs.setdefault("nan_policy", cfg.env.nan_policy)
+        src = reference_source(cfg)
+        if src is not None:
+            if kwargs.get("reference") not in (None, src):
+                raise ConfigError("set the reference file once: env.reference or env.kwargs.reference, not both")
+            kwargs["reference"] = src
+    return kwargs
+
+
+def env_spec(cfg: DictConfig, env_kwargs_: dict | None = None) -> EnvSpec:
+    """The EnvSpec of a composed run config: env.*, sim.*, the reward (or `sparse_reward`), the curriculum's
+    pose-noise range (curriculum.p_max / theta_max_deg) and env.reference. `env_kwargs_` defaults to
+    env_kwargs(cfg) (env.kwargs + env.nan_policy + the reference file)."""
+    kwargs = dict(env_kwargs(cfg) if env_kwargs_ is None else env_kwargs_)
+    reference = kwargs.pop("reference", None)
+    noise = {}
+    if not cfg.env.maniskill_id:  # the AdaDex task samples its initial poses with the curriculum's range
+        from adadex.curriculum import with_pose_noise_kwargs
+
+        kwargs = with_pose_noise_kwargs(curriculum_config(cfg), kwargs)
+        noise = {"pos_noise_max": kwargs.pop("pos_noise_max"), "yaw_noise_max_deg": kwargs.pop("yaw_noise_max_deg")}
+    return EnvSpec(
+        task=str(cfg.env.task), horizon=int(cfg.env.horizon), control_freq=int(cfg.env.control_freq),
+        num_envs=int(num_envs(cfg)), backend=sim_backend(cfg), parallel=cfg.sim.parallel,
+        reward=None if cfg.get("sparse_reward", False) else reward_config(cfg), reference=reference,
+        maniskill_id=cfg.env.maniskill_id or None, kwargs=kwargs, **noise,
+    )
 
 
 def reward_config(cfg: DictConfig) -> RewardConfig:

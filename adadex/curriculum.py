@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from adadex.envs.spec import POS_NOISE_MAX, YAW_NOISE_MAX_DEG
+
 MODES = ("fixed", "curriculum", "direct")
 
 # [ours] The paper sweeps the success threshold zeta but reports no values; this grid spans
@@ -20,8 +22,8 @@ class CurriculumConfig:
     fixed_fraction: float = 0.4  # [paper] 80M of 200M steps at the fixed pose before the curriculum
     min_episodes_between_updates: int = 100  # [ours] fresh episodes needed between two increments
     clear_window_on_update: bool = True  # [ours] judge each new sigma only on episodes played at it
-    p_max: float = 0.05  # [paper-level, DESIGN] max xy offset (m) at sigma = 1
-    theta_max_deg: float = 30.0  # [paper-level, DESIGN] max yaw offset (deg) at sigma = 1
+    p_max: float = POS_NOISE_MAX  # [paper-level, DESIGN] max xy offset (m) at sigma = 1 (adadex.envs.spec)
+    theta_max_deg: float = YAW_NOISE_MAX_DEG  # [paper-level, DESIGN] max yaw offset (deg) at sigma = 1
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:

@@ -38,6 +38,7 @@ from adadex.config import (
     check_paths,
     config_hash,
     curriculum_config,
+    env_kwargs,
     learner_device,
     num_envs,
     reference_source,
@@ -53,20 +54,6 @@ if TYPE_CHECKING:  # torch / torchrl load on first use
 
 
 # ---------------------------------------------------------------------------------------------- pieces
-def env_kwargs(cfg: DictConfig) -> dict:
-    """The env keyword arguments of a run: env.kwargs, plus env.nan_policy and the reference file
-    (env.reference) for an AdaDex task."""
-    kwargs = OmegaConf.to_container(cfg.env.kwargs, resolve=True)
-    if not cfg.env.maniskill_id:  # the AdaDex task knows the NaN policy; built-in ManiSkill envs do not
-        kwargs.setdefault("nan_policy", cfg.env.nan_policy)
-        src = reference_source(cfg)
-        if src is not None:
-            if kwargs.get("reference") not in (None, src):
-                raise ConfigError("set the reference file once: env.reference or env.kwargs.reference, not both")
-            kwargs["reference"] = src
-    return kwargs
-
-
 def build_env_factory(cfg: DictConfig, seed: int | None = None) -> Callable[[], EnvBase]:
     """The run's picklable env factory (adadex.rl.torchrl_env.env_factory with `env_kwargs(cfg)`);
     `seed` defaults to cfg.seed."""
@@ -220,13 +207,12 @@ def run_ppo(job: Job) -> Outcome:
                                 env_factory=make_env, plan=job.plan)
         trainer.maybe_resume(cfg.resume)
         if int(cfg.algo.get("warmstart_episodes", 0)) > 0 and trainer.global_step == 0:
-            demo_cfg = cfg.copy()  # the replays run in their own one-sub-env, in-process env
-            OmegaConf.update(demo_cfg, "sim.num_envs", 1)
-            OmegaConf.update(demo_cfg, "sim.parallel", False)
-            demo_kwargs = {**env_kwargs(cfg), "object_centric": True}  # the reference moves with the object
-            from adadex.rl.torchrl_env import env_factory
+            from adadex.config import env_spec
+            from adadex.rl.torchrl_env import make_torchrl_env
 
-            demo_env = env_factory(demo_cfg, int(cfg.seed), env_kwargs=demo_kwargs)()
+            # the replays run in their own one-sub-env, in-process env; the reference moves with the object
+            demo = env_spec(cfg).replace(num_envs=1, parallel=False, kwargs={"object_centric": True})
+            demo_env = make_torchrl_env(demo, int(cfg.seed))
             try:
                 ws = trainer.warm_start(demo_env)
             finally:

@@ -17,6 +17,7 @@ import numpy as np
 def main() -> None:
     import torch
 
+    from adadex.envs import EnvSpec
     from adadex.envs.agent import ARM_DELTA
     from adadex.envs.replay import replay_reference
     from adadex.io import write_jsonl_atomic
@@ -33,7 +34,7 @@ def main() -> None:
     ap.add_argument("--out", required=True)
     a = ap.parse_args()
     ref = edit_reference(load_reference(a.task), load_edit(a.edit)[0])
-    env = search_env(a.task, 80, 20, 0)
+    env = search_env(EnvSpec(a.task), 0)
     u = env.unwrapped
     idx = [REFERENCE_JOINTS.index(j) for j in ACTUATED_JOINTS]
     lines = []

@@ -13,7 +13,7 @@ import numpy as np
 
 
 def main() -> None:
-    from adadex.envs import TASKS
+    from adadex.envs import TASKS, EnvSpec
     from adadex.envs.replay import replay_reference
     from adadex.io import write_jsonl_atomic
     from adadex.retarget import load_reference
@@ -29,7 +29,7 @@ def main() -> None:
     lines = []
     for task in a.tasks:
         ref = load_reference(task)
-        env = search_env(task, 80, 20, 0)
+        env = search_env(EnvSpec(task), 0)
         for sq in a.squeeze:
             edited = edit_reference(ref, ReferenceEdit(squeeze=sq))
             res = []

@@ -142,10 +142,11 @@ def test_object_centric_targets_move_with_the_object(ref):
 
 def test_edit_search_counts_steps_and_resumes(tmp_path, ref):
     from adadex.curriculum import Curriculum, CurriculumConfig
+    from adadex.envs import EnvSpec
     from adadex.retarget.edit_search import EditSearch, EditSearchConf, search_env, steps_to
 
     cfg = EditSearchConf(population=3, elites=1, episodes_per_candidate=1, test_episodes=1, object_centric=True)
-    env = search_env(TASK, 12, 20, 0)
+    env = search_env(EnvSpec(TASK, horizon=12), 0)
     state = tmp_path / "search_state.json"
     s = EditSearch(env, ref, cfg, Curriculum(CurriculumConfig(mode="direct"), 100), 0, 12, 1.0, state_path=state)
     s.run(30)  # 3 candidates x 12 steps per generation
@@ -167,9 +168,10 @@ def test_best_heldout_counts_the_heldout_steps(tmp_path, ref):
     """select=best_heldout: the held-out episodes choose the tested edit, so their steps count toward the
     budget, the curve's step and total_steps; select=last records them without counting (issue 15.2)."""
     from adadex.curriculum import Curriculum, CurriculumConfig
+    from adadex.envs import EnvSpec
     from adadex.retarget.edit_search import EditSearch, EditSearchConf, search_env
 
-    env = search_env(TASK, 12, 20, 0)
+    env = search_env(EnvSpec(TASK, horizon=12), 0)
     try:
         out = {}
         for select in ("last", "best_heldout"):

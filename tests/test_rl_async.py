@@ -16,6 +16,7 @@ import torch
 from hydra import compose, initialize_config_dir
 
 from adadex.config import ConfigError, register_configs, reward_config, validate
+from adadex.envs import EnvSpec
 from adadex.rl.ppo import PPOTrainer
 from adadex.rl.torchrl_env import make_torchrl_env
 
@@ -30,8 +31,8 @@ def _cfg(*overrides):
 
 
 def _factory(cfg):
-    return functools.partial(make_torchrl_env, cfg.env.task, 1, sim_backend="cpu", reward_cfg=reward_config(cfg),
-                             horizon=cfg.env.horizon, control_freq=cfg.env.control_freq, seed=0)
+    spec = EnvSpec(cfg.env.task, reward=reward_config(cfg), horizon=cfg.env.horizon, control_freq=cfg.env.control_freq)
+    return functools.partial(make_torchrl_env, spec, seed=0)
 
 
 def test_env_follows_shared_sigma():

@@ -10,6 +10,7 @@ from torchrl.data import Bounded
 from torchrl.envs.utils import check_env_specs
 from torchrl.objectives import ClipPPOLoss, ValueEstimators
 
+from adadex.envs import EnvSpec
 from adadex.rl.normalizer import RunningNorm
 from adadex.rl.policy import build_policy
 from adadex.rl.torchrl_env import make_torchrl_env, reward_term_names
@@ -17,7 +18,7 @@ from adadex.rl.torchrl_env import make_torchrl_env, reward_term_names
 
 @pytest.fixture(scope="module")
 def pick_env():
-    env = make_torchrl_env("pickcube", 1, horizon=5, maniskill_id="PickCube-v1", seed=0)
+    env = make_torchrl_env(EnvSpec("pickcube", horizon=5, maniskill_id="PickCube-v1"), seed=0)
     yield env
     env.close()
 
@@ -46,7 +47,7 @@ def test_specs_and_truncation(pick_env):
 def test_adadex_env_info_and_pose_noise():
     from adadex.rewards.config import RewardConfig
 
-    env = make_torchrl_env("sugar_pose2", 1, reward_cfg=RewardConfig(), horizon=4, seed=0)
+    env = make_torchrl_env(EnvSpec("sugar_pose2", reward=RewardConfig(), horizon=4), seed=0)
     try:
         assert env.set_pose_noise(0.5) is True
         td = env.reset()
@@ -122,7 +123,7 @@ def test_running_norm_matches_numpy():
 
 
 def test_parallel_env_workers_and_dispatch():
-    env = make_torchrl_env("pickcube", 2, parallel=True, horizon=3, maniskill_id="PickCube-v1", seed=0)
+    env = make_torchrl_env(EnvSpec("pickcube", num_envs=2, parallel=True, horizon=3, maniskill_id="PickCube-v1"), seed=0)
     try:
         assert env.batch_size.numel() == 2  # [2, 1]: two workers of one sub-env each
         assert env.set_pose_noise(0.3) == [False, False]  # dispatched to both workers (PickCube has no knob)
@@ -149,7 +150,7 @@ def test_trainer_logs_each_reward_term_from_the_packed_tensor(tmp_path):
     with initialize_config_dir(config_dir=str(Path(__file__).resolve().parents[1] / "conf"), version_base="1.3"):
         cfg = compose("config", overrides=["+exp=ours", "env=sugar_pose2", "budget=smoke", "budget.total_steps=16",
                                            "budget.rollout_steps=16"])
-    env = make_torchrl_env(cfg.env.task, 1, reward_cfg=reward_config(cfg), horizon=cfg.env.horizon, seed=0)
+    env = make_torchrl_env(EnvSpec(cfg.env.task, reward=reward_config(cfg), horizon=cfg.env.horizon), seed=0)
     logged: list[dict] = []
 
     class _Capture(RunLogger):
@@ -185,7 +186,7 @@ def _smoke_trainer(tmp_path, *overrides):
         cfg = compose("config", overrides=["+exp=ours", "env=sugar_pose2", "budget=smoke", "budget.total_steps=32",
                                            "budget.rollout_steps=32", "algo.epochs=3", "algo.num_minibatches=4",
                                            *overrides])
-    env = make_torchrl_env(cfg.env.task, 1, reward_cfg=reward_config(cfg), horizon=cfg.env.horizon, seed=0)
+    env = make_torchrl_env(EnvSpec(cfg.env.task, reward=reward_config(cfg), horizon=cfg.env.horizon), seed=0)
     return PPOTrainer(cfg, env, tmp_path), env
 
 

@@ -31,14 +31,14 @@ def _eval_actions(run_dir: Path):
     adadex.rl.evaluate.evaluate, the observations and the deterministic actions it takes."""
     from omegaconf import OmegaConf
 
+    from adadex.envs import EnvSpec
     from adadex.rl.checkpoint import load_checkpoint
     from adadex.rl.evaluate import evaluate
     from adadex.rl.policy import build_policy
     from adadex.rl.torchrl_env import make_torchrl_env
 
     cfg = OmegaConf.load(run_dir / "config.yaml")
-    env = make_torchrl_env(cfg.env.task, 1, sim_backend="cpu", reward_cfg=None, horizon=int(cfg.env.horizon),
-                           control_freq=int(cfg.env.control_freq), seed=0)
+    env = make_torchrl_env(EnvSpec(cfg.env.task, horizon=int(cfg.env.horizon), control_freq=int(cfg.env.control_freq)), seed=0)
     try:
         actor, _, norm = build_policy(env.observation_spec["observation"].shape[-1], env.action_spec,
                                       list(cfg.algo.actor_hidden), list(cfg.algo.critic_hidden))

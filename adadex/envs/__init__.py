@@ -3,6 +3,7 @@
 Importing this package is cheap; mani_skill is imported on first use of make_env or the submodules.
 """
 
+from adadex.envs.spec import EnvSpec
 from adadex.envs.tasks import (
     ENV_TASKS,
     SKILL_TASKS,
@@ -15,4 +16,4 @@ from adadex.envs.tasks import (
 
 ENV_ID = "AdaDexGrasp-v0"
 
-__all__ = ["TASKS", "ENV_TASKS", "SKILL_TASKS", "ENV_ID", "make_env", "task_object", "reference_schedule", "render_camera_image"]
+__all__ = ["EnvSpec", "TASKS", "ENV_TASKS", "SKILL_TASKS", "ENV_ID", "make_env", "task_object", "reference_schedule", "render_camera_image"]

@@ -22,7 +22,9 @@ from mani_skill.utils.structs.types import SceneConfig, SimConfig
 
 from adadex.envs.agent import AGENT_UID, XArm7AbilityFixed, actuated_limits
 from adadex.envs.objects import GraspObject
+from adadex.envs.spec import CONTROL_FREQ, HORIZON, POS_NOISE_MAX, SUCCESS_LIFT, YAW_NOISE_MAX_DEG
 from adadex.envs.state_fetch import QVEL_GUARD, StateFetch, _quat_mul, relative_state
+from adadex.envs.tasks import resolve_task
 from adadex.robot import ACTUATED_JOINTS, FINGERS, REFERENCE_JOINTS, ROBOT_BASE_POSITION, expand_hand
 
 ENV_ID = "AdaDexGrasp-v0"
@@ -32,9 +34,6 @@ SIM_FREQ = 100  # Hz; 5 PhysX steps per 20 Hz control step
 SOLVER_POSITION_ITERATIONS = 20  # ManiSkill's note: ">= 20 preferred for stable grasps" (default 15)
 SOLVER_VELOCITY_ITERATIONS = 1
 CONTACT_FORCE_THRESHOLD = 0.1  # N: a finger "touches" when |F(finger link, object)| exceeds this
-SUCCESS_LIFT = 0.20  # m (paper)
-POS_NOISE_MAX = 0.05  # m, P_max (paper: U(-sigma 5 cm, +sigma 5 cm))
-YAW_NOISE_MAX_DEG = 30.0  # deg, Theta_max (paper)
 REST_CLEARANCE = 1e-4  # m above the table at reset (the object settles onto it, < 1 mm)
 NAN_POLICIES = ("raise", "terminate")
 # "delta": the action moves the PD targets (paper); "residual" (beyond the paper, docs/beyond_paper.md):
@@ -46,7 +45,7 @@ class NonFiniteStateError(RuntimeError):
     """The physics state went NaN/inf; the message names the sub-env(s) and the step."""
 
 
-@register_env(ENV_ID, max_episode_steps=80)
+@register_env(ENV_ID, max_episode_steps=HORIZON)
 class AdaDexGraspEnv(StateFetch, BaseEnv):
     SUPPORTED_ROBOTS = [AGENT_UID]
     SUPPORTED_REWARD_MODES = ("dense", "normalized_dense", "sparse", "none")
@@ -58,8 +57,8 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
         task: str = "sugar_pose2",
         reference=None,
         reward_cfg=None,
-        horizon: int = 80,
-        control_freq: int = 20,
+        horizon: int = HORIZON,
+        control_freq: int = CONTROL_FREQ,
         pos_noise_max: float = POS_NOISE_MAX,
         yaw_noise_max_deg: float = YAW_NOISE_MAX_DEG,
         contact_force_threshold: float = CONTACT_FORCE_THRESHOLD,
@@ -73,8 +72,6 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
         residual_scale: float = 1.0,
         **kwargs,
     ):
-        from adadex.envs.tasks import resolve_task
-
         if nan_policy not in NAN_POLICIES:
             raise ValueError(f"nan_policy must be one of {NAN_POLICIES}, got {nan_policy!r}")
         if action_mode not in ACTION_MODES:

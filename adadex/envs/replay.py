@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from adadex.envs.spec import HORIZON
 from adadex.envs.tasks import reference_schedule
 from adadex.robot import ACTUATED_JOINTS, REFERENCE_JOINTS
 
@@ -107,7 +108,7 @@ def replay_reference(env, reference, horizon: int, lead: int | None = None) -> R
     return ReplayResult(bool(tr.success.any()), tr.max_lift, tip_err)
 
 
-def record_replay(task: str, out_dir: str | Path, sigma: float = 0.0, seed: int = 0, horizon: int = 80) -> Path:
+def record_replay(task: str, out_dir: str | Path, sigma: float = 0.0, seed: int = 0, horizon: int = HORIZON) -> Path:
     """Replay `task`'s reference once under ManiSkill's RecordEpisode; returns out_dir/replay_<task>.mp4."""
     import shutil
     import tempfile

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from adadex.envs.spec import CONTROL_FREQ, HORIZON
 from adadex.objects import OBJECTS
 
 ENV_TASKS: tuple[str, ...] = tuple(f"{o}_pose{k}" for o in ("mustard", "bleach", "cracker", "sugar") for k in (1, 2))
@@ -45,8 +46,8 @@ def make_env(
     num_envs: int = 1,
     sim_backend: str = "cpu",
     reward_cfg=None,
-    horizon: int = 80,
-    control_freq: int = 20,
+    horizon: int = HORIZON,
+    control_freq: int = CONTROL_FREQ,
     seed: int | None = None,
     render_mode: str | None = None,
     reference=None,
@@ -92,7 +93,7 @@ def make_env(
     return env
 
 
-def reference_schedule(reference, horizon: int, hold: int = 10, control_freq: int = 20) -> np.ndarray:
+def reference_schedule(reference, horizon: int, hold: int = 10, control_freq: int = CONTROL_FREQ) -> np.ndarray:
     """Reference frame index per control step t: the frame the robot should have reached when step t ends.
 
     References built with a real-time timing (provenance ``"schedule": "realtime"``, adadex.retarget.build)

@@ -36,7 +36,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from adadex.config import EDIT_PARAMS, EditSearchConf, curriculum_config
+from adadex.config import EDIT_PARAMS, EditSearchConf, curriculum_config, env_spec
+from adadex.envs.spec import CONTROL_FREQ, HORIZON, EnvSpec
 from adadex.io import write_json_atomic
 
 if TYPE_CHECKING:  # heavy imports stay lazy
@@ -250,14 +251,12 @@ def replay_lead_of(sc: EditSearchConf, control_freq: int) -> int:
     return pd_lead_steps(control_freq)
 
 
-def search_env(task: str, horizon: int, control_freq: int, seed: int, env_kwargs: dict | None = None):
-    """The (sparse-reward) env the search replays in: one CPU sub-env."""
+def search_env(spec: EnvSpec, seed: int):
+    """The env the search replays in: `spec` as one CPU sub-env with the sparse success reward."""
     import torch
 
-    from adadex.envs import make_env
-
     torch.set_num_threads(1)
-    return make_env(task, horizon=horizon, control_freq=control_freq, seed=seed, **(env_kwargs or {}))
+    return spec.replace(num_envs=1, backend="cpu", parallel=False, reward=None).make(seed=seed)
 
 
 def steps_to(rows: list[dict], key: str, threshold: float) -> int | None:
@@ -296,7 +295,7 @@ def run_edit_search(cfg, run_dir: Path, env_kwargs: dict | None = None, config_h
 
     sc = EditSearchConf(**OmegaConf.to_container(cfg.search, resolve=True))
     total = int(cfg.budget.total_steps)
-    env = search_env(cfg.env.task, int(cfg.env.horizon), int(cfg.env.control_freq), int(cfg.seed), env_kwargs)
+    env = search_env(env_spec(cfg, env_kwargs), int(cfg.seed))
     ref = env.unwrapped.reference  # the shipped reference, or env.reference's file (run.py passes it in env_kwargs)
     try:
         run_dir.mkdir(parents=True, exist_ok=True)
@@ -458,13 +457,13 @@ def retest(result_dir: Path, episodes: int | None = None, reference: str | None 
     if m.get("algo") != "edit_search":
         raise ValueError(f"{path}: not an edit-search result")
     task, seed, sigma = m["env"], int(m["seed"]), float(m["eval_sigma"])
-    horizon, freq = int(m.get("horizon", 80)), int(m.get("control_freq", 20))
+    horizon, freq = int(m.get("horizon", HORIZON)), int(m.get("control_freq", CONTROL_FREQ))
     ref_path, ref_hash = retest_reference(m, reference)
     select = str(m.get("select", "last"))
     # the replay the search used: results made before commit 9960693 have no replay_lead and replayed with none
     lead = int(m.get("replay_lead", 0))
     edit = ReferenceEdit(**m["edit"])
-    env = search_env(task, horizon, freq, seed, {"reference": ref_path} if ref_path else None)
+    env = search_env(EnvSpec(task, horizon=horizon, control_freq=freq, reference=ref_path), seed)
     before = {k: m.get(k) for k in ("total_steps", "selected_generation", "steps_to_test_80", "first_success_step",
                                     "edit", "heldout_steps")}
     ref_name = repo_relative(ref_path) if ref_path else "shipped"

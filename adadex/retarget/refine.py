@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from adadex.config import EDIT_PARAMS
+from adadex.envs.spec import CONTROL_FREQ, HORIZON
 from adadex.retarget.build import REFINED_DIR, RetargetSettings, frame_gap, rate_limit
 from adadex.retarget.edit import ReferenceEdit, edit_reference
 from adadex.retarget.reference import RobotReference
@@ -64,8 +65,8 @@ class RefineSettings:
     robust_episodes: int = 2
     robust_sigma: float = 0.2
     robust_credit: float = 0.5
-    horizon: int = 80
-    control_freq: int = 20
+    horizon: int = HORIZON
+    control_freq: int = CONTROL_FREQ
     lead: int | None = None  # replay lead (None: pd_lead_steps)
     seed: int = 0
 

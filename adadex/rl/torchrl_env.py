@@ -26,6 +26,8 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
+from adadex.envs.spec import EnvSpec
+
 EP_KEYS = ("ep_success_once", "ep_success_end", "ep_demo_progress", "ep_contact_rate", "ep_len", "ep_return")
 
 
@@ -267,105 +269,49 @@ class ManiSkillTorchRLEnv(EnvBase):
 
 
 # ---------------------------------------------------------------------- factories
-def build_maniskill_env(
-    task: str,
-    num_envs: int = 1,
-    sim_backend: str = "cpu",
-    reward_cfg: Any = None,
-    horizon: int = 80,
-    control_freq: int = 20,
-    seed: int | None = None,
-    maniskill_id: str | None = None,
-    env_kwargs: dict | None = None,
-) -> Any:
-    """Build the raw ManiSkill env: the project's AdaDexGrasp task, or a built-in id (dev/tests)."""
-    env_kwargs = dict(env_kwargs or {})
-    if maniskill_id:
-        import gymnasium as gym
-        import mani_skill.envs  # noqa: F401  (registers the built-in envs)
-
-        return gym.make(
-            maniskill_id, obs_mode="state", sim_backend=sim_backend, num_envs=num_envs,
-            max_episode_steps=horizon, **env_kwargs,
-        )
-    from adadex.envs import make_env
-
-    return make_env(
-        task, num_envs=num_envs, sim_backend=sim_backend, reward_cfg=reward_cfg, horizon=horizon,
-        control_freq=control_freq, seed=seed, **env_kwargs,
-    )
-
-
-def _worker_env(torch_threads: int | None, horizon: int | None, device: str, kwargs: dict) -> ManiSkillTorchRLEnv:
+def _worker_env(torch_threads: int | None, spec: EnvSpec, seed: int | None, device: str) -> ManiSkillTorchRLEnv:
     if torch_threads is not None:
         torch.set_num_threads(torch_threads)
-    return ManiSkillTorchRLEnv(build_maniskill_env(**kwargs), horizon=horizon, device=device)
+    return ManiSkillTorchRLEnv(spec.make(num_envs=1, seed=seed), horizon=spec.horizon, device=device)
 
 
-def make_torchrl_env(
-    task: str,
-    num_envs: int,
-    sim_backend: str = "cpu",
-    parallel: bool | None = None,
-    reward_cfg: Any = None,
-    horizon: int = 80,
-    control_freq: int = 20,
-    seed: int | None = None,
-    maniskill_id: str | None = None,
-    env_kwargs: dict | None = None,
-) -> EnvBase:
-    """CPU: `num_envs` single-env ManiSkill sims in a TorchRL ParallelEnv (one process and one torch
-    thread each), or in-process when num_envs == 1 / parallel False. GPU: one batched env."""
+def make_torchrl_env(spec: EnvSpec, seed: int | None = None) -> EnvBase:
+    """The TorchRL env of `spec`. CPU: `spec.num_envs` single-env ManiSkill sims in a TorchRL ParallelEnv
+    (one process and one torch thread each), or in-process when num_envs == 1 / spec.parallel is False
+    (SerialEnv for several). GPU: one batched env. Sub-env i is seeded seed + i."""
     import functools
 
-    gpu = sim_backend not in ("cpu", "physx_cpu")
-    kw = dict(task=task, sim_backend=sim_backend, reward_cfg=reward_cfg, horizon=horizon,
-              control_freq=control_freq, maniskill_id=maniskill_id, env_kwargs=env_kwargs)
-    if gpu:
-        env = ManiSkillTorchRLEnv(build_maniskill_env(num_envs=num_envs, seed=seed, **kw),
-                                  horizon=horizon, device="cuda")
-    elif num_envs == 1 or parallel is False:
-        if num_envs != 1:
+    n = spec.num_envs
+    if spec.gpu:
+        env = ManiSkillTorchRLEnv(spec.make(seed=seed), horizon=spec.horizon, device="cuda")
+    elif n == 1:
+        env = ManiSkillTorchRLEnv(spec.make(num_envs=1, seed=seed), horizon=spec.horizon)
+    else:
+        fns = [functools.partial(_worker_env, None if spec.parallel is False else 1, spec,
+                                 None if seed is None else seed + i, "cpu") for i in range(n)]
+        if spec.parallel is False:
             from torchrl.envs import SerialEnv
 
-            env = SerialEnv(num_envs, [functools.partial(_worker_env, None, horizon, "cpu",
-                                                         dict(kw, num_envs=1, seed=None if seed is None else seed + i))
-                                       for i in range(num_envs)])
+            env = SerialEnv(n, fns)
         else:
-            env = ManiSkillTorchRLEnv(build_maniskill_env(num_envs=1, seed=seed, **kw), horizon=horizon)
-    else:
-        from torchrl.envs import ParallelEnv
+            from torchrl.envs import ParallelEnv
 
-        fns = [functools.partial(_worker_env, 1, horizon, "cpu",
-                                 dict(kw, num_envs=1, seed=None if seed is None else seed + i))
-               for i in range(num_envs)]
-        env = ParallelEnv(num_envs, fns, mp_start_method="spawn", num_threads=1)
+            env = ParallelEnv(n, fns, mp_start_method="spawn", num_threads=1)
     if seed is not None:
         env.set_seed(seed)
     return env
 
 
 def env_factory(cfg: Any, seed: int, env_kwargs: dict | None = None) -> Callable[[], EnvBase]:
-    """A picklable zero-argument factory of a composed run config's env (task, sub-envs, sim backend,
-    reward or `sparse_reward`, horizon, control rate, pose-noise range curriculum.p_max /
-    theta_max_deg). `env_kwargs` defaults to `cfg.env.kwargs`.
+    """A picklable zero-argument factory of a composed run config's env (adadex.config.env_spec: task,
+    sub-envs, sim backend, reward or `sparse_reward`, horizon, control rate, pose-noise range
+    curriculum.p_max / theta_max_deg, reference). `env_kwargs` defaults to adadex.config.env_kwargs(cfg).
     Picklable so that algo.collector=async can build its worker's env with it."""
     import functools
 
-    from omegaconf import OmegaConf
+    from adadex.config import env_spec
 
-    from adadex.config import curriculum_config, num_envs, reward_config, sim_backend
-    from adadex.curriculum import with_pose_noise_kwargs
-
-    if env_kwargs is None:
-        env_kwargs = OmegaConf.to_container(cfg.env.kwargs, resolve=True)
-    if not cfg.env.maniskill_id:  # the AdaDex task samples its initial poses with curriculum.p_max / theta_max_deg
-        env_kwargs = with_pose_noise_kwargs(curriculum_config(cfg), env_kwargs)
-    return functools.partial(
-        make_torchrl_env, cfg.env.task, num_envs(cfg), sim_backend=sim_backend(cfg), parallel=cfg.sim.parallel,
-        reward_cfg=None if cfg.get("sparse_reward", False) else reward_config(cfg), horizon=cfg.env.horizon,
-        control_freq=cfg.env.control_freq, seed=int(seed), maniskill_id=cfg.env.maniskill_id, env_kwargs=env_kwargs,
-    )
+    return functools.partial(make_torchrl_env, env_spec(cfg, env_kwargs), int(seed))
 
 
 def reward_term_names(env: EnvBase) -> list[str]:

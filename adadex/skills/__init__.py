@@ -1,5 +1,6 @@
 """Skill library, language-grounded skill selection (offline / VLM / random) and the selection protocol."""
 
+from adadex.skills.backends import BACKENDS, make_selector
 from adadex.skills.library import (
     DEFAULT_MANIFEST,
     Policy,
@@ -11,7 +12,7 @@ from adadex.skills.library import (
     load_skill_policy,
     orientation_from_pose,
 )
-from adadex.skills.selectors import BACKENDS, RandomSelector, Selection, Selector, SelectorError, make_selector
+from adadex.skills.selectors import RandomSelector, Selection, Selector, SelectorError
 
 __all__ = [
     "BACKENDS",

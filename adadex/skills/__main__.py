@@ -8,8 +8,9 @@ import math
 import sys
 from pathlib import Path
 
+from adadex.skills.backends import BACKENDS, make_selector
 from adadex.skills.library import SkillError, SkillLibrary
-from adadex.skills.selectors import BACKENDS, MAX_INSTRUCTION_CHARS, check_instruction, make_selector
+from adadex.skills.selectors import MAX_INSTRUCTION_CHARS, check_instruction
 
 DEFAULT_SET = Path(__file__).with_name("data") / "instructions.jsonl"
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"

@@ -912,3 +912,25 @@ class OfflineSelector:
         if pref.no_preference:
             return None, remaining, f"The instruction states no preference ('{pref.cue_words[0]}')."
         return None, remaining, "The instruction names no place on the bottle."
+
+
+def guard_selection(sel: Selection, skills: list[Skill], scene: Any, instruction: str) -> Selection:
+    """The preconditions guard for any backend: a choice whose preconditions fail for the scene's known
+    orientation / object is replaced by the offline selector's choice among the feasible skills.
+    Unknown orientation (no state, no pose, no --scene): nothing to check, the choice stands."""
+    sc = Scene.coerce(scene)
+    if sc.orientation is None and sc.object is None:
+        return sel
+    why = dict((s.name, w) for _, s, w in feasible(skills, sc)).get(sel.name)
+    if why is None:
+        return sel
+    if sc.orientation is None:
+        raise SelectorError(f"{sel.backend or 'selector'} chose {sel.name}, which {why}")
+    alt = OfflineSelector().select(None, instruction, skills, scene=sc)
+    rationale = (f"Guard: the {sel.backend or 'selector'} chose skill {sel.index + 1} ({sel.name}), which {why}, "
+                 f"so the preconditions guard replaced it. " + alt.rationale)
+    details = dict(sel.details)
+    details["guard"] = {"overridden": sel.name, "reason": why, "backend_rationale": sel.rationale,
+                        "replaced_by": alt.name}
+    details["offline"] = alt.details
+    return Selection(alt.index, alt.name, rationale, backend=sel.backend, details=details)

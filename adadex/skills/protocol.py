@@ -21,6 +21,9 @@ from typing import Any
 
 import numpy as np
 
+from adadex.envs.spec import CONTROL_FREQ as SPEC_CONTROL_FREQ
+from adadex.envs.spec import HORIZON as SPEC_HORIZON
+from adadex.envs.spec import EnvSpec
 from adadex.io import write_json_atomic
 from adadex.rl.results import git_commit, machine
 from adadex.robot import ACTUATED_JOINTS, REFERENCE_JOINTS
@@ -28,8 +31,8 @@ from adadex.skills.library import Skill, SkillError, SkillLibrary, load_skill_po
 from adadex.skills.selectors import Selector
 
 SUCCESS_LIFT = 0.20  # m, as the env's success (contract)
-HORIZON = 80
-CONTROL_FREQ = 20.0
+HORIZON = SPEC_HORIZON
+CONTROL_FREQ = float(SPEC_CONTROL_FREQ)  # a float: the exported trajectories record 20.0
 SCENE_TASK = {"standing": "bleach_bottom", "lying": "bleach_lying"}
 
 
@@ -58,12 +61,8 @@ TASKS: dict[str, TaskSpec] = {
 
 
 def default_env_factory(task: str, seed: int | None = None, render_mode: str | None = None) -> Any:
-    try:
-        from adadex.envs import make_env
-    except ImportError as e:
-        raise SkillError(f"adadex.envs.make_env is not available: {e}") from None
-    return make_env(task, num_envs=1, sim_backend="cpu", horizon=HORIZON, control_freq=int(CONTROL_FREQ),
-                    seed=seed, render_mode=render_mode)
+    """The skill protocol's env: one CPU sub-env of `task` with the spec's defaults (sparse reward)."""
+    return EnvSpec(task).make(seed=seed, render_mode=render_mode)
 
 
 def _np(x: Any) -> np.ndarray:

@@ -7,7 +7,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from adadex.skills.library import Skill, SkillError, SkillLibrary
+from adadex.skills.library import Scene, Skill, SkillError, SkillLibrary, feasible
 
 BACKENDS = ("offline", "vlm", "random")
 # Longest instruction any backend accepts (characters): a request to grasp a bottle is a sentence or
@@ -53,32 +53,6 @@ def check_instruction(instruction: Any, allow_empty: bool = False) -> str:
     return instruction
 
 
-def guard_selection(sel: Selection, skills: list[Skill], scene: Any, instruction: str) -> Selection:
-    """The preconditions guard for any backend: a choice whose preconditions fail for the scene's known
-    orientation / object is replaced by the offline selector's choice among the feasible skills.
-    Unknown orientation (no state, no pose, no --scene): nothing to check, the choice stands."""
-    from adadex.skills.library import Scene, feasible
-
-    sc = Scene.coerce(scene)
-    if sc.orientation is None and sc.object is None:
-        return sel
-    why = dict((s.name, w) for _, s, w in feasible(skills, sc)).get(sel.name)
-    if why is None:
-        return sel
-    if sc.orientation is None:
-        raise SelectorError(f"{sel.backend or 'selector'} chose {sel.name}, which {why}")
-    from adadex.skills.offline import OfflineSelector
-
-    alt = OfflineSelector().select(None, instruction, skills, scene=sc)
-    rationale = (f"Guard: the {sel.backend or 'selector'} chose skill {sel.index + 1} ({sel.name}), which {why}, "
-                 f"so the preconditions guard replaced it. " + alt.rationale)
-    details = dict(sel.details)
-    details["guard"] = {"overridden": sel.name, "reason": why, "backend_rationale": sel.rationale,
-                        "replaced_by": alt.name}
-    details["offline"] = alt.details
-    return Selection(alt.index, alt.name, rationale, backend=sel.backend, details=details)
-
-
 def skill_list(skills: list[Skill] | SkillLibrary) -> list[Skill]:
     out = list(skills)
     if not out:
@@ -100,8 +74,6 @@ class RandomSelector:
     def select(self, image: Any, instruction: str, skills: list[Skill] | SkillLibrary, scene: Any = None) -> Selection:
         sk = skill_list(skills)
         if self.guard:
-            from adadex.skills.library import Scene, feasible
-
             sc = Scene.coerce(scene)
             ok = [i for i, _, w in feasible(sk, sc) if w is None]
             if not ok:
@@ -112,24 +84,3 @@ class RandomSelector:
         i = int(self.rng.integers(len(sk)))
         return Selection(i, sk[i].name, "Random baseline: skill drawn uniformly, image and instruction ignored.",
                          backend=self.name)
-
-
-def make_selector(backend: str = "offline", seed: int = 0, guard: bool | None = None, **cfg: Any) -> Selector:
-    """Build a selector by backend name; cfg goes to the backend (vlm: base_url, model, api_key, ...).
-
-    guard: the preconditions guard. The offline selector always has it (it decides among feasible
-    skills only); the VLM has it unless guard=False; the random baseline only with guard=True (by
-    default it is the paper's baseline, which ignores the scene)."""
-    if backend == "offline":
-        from adadex.skills.offline import OfflineSelector
-
-        if guard is False:
-            raise SelectorError("the offline selector always applies the preconditions guard")
-        return OfflineSelector(**cfg)
-    if backend == "random":
-        return RandomSelector(seed=seed, guard=bool(guard))
-    if backend == "vlm":
-        from adadex.skills.vlm import VLMConfig, VLMSelector
-
-        return VLMSelector(VLMConfig.from_env(**cfg), guard=guard is not False)
-    raise SelectorError(f"unknown selector backend {backend!r}; known: {list(BACKENDS)}")

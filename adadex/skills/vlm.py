@@ -20,7 +20,8 @@ from typing import Any
 import numpy as np
 
 from adadex.skills.library import Scene, Skill, SkillLibrary
-from adadex.skills.selectors import Selection, SelectorError, check_instruction, guard_selection, skill_list
+from adadex.skills.offline import guard_selection
+from adadex.skills.selectors import Selection, SelectorError, check_instruction, skill_list
 
 DEFAULT_MODEL = "gpt-4o"
 
@@ -258,7 +259,7 @@ class VLMSelector:
         self.config = config or VLMConfig.from_env()
         self.config.validate()
         self._client = client
-        self.guard = guard  # the preconditions guard (selectors.guard_selection): on unless asked otherwise
+        self.guard = guard  # the preconditions guard (offline.guard_selection): on unless asked otherwise
 
     @property
     def client(self) -> Any:
