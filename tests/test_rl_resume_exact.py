@@ -33,12 +33,16 @@ def _outputs(tmp: Path) -> tuple[dict, list[dict], dict]:
 
 
 def test_resume_after_a_checkpoint_is_bit_exact(tmp_path):
+    """Also: the cut run tests at every checkpoint (eval.at_checkpoints, on the idle training env). Its
+    training curve and weights must still be those of the plain run, and the rows tested before the kill
+    must survive the resume."""
     full, cut = tmp_path / "full", tmp_path / "cut"
+    on = ["eval.at_checkpoints=true", "eval.checkpoint_episodes=1"]
     r = _run(full)
     assert r.returncode == 0, r.stderr[-2000:]
-    r = _run(cut, "fail_at_step=128")  # dies right after the checkpoint at 128 (of 256)
+    r = _run(cut, *on, "fail_at_step=128")  # dies right after the checkpoint at 128 (of 256)
     assert r.returncode == 1
-    r = _run(cut)
+    r = _run(cut, *on)
     assert r.returncode == 0, r.stderr[-2000:]
     m_full, rows_full, ck_full = _outputs(full)
     m_cut, rows_cut, ck_cut = _outputs(cut)
@@ -51,28 +55,9 @@ def test_resume_after_a_checkpoint_is_bit_exact(tmp_path):
         for name, t in ck_full[part].items():
             assert torch.equal(t, ck_cut[part][name]), f"{part}.{name}"
     assert m_cut["reference_hash"] == m_full["reference_hash"] and m_cut["reference_hash"]
-
-
-def test_checkpoint_tests_change_no_training_and_survive_a_resume(tmp_path):
-    """eval.at_checkpoints tests on the idle training env at each checkpoint: the training curve and weights
-    are those of a run without it, and a run killed after a checkpoint keeps the rows tested before it."""
-    plain, cut = tmp_path / "plain", tmp_path / "cut"
-    on = ["eval.at_checkpoints=true", "eval.checkpoint_episodes=1"]
-    r = _run(plain)
-    assert r.returncode == 0, r.stderr[-2000:]
-    r = _run(cut, *on, "fail_at_step=128")
-    assert r.returncode == 1
-    r = _run(cut, *on)
-    assert r.returncode == 0, r.stderr[-2000:]
-    m_plain, rows_plain, ck_plain = _outputs(plain)
-    m_cut, rows_cut, ck_cut = _outputs(cut)
-    assert m_cut["resumed_from"] == 128 and rows_cut == rows_plain
-    for part in ("actor", "critic", "norm"):
-        for name, t in ck_plain[part].items():
-            assert torch.equal(t, ck_cut[part][name]), f"{part}.{name}"
     tc = m_cut["test_curve"]
-    assert [r["step"] for r in tc] == [64, 128, 192, 256] and "test_curve" not in m_plain
+    assert [r["step"] for r in tc] == [64, 128, 192, 256] and "test_curve" not in m_full
     assert tc[-1]["test_success_rate"] == m_cut["test_success_rate"] and tc[-1]["test_episodes"] == m_cut["test_episodes"]
     assert all(r["test_episodes"] == 1 and r["test_steps"] >= 1 for r in tc[:-1])
     assert m_cut["checkpoint_test_steps"] == sum(r["test_steps"] for r in tc[:-1])
-    assert m_cut["total_steps"] == m_plain["total_steps"] == 256  # the checkpoint tests train nothing
+    assert m_cut["total_steps"] == m_full["total_steps"] == 256  # the checkpoint tests train nothing
