@@ -431,3 +431,22 @@ def test_analysis_reads_config_fields_and_flags_an_unreadable_config(tmp_path):
     runs = agg.load_results(res).runs.set_index("seed")
     assert (runs.loc[0, "curriculum_mode"], runs.loc[0, "zeta"], runs.loc[0, "reward_kind"]) == ("curriculum", 0.6, "following")
     assert runs.loc[1, "status"] == "failed" and "config.yaml unreadable" in runs.loc[1, "error"]
+
+
+def test_learning_curves_show_checkpoint_tests(tmp_path):
+    from adadex.analysis import figures
+
+    res = tmp_path / "results"
+    for seed in range(2):
+        d = write_run(res, "probe", "ours", "mustard_pose1", seed, 0.5)
+        m = json.loads((d / "metrics.json").read_text())
+        m["test_curve"] = [{"step": s, "test_success_rate": v, "test_episodes": 2, "test_steps": 160}
+                           for s, v in ((50_000, 0.0), (100_000, 1.0), (200_000, 0.5))]
+        (d / "metrics.json").write_text(json.dumps(m))
+    plain = write_run(res, "probe", "ours", "cracker_pose2", 0, 0.5)
+    assert agg.load_test_curve(plain) is None
+    tc = agg.load_test_curve(res / "probe" / "ours" / "mustard_pose1" / "seed_1")
+    assert list(tc["step"]) == [50_000, 100_000, 200_000] and tc["test_success_rate"].max() == 1.0
+    notes: list[str] = []
+    produced = figures.learning_curves(agg.load_results(res), tmp_path / "figs", notes)
+    assert len(produced) == 1 and produced[0][2] == 3 and not notes

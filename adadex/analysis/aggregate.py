@@ -566,6 +566,17 @@ def load_curve(run_dir: str | Path) -> pd.DataFrame | None:
     return df.sort_values("step", kind="mergesort").reset_index(drop=True)
 
 
+def load_test_curve(run_dir: str | Path) -> pd.DataFrame | None:
+    """The run's checkpoint tests (metrics.json `test_curve`, eval.at_checkpoints: step, test_success_rate,
+    ...; the final test is its last row), or None when it has none."""
+    m, err = _read_json(Path(run_dir) / "metrics.json")
+    rows = (m or {}).get("test_curve") if not err else None
+    if not rows:
+        return None
+    df = pd.DataFrame(rows)
+    return df if {"step", "test_success_rate"} <= set(df.columns) else None
+
+
 def load_trace(run_dir: str | Path) -> pd.DataFrame | None:
     """episode_trace.csv (step, fingertip_dist_pregrasp, obj_height) of a run, if written."""
     p = Path(run_dir) / "episode_trace.csv"

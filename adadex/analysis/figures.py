@@ -209,13 +209,16 @@ def learning_curves(results: agg.Results, out: Path, notes: list[str]) -> Produc
         rsuf = _ref_suffix(ok, sweep, budget, reference)
         envs = [e for e in paper.ENVS if e in set(g["env"])] + sorted(set(g["env"]) - set(paper.ENVS))
         exps = sorted(set(g["exp"]))
-        data = {}
+        data, tests = {}, {}
         max_step = 1.0
         for (exp, env), ge in g.groupby(["exp", "env"], sort=True):
             pairs = _curves_for(results, ge)
             if pairs:
                 data[(exp, env)] = [c for _, c in pairs]
                 max_step = max(max_step, max(float(c["step"].max()) for _, c in pairs))
+            tcs = [t for t in (agg.load_test_curve(results.root / r) for r in ge["run_dir"]) if t is not None]
+            if tcs:  # eval.at_checkpoints: the deterministic test at every checkpoint, one marker per run and test
+                tests[(exp, env)] = tcs
         if not data:
             notes.append(f"learning curves skipped for {sweep} (budget {budget}): no curve.csv or events")
             continue
@@ -240,6 +243,9 @@ def learning_curves(results: agg.Results, out: Path, notes: list[str]) -> Produc
                 x, m, s = mb
                 ax.plot(x / scale, m * 100, color=colors[exp], lw=1.4, label=exp)
                 ax.fill_between(x / scale, (m - s) * 100, (m + s) * 100, color=colors[exp], alpha=0.15, lw=0)
+                for tc in tests.get((exp, env), []):
+                    ax.plot(tc["step"] / scale, tc["test_success_rate"] * 100, "o", ms=3.5, mfc="none",
+                            color=colors[exp], alpha=0.9)
             ax.set_title(env)
             ax.set_ylim(-3, 103)
             if i % ncols == 0:
@@ -250,8 +256,9 @@ def learning_curves(results: agg.Results, out: Path, notes: list[str]) -> Produc
             axes[k // ncols, k % ncols].set_visible(False)
         handles = [plt.Line2D([], [], color=colors[e], lw=2) for e in exps]
         fig.legend(handles, exps, loc="lower center", ncol=min(len(exps), 6), frameon=False)
+        marks = "\ncircles = the deterministic test at each checkpoint (eval.at_checkpoints), one per run" if tests else ""
         fig.suptitle(f"Training success rate per env (sweep {sweep}, budget {budget}, reference {reference})\n"
-                     f"line = mean over seeds, band = $\\pm$1 std", fontsize=9)
+                     f"line = mean over seeds, band = $\\pm$1 std{marks}", fontsize=9)
         fig.tight_layout(rect=(0, 0.07, 1, 1))
         name = f"curves_{_slug(sweep)}_{_slug(budget)}{rsuf}.png"
         produced.append((_save(fig, out, name), f"learning curves per env and method (sweep {sweep}, budget {budget}, "
