@@ -110,7 +110,7 @@ def test_fingers_pressed_into_table_stay_finite():
     (6 N m) it stays finite and calm."""
     env = make_env("sugar_pose2", horizon=200, seed=0, nan_policy="terminate")
     vmax = _bang_bang(env, 19, 70)
-    assert env.unwrapped.nan_resets == 0 and vmax < 300.0, vmax
+    assert env.nan_resets == 0 and vmax < 300.0, vmax  # the NanGuard wrapper counts
     env.close()
 
 
@@ -123,7 +123,6 @@ def test_nan_policy_terminate_counts_and_sanitises(monkeypatch):
     monkeypatch.setattr(agent_mod, "HAND_FORCE_LIMIT", 50.0)  # the shipped, unstable hand drives
     monkeypatch.setattr(agent_mod, "HAND_JOINT_ARMATURE", 0.0)
     env = make_env("sugar_pose2", horizon=200, seed=0, nan_policy="terminate")
-    u = env.unwrapped
     hi = env.action_space.high
     rng = np.random.default_rng(19)
     obs, _ = env.reset(seed=19)
@@ -139,7 +138,7 @@ def test_nan_policy_terminate_counts_and_sanitises(monkeypatch):
     else:
         pytest.fail("the old force limit no longer blows up this sequence: pick another k")
     assert bool(term[0]) and bool(info["fail"][0]) and not bool(info["success"][0])
-    assert u.nan_resets == 1
+    assert env.nan_resets == 1  # counted by the NanGuard wrapper (make_env puts it outermost)
     assert torch.isfinite(obs).all() and torch.equal(obs, prev)  # last good observation
     assert float(rew[0]) == 0.0
     obs, _ = env.reset(seed=3)

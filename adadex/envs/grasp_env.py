@@ -36,9 +36,6 @@ SOLVER_VELOCITY_ITERATIONS = 1
 CONTACT_FORCE_THRESHOLD = 0.1  # N: a finger "touches" when |F(finger link, object)| exceeds this
 REST_CLEARANCE = 1e-4  # m above the table at reset (the object settles onto it, < 1 mm)
 NAN_POLICIES = ("raise", "terminate")
-# "delta": the action moves the PD targets (paper); "residual" (beyond the paper, docs/beyond_paper.md):
-# target = the reference's joints at this step + residual_scale * action, so a zero action replays the reference.
-ACTION_MODES = ("delta", "residual")
 
 
 class NonFiniteStateError(RuntimeError):
@@ -68,14 +65,10 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
         robot_uids: str = AGENT_UID,
         fast: bool = True,
         object_centric: bool = False,
-        action_mode: str = "delta",
-        residual_scale: float = 1.0,
         **kwargs,
     ):
         if nan_policy not in NAN_POLICIES:
             raise ValueError(f"nan_policy must be one of {NAN_POLICIES}, got {nan_policy!r}")
-        if action_mode not in ACTION_MODES:
-            raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {action_mode!r}")
         if not (0.0 <= float(pos_noise_max) < math.inf and 0.0 <= float(yaw_noise_max_deg) <= 180.0):
             raise ValueError(f"pose noise range: need 0 <= pos_noise_max (m) and 0 <= yaw_noise_max_deg <= 180, "
                              f"got {pos_noise_max}, {yaw_noise_max_deg}")
@@ -84,8 +77,6 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
         self.task = task
         self.object_name, self.reference = resolve_task(task, reference)
         self.object_centric = bool(object_centric)
-        self.action_mode = action_mode
-        self.residual_scale = float(residual_scale)
         self.reward_cfg = reward_cfg
         self.horizon = int(horizon)
         self._control_freq = int(control_freq)
@@ -173,16 +164,12 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
 
             self.reward = build_reward(self.reward_cfg, self.reference, num_envs=n, device=dev, horizon=self.horizon)
 
-    nan_resets: int = 0  # sub-env episodes ended by the NaN policy "terminate" (cumulative)
-    _last_good_obs = None
-
     def reset(self, seed=None, options=None):
         try:
             obs, info = super().reset(seed=seed, options=options)
             if not self.gpu_sim_enabled:  # PhysX drive targets = the controller's reset targets (the first
                 # action overwrites them before any simulation; no drive target of the last episode stays)
                 self.agent.write_drive_targets(self.agent.actuated_targets())
-            self._last_good_obs = obs
             return obs, info
         finally:
             if getattr(self, "scene", None) is not None:
@@ -506,55 +493,8 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
 
     # ---- lean step ----------------------------------------------------------------------------
     def step(self, action):
-        """One control step; then the NaN policy "terminate" (docs/envs.md): a sub-env whose state went
-        non-finite / blew up is terminated (info["fail"]), its observation row is replaced by its last
-        good observation and its reward by 0 (nothing non-finite or huge reaches the learner), it is
-        counted in `self.nan_resets` and flagged in info["nan_reset"] ([B] bool, every step, also under
-        "raise" where it is always False). Its next reset restores the whole sub-env state."""
-        if self.action_mode == "residual" and isinstance(action, (torch.Tensor, np.ndarray)):
-            action = self._residual_to_delta(action)
-        obs, reward, terminated, truncated, info = self._step_impl(action)
-        bad = info["fail"]
-        info["nan_reset"] = bad
-        if self.nan_policy == "terminate" and bool(bad.any()):
-            self.nan_resets += int(bad.sum())
-            obs = self._sanitize_obs(obs, bad)
-            reward = torch.where(bad, torch.zeros_like(reward), torch.nan_to_num(reward, nan=0.0, posinf=0.0, neginf=0.0))
-            self._last_obs = obs
-        self._last_good_obs = obs
-        return obs, reward, terminated, truncated, info
-
-    def _residual_to_delta(self, action) -> torch.Tensor:
-        """Residual action a -> the delta that moves the PD targets to reference(t) + residual_scale * a
-        (the controller then clips it to its per-step bounds, as for any delta action)."""
-        if getattr(self, "_act_bounds", None) is None:
-            space = self.single_action_space
-            self._act_bounds = tuple(torch.as_tensor(b, dtype=torch.float32, device=self.device) for b in (space.low, space.high))
-        a = torch.as_tensor(action, dtype=torch.float32, device=self.device).reshape(self.num_envs, -1)
-        a = torch.clamp(torch.nan_to_num(a, nan=0.0), *self._act_bounds)
-        return self.reference_targets() + self.residual_scale * a - self.agent.actuated_targets()
-
-    def _sanitize_obs(self, obs, bad: torch.Tensor):
-        """obs with the `bad` rows replaced by the previous good observation (zeros if none)."""
-        prev = self._last_good_obs
-        if isinstance(obs, dict):
-            return {k: self._sanitize_obs_leaf(v, bad, prev.get(k) if isinstance(prev, dict) else None) for k, v in obs.items()}
-        return self._sanitize_obs_leaf(obs, bad, prev)
-
-    def _sanitize_obs_leaf(self, x, bad: torch.Tensor, prev):
-        if isinstance(x, dict):
-            return {k: self._sanitize_obs_leaf(v, bad, prev.get(k) if isinstance(prev, dict) else None) for k, v in x.items()}
-        if not isinstance(x, torch.Tensor) or x.ndim == 0 or x.shape[0] != bad.shape[0]:
-            return x
-        x = x.clone()
-        if isinstance(prev, torch.Tensor) and prev.shape == x.shape and bool(torch.isfinite(prev[bad]).all()):
-            x[bad] = prev[bad].to(x.dtype)
-        else:
-            x[bad] = 0
-        return x
-
-    def _step_impl(self, action):
-        """BaseEnv.step with the same semantics, minus its generic plumbing (fast=True, state obs).
+        """BaseEnv.step with the same semantics, minus its generic plumbing (fast=True, state obs). The NaN
+        policy's clean-up and residual actions are wrappers (adadex.envs.wrappers, applied by make_env).
 
         Same order as ManiSkill 3.0.1: set action -> sim sub-steps -> elapsed += 1 -> info -> obs ->
         reward -> flatten; terminated = success | fail. Anything else (dict / None actions, other obs

@@ -55,7 +55,9 @@ def make_env(
     yaw_noise_max_deg: float | None = None,
     **kwargs,
 ):
-    """The ManiSkill env of one task (gym.make of AdaDexGrasp-v0, TimeLimit = horizon).
+    """The ManiSkill env of one task (gym.make of AdaDexGrasp-v0, TimeLimit = horizon), wrapped in
+    adadex.envs.wrappers: NanGuard (outermost: `env.nan_resets`) and, for action_mode="residual",
+    ResidualActions (residual_scale).
 
     reward_cfg=None -> sparse success reward; else the dense reward of adadex.rewards.build_reward.
     `seed` seeds the first reset (call env.reset(seed=seed) yourself to reseed later).
@@ -65,8 +67,12 @@ def make_env(
     import gymnasium as gym
 
     import adadex.envs.grasp_env  # noqa: F401  (registers the env and the agent)
+    from adadex.envs.wrappers import ACTION_MODES, NanGuard, ResidualActions
 
     task_object(task)
+    action_mode, residual_scale = kwargs.pop("action_mode", "delta"), float(kwargs.pop("residual_scale", 1.0))
+    if action_mode not in ACTION_MODES:
+        raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {action_mode!r}")
     backend = {"cpu": "physx_cpu", "gpu": "physx_cuda", "cuda": "physx_cuda"}.get(sim_backend, sim_backend)
     kwargs.setdefault("obs_mode", "state")
     kwargs.setdefault("control_mode", "pd_joint_delta_pos")
@@ -88,6 +94,9 @@ def make_env(
         control_freq=control_freq,
         **kwargs,
     )
+    if action_mode == "residual":
+        env = ResidualActions(env, residual_scale)
+    env = NanGuard(env, kwargs.get("nan_policy", "raise"))
     if seed is not None:
         env.reset(seed=seed)
     return env
