@@ -228,3 +228,25 @@ def test_export_edited_reference_from_a_search_result(tmp_path, ref, capsys):
     assert retarget_cli(["export-edit", str(p)]) == 2
     err = capsys.readouterr().err
     assert "none of mustard_pose1's shipped files" in err and err.count("\n") == 1
+
+
+def test_diagnoses_are_library_functions_with_a_cli(tmp_path, capsys):
+    import json
+
+    from adadex.retarget.diagnosis import edit_vs_sigma, main, squeeze_only
+
+    (line,) = squeeze_only(TASK, squeezes=[0.0], episodes=1)
+    assert line["diagnosis"] == "squeeze_only" and line["episodes"] == 1 and 0.0 <= line["success_rate"] <= 1.0
+    assert line["git_commit"] and line["reference_hash"] and "cpu_count" in line["machine"]
+    rows = edit_vs_sigma(TASK, {"approach": 0.01, "squeeze": 0.3}, sigmas=[0.0], episodes=1)
+    assert [(r["sigma"], r["start"]) for r in rows] == [(0.0, "fixed"), (0.0, "moved")]
+    out = tmp_path / "d.jsonl"
+    assert main(["sigma", TASK, '{"squeeze": 0.2}', "--sigmas", "0", "--episodes", "1", "--out", str(out)]) == 0
+    lines = [json.loads(x) for x in out.read_text().splitlines()]
+    assert len(lines) == 2 and lines[0]["command"].startswith("python -m adadex.retarget.diagnosis sigma")
+    capsys.readouterr()
+    assert main(["squeeze", "--tasks", "nope", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "unknown task" in err and err.count("\n") == 1
+    assert main(["sigma", TASK, str(tmp_path / "missing.json"), "--out", str(out)]) == 2
+    assert "does not exist" in capsys.readouterr().err

@@ -1,0 +1,160 @@
+"""Diagnoses of references and their edits (beyond the paper): open-loop replays, one JSON line per row.
+
+- `squeeze_only(task, squeezes, episodes)`: does a finger squeeze alone (no hand offset) make the open-loop
+  replay of the task's shipped reference lift its object? At sigma = 0.
+- `edit_vs_sigma(task, edit, sigmas, episodes)`: how a searched edit's open-loop success falls with the pose
+  noise sigma, with the robot at the env's fixed start pose or pre-positioned at the moved (object-centric)
+  reference's first frame; plus the moved references' IK error and largest per-frame arm step.
+
+Both replay in the edit search's env (`search_env`: one CPU sub-env, sparse reward, EnvSpec defaults), with
+fixed reset seeds, and every line carries its commit, command, machine and reference hash.
+
+    python -m adadex.retarget.diagnosis squeeze [--tasks ...] [--squeeze 0 0.4 0.8 1.2] [--episodes 3] --out F.jsonl
+    python -m adadex.retarget.diagnosis sigma TASK EDIT [--sigmas 0 0.25 0.5 1] [--episodes 20] --out F.jsonl
+
+(EDIT: a search's metrics.json or edit.json, or a JSON object of ReferenceEdit fields.)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+SQUEEZE_SEED0 = 2000  # reset seeds of the squeeze diagnosis' episodes: 2000, 2001, ...
+SIGMA_SEED0 = 800_000_000  # ... and of the edit-vs-sigma diagnosis'
+
+
+def _provenance(ref) -> dict:
+    from adadex.rl.results import git_commit, machine
+
+    return {"git_commit": git_commit(), "machine": machine(), "reference_hash": ref.content_hash()}
+
+
+def squeeze_only(task: str, squeezes=(0.0, 0.4, 0.8, 1.2), episodes: int = 3, progress=None) -> list[dict]:
+    """One line per squeeze (rad): success rate and mean max lift of `episodes` fixed-pose replays."""
+    from adadex.envs import EnvSpec
+    from adadex.envs.replay import replay_reference
+    from adadex.retarget import load_reference
+    from adadex.retarget.edit import ReferenceEdit, edit_reference
+    from adadex.retarget.edit_search import search_env
+
+    ref = load_reference(task)
+    spec = EnvSpec(task)
+    env = search_env(spec, 0)
+    lines = []
+    try:
+        for sq in squeezes:
+            edited = edit_reference(ref, ReferenceEdit(squeeze=float(sq)))
+            res = []
+            for ep in range(int(episodes)):
+                env.reset(seed=SQUEEZE_SEED0 + ep)
+                res.append(replay_reference(env, edited, spec.horizon))
+            line = {"diagnosis": "squeeze_only", "env": task, "squeeze_rad": float(sq), "sigma": 0.0,
+                    "episodes": int(episodes), "success_rate": float(np.mean([r.success for r in res])),
+                    "mean_max_lift_m": round(float(np.mean([r.max_lift for r in res])), 4), **_provenance(ref)}
+            lines.append(line)
+            if progress is not None:
+                progress(line)
+    finally:
+        env.close()
+    return lines
+
+
+def edit_vs_sigma(task: str, edit, sigmas=(0.0, 0.25, 0.5, 1.0), episodes: int = 20, progress=None) -> list[dict]:
+    """One line per (sigma, start): open-loop success of the object-centric edited reference, the moved
+    references' max IK error (mm) and max per-frame arm step (rad) beside the arm's action bound."""
+    import torch
+
+    from adadex.envs import EnvSpec
+    from adadex.envs.agent import ARM_DELTA
+    from adadex.envs.replay import replay_reference
+    from adadex.retarget import load_reference
+    from adadex.retarget.edit import edit_reference, load_edit, object_shift, transform_reference
+    from adadex.retarget.edit_search import search_env
+    from adadex.robot import ACTUATED_JOINTS, REFERENCE_JOINTS
+
+    base = load_reference(task)
+    ref = edit_reference(base, load_edit(edit)[0])
+    spec = EnvSpec(task)
+    env = search_env(spec, 0)
+    u = env.unwrapped
+    idx = [REFERENCE_JOINTS.index(j) for j in ACTUATED_JOINTS]
+    lines = []
+    try:
+        for sigma in sigmas:
+            for start in ("fixed", "moved"):
+                u.set_pose_noise(float(sigma))
+                succ, ik, step = [], [], []
+                for ep in range(int(episodes)):
+                    env.reset(seed=SIGMA_SEED0 + ep)
+                    dxy, yaw = object_shift(ref, u.obj_init_pose[0].numpy().astype(np.float64))
+                    moved = transform_reference(ref, dxy, yaw)
+                    if start == "moved":  # the robot pre-positioned at the moved reference's first frame
+                        u.agent.reset(u.agent.qpos17_to_sapien(torch.tensor(moved.qpos[0], dtype=torch.float32))[None])
+                        u.set_actuated_targets(torch.tensor(moved.qpos[0, idx], dtype=torch.float32)[None])
+                    succ.append(replay_reference(env, moved, spec.horizon).success)
+                    ik.append(float(moved.ik_err_pos.max()))
+                    step.append(float(np.abs(np.diff(moved.qpos[:, :7], axis=0)).max()))
+                line = {"diagnosis": "edit_vs_sigma", "env": task, "edit": edit if isinstance(edit, str) else dict(edit),
+                        "sigma": float(sigma), "start": start, "episodes": int(episodes),
+                        "success_rate": float(np.mean(succ)), "max_ik_err_mm": round(1e3 * max(ik), 4),
+                        "max_arm_step_rad_per_frame": round(max(step), 3), "arm_action_bound_rad_per_step": ARM_DELTA,
+                        **_provenance(base)}
+                lines.append(line)
+                if progress is not None:
+                    progress(line)
+    finally:
+        env.close()
+    return lines
+
+
+def main(argv: list[str] | None = None) -> int:
+    from adadex.envs import ENV_TASKS, TASKS
+    from adadex.io import write_jsonl_atomic
+
+    ap = argparse.ArgumentParser(prog="python -m adadex.retarget.diagnosis", description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    sq = sub.add_parser("squeeze", help="a squeeze alone vs the open-loop replay's lift (sigma 0)")
+    sq.add_argument("--tasks", nargs="*", default=list(ENV_TASKS))
+    sq.add_argument("--squeeze", nargs="*", type=float, default=[0.0, 0.4, 0.8, 1.2])
+    sq.add_argument("--episodes", type=int, default=3)
+    sq.add_argument("--out", type=Path, required=True)
+    sg = sub.add_parser("sigma", help="a searched edit's open-loop success vs sigma")
+    sg.add_argument("task")
+    sg.add_argument("edit", help="a search's metrics.json / edit.json, or a JSON object of ReferenceEdit fields")
+    sg.add_argument("--sigmas", nargs="*", type=float, default=[0.0, 0.25, 0.5, 1.0])
+    sg.add_argument("--episodes", type=int, default=20)
+    sg.add_argument("--out", type=Path, required=True)
+    a = ap.parse_args(argv)
+    argv_line = "python -m adadex.retarget.diagnosis " + " ".join(sys.argv[1:] if argv is None else argv)
+
+    def show(line: dict) -> None:
+        print(json.dumps({k: v for k, v in line.items() if k != "machine"}), flush=True)
+
+    tasks = a.tasks if a.cmd == "squeeze" else [a.task]
+    unknown = [t for t in tasks if t not in TASKS]
+    if unknown:
+        print(f"diagnosis: unknown task(s) {unknown}; known: {', '.join(TASKS)}", file=sys.stderr)
+        return 2
+    try:
+        if a.cmd == "squeeze":
+            lines = [ln for t in tasks for ln in squeeze_only(t, a.squeeze, a.episodes, show)]
+        else:
+            edit = a.edit
+            if edit.lstrip().startswith("{"):
+                edit = json.loads(edit)
+            lines = edit_vs_sigma(a.task, edit, a.sigmas, a.episodes, show)
+    except (OSError, ValueError) as e:
+        print(f"diagnosis: {str(e).splitlines()[0]}", file=sys.stderr)
+        return 2
+    write_jsonl_atomic(a.out, [{**ln, "command": argv_line} for ln in lines])
+    print(f"wrote {len(lines)} lines to {a.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
