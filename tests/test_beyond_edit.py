@@ -250,3 +250,17 @@ def test_diagnoses_are_library_functions_with_a_cli(tmp_path, capsys):
     assert "unknown task" in err and err.count("\n") == 1
     assert main(["sigma", TASK, str(tmp_path / "missing.json"), "--out", str(out)]) == 2
     assert "does not exist" in capsys.readouterr().err
+
+
+def test_cached_tip_corrections_give_the_same_edit(ref):
+    """edit_reference keeps the base reference's tip corrections by content hash: a second edit of the same
+    reference is bit for bit the edit computed from scratch."""
+    import adadex.retarget.edit as edit_mod
+
+    e = ReferenceEdit(approach=0.012, squeeze=0.25, extra_lift=0.01)
+    edit_mod._CORRECTIONS.clear()
+    fresh = edit_reference(ref, e)
+    assert ref.content_hash() in edit_mod._CORRECTIONS
+    again = edit_reference(ref, e)
+    for f in ("qpos", "fingertip_rel_obj", "hand_base_pose", "object_pose", "ik_err_pos"):
+        assert np.array_equal(getattr(fresh, f), getattr(again, f)), f

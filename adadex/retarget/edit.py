@@ -16,6 +16,7 @@ edited reference (fingertips in the object frame) stay consistent with its joint
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import asdict, dataclass, replace
 
 import numpy as np
@@ -98,10 +99,28 @@ def _resolve(ref: RobotReference, base_targets: list[pin.SE3], hand13: np.ndarra
     )
 
 
+_CORRECTIONS: OrderedDict[str, list[list[pin.SE3]] | None] = OrderedDict()  # content hash -> corrections
+_CORRECTIONS_KEPT = 8
+
+
 def _tip_corrections(ref: RobotReference) -> list[list[pin.SE3]] | None:
     """Per frame and finger, the stored fingertip pose relative to FK of the stored joints (None when they
     agree, as in version-1 references). Version-2 references keep the closure squeeze in the joints but
-    the fingertips of the unsqueezed closure (adadex.retarget.build); an edit keeps that relation."""
+    the fingertips of the unsqueezed closure (adadex.retarget.build); an edit keeps that relation.
+    Kept for the last few references by content hash: a search edits the same reference many times, and this
+    was half of each edit's time (docs/edit_policy_plan.md). The SE3s are only read."""
+    key = ref.content_hash()
+    if key in _CORRECTIONS:
+        _CORRECTIONS.move_to_end(key)
+        return _CORRECTIONS[key]
+    out = _compute_tip_corrections(ref)
+    _CORRECTIONS[key] = out
+    while len(_CORRECTIONS) > _CORRECTIONS_KEPT:
+        _CORRECTIONS.popitem(last=False)
+    return out
+
+
+def _compute_tip_corrections(ref: RobotReference) -> list[list[pin.SE3]] | None:
     k = robot_kinematics()
     out, worst = [], 0.0
     for t in range(ref.num_frames):
