@@ -327,6 +327,9 @@ def validate(cfg: DictConfig) -> None:
         raise ConfigError(f"budget.eval_episodes must be >= 1, got {b.eval_episodes}")
     if cfg.eval.episodes is not None and cfg.eval.episodes < 1:
         raise ConfigError(f"eval.episodes must be >= 1 (or null: budget.eval_episodes), got {cfg.eval.episodes}")
+    ce = OmegaConf.select(cfg, "eval.checkpoint_episodes", default=None)
+    if ce is not None and ce < 1:
+        raise ConfigError(f"eval.checkpoint_episodes must be >= 1 (or null: the final test's count), got {ce}")
     if b.log_every < 1:
         raise ConfigError(f"budget.log_every must be >= 1, got {b.log_every}")
     for key in ("sim.num_envs", "budget.num_envs"):
@@ -472,6 +475,14 @@ def env_spec(cfg: DictConfig, env_kwargs_: dict | None = None) -> EnvSpec:
         reward=None if cfg.get("sparse_reward", False) else reward_config(cfg), reference=reference,
         maniskill_id=cfg.env.maniskill_id or None, kwargs=kwargs, **noise,
     )
+
+
+def eval_episode_count(cfg: DictConfig, at_checkpoint: bool = False) -> int:
+    """Episodes of the test protocol: eval.episodes, else budget.eval_episodes; a checkpoint test
+    (eval.at_checkpoints) uses eval.checkpoint_episodes when set."""
+    if at_checkpoint and OmegaConf.select(cfg, "eval.checkpoint_episodes", default=None) is not None:
+        return int(cfg.eval.checkpoint_episodes)
+    return int(cfg.eval.episodes if cfg.eval.episodes is not None else cfg.budget.eval_episodes)
 
 
 def reward_config(cfg: DictConfig) -> RewardConfig:

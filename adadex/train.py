@@ -39,6 +39,7 @@ from adadex.config import (
     config_hash,
     curriculum_config,
     env_kwargs,
+    eval_episode_count,
     learner_device,
     num_envs,
     reference_source,
@@ -228,9 +229,8 @@ def run_ppo(job: Job) -> Outcome:
         try:
             res = trainer.train(logger)
             t_eval = time.time()
-            episodes = cfg.eval.episodes if cfg.eval.episodes is not None else cfg.budget.eval_episodes
             trace: list[dict] = []
-            test = evaluate(env, trainer.actor, int(episodes), float(cfg.eval.sigma),
+            test = evaluate(env, trainer.actor, eval_episode_count(cfg), float(cfg.eval.sigma),
                             deterministic=cfg.eval.deterministic, seed=protocol_seed(int(cfg.seed)), trace=trace)
             eval_s = time.time() - t_eval
             logger.scalars(res.total_steps, {f"test/{k}": v for k, v in test.items()})

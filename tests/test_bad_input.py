@@ -84,6 +84,7 @@ REFUSED = [
     (["budget.log_every=0"], "budget.log_every"),
     (["fail_at_step=-1"], "fail_at_step"),
     (["+exp=ours_warmstart", "+env.maniskill_id=PickCube-v1"], "algo.warmstart_episodes"),
+    (["eval.checkpoint_episodes=0"], "eval.checkpoint_episodes"),
 ]
 
 

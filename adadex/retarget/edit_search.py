@@ -36,7 +36,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from adadex.config import EDIT_PARAMS, EditSearchConf, curriculum_config, env_spec
+from adadex.config import EDIT_PARAMS, EditSearchConf, curriculum_config, env_spec, eval_episode_count
 from adadex.envs.spec import CONTROL_FREQ, HORIZON, EnvSpec
 from adadex.io import write_json_atomic
 
@@ -316,7 +316,7 @@ def run_edit_search(cfg, run_dir: Path, env_kwargs: dict | None = None, config_h
         finally:
             logger.close()
         train_wall = time.time() - t0
-        episodes = cfg.eval.episodes if cfg.eval.episodes is not None else cfg.budget.eval_episodes
+        episodes = eval_episode_count(cfg)
         t1 = time.time()
         if sc.select == "last":
             selected, mean = len(state.rows), np.asarray(state.mean)

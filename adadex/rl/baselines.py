@@ -70,7 +70,7 @@ def make_policy(name: str, env, seed: int) -> TensorDictModuleBase:
 def run_baseline(cfg, policy: str) -> dict:
     """Evaluate `policy` on the env of `cfg` (cfg.eval.sigma, cfg.eval.episodes or budget.eval_episodes)
     and write the result contract; returns the metrics."""
-    from adadex.config import config_hash, validate
+    from adadex.config import config_hash, eval_episode_count, validate
     from adadex.rl.evaluate import evaluate, protocol_seed
     from adadex.rl.results import git_commit, machine, result_dir, versions, write_results
     from adadex.rl.torchrl_env import env_factory
@@ -80,8 +80,7 @@ def run_baseline(cfg, policy: str) -> dict:
     t0 = time.time()
     env = env_factory(cfg, int(cfg.seed))()
     try:
-        episodes = cfg.eval.episodes if cfg.eval.episodes is not None else cfg.budget.eval_episodes
-        test = evaluate(env, make_policy(policy, env, int(cfg.seed)), int(episodes), float(cfg.eval.sigma),
+        test = evaluate(env, make_policy(policy, env, int(cfg.seed)), eval_episode_count(cfg), float(cfg.eval.sigma),
                         deterministic=True, seed=protocol_seed(int(cfg.seed)))
         ref = env_reference(env)
     finally:

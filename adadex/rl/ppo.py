@@ -37,7 +37,7 @@ from torchrl.data.replay_buffers.samplers import SamplerWithoutReplacement
 from torchrl.envs import EnvBase
 from torchrl.objectives import ClipPPOLoss, ValueEstimators
 
-from adadex.config import step_plan
+from adadex.config import eval_episode_count, step_plan
 from adadex.curriculum import Curriculum
 from adadex.rl.checkpoint import CKPT_NAME, load_checkpoint, save_checkpoint, set_rng_state
 from adadex.rl.logging import RunLogger
@@ -317,10 +317,10 @@ class PPOTrainer:
         from adadex.rl.evaluate import evaluate, protocol_seed
 
         e, t0 = self.cfg.eval, time.time()
-        n = e.get("checkpoint_episodes") or (e.episodes if e.episodes is not None else self.cfg.budget.eval_episodes)
         rngs = rng_state()
         try:
-            res = evaluate(self.env, self.actor, int(n), float(e.sigma), deterministic=bool(e.deterministic),
+            res = evaluate(self.env, self.actor, eval_episode_count(self.cfg, at_checkpoint=True), float(e.sigma),
+                           deterministic=bool(e.deterministic),
                            seed=protocol_seed(int(self.cfg.seed)))
         finally:
             set_rng_state(rngs)
