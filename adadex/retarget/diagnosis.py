@@ -43,6 +43,7 @@ def squeeze_only(task: str, squeezes=(0.0, 0.4, 0.8, 1.2), episodes: int = 3, pr
     from adadex.retarget.edit_search import search_env
 
     ref = load_reference(task)
+    prov = _provenance(ref)
     spec = EnvSpec(task)
     env = search_env(spec, 0)
     lines = []
@@ -55,7 +56,7 @@ def squeeze_only(task: str, squeezes=(0.0, 0.4, 0.8, 1.2), episodes: int = 3, pr
                 res.append(replay_reference(env, edited, spec.horizon))
             line = {"diagnosis": "squeeze_only", "env": task, "squeeze_rad": float(sq), "sigma": 0.0,
                     "episodes": int(episodes), "success_rate": float(np.mean([r.success for r in res])),
-                    "mean_max_lift_m": round(float(np.mean([r.max_lift for r in res])), 4), **_provenance(ref)}
+                    "mean_max_lift_m": round(float(np.mean([r.max_lift for r in res])), 4), **prov}
             lines.append(line)
             if progress is not None:
                 progress(line)
@@ -79,6 +80,7 @@ def edit_vs_sigma(task: str, edit, sigmas=(0.0, 0.25, 0.5, 1.0), episodes: int =
 
     base = load_reference(task)
     ref = edit_reference(base, load_edit(edit)[0])
+    prov = _provenance(base)
     spec = EnvSpec(task)
     env = search_env(spec, 0)
     u = env.unwrapped
@@ -103,7 +105,7 @@ def edit_vs_sigma(task: str, edit, sigmas=(0.0, 0.25, 0.5, 1.0), episodes: int =
                         "sigma": float(sigma), "start": start, "episodes": int(episodes),
                         "success_rate": float(np.mean(succ)), "max_ik_err_mm": round(1e3 * max(ik), 4),
                         "max_arm_step_rad_per_frame": round(max(step), 3), "arm_action_bound_rad_per_step": ARM_DELTA,
-                        **_provenance(base)}
+                        **prov}
                 lines.append(line)
                 if progress is not None:
                     progress(line)
