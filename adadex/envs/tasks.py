@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from adadex.envs.spec import CONTROL_FREQ, HORIZON
+from adadex.envs.spec import BACKENDS, CONTROL_FREQ, HORIZON
 from adadex.objects import OBJECTS
 
 ENV_TASKS: tuple[str, ...] = tuple(f"{o}_pose{k}" for o in ("mustard", "bleach", "cracker", "sugar") for k in (1, 2))
@@ -73,7 +73,7 @@ def make_env(
     action_mode, residual_scale = kwargs.pop("action_mode", "delta"), float(kwargs.pop("residual_scale", 1.0))
     if action_mode not in ACTION_MODES:
         raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {action_mode!r}")
-    backend = {"cpu": "physx_cpu", "gpu": "physx_cuda", "cuda": "physx_cuda"}.get(sim_backend, sim_backend)
+    backend = BACKENDS.get(sim_backend, sim_backend)
     kwargs.setdefault("obs_mode", "state")
     kwargs.setdefault("control_mode", "pd_joint_delta_pos")
     kwargs.setdefault("reward_mode", "sparse" if reward_cfg is None else "dense")
