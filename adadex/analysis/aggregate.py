@@ -263,15 +263,15 @@ def _run_record(run_dir: Path, root: Path) -> dict:
 
 def _config_fields(rec: dict, run_dir: Path, errors: list[str]) -> None:
     """CONFIG_COLUMNS from run_dir/config.yaml, when the run wrote one."""
+    from adadex.io import read_yaml
+
     path = run_dir / "config.yaml"
     if not path.is_file():
         return
-    import yaml
-
     try:
-        cfg = yaml.safe_load(path.read_text()) or {}
-    except (yaml.YAMLError, OSError) as e:
-        errors.append(f"config.yaml unreadable: {str(e).splitlines()[0] if str(e) else type(e).__name__}")
+        cfg = read_yaml(path, ValueError, "config.yaml unreadable:") or {}
+    except (ValueError, OSError) as e:
+        errors.append(str(e))
         return
     for col, dotted in CONFIG_COLUMNS.items():
         v = cfg
