@@ -22,6 +22,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from adadex.analysis.aggregate import load_curve
+
 CANDIDATES = (250_000, 500_000, 1_000_000)
 PASS_RATE = 0.5  # fixed-pose test success a candidate needs on an env
 ENVS_NEEDED = 2  # of the probe's envs
@@ -52,10 +54,10 @@ class Decision:
         return {**asdict(self), "passing": {str(k): v for k, v in self.passing.items()}}
 
 
-def _first_success_step(curve_csv: Path) -> int | None:
-    if not curve_csv.is_file():
+def _first_success_step(run_dir: Path) -> int | None:
+    c = load_curve(run_dir)
+    if c is None or "success_rate" not in c.columns:
         return None
-    c = pd.read_csv(curve_csv)
     hit = c[c["success_rate"] > 0]
     return int(hit["step"].iloc[0]) if len(hit) else None
 
@@ -77,7 +79,7 @@ def read_probe(results: Path, exp: str = "ours") -> list[EnvProbe]:
             tested_step[c] = None if row is None else int(row["step"])
         passed = next((int(r["step"]) for r in tc if float(r["test_success_rate"]) >= PASS_RATE), None)
         out.append(EnvProbe(env=str(m["env"]), seed=int(m["seed"]), total_steps=int(m["total_steps"]),
-                            first_train_success_step=_first_success_step(path.parent / "curve.csv"),
+                            first_train_success_step=_first_success_step(path.parent),
                             test_at=test_at, tested_step=tested_step, first_test_pass_step=passed,
                             git_commit=str(m.get("git_commit", "")), reference_hash=str(m.get("reference_hash", ""))))
     return out
@@ -130,8 +132,8 @@ def figure(results: Path, probes: list[EnvProbe], path: Path, exp: str = "ours")
         d = Path(results) / exp / p.env / f"seed_{p.seed}"
         m = json.loads((d / "metrics.json").read_text())
         tc = pd.DataFrame(m["test_curve"])
-        if (d / "curve.csv").is_file():
-            c = pd.read_csv(d / "curve.csv")
+        c = load_curve(d)
+        if c is not None:
             roll = c["success_rate"].rolling(20, min_periods=1).mean()
             ax.plot(c["step"] / 1e3, 100 * roll, color="0.6", lw=1, label="training episodes (20-batch mean)")
         ax.plot(tc["step"] / 1e3, 100 * tc["test_success_rate"], "o-", ms=3, color="C0", label="fixed-pose test")
@@ -153,7 +155,7 @@ def figure(results: Path, probes: list[EnvProbe], path: Path, exp: str = "ours")
 
 
 def main(argv: list[str] | None = None) -> int:
-    from adadex.io import write_text_atomic
+    from adadex.io import write_json_atomic, write_text_atomic
 
     ap = argparse.ArgumentParser(prog="python -m adadex.analysis.budget", description=__doc__.splitlines()[0])
     ap.add_argument("--results", type=Path, default=Path("results/cpu_repro_budget"))
@@ -170,9 +172,9 @@ def main(argv: list[str] | None = None) -> int:
     verdict = ("budget=cpu_repro: " + (f"{decision.budget:,} steps" if decision.budget else "none") + f" - {decision.reason}")
     print(text + "\n\n" + verdict)
     if a.out is not None:
-        write_text_atomic(a.out / "budget_decision.json", json.dumps(
-            {**decision.to_dict(), "probes": [asdict(p) for p in probes], "candidates": list(CANDIDATES),
-             "pass_rate": PASS_RATE, "envs_needed": ENVS_NEEDED}, indent=1, default=str) + "\n")
+        write_json_atomic(a.out / "budget_decision.json", {
+            **decision.to_dict(), "probes": [asdict(p) for p in probes], "candidates": list(CANDIDATES),
+            "pass_rate": PASS_RATE, "envs_needed": ENVS_NEEDED})
         write_text_atomic(a.out / "budget_probe.md", f"{text}\n\n{verdict}\n")
         figure(a.results, probes, a.out / "budget_probe.png", a.exp)
     return 0
