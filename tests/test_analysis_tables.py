@@ -414,7 +414,7 @@ def test_curriculum_figure_chooses_runs_by_their_config_not_their_name(tmp_path)
         write_run(res, "curriculum_figure", "zeta_0.9", "sugar_pose2", seed, 0.5, zeta=0.9)
         (res / "curriculum_figure" / "zeta_0.9" / "sugar_pose2" / f"seed_{seed}" / "config.yaml").unlink()  # a pre-ad91da1 run
     results = agg.load_results(res)
-    runs = figures.curriculum_runs(results.ok)
+    runs = agg.curriculum_runs(results.ok)
     assert sorted(set(runs["exp"])) == ["scan_a", "straight"]
     assert figures._curriculum_lines(runs) == [("scan_a", "$\\zeta$ = 0.6", False),
                                                ("straight", "direct ($\\sigma$ = 1 from the start)", True)]

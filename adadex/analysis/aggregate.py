@@ -603,6 +603,14 @@ def sigma_reached_1(run: pd.Series | object, curve: pd.DataFrame | None) -> floa
     return math.nan
 
 
+def curriculum_runs(ok: pd.DataFrame) -> pd.DataFrame:
+    """Runs of the curriculum figure, chosen by their resolved config (config.yaml): the paper's
+    trajectory-following reward, trained with the sigma/zeta curriculum or directly at sigma = 1, on the
+    figure's sugar envs. Runs without a config.yaml (before ad91da1) carry no such fields and are not chosen."""
+    return ok[ok["curriculum_mode"].isin(["curriculum", "direct"]) & (ok["reward_kind"] == "following")
+              & ok["env"].isin(paper.CURRICULUM_ENVS)]
+
+
 def selection_matrix(sel: dict) -> pd.DataFrame:
     """Rows (task, skill, selected, trials, p_pct, success, success_pct) from a selection.json."""
     rows = []

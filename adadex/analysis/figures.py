@@ -75,14 +75,6 @@ def _mean_band(curves: list[pd.DataFrame], col: str, x: str = "step") -> tuple[n
     return grid, mean, std
 
 
-def curriculum_runs(ok: pd.DataFrame) -> pd.DataFrame:
-    """Runs of the curriculum figure, chosen by their resolved config (config.yaml): the paper's
-    trajectory-following reward, trained with the sigma/zeta curriculum or directly at sigma = 1, on the
-    figure's sugar envs. Runs without a config.yaml (before ad91da1) carry no such fields and are not chosen."""
-    return ok[ok["curriculum_mode"].isin(["curriculum", "direct"]) & (ok["reward_kind"] == "following")
-              & ok["env"].isin(paper.CURRICULUM_ENVS)]
-
-
 def _curriculum_lines(g: pd.DataFrame) -> list[tuple[str, str, bool]]:
     """(exp, label, direct) per exp of one figure, zeta ascending then direct, labelled from the config."""
     lines = []
@@ -112,7 +104,7 @@ def _ref_suffix(runs: pd.DataFrame, sweep: str, budget: str, reference: str) -> 
 
 def curriculum_figure(results: agg.Results, out: Path, notes: list[str]) -> Produced:
     """Success rate and sigma vs steps per zeta and direct training; sugar_pose1 / sugar_pose2 panels."""
-    cur = curriculum_runs(results.ok)
+    cur = agg.curriculum_runs(results.ok)
     if cur.empty:
         notes.append("curriculum figure skipped: no runs on sugar_pose1/sugar_pose2 whose config.yaml says the "
                      "following reward with the curriculum or direct training")

@@ -26,7 +26,8 @@ from adadex.analysis import paper
 
 DASH_MD, DASH_TEX = "—", "--"
 STD_NOTE = "std = sample std over seeds (ddof=1); a single seed has no std (shown as –)"
-GENERATED_PATTERNS = ("table*.md", "table*.tex", "summary.md", "summary.csv", "README.md", "figures/*.png")
+GENERATED_PATTERNS = ("table*.md", "table*.tex", "summary.md", "summary.csv", "claims.md", "claims.csv", "README.md",
+                      "figures/*.png")
 
 
 @dataclass
@@ -388,8 +389,13 @@ def build(results_dir: str | Path, out_dir: str | Path, quick: bool = False, str
     out.add("summary.md", summary_md(summ), "every cell (sweep, exp, env, budget) with the paper's value", n_runs)
     if not quick:
         out.add("summary.csv", summ.to_csv(index=False, float_format="%.4f", lineterminator="\n"), "every cell, machine-readable", n_runs)
-    from adadex.analysis import beyond
+    from adadex.analysis import beyond, claims
 
+    claim_lines = claims.claims_frame(results, paper_dir)
+    out.add("claims.md", claims.claims_md(claim_lines), "the paper's claims checked from these results (verdict per budget)",
+            n_runs)
+    if not quick:
+        out.add("claims.csv", claim_lines.to_csv(index=False, lineterminator="\n"), "the claims, machine-readable", n_runs)
     beyond_runs = beyond.run_table(results)
     out.add("beyond_paper.md", beyond.table_md(beyond_runs, results), "Beyond the paper: sample efficiency of the new variants",
             len(beyond_runs))
@@ -411,7 +417,7 @@ def build(results_dir: str | Path, out_dir: str | Path, quick: bool = False, str
     for rel, text in sorted(out.files.items()):
         (out_dir / rel).parent.mkdir(parents=True, exist_ok=True)
         (out_dir / rel).write_text(text, encoding="utf-8")
-    return {"results": results, "cells": cells, "summary": summ, "issues": issues,
+    return {"results": results, "cells": cells, "summary": summ, "claims": claim_lines, "issues": issues,
             "files": sorted(list(out.files) + [p for p, _, _ in figs])}
 
 
