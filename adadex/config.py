@@ -28,7 +28,7 @@ from adadex.curriculum import CurriculumConfig
 from adadex.envs.spec import CONTROL_FREQ, HORIZON, EnvSpec
 from adadex.rewards.config import RewardConfig
 
-ALGOS = ("ppo", "edit_search")
+ALGOS = ("ppo", "edit_search", "edit_policy")
 
 
 class ConfigError(ValueError):
@@ -176,6 +176,33 @@ class EditSearchConf:
 
 
 @dataclass
+class EditPolicyConf:
+    """A pose-conditioned edit policy (algo=edit_policy, issue 18; adadex.rl.edit_policy): one decision per
+    episode, PPO on a one-step MDP. Every value is the project's choice (docs/beyond_paper.md)."""
+
+    decisions_per_batch: int = 32  # episodes (one decision each) per PPO iteration
+    epochs: int = 8  # PPO epochs per batch
+    minibatch_size: int = 16
+    lr: float = 3e-4
+    clip_epsilon: float = 0.2
+    hidden: list[int] = field(default_factory=lambda: [64, 64])  # actor and critic MLPs (Tanh)
+    init_log_std: float = -0.7  # the pre-squash std of the TanhNormal policy starts at exp(-0.7) = 0.5
+    # the edit = init_mean + action * half_range (action in [-1, 1]^5, EDIT_PARAMS order): a box around the
+    # shipped reference's own grasp (zero edit) for the refined references
+    init_mean: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0, 0.0, 0.0])
+    half_range: list[float] = field(default_factory=lambda: [0.03, 0.03, 0.03, 0.4, 0.05])  # m, m, m, rad, m
+    lift_credit: float = 0.5  # reward of a failure = lift_credit * max_lift / success_lift, as the CEM search ...
+    lift_floor: float = 0.02  # m ... when the object rose at least this much
+    collision_coef: float = 0.5  # reward - collision_coef * min(depth / collision_depth, 1) ...
+    collision_depth: float = 0.01  # m ... depth = how far the planned fingertips or hand base go below the table
+    test_every: int = 5  # iterations between held-out tests of the deterministic policy (not counted)
+    test_episodes: int = 10
+    wide_test_scale: float = 1.5  # a last test at this multiple of the pose-noise range (0: none)
+    ramp: int = 8  # ReferenceEdit.ramp (frames)
+    replay_lead: int | None = None  # as search.replay_lead (null: pd_lead_steps)
+
+
+@dataclass
 class RunConfig:
     env: EnvConf = field(default_factory=EnvConf)
     reward: RewardConfig = field(default_factory=RewardConfig)
@@ -186,6 +213,7 @@ class RunConfig:
     eval: EvalConf = field(default_factory=EvalConf)
     logger: LoggerConf = field(default_factory=LoggerConf)
     search: EditSearchConf = field(default_factory=EditSearchConf)  # algo=edit_search (beyond the paper)
+    edit_policy: EditPolicyConf = field(default_factory=EditPolicyConf)  # algo=edit_policy (beyond the paper)
     exp_name: str = "ours"
     sweep_name: str = "single"
     seed: int = 0
@@ -290,6 +318,16 @@ def validate(cfg: DictConfig) -> None:
             raise ConfigError(f"search.init_mean must be {len(EDIT_PARAMS)} values ({', '.join(EDIT_PARAMS)})")
         if len(sc.lower) != len(EDIT_PARAMS) or len(sc.upper) != len(EDIT_PARAMS) or any(h <= lo for lo, h in zip(sc.lower, sc.upper)):
             raise ConfigError(f"search.lower / search.upper must be {len(EDIT_PARAMS)} values ({', '.join(EDIT_PARAMS)}) with upper > lower")
+    if a.name == "edit_policy":
+        ep = cfg.edit_policy
+        if len(ep.init_mean) != len(EDIT_PARAMS) or len(ep.half_range) != len(EDIT_PARAMS) or any(h <= 0 for h in ep.half_range):
+            raise ConfigError(f"edit_policy.init_mean / half_range must be {len(EDIT_PARAMS)} values ({', '.join(EDIT_PARAMS)}), "
+                              "half_range > 0")
+        for key in ("decisions_per_batch", "epochs", "minibatch_size", "test_every", "test_episodes"):
+            if int(ep[key]) < 1:
+                raise ConfigError(f"edit_policy.{key} must be >= 1, got {ep[key]}")
+        if ep.replay_lead is not None and not 0 <= ep.replay_lead < cfg.env.horizon:
+            raise ConfigError(f"edit_policy.replay_lead must be null or in [0, env.horizon), got {ep.replay_lead}")
     if not 0.0 < a.gamma <= 1.0:
         raise ConfigError(f"algo.gamma must be in (0, 1], got {a.gamma}")
     if not 0.0 <= a.lmbda <= 1.0:

@@ -264,3 +264,19 @@ def test_cached_tip_corrections_give_the_same_edit(ref):
     again = edit_reference(ref, e)
     for f in ("qpos", "fingertip_rel_obj", "hand_base_pose", "object_pose", "ik_err_pos"):
         assert np.array_equal(getattr(fresh, f), getattr(again, f)), f
+
+
+def test_edit_and_move_is_the_two_step_edit_with_one_ik():
+    from adadex.retarget import load_reference
+    from adadex.retarget.edit import ReferenceEdit, edit_and_move, edit_reference, transform_reference
+
+    ref = load_reference("mustard_pose1")
+    e = ReferenceEdit(approach=0.01, lateral=-0.01, height=0.005, squeeze=0.2, extra_lift=0.02)
+    dxy, yaw = np.array([0.03, -0.04]), 0.4
+    two = transform_reference(edit_reference(ref, e), dxy, yaw)
+    one = edit_and_move(ref, e, dxy, yaw)
+    assert np.abs(two.qpos - one.qpos).max() < 1e-3  # rad: both IKs converge to the same joints
+    assert np.linalg.norm(two.fingertip_rel_obj[..., :3] - one.fingertip_rel_obj[..., :3], axis=-1).max() < 1e-4  # m
+    assert np.allclose(two.object_pose, one.object_pose) and one.ik_err_pos.max() < 1e-4
+    same = edit_and_move(ref, ReferenceEdit(), np.zeros(2), 0.0)  # identity: the reference's own joints back
+    assert np.abs(same.qpos - ref.qpos).max() < 1e-3

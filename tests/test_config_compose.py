@@ -52,7 +52,8 @@ def test_compose_exp(hydra_ctx, exp):
         assert cfg.curriculum.mode == "fixed" and cfg.eval.sigma == 0.0
     else:
         assert cfg.eval.sigma == 1.0
-    assert cfg.algo.name == ("edit_search" if exp.startswith("demo_edit") else "ppo")
+    assert cfg.algo.name == ("edit_search" if exp.startswith("demo_edit") else
+                             "edit_policy" if exp.startswith("edit_policy") else "ppo")
     if exp.startswith("vividex"):
         assert cfg.reward.kind == "mapping"
     if exp.startswith("zeta_"):

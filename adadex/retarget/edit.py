@@ -120,6 +120,25 @@ def _tip_corrections(ref: RobotReference) -> list[list[pin.SE3]] | None:
     return out
 
 
+_BASES: OrderedDict[str, list[pin.SE3]] = OrderedDict()  # content hash -> commanded hand-base poses
+
+
+def commanded_bases(ref: RobotReference) -> list[pin.SE3]:
+    """Per frame, the hand base where the reference's joint commands put it (FK of qpos). An edit or a move
+    starts from these, not from `hand_base_pose`: a refined (version-3) reference records there the replay's
+    hand, which lags and sags up to ~2 cm behind its commands, and re-solving the arm toward it would change
+    the commands that were shown to grasp. For version 1 / 2 references both agree (FK of their own IK).
+    Kept per content hash, as `_tip_corrections`."""
+    key = ref.content_hash()
+    if key not in _BASES:
+        k = robot_kinematics()
+        _BASES[key] = [k.fk(ref.qpos[t])[0] for t in range(ref.num_frames)]
+        while len(_BASES) > _CORRECTIONS_KEPT:
+            _BASES.popitem(last=False)
+    _BASES.move_to_end(key)
+    return _BASES[key]
+
+
 def _compute_tip_corrections(ref: RobotReference) -> list[list[pin.SE3]] | None:
     k = robot_kinematics()
     out, worst = [], 0.0
@@ -135,10 +154,8 @@ def _compute_tip_corrections(ref: RobotReference) -> list[list[pin.SE3]] | None:
     return out if worst > 1e-6 else None
 
 
-def edit_reference(ref: RobotReference, edit: ReferenceEdit) -> RobotReference:
-    """The reference with `edit` applied (see ReferenceEdit); identity edits return `ref` itself."""
-    if edit.is_identity:
-        return ref
+def _edit_targets(ref: RobotReference, edit: ReferenceEdit) -> tuple[list[pin.SE3], np.ndarray]:
+    """(hand-base targets per frame, hand joints [T, 6]) of `ref` with `edit` applied (before the arm IK)."""
     T, pre = ref.num_frames, ref.pregrasp_index
     frames = np.arange(T)
     ramp = max(int(edit.ramp), 1)
@@ -148,15 +165,25 @@ def edit_reference(ref: RobotReference, edit: ReferenceEdit) -> RobotReference:
     w_lift = _smooth_step((frames - lift_start) / max(T - 1 - lift_start, 1))  # after the squeeze, to the end
     offset = approach_frame(ref) @ np.array([edit.approach, edit.lateral, edit.height])
     up = np.array([0.0, 0.0, edit.extra_lift])
-    targets = []
-    for t in range(T):
-        base = pose_to_se3(ref.hand_base_pose[t])
-        targets.append(pin.SE3(base.rotation, base.translation + w_pos[t] * offset + w_lift[t] * up))
-    hand = ref.qpos[:, 7:][:, [0, 1, 2, 4, 6, 8]].copy()  # HAND_JOINTS -> HAND_ACTUATED
+    targets = [pin.SE3(b.rotation, b.translation + w_pos[t] * offset + w_lift[t] * up)
+               for t, b in enumerate(commanded_bases(ref))]
+    hand = _actuated_hand(ref)
     sq = np.zeros(6)
     sq[list(SQUEEZE_JOINTS)] = edit.squeeze
     hand = hand + w_sq[:, None] * sq
     hand[:, 2:] = np.minimum(hand[:, 2:], FINGER_Q1_CAP)
+    return targets, hand
+
+
+def _actuated_hand(ref: RobotReference) -> np.ndarray:
+    return ref.qpos[:, 7:][:, [0, 1, 2, 4, 6, 8]].copy()  # HAND_JOINTS -> HAND_ACTUATED
+
+
+def edit_reference(ref: RobotReference, edit: ReferenceEdit) -> RobotReference:
+    """The reference with `edit` applied (see ReferenceEdit); identity edits return `ref` itself."""
+    if edit.is_identity:
+        return ref
+    targets, hand = _edit_targets(ref, edit)
     prov = dict(ref.provenance, edit=edit.as_dict(), edited_from=ref.name)
     return _resolve(ref, targets, hand, ref.object_pose.copy(), ref.name, prov)
 
@@ -185,13 +212,26 @@ def transform_reference(ref: RobotReference, dxy: np.ndarray, yaw: float) -> Rob
     the object trajectory move with it; fingertips in the object frame are unchanged up to IK error."""
     D = yaw_about(ref.object_pose[0, :3], np.asarray(dxy, dtype=np.float64), float(yaw))
     T = ref.num_frames
-    targets = [D * pose_to_se3(ref.hand_base_pose[t]) for t in range(T)]
+    targets = [D * b for b in commanded_bases(ref)]
     obj = np.empty_like(ref.object_pose)
     for t in range(T):
         obj[t] = se3_to_pose(D * pose_to_se3(ref.object_pose[t]))
-    hand = ref.qpos[:, 7:][:, [0, 1, 2, 4, 6, 8]].copy()
     prov = dict(ref.provenance, object_shift=[float(dxy[0]), float(dxy[1]), float(yaw)])
-    return _resolve(ref, targets, hand, obj, ref.name, prov)
+    return _resolve(ref, targets, _actuated_hand(ref), obj, ref.name, prov)
+
+
+def edit_and_move(ref: RobotReference, edit: ReferenceEdit, dxy: np.ndarray, yaw: float) -> RobotReference:
+    """`transform_reference(edit_reference(ref, edit), dxy, yaw)` with one arm IK instead of two: the edited
+    hand-base targets are moved with the object and solved once (an edit policy's decision, where the IK
+    was most of its wall time; docs/edit_policy_plan.md). Equal to the two-step result up to IK tolerance."""
+    targets, hand = _edit_targets(ref, edit) if not edit.is_identity else (commanded_bases(ref), _actuated_hand(ref))
+    D = yaw_about(ref.object_pose[0, :3], np.asarray(dxy, dtype=np.float64), float(yaw))
+    obj = np.empty_like(ref.object_pose)
+    for t in range(ref.num_frames):
+        obj[t] = se3_to_pose(D * pose_to_se3(ref.object_pose[t]))
+    prov = dict(ref.provenance, edit=edit.as_dict(), edited_from=ref.name,
+                object_shift=[float(dxy[0]), float(dxy[1]), float(yaw)])
+    return _resolve(ref, [D * t for t in targets], hand, obj, ref.name, prov)
 
 
 
