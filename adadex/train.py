@@ -274,11 +274,12 @@ def run_edit_search(job: Job) -> Outcome:
 def run_edit_policy(job: Job) -> Outcome:
     """algo=edit_policy (beyond the paper, issue 18): PPO on a one-step MDP whose action is a reference edit,
     conditioned on the object's initial pose (adadex.rl.edit_policy; settings in the `edit_policy` node)."""
+    from adadex.retarget.edit import EDIT_RULE_NAME
     from adadex.rl.edit_policy import run_edit_policy as train_policy
 
-    found, rows = train_policy(job.cfg, job.run_dir, env_kwargs=env_kwargs(job.cfg), config_hash=job.base["config_hash"])
+    found, rows, rule = train_policy(job.cfg, job.run_dir, env_kwargs=env_kwargs(job.cfg), config_hash=job.base["config_hash"])
     return Outcome(found, rows, None, f"steps={found['total_steps']} first_success={found['first_success_step']} "
-                                      f"test={found['test_success_rate']:.2f}")
+                                      f"test={found['test_success_rate']:.2f}", artifacts={EDIT_RULE_NAME: rule})
 
 
 ALGORITHMS: dict[str, Callable[[Job], Outcome]] = {"ppo": run_ppo, "edit_search": run_edit_search,

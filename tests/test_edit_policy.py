@@ -69,3 +69,37 @@ def test_killed_run_resumes_bit_for_bit(hydra_ctx, tmp_path, threads):
     cols = lambda t: [",".join(v for i, v in enumerate(line.split(",")) if i not in drop(t)) for line in t.splitlines()]  # noqa: E731
     drop = lambda t: {i for i, c in enumerate(t.splitlines()[0].split(",")) if c in ("frames_per_s", "wall_clock_s")}  # noqa: E731
     assert cols(a) == cols(b)  # every learning number of every iteration, wall times aside
+    from adadex.retarget.edit import EDIT_RULE_NAME, EditRule
+
+    rule = EditRule.load(tmp_path / "a" / "results" / "single" / "edit_policy" / ENV / "seed_0" / EDIT_RULE_NAME)
+    got, want = rule.edit_for(np.zeros(2), 0.0).as_dict(), whole["edit_at_reference_pose"]
+    assert got.keys() == want.keys() and all(got[k] == pytest.approx(want[k], abs=1e-6) for k in got)
+    assert rule.reference_hash == whole["reference_hash"] == whole["edit_rule_reference_hash"]
+
+
+def test_edit_rule_is_the_deterministic_policy(hydra_ctx):
+    from types import SimpleNamespace
+
+    from tensordict import TensorDict
+    from torchrl.data import Bounded
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    from adadex.rl.edit_policy import EditPolicyTrainer
+    from adadex.rl.policy import build_policy
+
+    torch.manual_seed(0)
+    actor, _, _ = build_policy(3, Bounded(-1.0, 1.0, (5,)), [16, 16], [16], norm_obs=False)
+    for p in actor.parameters():  # weights that matter (the last layer starts near zero)
+        p.data.normal_(0, 0.5)
+    tr = EditPolicyTrainer.__new__(EditPolicyTrainer)
+    conf = EditPolicyConf()
+    ref = SimpleNamespace(content_hash=lambda: "abc")
+    tr.actor, tr.conf = actor, conf
+    tr.env = SimpleNamespace(init=np.array(conf.init_mean), half=np.array(conf.half_range), p_max=0.05,
+                             yaw_max=np.deg2rad(30.0), reference=ref)
+    rule = tr.edit_rule()
+    for dxy, yaw in (((0.02, -0.03), 0.3), ((-0.05, 0.05), -0.52)):
+        obs = torch.tensor([dxy[0] / 0.05, dxy[1] / 0.05, yaw / np.deg2rad(30.0)], dtype=torch.float32)
+        with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+            a = actor(TensorDict({"observation": obs}, batch_size=[]))["action"].numpy()
+        assert rule.action(np.array(dxy), yaw) == pytest.approx(a, abs=1e-5)

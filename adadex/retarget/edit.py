@@ -235,6 +235,61 @@ def edit_and_move(ref: RobotReference, edit: ReferenceEdit, dxy: np.ndarray, yaw
 
 
 
+EDIT_RULE_NAME = "edit_rule.npz"  # an edit policy's artifact, beside its metrics.json
+
+
+@dataclass(frozen=True)
+class EditRule:
+    """A pose-conditioned edit (a trained edit policy, adadex.rl.edit_policy, as plain numpy): features
+    (dx / p_max, dy / p_max, yaw / yaw_max) of the object's initial pose relative to the reference's -> a Tanh MLP
+    -> tanh -> edit = init + action * half (EDIT_PARAMS order). Keeps the hash of the reference it was trained
+    on, so a skill or an env cannot apply it to another one unnoticed."""
+
+    weights: tuple[np.ndarray, ...]  # W0, b0, W1, b1, ... (Linear layers, torch layout [out, in])
+    init: np.ndarray
+    half: np.ndarray
+    p_max: float
+    yaw_max: float  # rad
+    ramp: int
+    reference_hash: str
+
+    def action(self, dxy: np.ndarray, yaw: float) -> np.ndarray:
+        h = np.array([dxy[0] / self.p_max, dxy[1] / self.p_max, yaw / self.yaw_max], dtype=np.float64)
+        layers = list(zip(self.weights[0::2], self.weights[1::2]))
+        for i, (w, b) in enumerate(layers):
+            h = w @ h + b
+            if i < len(layers) - 1:
+                h = np.tanh(h)
+        return np.tanh(h)
+
+    def edit_for(self, dxy: np.ndarray, yaw: float) -> ReferenceEdit:
+        from adadex.config import EDIT_PARAMS
+
+        x = self.init + np.clip(self.action(dxy, yaw), -1.0, 1.0) * self.half
+        return ReferenceEdit(**{k: float(v) for k, v in zip(EDIT_PARAMS, x)}, ramp=int(self.ramp))
+
+    def save(self, path) -> None:
+        from adadex.io import save_npz_atomic
+
+        arrays = {f"w{i}": np.asarray(w, dtype=np.float64) for i, w in enumerate(self.weights)}
+        arrays.update(init=self.init, half=self.half, scalars=np.array([self.p_max, self.yaw_max, self.ramp], dtype=np.float64),
+                      reference_hash=np.array(self.reference_hash))
+        save_npz_atomic(path, arrays)
+
+    @classmethod
+    def load(cls, path) -> EditRule:
+        from adadex.io import read_npz
+
+        z = read_npz(path, ValueError, "edit rule")
+        n = sum(1 for k in z if k.startswith("w"))
+        try:
+            p_max, yaw_max, ramp = (float(v) for v in z["scalars"])
+            return cls(tuple(z[f"w{i}"] for i in range(n)), z["init"], z["half"], p_max, yaw_max, int(ramp),
+                       str(z["reference_hash"]))
+        except KeyError as e:
+            raise ValueError(f"edit rule {path}: missing {e}") from None
+
+
 def load_edit(spec) -> tuple[ReferenceEdit, dict]:
     """(ReferenceEdit, provenance) from a dict of ReferenceEdit fields or a path to an edit search's
     metrics.json / edit.json (its "edit" entry). provenance: {"steps": the search's total_steps (0 for a

@@ -266,6 +266,20 @@ class EditPolicyTrainer:
         return evaluate_policy(self.test_env, self.actor, self.conf.test_episodes, float(self.cfg.eval.sigma),
                            heldout_seed(self.seed))
 
+    def edit_rule(self):
+        """The deterministic policy as an EditRule (numpy; the artifact a skill or an env applies)."""
+        from torch import nn
+
+        from adadex.retarget.edit import EditRule
+
+        net = self.actor.module[0].module.mlp
+        ws = []
+        for m in net.modules():
+            if isinstance(m, nn.Linear):
+                ws += [m.weight.detach().double().numpy().copy(), m.bias.detach().double().numpy().copy()]
+        return EditRule(tuple(ws), self.env.init.copy(), self.env.half.copy(), self.env.p_max, self.env.yaw_max,
+                        int(self.conf.ramp), self.env.reference.content_hash())
+
     def mean_edit(self) -> dict[str, float]:
         """The deterministic policy's edit at the reference's own pose (zero features)."""
         with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
@@ -324,9 +338,10 @@ class EditPolicyTrainer:
 
 
 def run_edit_policy(cfg: DictConfig, run_dir: Path, env_kwargs: dict | None = None,
-                    config_hash: str | None = None) -> tuple[dict, list[dict]]:
+                    config_hash: str | None = None) -> tuple[dict, list[dict], Any]:
     """The `algo=edit_policy` job of run.py: train, then the test protocol (eval.sigma, the edit search's final
-    test seeds) and the wider-range test. Returns (metrics without the run.py base keys, curve rows)."""
+    test seeds) and the wider-range test. Returns (metrics without the run.py base keys, curve rows, the
+    trained EditRule: the artifact beside metrics.json)."""
     from adadex.retarget.edit_search import final_test_seed, replay_lead_of, search_env, steps_to
     from adadex.rl.logging import RunLogger
 
@@ -383,7 +398,9 @@ def run_edit_policy(cfg: DictConfig, run_dir: Path, env_kwargs: dict | None = No
             "object_centric": True, "horizon": horizon, "control_freq": int(cfg.env.control_freq), "replay_lead": lead,
             "heldout_steps": int(sum(r.get("test_steps", 0) for r in rows)), "heldout_steps_counted": False,
         }
-        return metrics, rows
+        rule = tr.edit_rule()
+        metrics["edit_rule_reference_hash"] = rule.reference_hash
+        return metrics, rows, rule
     finally:
         sim.close()
         test_sim.close()
