@@ -140,3 +140,30 @@ def test_real_env_skip_only_without_render_device(monkeypatch):
     monkeypatch.setattr(tasks, "vulkan_device_reason", lambda: "no Vulkan render device: RuntimeError: none")
     with pytest.raises(pytest.skip.Exception, match="no Vulkan render device"):
         _real_env_or_skip()
+
+
+def test_edit_policy_executor_replays_the_rule_and_refuses_a_wrong_one(tmp_path):
+    """A trained edit rule (here a zero one: the identity edit) is found beside the skill's metrics.json and
+    executed on the real env; a missing rule or one trained on another reference is one line."""
+    from adadex.retarget import load_reference
+    from adadex.retarget.edit import EDIT_RULE_NAME, EditRule
+
+    with pytest.raises(SkillError, match="no edit rule"):
+        run_protocol(make_selector("offline"), LIB, make_executor("edit_policy", results_root=str(tmp_path)), trials=1,
+                     tasks=["T2"], use_images=False)
+    skill = LIB.get("bleach_bottom")
+    folder = skill.metrics_path(tmp_path).parent
+    folder.mkdir(parents=True)
+    zero = (np.zeros((4, 3)), np.zeros(4), np.zeros((5, 4)), np.zeros(5))
+    rule = EditRule(zero, np.zeros(5), np.full(5, 0.01), 0.05, 0.5, 8, "not-this-reference")
+    rule.save(folder / EDIT_RULE_NAME)
+    with pytest.raises(SkillError, match="was trained on reference not-this-reference"):
+        run_protocol(make_selector("offline"), LIB, make_executor("edit_policy", results_root=str(tmp_path)), trials=1,
+                     tasks=["T2"], use_images=False)
+    EditRule(zero, np.zeros(5), np.full(5, 0.01), 0.05, 0.5, 8, load_reference(skill.reference).content_hash()).save(
+        folder / EDIT_RULE_NAME)
+    res = run_protocol(make_selector("offline"), LIB, make_executor("edit_policy", results_root=str(tmp_path)), trials=1,
+                       tasks=["T2"], use_images=False)
+    trial = res["tasks"]["T2"]["per_trial"][0]
+    assert res["executor"] == "edit_policy" and trial["skill"] == "bleach_bottom" and isinstance(trial["lifted"], bool)
+    assert res["checkpoints"]["bleach_bottom"]["edit_rule"].endswith(EDIT_RULE_NAME)

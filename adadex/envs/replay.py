@@ -55,6 +55,20 @@ def pd_lead_steps(control_freq: int) -> int:
     return int(round(ARM_DAMPING / ARM_STIFFNESS * control_freq))
 
 
+def replay_targets(reference, horizon: int, control_freq: int, lead: int) -> np.ndarray:
+    """[horizon, 13] the actuated-joint target an open-loop replay commands at each step: the reference frame
+    scheduled `lead` steps later (held at the last step)."""
+    idx = [REFERENCE_JOINTS.index(j) for j in ACTUATED_JOINTS]
+    sched = reference_schedule(reference, horizon, control_freq=control_freq)
+    return np.asarray(reference.qpos, dtype=np.float64)[sched[np.minimum(np.arange(horizon) + lead, horizon - 1)]][:, idx]
+
+
+def replay_delta(env, target13: np.ndarray) -> np.ndarray:
+    """The delta action (before clipping) from the controller's current targets to `target13` (one sub-env)."""
+    cur = env.unwrapped.agent.actuated_targets()[0].cpu()
+    return (torch.tensor(target13, dtype=torch.float32) - cur).numpy()
+
+
 def replay_trace(env, reference, horizon: int, lead: int | None = None, on_step=None, action_noise: float = 0.0,
                  rng: np.random.Generator | None = None) -> ReplayTrace:
     """Step `env` (already reset, one sub-env) toward the reference's actuated joints: at step t the target
@@ -66,15 +80,14 @@ def replay_trace(env, reference, horizon: int, lead: int | None = None, on_step=
     u = env.unwrapped
     if lead is None:
         lead = pd_lead_steps(u.control_freq)
-    idx = [REFERENCE_JOINTS.index(j) for j in ACTUATED_JOINTS]
     sched = reference_schedule(reference, horizon, control_freq=u.control_freq)
+    targets = replay_targets(reference, horizon, u.control_freq, lead)
     lo, hi = env.action_space.low, env.action_space.high
     rows: dict[str, list] = {k: [] for k in ("frames", "tips", "contacts", "lift", "success", "delta")}
     if action_noise > 0 and rng is None:
         rng = np.random.default_rng(0)
     for t in range(horizon):
-        target = torch.tensor(reference.qpos[sched[min(t + lead, horizon - 1)], idx], dtype=torch.float32)
-        raw = (target - u.agent.actuated_targets()[0].cpu()).numpy()
+        raw = replay_delta(env, targets[t])
         if action_noise > 0:
             raw = raw + action_noise * hi * rng.standard_normal(raw.shape)
         _, _, term, trunc, info = env.step(np.clip(raw, lo, hi))

@@ -125,8 +125,9 @@ def main(argv: list[str] | None = None) -> int:
     s.add_argument("--scene", choices=("standing", "lying"), default=None)
     s.add_argument("--image", default=None, help="camera image (PNG)")
     r = sub.add_parser("protocol", parents=[common], help="run the T1..T5 selection protocol")
-    r.add_argument("--executor", choices=("policy", "replay", "none"), default="policy",
+    r.add_argument("--executor", choices=("policy", "replay", "edit_policy", "none"), default="policy",
                    help="policy: trained checkpoints (adadex.rl.load_policy); replay: reference open loop; "
+                        "edit_policy: trained edit rules (edit_rule.npz beside metrics.json under --results-dir); "
                         "none: selection only (success fields null)")
     r.add_argument("--runs-dir", default=None, help="root of the manifest's relative checkpoints (default: its runs_dir)")
     r.add_argument("--results-dir", default=None, help="run.py results_dir for recorded success rates")
@@ -185,7 +186,8 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         from adadex.skills.protocol import make_executor, run_protocol
 
-        ex_kw = {"device": args.device, "root": args.runs_dir} if args.executor == "policy" else {}
+        ex_kw = {"device": args.device, "root": args.runs_dir} if args.executor == "policy" else \
+            {"results_root": args.results_dir} if args.executor == "edit_policy" else {}
         res = run_protocol(selector, lib, make_executor(args.executor, **ex_kw), trials=args.trials, seed=args.seed,
                            tasks=args.tasks.split(",") if args.tasks else None, out_dir=args.out,
                            backend=args.backend, use_images=not args.no_images,

@@ -272,6 +272,60 @@ class PolicyExecutor:
         return rollout(env, obs, step, horizon=horizon, render=render)
 
 
+class EditRuleExecutor:
+    """The skill's trained edit policy (algo=edit_policy, issue 18): its EditRule (edit_rule.npz beside the run's
+    metrics.json, at the manifest's checkpoint sub-path of `results_root`) picks an edit from the object's pose, the
+    skill's reference is edited and moved with the object (adadex.retarget.edit.edit_and_move) and replayed open
+    loop, as in training (PD-lag lead, deltas clipped to the action bounds)."""
+
+    label = "edit-policy"
+    kind = "edit_policy"
+
+    def __init__(self, results_root: str | None = None) -> None:
+        self.results_root = results_root
+        self._cache: dict[str, Any] = {}
+
+    @property
+    def checkpoints(self) -> dict[str, Any]:
+        return {n: {"edit_rule": str(path), "reference_hash": rule.reference_hash} for n, (rule, _, path) in self._cache.items()}
+
+    def _load(self, skill: Skill):
+        from adadex.retarget.edit import EDIT_RULE_NAME, EditRule
+
+        m = skill.metrics_path(self.results_root)
+        path = None if m is None else m.parent / EDIT_RULE_NAME
+        if path is None or not path.is_file():
+            raise SkillError(f"skill {skill.name!r}: no edit rule at {path} (train it: python run.py +exp=edit_policy "
+                             f"env={skill.task}, results in the manifest's checkpoint sub-path)")
+        try:
+            rule = EditRule.load(path)
+        except ValueError as e:
+            raise SkillError(f"skill {skill.name!r}: {e}") from None
+        ref = load_reference_qpos(skill.reference)
+        if ref.content_hash() != rule.reference_hash:
+            raise SkillError(f"skill {skill.name!r}: edit rule {path} was trained on reference {rule.reference_hash}, "
+                             f"not on {skill.reference!r} ({ref.content_hash()})")
+        return rule, ref, path
+
+    def __call__(self, env: Any, skill: Skill, obs: Any, horizon: int = HORIZON, render: bool = False) -> Rollout:
+        from adadex.envs.replay import pd_lead_steps, replay_delta, replay_targets
+        from adadex.retarget.edit import edit_and_move, object_shift
+
+        if skill.name not in self._cache:
+            self._cache[skill.name] = self._load(skill)
+        rule, ref, _ = self._cache[skill.name]
+        dxy, yaw = object_shift(ref, object_pose(env).astype(np.float64))
+        moved = edit_and_move(ref, rule.edit_for(dxy, yaw), dxy, yaw)
+        freq = int(env.unwrapped.control_freq)
+        targets = replay_targets(moved, horizon, freq, pd_lead_steps(freq))
+        lo, hi = env.action_space.low, env.action_space.high
+
+        def step(t: int, o: Any) -> Any:
+            return env.step(np.clip(replay_delta(env, targets[t]), lo, hi))[0], None
+
+        return rollout(env, obs, step, horizon=horizon, render=render)
+
+
 class NoExecutor:
     """Selection only: nothing is executed (Table III, P(skill | task), without trained policies)."""
 
@@ -282,7 +336,7 @@ class NoExecutor:
         raise SkillError("executor 'none' runs no skill (selection only)")
 
 
-EXECUTORS = ("policy", "replay", "none")
+EXECUTORS = ("policy", "replay", "edit_policy", "none")
 
 
 def make_executor(kind: str, **kw: Any) -> Any:
@@ -290,6 +344,8 @@ def make_executor(kind: str, **kw: Any) -> Any:
         return ReplayExecutor(**kw)
     if kind == "policy":
         return PolicyExecutor(**kw)
+    if kind == "edit_policy":
+        return EditRuleExecutor(**kw)
     if kind == "none":
         return NoExecutor()
     raise SkillError(f"unknown executor {kind!r}; known: {', '.join(EXECUTORS)}")
