@@ -238,7 +238,7 @@ def register_configs() -> None:
     cs.store(name="run_schema", node=RunConfig)
     # One `env` option per AdaDex task (env=<task>), from the task registry instead of a two-line YAML per
     # task; conf/env/ keeps only envs that set more (pickcube: a built-in ManiSkill env).
-    from adadex.envs.tasks import TASKS
+    from adadex.envs.registry import TASKS
 
     for task in TASKS:
         cs.store(group="env", name=task, node={"name": task, "task": task})
@@ -707,8 +707,8 @@ def check_launcher(cfg: DictConfig) -> None:
 
 def check_dirty(cfg: DictConfig) -> None:
     """A run whose results could be committed is refused on a tree with uncommitted changes unless
-    allow_dirty=true (adadex.rl.results.dirty_tree_refusal)."""
-    from adadex.rl.results import dirty_tree_refusal
+    allow_dirty=true (adadex.results.dirty_tree_refusal)."""
+    from adadex.provenance import dirty_tree_refusal
 
     msg = dirty_tree_refusal(str(cfg.results_dir), bool(OmegaConf.select(cfg, "allow_dirty", default=False)))
     if msg:

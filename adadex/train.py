@@ -87,12 +87,12 @@ def reference_info(cfg: DictConfig) -> dict:
     of the reference it was edited from. None for a built-in ManiSkill env, which has no reference."""
     if cfg.env.maniskill_id:
         return {"reference_hash": None}
-    from adadex.envs.tasks import resolve_task
+    from adadex.envs.registry import resolve_task
     from adadex.retarget.edit import search_provenance
 
     src = reference_source(cfg) or OmegaConf.select(cfg, "env.kwargs.reference", default=None)
     ref = resolve_task(cfg.env.task, src)[1]
-    from adadex.rl.results import repo_relative
+    from adadex.provenance import repo_relative
 
     info = {"reference_hash": ref.content_hash(), "reference_version": ref.provenance.get("retarget_version"),
             "reference_file": repo_relative(src) if src else "shipped"}
@@ -188,8 +188,8 @@ class Outcome:
 def run_ppo(job: Job) -> Outcome:
     """algo=ppo (the paper's method): PPOTrainer with the curriculum, then the test protocol."""
     from adadex.rl.evaluate import evaluate, protocol_seed
-    from adadex.rl.logging import RunLogger
     from adadex.rl.ppo import TEST_CURVE_KEYS
+    from adadex.run_logger import RunLogger
 
     cfg, run_dir, base = job.cfg, job.run_dir, job.base
     src = env_kwargs(cfg).get("reference") if not cfg.env.maniskill_id else None
@@ -302,17 +302,9 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None, variant: str | Non
     job folder); `variant`: the result sub-folder of a multirun job. See the module docstring for failures."""
     import torch
 
+    from adadex.provenance import dirty_tree_refusal, git_commit, is_dirty, machine, versions
+    from adadex.results import result_dir, write_failure, write_results
     from adadex.rl.ppo import seed_everything
-    from adadex.rl.results import (
-        dirty_tree_refusal,
-        git_commit,
-        is_dirty,
-        machine,
-        result_dir,
-        versions,
-        write_failure,
-        write_results,
-    )
 
     t0 = time.time()
     out_dir: Path | None = None

@@ -35,7 +35,7 @@ def reference_checks(ref, horizon: int, control_freq: int, eps_cfg) -> dict:
     import torch
 
     from adadex.envs.agent import ARM_DELTA, HAND_DELTA
-    from adadex.envs.tasks import reference_schedule
+    from adadex.envs.registry import reference_schedule
     from adadex.rewards.trajectory_following import trajectory_dist
     from adadex.robot import actuated_from_reference
 
@@ -97,10 +97,10 @@ def episode_metrics(trace, ref, cfg) -> dict:
 def main(argv: list[str] | None = None) -> int:
     from adadex.envs import ENV_TASKS, TASKS, make_env
     from adadex.envs.replay import pd_lead_steps, replay_trace
+    from adadex.provenance import git_commit, machine
     from adadex.retarget import load_reference
     from adadex.retarget.build import reference_path
     from adadex.rewards import RewardConfig
-    from adadex.rl.results import git_commit, machine
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--tasks", nargs="*", default=list(ENV_TASKS), help=f"any of {', '.join(TASKS)}")

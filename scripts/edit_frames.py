@@ -14,7 +14,8 @@ import numpy as np
 def main() -> None:
     from PIL import Image
 
-    from adadex.envs.tasks import make_env, reference_schedule, render_camera_image
+    from adadex.envs.registry import reference_schedule
+    from adadex.envs.tasks import make_env, render_camera_image
     from adadex.retarget import load_reference
     from adadex.retarget.edit import edit_reference, load_edit, object_shift, transform_reference
     from adadex.robot import ACTUATED_JOINTS, REFERENCE_JOINTS

@@ -132,7 +132,7 @@ def test_object_centric_targets_move_with_the_object(ref):
     dxy, yaw = object_shift(u.reference, u.obj_init_pose[0].numpy().astype(np.float64))
     assert np.abs(dxy).max() > 1e-3 or abs(yaw) > 1e-3
     moved = transform_reference(u.reference, dxy, yaw)
-    from adadex.envs.tasks import reference_schedule
+    from adadex.envs.registry import reference_schedule
 
     sched = reference_schedule(u.reference, 20)
     want = moved.qpos[sched[0]][[0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 11, 13, 15]]

@@ -143,8 +143,8 @@ def test_trainer_logs_each_reward_term_from_the_packed_tensor(tmp_path):
     from hydra import compose, initialize_config_dir
 
     from adadex.config import register_configs, reward_config
-    from adadex.rl.logging import RunLogger
     from adadex.rl.ppo import PPOTrainer
+    from adadex.run_logger import RunLogger
 
     register_configs()
     with initialize_config_dir(config_dir=str(Path(__file__).resolve().parents[1] / "conf"), version_base="1.3"):

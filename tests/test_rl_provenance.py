@@ -9,8 +9,8 @@ import pytest
 from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 
+from adadex import provenance
 from adadex.config import ConfigError, config_hash, reference_source, register_configs, validate
-from adadex.rl import results
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -26,27 +26,27 @@ def compose_cfg():
 
 def test_dirty_tree_refused_only_where_results_could_be_committed(tmp_path):
     dirty, clean = "0" * 40 + "-dirty", "0" * 40
-    msg = results.dirty_tree_refusal(ROOT / "results", False, dirty)
+    msg = provenance.dirty_tree_refusal(ROOT / "results", False, dirty)
     assert msg and "allow_dirty=true" in msg and "\n" not in msg
-    assert results.dirty_tree_refusal(ROOT / "results" / "new_sweep", False, dirty)
-    assert results.dirty_tree_refusal(ROOT / "results", True, dirty) is None  # explicitly allowed
-    assert results.dirty_tree_refusal(ROOT / "results", False, clean) is None
-    assert results.dirty_tree_refusal(ROOT / "outputs" / "make_run", False, dirty) is None  # git-ignored
-    assert results.dirty_tree_refusal(tmp_path, False, dirty) is None  # outside the repository
+    assert provenance.dirty_tree_refusal(ROOT / "results" / "new_sweep", False, dirty)
+    assert provenance.dirty_tree_refusal(ROOT / "results", True, dirty) is None  # explicitly allowed
+    assert provenance.dirty_tree_refusal(ROOT / "results", False, clean) is None
+    assert provenance.dirty_tree_refusal(ROOT / "outputs" / "make_run", False, dirty) is None  # git-ignored
+    assert provenance.dirty_tree_refusal(tmp_path, False, dirty) is None  # outside the repository
 
 
 def test_make_run_writes_only_ignored_output():
     make = (ROOT / "Makefile").read_text()
     recipe = make.split("\nrun:", 1)[1].split("\n\n", 1)[0]
     assert "results/make_run" not in recipe and "paper_tables/generated/make_run" not in recipe
-    assert not results._inside_repo_and_tracked_place(ROOT / "outputs" / "make_run" / "results")
+    assert not provenance._inside_repo_and_tracked_place(ROOT / "outputs" / "make_run" / "results")
 
 
 def test_check_dirty_in_preflight(compose_cfg, monkeypatch):
     from adadex import config
 
     cfg = compose_cfg("+exp=ours", f"results_dir={ROOT / 'results'}")
-    monkeypatch.setattr(results, "git_commit", lambda: "f" * 40 + "-dirty")
+    monkeypatch.setattr(provenance, "git_commit", lambda: "f" * 40 + "-dirty")
     with pytest.raises(ConfigError, match="uncommitted changes"):
         config.check_dirty(cfg)
     config.check_dirty(compose_cfg("+exp=ours", f"results_dir={ROOT / 'results'}", "allow_dirty=true"))
@@ -101,14 +101,14 @@ def test_output_folders_do_not_make_the_tree_dirty(tmp_path):
     subprocess.run([*git, "init", "-q"], cwd=repo, check=True)
     subprocess.run([*git, "add", "."], cwd=repo, check=True)
     subprocess.run([*git, "commit", "-q", "-m", "x"], cwd=repo, check=True)
-    old = results.REPO_ROOT
+    old = provenance.REPO_ROOT
     try:
-        results.REPO_ROOT = repo
-        assert not results.git_commit().endswith("-dirty")
+        provenance.REPO_ROOT = repo
+        assert not provenance.git_commit().endswith("-dirty")
         (repo / "results" / "metrics.json").write_text('{"retest": 1}\n')
-        assert not results.git_commit().endswith("-dirty")
+        assert not provenance.git_commit().endswith("-dirty")
         (repo / "code.py").write_text("x = 2\n")
-        assert results.git_commit().endswith("-dirty")
+        assert provenance.git_commit().endswith("-dirty")
     finally:
-        results.REPO_ROOT = old
+        provenance.REPO_ROOT = old
     shutil.rmtree(repo)

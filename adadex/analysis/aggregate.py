@@ -310,6 +310,14 @@ def run_tags(rows: pd.DataFrame) -> str:
     return ",".join(out)
 
 
+def tags_legend(tag_strings) -> str:
+    """Caption text explaining the provenance tags that occur in `tag_strings` ("" when none)."""
+    used = sorted({t for ts in tag_strings if isinstance(ts, str) for t in ts.split(",") if t})
+    if not used:
+        return ""
+    return "tags: " + "; ".join(f"[{t}] {TAG_LEGEND[t]}" for t in used if t in TAG_LEGEND)
+
+
 def load_results(root: str | Path) -> Results:
     """Read every run and selection file under `root` (sorted, so the order never depends on the file system)."""
     root = Path(root)

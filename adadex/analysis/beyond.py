@@ -129,9 +129,8 @@ def caption(runs: pd.DataFrame, results: agg.Results | None = None) -> str:
     """The table's caption: what the columns count, budgets, reference versions, the tags used."""
     budgets = ", ".join(f"`{b}`" for b in sorted(set(runs["budget"])))
     refs = ", ".join(sorted({str(r) for r in runs["reference"]})) if "reference" in runs.columns else "unknown"
-    from adadex.analysis.tables import tags_legend
 
-    legend = tags_legend([agg.run_tags(g) for _, g in runs.groupby(["env", "exp"])]) if "dirty" in runs.columns else ""
+    legend = agg.tags_legend([agg.run_tags(g) for _, g in runs.groupby(["env", "exp"])]) if "dirty" in runs.columns else ""
     where = f"`{results.root.as_posix()}/{SWEEP}/`" if results is not None else f"`results/{SWEEP}/`"
     return (f"**Beyond the paper: steps and final test per variant** (sweep `{SWEEP}`, {where}; budgets {budgets}; robot "
             f"reference {refs}; the project's 2-core CPU VM). steps used = every simulated control step that influences "

@@ -69,14 +69,6 @@ def cell_text(mean: float, std: float, n: int, n_failed: int = 0, tex: bool = Fa
     return f"{_num(mean)} ± {sd} ({n}{fail}){tag}"
 
 
-def tags_legend(tag_strings) -> str:
-    """Caption text explaining the provenance tags that occur in `tag_strings` ("" when none)."""
-    used = sorted({t for ts in tag_strings if isinstance(ts, str) for t in ts.split(",") if t})
-    if not used:
-        return ""
-    return "tags: " + "; ".join(f"[{t}] {agg.TAG_LEGEND[t]}" for t in used if t in agg.TAG_LEGEND)
-
-
 def paper_text(v: float | None, tex: bool = False) -> str:
     if v is None or not np.isfinite(v):
         return DASH_TEX if tex else DASH_MD
@@ -171,7 +163,7 @@ def env_table(spec: paper.TableSpec, cells: pd.DataFrame, paper_dir: Path | None
             suite = f"no runs in sweep `{spec.sweep}` yet: paper rows only"
             suite_tex = f"no runs in sweep {tex_escape(spec.sweep)} yet: paper rows only"
         else:
-            legend = tags_legend(g["tags"])
+            legend = agg.tags_legend(g["tags"])
             suite = (f"suite rows: sweep `{spec.sweep}`, budget `{budget}` (total_steps {_steps_of(g)}), "
                      f"robot reference {reference}, git commit {_commits_of(g)}; cell = mean ± std (n seeds), {STD_NOTE}; "
                      f"{DASH_MD} = no successful run; Avg = mean of the env means" + (f"; {legend}" if legend else ""))
@@ -313,7 +305,7 @@ def summary_frame(cells: pd.DataFrame, paper_dir: Path | None = None) -> pd.Data
 
 
 def summary_md(summ: pd.DataFrame) -> str:
-    legend = tags_legend(summ["tags"]) if not summ.empty else ""
+    legend = agg.tags_legend(summ["tags"]) if not summ.empty else ""
     head = ("# All cells\n\n**Test success rate (%) per cell (sweep, exp, env, budget, robot reference).** cell = mean ± std "
             f"(n seeds), {STD_NOTE}; paper = the paper's number for that exp/env (Table II for the ablation sweep, else "
             "Table I); reference = version of the robot reference the runs used (v1: before References v2, 7b6ed61); "

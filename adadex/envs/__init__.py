@@ -3,16 +3,9 @@
 Importing this package is cheap; mani_skill is imported on first use of make_env or the submodules.
 """
 
+from adadex.envs.registry import ENV_TASKS, SKILL_TASKS, TASKS, reference_schedule, task_object
 from adadex.envs.spec import EnvSpec
-from adadex.envs.tasks import (
-    ENV_TASKS,
-    SKILL_TASKS,
-    TASKS,
-    make_env,
-    reference_schedule,
-    render_camera_image,
-    task_object,
-)
+from adadex.envs.tasks import make_env, render_camera_image
 
 ENV_ID = "AdaDexGrasp-v0"
 

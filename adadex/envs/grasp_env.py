@@ -22,9 +22,9 @@ from mani_skill.utils.structs.types import SceneConfig, SimConfig
 
 from adadex.envs.agent import AGENT_UID, XArm7AbilityFixed, actuated_limits
 from adadex.envs.objects import GraspObject
+from adadex.envs.registry import resolve_task
 from adadex.envs.spec import CONTROL_FREQ, HORIZON, POS_NOISE_MAX, SUCCESS_LIFT, YAW_NOISE_MAX_DEG
 from adadex.envs.state_fetch import QVEL_GUARD, StateFetch, _quat_mul, relative_state
-from adadex.envs.tasks import resolve_task
 from adadex.robot import ACTUATED_JOINTS, FINGERS, REFERENCE_JOINTS, ROBOT_BASE_POSITION, expand_hand
 
 ENV_ID = "AdaDexGrasp-v0"
@@ -146,7 +146,7 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
         self._state_cache = None
         # The reference's actuated joints at each control step ([B, horizon, 13]): the residual action's
         # base; per sub-env because the object-centric reference moves with each object's initial pose.
-        from adadex.envs.tasks import reference_schedule
+        from adadex.envs.registry import reference_schedule
 
         idx13 = [REFERENCE_JOINTS.index(j) for j in ACTUATED_JOINTS]
         sched = np.asarray(ref.qpos)[reference_schedule(ref, self.horizon, control_freq=self._control_freq)][:, idx13]
@@ -279,7 +279,7 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
     def _move_reference(self, env_idx: torch.Tensor, pose: torch.Tensor) -> None:
         """Object-centric reference: the per-sub-env joint targets of the reference moved rigidly with
         each object's initial pose (arm IK per reset, ~20 ms on CPU; adadex.retarget.edit)."""
-        from adadex.envs.tasks import reference_schedule
+        from adadex.envs.registry import reference_schedule
         from adadex.retarget.edit import object_shift, transform_reference
 
         idx13 = [REFERENCE_JOINTS.index(j) for j in ACTUATED_JOINTS]

@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from adadex.envs.registry import reference_schedule
 from adadex.envs.spec import HORIZON
-from adadex.envs.tasks import reference_schedule
 from adadex.robot import ACTUATED_JOINTS, REFERENCE_JOINTS
 
 

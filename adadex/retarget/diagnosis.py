@@ -29,7 +29,7 @@ SIGMA_SEED0 = 800_000_000  # ... and of the edit-vs-sigma diagnosis'
 
 
 def _provenance(ref) -> dict:
-    from adadex.rl.results import git_commit, machine
+    from adadex.provenance import git_commit, machine
 
     return {"git_commit": git_commit(), "machine": machine(), "reference_hash": ref.content_hash()}
 

@@ -53,6 +53,10 @@ class ReferenceEdit:
         return not any((self.approach, self.lateral, self.height, self.squeeze, self.extra_lift))
 
 
+# the fields an edit search / policy varies, in order (adadex.config.EDIT_PARAMS is the same tuple; a test checks)
+EDIT_FIELDS = ("approach", "lateral", "height", "squeeze", "extra_lift")
+
+
 def _smooth_step(u: np.ndarray) -> np.ndarray:
     u = np.clip(u, 0.0, 1.0)
     return u * u * u * (10 - 15 * u + 6 * u * u)  # minimum-jerk profile
@@ -263,10 +267,8 @@ class EditRule:
         return np.tanh(h)
 
     def edit_for(self, dxy: np.ndarray, yaw: float) -> ReferenceEdit:
-        from adadex.config import EDIT_PARAMS
-
         x = self.init + np.clip(self.action(dxy, yaw), -1.0, 1.0) * self.half
-        return ReferenceEdit(**{k: float(v) for k, v in zip(EDIT_PARAMS, x)}, ramp=int(self.ramp))
+        return ReferenceEdit(**{k: float(v) for k, v in zip(EDIT_FIELDS, x)}, ramp=int(self.ramp))
 
     def save(self, path) -> None:
         from adadex.io import save_npz_atomic

@@ -291,7 +291,7 @@ def run_edit_search(cfg, run_dir: Path, env_kwargs: dict | None = None, config_h
     from omegaconf import OmegaConf
 
     from adadex.curriculum import Curriculum
-    from adadex.rl.logging import RunLogger
+    from adadex.run_logger import RunLogger
 
     sc = EditSearchConf(**OmegaConf.to_container(cfg.search, resolve=True))
     total = int(cfg.budget.total_steps)
@@ -346,8 +346,8 @@ def run_edit_search(cfg, run_dir: Path, env_kwargs: dict | None = None, config_h
             "object_centric": sc.object_centric, "horizon": int(cfg.env.horizon),
             "control_freq": int(cfg.env.control_freq), "replay_lead": replay_lead_of(sc, int(cfg.env.control_freq)),
         }
+        from adadex.provenance import git_commit
         from adadex.retarget.edit import edited_reference
-        from adadex.rl.results import git_commit
 
         artifact = edited_reference(ref, search.edit_of(mean), {
             "exp": cfg.exp_name, "env": cfg.env.name, "seed": int(cfg.seed), "sweep": cfg.sweep_name,
@@ -388,7 +388,7 @@ def retest_reference(m: dict, reference: str | None) -> tuple[str | None, str]:
     v1_file = DATA_DIR / "references_v1" / f"{task}.npz"
     if reference is None:
         rf = m.get("reference_file")
-        from adadex.rl.results import REPO_ROOT
+        from adadex.provenance import REPO_ROOT
 
         if rf and rf != "shipped" and (Path(rf).is_file() or (REPO_ROOT / rf).is_file()):
             reference = rf if Path(rf).is_file() else str(REPO_ROOT / rf)
@@ -448,8 +448,9 @@ def retest(result_dir: Path, episodes: int | None = None, reference: str | None 
     tests that edit and counts the held-out steps in total_steps and the curve."""
     from adadex.curriculum import Curriculum, CurriculumConfig
     from adadex.io import write_text_atomic
+    from adadex.provenance import git_commit, repo_relative
+    from adadex.results import curve_csv
     from adadex.retarget.edit import ReferenceEdit
-    from adadex.rl.results import curve_csv, git_commit, repo_relative
 
     result_dir = Path(result_dir)
     path = result_dir / "metrics.json"

@@ -269,9 +269,9 @@ def refine(task: str, s: RefineSettings | None = None, base: RobotReference | No
     the search that found the edit: its curve, steps and commit) is carried over; the steps still count."""
     from adadex.envs.replay import pd_lead_steps
     from adadex.envs.tasks import make_env
+    from adadex.provenance import git_commit
     from adadex.retarget.build import load_kinematic_reference
     from adadex.rewards import RewardConfig
-    from adadex.rl.results import git_commit
 
     s = s or RefineSettings()
     base = base if base is not None else load_kinematic_reference(task)
@@ -341,7 +341,7 @@ def report_table(report_dir: Path) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from adadex.envs.tasks import TASKS
+    from adadex.envs.registry import TASKS
     from adadex.io import write_text_atomic
     from adadex.rewards import RewardConfig
 

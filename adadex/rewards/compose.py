@@ -8,7 +8,6 @@ from dataclasses import asdict
 import numpy as np
 import torch
 
-from adadex.envs.spec import HORIZON
 from adadex.geometry import pose_relative_torch
 from adadex.rewards.config import RewardConfig
 from adadex.rewards.contact import grasp_gate
@@ -48,7 +47,7 @@ class GraspReward:
     """Dense reward over `num_envs` sub-envs. Call `reset(env_idx)` at sub-env resets and
     `compute(info)` once per env step (the trajectory-following state advances on each call)."""
 
-    def __init__(self, cfg: RewardConfig, reference, num_envs: int, device="cpu", horizon: int = HORIZON,
+    def __init__(self, cfg: RewardConfig, reference, num_envs: int, device: str, horizon: int,
                  dtype: torch.dtype = torch.float32):
         self.cfg = _as_config(cfg)
         self.num_envs = int(num_envs)
@@ -125,5 +124,5 @@ class GraspReward:
         self.follow.load_state_dict(state["follow"])
 
 
-def build_reward(cfg, reference, num_envs: int, device="cpu", horizon: int = HORIZON) -> GraspReward:
+def build_reward(cfg, reference, num_envs: int, device: str, horizon: int) -> GraspReward:
     return GraspReward(_as_config(cfg), reference, num_envs, device, horizon)

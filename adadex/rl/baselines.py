@@ -71,8 +71,9 @@ def run_baseline(cfg, policy: str) -> dict:
     """Evaluate `policy` on the env of `cfg` (cfg.eval.sigma, cfg.eval.episodes or budget.eval_episodes)
     and write the result contract; returns the metrics."""
     from adadex.config import config_hash, eval_episode_count, validate
+    from adadex.provenance import git_commit, machine, versions
+    from adadex.results import result_dir, write_results
     from adadex.rl.evaluate import evaluate, protocol_seed
-    from adadex.rl.results import git_commit, machine, result_dir, versions, write_results
     from adadex.rl.torchrl_env import env_factory
 
     validate(cfg)

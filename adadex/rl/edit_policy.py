@@ -343,7 +343,7 @@ def run_edit_policy(cfg: DictConfig, run_dir: Path, env_kwargs: dict | None = No
     test seeds) and the wider-range test. Returns (metrics without the run.py base keys, curve rows, the
     trained EditRule: the artifact beside metrics.json)."""
     from adadex.retarget.edit_search import final_test_seed, replay_lead_of, search_env, steps_to
-    from adadex.rl.logging import RunLogger
+    from adadex.run_logger import RunLogger
 
     conf = EditPolicyConf(**OmegaConf.to_container(cfg.edit_policy, resolve=True))
     spec = env_spec(cfg, env_kwargs)

@@ -40,9 +40,9 @@ from torchrl.objectives import ClipPPOLoss, ValueEstimators
 from adadex.config import eval_episode_count, step_plan
 from adadex.curriculum import Curriculum
 from adadex.rl.checkpoint import CKPT_NAME, load_checkpoint, save_checkpoint, set_rng_state
-from adadex.rl.logging import RunLogger
 from adadex.rl.policy import FastCollectPolicy, build_policy
 from adadex.rl.torchrl_env import reward_term_names
+from adadex.run_logger import RunLogger
 
 
 class ResumeError(RuntimeError):

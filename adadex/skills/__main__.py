@@ -172,7 +172,7 @@ def main(argv: list[str] | None = None) -> int:
                 Path(__file__).resolve().parents[2])))
             if args.out:
                 from adadex.io import write_json_atomic
-                from adadex.rl.results import git_commit, machine
+                from adadex.provenance import git_commit, machine
                 from adadex.skills.protocol import _skills_modified
 
                 write_json_atomic(Path(args.out), {**res, "git_commit": git_commit(),

@@ -22,16 +22,13 @@ from typing import Any
 import numpy as np
 
 from adadex.envs.spec import CONTROL_FREQ as SPEC_CONTROL_FREQ
-from adadex.envs.spec import HORIZON as SPEC_HORIZON
-from adadex.envs.spec import EnvSpec
+from adadex.envs.spec import HORIZON, SUCCESS_LIFT, EnvSpec
 from adadex.io import write_json_atomic
-from adadex.rl.results import git_commit, machine
+from adadex.provenance import git_commit, machine
 from adadex.robot import ACTUATED_JOINTS, REFERENCE_JOINTS
 from adadex.skills.library import Skill, SkillError, SkillLibrary, load_skill_policy
 from adadex.skills.selectors import Selector
 
-SUCCESS_LIFT = 0.20  # m, as the env's success (contract)
-HORIZON = SPEC_HORIZON
 CONTROL_FREQ = float(SPEC_CONTROL_FREQ)  # a float: the exported trajectories record 20.0
 SCENE_TASK = {"standing": "bleach_bottom", "lying": "bleach_lying"}
 

@@ -1,4 +1,4 @@
-"""TensorBoard + tqdm for one run. Tag names are stable (docs/experiments.md lists them; tables read them).
+"""TensorBoard + tqdm for one run (a base module: PPO, the edit search and the edit policy log through it). Tag names are stable (docs/experiments.md lists them; tables read them).
 
 curve/success_rate   success (any step) of training episodes finished since the last log row
 curve/sigma          curriculum noise factor in use
