@@ -130,7 +130,8 @@ _BASES: OrderedDict[str, list[pin.SE3]] = OrderedDict()  # content hash -> comma
 def commanded_bases(ref: RobotReference) -> list[pin.SE3]:
     """Per frame, the hand base where the reference's joint commands put it (FK of qpos). An edit or a move
     starts from these, not from `hand_base_pose`: a refined (version-3) reference records there the replay's
-    hand, which lags and sags up to ~2 cm behind its commands, and re-solving the arm toward it would change
+    hand, which lags behind its commands and stops where the object or table blocks them (19-87 mm away at
+    its farthest over the 9 refined files), and re-solving the arm toward it would change
     the commands that were shown to grasp. For version 1 / 2 references both agree (FK of their own IK).
     Kept per content hash, as `_tip_corrections`."""
     key = ref.content_hash()
