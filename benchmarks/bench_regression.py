@@ -1,7 +1,7 @@
 """Before / after a refactor: a PPO smoke run, a short edit search and `make tables --quick` at two commits,
 compared field by field (issue 16's regression check). Prints one JSON line per item and a summary line.
 
-    python benchmarks/bench_regression.py --base aff7357 [--head HEAD] [--env sugar_pose2]
+    python benchmarks/bench_regression.py [--base aff7357] [--head HEAD] [--env sugar_pose2]
 
 Each commit runs from its own clean `git worktree` (removed afterwards) with this venv's Python. Timing,
 provenance and path fields are left out of the comparison (KEYS_IGNORED); everything else must be equal, or the
@@ -85,7 +85,7 @@ def compare(a: Path, b: Path, env: str) -> list[dict]:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--base", required=True, help="the commit before (e.g. aff7357)")
+    ap.add_argument("--base", default="HEAD~1", help="the commit before (default HEAD~1; issue 16 used aff7357)")
     ap.add_argument("--head", default="HEAD", help="the commit after (default HEAD)")
     ap.add_argument("--env", default="sugar_pose2")
     ap.add_argument("--results", default=str(ROOT / "results"), help="results root the tables are made from")
