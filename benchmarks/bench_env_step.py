@@ -26,7 +26,7 @@ def _reference(task: str):
         return load_reference(task), "shipped"
     except Exception:
         sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-        from test_envs_common import fk_reference
+        from envs_common import fk_reference
 
         return fk_reference(task, task.split("_")[0]), "synthetic_fk"
 

@@ -35,7 +35,7 @@ def _reference():
         return load_reference(TASK), "shipped"
     except Exception:  # noqa: BLE001
         sys.path.insert(0, str(ROOT / "tests"))
-        from test_envs_common import fk_reference
+        from envs_common import fk_reference
 
         return fk_reference(TASK, "sugar"), "synthetic_fk"
 

@@ -8,7 +8,6 @@ import numpy as np
 import pandas as pd
 import pytest
 from scipy.stats import spearmanr
-from test_analysis_tables import realistic_tree, run_build, write_run
 
 from adadex.analysis import aggregate as agg
 from adadex.analysis import claims
@@ -26,51 +25,51 @@ def _line(df: pd.DataFrame, start: str) -> pd.Series:
     return rows.iloc[0]
 
 
-def _table1(root, ours: list[float], mapping: list[float], budget: str = "cpu", map_budget: str | None = None) -> None:
+def _table1(write_run, root, ours: list[float], mapping: list[float], budget: str = "cpu", map_budget: str | None = None) -> None:
     for i, (a, b) in enumerate(zip(ours, mapping)):
         env, seed = ("mustard_pose1", "sugar_pose1")[i % 2], i // 2
         write_run(root, "main_table", "ours", env, seed, a, budget=budget, curve=False)
         write_run(root, "main_table", "vividex_curriculum", env, seed, b, budget=map_budget or budget, curve=False)
 
 
-def test_claims_files_written_with_the_issues_columns(tmp_path):
+def test_claims_files_written_with_the_issues_columns(tmp_path, results_tree):
     out = tmp_path / "out"
-    run_build(realistic_tree(tmp_path / "results", small=True), out)
+    results_tree.run_build(results_tree.realistic_tree(tmp_path / "results", small=True), out)
     csv = pd.read_csv(out / "claims.csv")
     assert list(csv.columns) == ["claim", "paper_evidence", "suite_value", "n_seeds", "budget", "verdict", "test"]
     assert set(csv["verdict"]) <= VERDICTS and len(csv) >= 10
     md = (out / "claims.md").read_text()
     assert "| claim | paper | this suite |" in md and "85.12" in md  # Table I's paper average, read from the CSV
     first = (out / "claims.md").read_bytes(), (out / "claims.csv").read_bytes()
-    run_build(tmp_path / "results", out)
+    results_tree.run_build(tmp_path / "results", out)
     assert ((out / "claims.md").read_bytes(), (out / "claims.csv").read_bytes()) == first
 
 
-def test_paired_verdict_follows_the_data(tmp_path):
-    _table1(tmp_path / "a", [0.8, 0.7, 0.9, 0.6], [0.1, 0.0, 0.2, 0.1])
+def test_paired_verdict_follows_the_data(tmp_path, results_tree):
+    _table1(results_tree.write_run, tmp_path / "a", [0.8, 0.7, 0.9, 0.6], [0.1, 0.0, 0.2, 0.1])
     line = _line(_frame(tmp_path / "a"), "trajectory following beats trajectory mapping (both")
     assert line["verdict"] == claims.HOLDS and line["n_seeds"] == 2 and line["budget"] == "cpu"
     assert "difference +65.0" in line["suite_value"]
-    _table1(tmp_path / "b", [0.1, 0.0, 0.2, 0.1], [0.8, 0.7, 0.9, 0.6])
+    _table1(results_tree.write_run, tmp_path / "b", [0.1, 0.0, 0.2, 0.1], [0.8, 0.7, 0.9, 0.6])
     assert _line(_frame(tmp_path / "b"), "trajectory following beats trajectory mapping (both")["verdict"] == claims.DOES_NOT_HOLD
-    _table1(tmp_path / "c", [0.0] * 4, [0.0] * 4)
+    _table1(results_tree.write_run, tmp_path / "c", [0.0] * 4, [0.0] * 4)
     line = _line(_frame(tmp_path / "c"), "trajectory following beats trajectory mapping (both")
     assert line["verdict"] == claims.NOT_TESTABLE and "every run at 0 %" in line["suite_value"]
-    _table1(tmp_path / "d", [0.8, 0.7], [0.1, 0.0])
+    _table1(results_tree.write_run, tmp_path / "d", [0.8, 0.7], [0.1, 0.0])
     assert _line(_frame(tmp_path / "d"), "trajectory following beats trajectory mapping (both")["verdict"] == claims.NOT_TESTABLE
 
 
-def test_no_pairs_across_budgets(tmp_path):
-    _table1(tmp_path, [0.8, 0.7, 0.9, 0.6], [0.1, 0.0, 0.2, 0.1], budget="cpu", map_budget="cpu_1m")
+def test_no_pairs_across_budgets(tmp_path, results_tree):
+    _table1(results_tree.write_run, tmp_path, [0.8, 0.7, 0.9, 0.6], [0.1, 0.0, 0.2, 0.1], budget="cpu", map_budget="cpu_1m")
     line = _line(_frame(tmp_path), "trajectory following beats trajectory mapping (both")
     assert line["verdict"] == claims.NOT_TESTABLE and "no paired runs" in line["suite_value"]
 
 
-def test_zeta_claims_read_the_curves(tmp_path):
-    # write_run's curriculum curves reach sigma = 1 earlier for a higher zeta: the claim "later" must not hold
+def test_zeta_claims_read_the_curves(tmp_path, results_tree):
+    # results_tree.write_run's curriculum curves reach sigma = 1 earlier for a higher zeta: the claim "later" must not hold
     for z in (0.5, 0.7, 0.9):
         for seed in range(2):
-            write_run(tmp_path, "curriculum_figure", f"zeta_{z}", "sugar_pose1", seed, 0.3 + 0.5 * z, zeta=z, steps=1_000_000)
+            results_tree.write_run(tmp_path, "curriculum_figure", f"zeta_{z}", "sugar_pose1", seed, 0.3 + 0.5 * z, zeta=z, steps=1_000_000)
     df = _frame(tmp_path)
     assert _line(df, "a higher zeta reaches sigma = 1 later")["verdict"] == claims.DOES_NOT_HOLD
     assert _line(df, "a higher zeta learns more efficiently")["verdict"] == claims.HOLDS

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import re
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -19,104 +18,12 @@ ENVS = list(paper.ENVS)
 # ------------------------------------------------------------------------------------------ fixtures
 
 
-# The resolved-config fields the analysis reads (aggregate.CONFIG_COLUMNS) of each preset the fixtures use;
-# test_fixture_configs_are_the_presets checks them against the composed presets.
-FIXTURE_CONFIG = {
-    "ours": ("curriculum", 0.8, "following"), "direct": ("direct", 0.8, "following"),
-    "vividex": ("direct", 0.8, "mapping"), "vividex_curriculum": ("curriculum", 0.8, "mapping"),
-    **{f"ablation_{a}": ("fixed", 0.8, "following") for a in ("full", "no_traj", "no_contact", "no_height")},
-    **{f"zeta_{z}": ("curriculum", z, "following") for z in (0.5, 0.6, 0.7, 0.8, 0.9)},
-}
-
-
-def write_run(root: Path, sweep: str, exp: str, env: str, seed: int, sr: float, budget: str = "cpu",
-              steps: int = 200_000, curve: bool = True, trace: bool = False, status: str | None = None,
-              zeta: float | None = None, rng: np.random.Generator | None = None) -> Path:
-    d = root / sweep / exp / env / f"seed_{seed}"
-    d.mkdir(parents=True, exist_ok=True)
-    rng = rng or np.random.default_rng(seed)
-    m = dict(exp=exp, env=env, seed=seed, budget=budget, total_steps=steps, test_success_rate=sr, test_episodes=100,
-             wall_clock_s=12.5, git_commit="abc1234def", machine="fixture", versions={"torch": "x"}, config_hash="h", sweep=sweep)
-    if status:
-        m["status"] = status
-        m["error"] = "NaN in simulation"
-    sigma_hit = None
-    if curve:
-        step = np.linspace(0, steps, 41)
-        frac = step / steps
-        if exp == "direct":
-            sigma = np.ones_like(step)
-            succ = np.clip(0.5 * sr * (1 - np.exp(-3 * frac)) + rng.normal(0, 0.02, step.size), 0, 1)
-        else:
-            z = zeta if zeta is not None else 0.5
-            start = 0.4
-            rise = start + (1 - start) * (0.3 + 0.4 * (1 - z))
-            sigma = np.clip((frac - start) / (rise - start), 0, 1)
-            base = np.clip(1.3 * frac / start, 0, 1) * 0.95
-            succ = np.where(frac < start, base, np.where(sigma < 1, z + 0.05, z + (sr - z) * (frac - rise) / (1 - rise + 1e-9)))
-            succ = np.clip(succ + rng.normal(0, 0.02, step.size), 0, 1)
-            hit = step[sigma >= 1]
-            sigma_hit = float(hit[0]) if hit.size else None
-        pd.DataFrame(dict(step=step.astype(int), success_rate=succ, sigma=sigma, demo_progress=np.clip(frac * 1.2, 0, 1),
-                          contact_rate=np.clip(frac, 0, 1))).to_csv(d / "curve.csv", index=False)
-    if sigma_hit is not None:
-        m["sigma_reached_1_step"] = sigma_hit
-    if trace:
-        t = np.arange(80)
-        follow = exp == "ours"
-        dist = 0.25 * np.exp(-t / 12) + (0.04 if follow else 0.07) + (0.05 * (t > 40) if follow else 0.0)
-        height = np.where(t > 40, (0.25 if follow else 0.02) * np.clip((t - 40) / 30, 0, 1), 0.0)
-        pd.DataFrame(dict(step=t, fingertip_dist_pregrasp=dist + rng.normal(0, 0.003, t.size),
-                          obj_height=height + rng.normal(0, 0.002, t.size))).to_csv(d / "episode_trace.csv", index=False)
-    if exp in FIXTURE_CONFIG:  # as a run since ad91da1 writes it (only the fields the analysis reads)
-        mode, z, kind = FIXTURE_CONFIG[exp]
-        (d / "config.yaml").write_text(f"curriculum:\n  mode: {mode}\n  zeta: {z}\nreward:\n  kind: {kind}\n")
-    (d / "metrics.json").write_text(json.dumps(m))
-    return d
-
-
-def test_fixture_configs_are_the_presets(hydra_ctx):
+def test_fixture_configs_are_the_presets(hydra_ctx, results_tree):
     from hydra import compose
 
-    for exp, (mode, z, kind) in FIXTURE_CONFIG.items():
+    for exp, (mode, z, kind) in results_tree.FIXTURE_CONFIG.items():
         cfg = compose("config", overrides=[f"+exp={exp}"])
         assert (cfg.curriculum.mode, cfg.curriculum.zeta, cfg.reward.kind) == (mode, z, kind), exp
-
-
-def realistic_tree(root: Path, small: bool = False) -> Path:
-    """Every table and figure's inputs; `small` keeps 2 envs and 2 seeds (faster, same code paths)."""
-    rng = np.random.default_rng(0)
-    envs, nseed = (["bleach_pose1", "sugar_pose2"], 2) if small else (ENVS, 3)
-    for exp, base in (("vividex", 0.01), ("vividex_curriculum", 0.05), ("ours", 0.8)):
-        for env in envs:
-            for seed in range(nseed):
-                write_run(root, "main_table", exp, env, seed, float(np.clip(base + rng.normal(0, 0.05), 0, 1)),
-                          trace=(env == "sugar_pose2" and exp in ("ours", "vividex")), rng=rng)
-    for exp, base in (("ablation_no_traj", 0.02), ("ablation_no_contact", 0.4), ("ablation_no_height", 0.5), ("ablation_full", 0.65)):
-        for env in envs:
-            for seed in range(2):
-                write_run(root, "ablation_table", exp, env, seed, float(np.clip(base + rng.normal(0, 0.1), 0, 1)), rng=rng)
-    for env in paper.CURRICULUM_ENVS:
-        for z in (0.5, 0.7, 0.9):
-            for seed in range(nseed):
-                write_run(root, "curriculum_figure", f"zeta_{z}", env, seed, 0.6 + 0.3 * z, zeta=z, steps=2_000_000, rng=rng)
-        for seed in range(nseed):
-            write_run(root, "curriculum_figure", "direct", env, seed, 0.2, steps=2_000_000, rng=rng)
-    sel = root / "selection"
-    for backend, picks, succ in (("offline", [(7, 18, 0), (25, 0, 0), (0, 25, 0), (0, 0, 25), (0, 0, 25)], [24, 19, 25, 24, 24]),
-                                 ("random", [(8, 9, 8), (9, 8, 8), (8, 8, 9), (9, 8, 8), (8, 9, 8)], [11, 16, 16, 6, 13])):
-        tasks = {f"T{i + 1}": {"trials": 25, "selected": dict(zip(paper.SKILLS, p)), "success": s} for i, (p, s) in enumerate(zip(picks, succ))}
-        (sel / backend).mkdir(parents=True)
-        (sel / backend / "selection.json").write_text(json.dumps({"backend": backend, "tasks": tasks, "budget": "cpu", "git_commit": "abc1234def"}))
-    exp_dir = root / "deploy" / "sugar_pose2"
-    exp_dir.mkdir(parents=True)
-    (exp_dir / "trajectory.csv").write_text("t,j1\n0.0,0.1\n")
-    (exp_dir / "export.json").write_text("{}")
-    return root
-
-
-def run_build(res: Path, out: Path, **kw) -> dict:
-    return tables.build(res, out, sweep_dirs=[], args_line="fixture", **kw)
 
 
 # --------------------------------------------------------------------------------------------- tests
@@ -137,11 +44,11 @@ def test_paper_csvs_consistent():
     assert set(rr["note"]) == {"hardware: not reproducible in simulation"}
 
 
-def test_mean_std_count(tmp_path):
+def test_mean_std_count(tmp_path, results_tree):
     res = tmp_path / "results"
     for seed, sr in enumerate([0.5, 0.7, 0.9]):
-        write_run(res, "main_table", "ours", "sugar_pose2", seed, sr, curve=False)
-    write_run(res, "main_table", "ours", "bleach_pose1", 0, 0.25, curve=False)
+        results_tree.write_run(res, "main_table", "ours", "sugar_pose2", seed, sr, curve=False)
+    results_tree.write_run(res, "main_table", "ours", "bleach_pose1", 0, 0.25, curve=False)
     cells = agg.aggregate(agg.load_results(res)).set_index(["exp", "env"])
     c = cells.loc[("ours", "sugar_pose2")]
     assert c["mean_pct"] == pytest.approx(70.0)
@@ -153,29 +60,29 @@ def test_mean_std_count(tmp_path):
     assert tables.cell_text(25.0, float("nan"), 1) == "25.0 ± – (1)"
 
 
-def test_mixed_budgets_refused_or_split(tmp_path):
+def test_mixed_budgets_refused_or_split(tmp_path, results_tree):
     res = tmp_path / "results"
-    write_run(res, "main_table", "ours", "sugar_pose2", 0, 0.5, budget="cpu", curve=False)
-    write_run(res, "main_table", "ours", "sugar_pose2", 1, 0.9, budget="paper", curve=False)
+    results_tree.write_run(res, "main_table", "ours", "sugar_pose2", 0, 0.5, budget="cpu", curve=False)
+    results_tree.write_run(res, "main_table", "ours", "sugar_pose2", 1, 0.9, budget="paper", curve=False)
     results = agg.load_results(res)
     with pytest.raises(agg.MixedBudgetError, match=r"main_table/ours/sugar_pose2 mixes budgets cpu, paper"):
         agg.aggregate(results, strict_budget=True)
     cells = agg.aggregate(results)
     assert sorted(cells["budget"]) == ["cpu", "paper"] and list(cells["n"]) == [1, 1]
-    r = run_build(res, tmp_path / "out")
+    r = results_tree.run_build(res, tmp_path / "out")
     md = (tmp_path / "out" / "table1_main.md").read_text()
     assert "budget `cpu`" in md and "budget `paper`" in md
     assert any("mixes budgets" in n for n in r["issues"]["Notes"])
     assert tables.main(["--results", str(res), "--out", str(tmp_path / "o2"), "--strict-budget", "--quick"]) == 2
 
 
-def test_missing_seed_and_failed_reported(tmp_path):
+def test_missing_seed_and_failed_reported(tmp_path, results_tree):
     res = tmp_path / "results"
     for seed in range(3):
-        write_run(res, "main_table", "ours", "sugar_pose2", seed, 0.8, curve=False)
+        results_tree.write_run(res, "main_table", "ours", "sugar_pose2", seed, 0.8, curve=False)
     for seed in (0, 2):
-        write_run(res, "main_table", "ours", "sugar_pose1", seed, 0.6, curve=False)
-    write_run(res, "main_table", "vividex", "sugar_pose1", 0, 0.0, curve=False, status="failed")
+        results_tree.write_run(res, "main_table", "ours", "sugar_pose1", seed, 0.6, curve=False)
+    results_tree.write_run(res, "main_table", "vividex", "sugar_pose1", 0, 0.0, curve=False, status="failed")
     dead = res / "main_table" / "vividex" / "sugar_pose2" / "seed_1"
     dead.mkdir(parents=True)
     (dead / "FAILED.json").write_text(json.dumps({"error": "worker killed"}))
@@ -192,15 +99,15 @@ def test_missing_seed_and_failed_reported(tmp_path):
     assert any("later attempt failed in main_table/ours/sugar_pose2/seed_2" in f and "OOM on retry" in f for f in failed)
     cells = agg.aggregate(results).set_index(["exp", "env"])
     assert cells.loc[("vividex", "sugar_pose1"), "n"] == 0 and cells.loc[("vividex", "sugar_pose1"), "n_failed"] == 1
-    run_build(res, tmp_path / "out")
+    results_tree.run_build(res, tmp_path / "out")
     readme = (tmp_path / "out" / "README.md").read_text()
     assert "## Failed runs (3)" in readme and "missing seeds 1 in main_table/ours/sugar_pose1" in readme
     assert "— (0; 1 failed)" in (tmp_path / "out" / "table1_main.md").read_text()
 
 
-def test_sweep_definition_grid(tmp_path):
+def test_sweep_definition_grid(tmp_path, results_tree):
     res = tmp_path / "results"
-    write_run(res, "myscan", "ours", "bleach_pose1", 0, 0.5, curve=False)
+    results_tree.write_run(res, "myscan", "ours", "bleach_pose1", 0, 0.5, curve=False)
     sd = tmp_path / "sweep"
     sd.mkdir()
     (sd / "myscan.yaml").write_text("# @package _global_\nhydra:\n  sweeper:\n    params:\n      +exp: ours,direct\n"
@@ -244,10 +151,10 @@ def _check_latex(text: str) -> None:
         assert not re.search(r"(?<!\\)&", cap)
 
 
-def test_outputs_latex_and_figures(tmp_path):
-    res = realistic_tree(tmp_path / "results")
+def test_outputs_latex_and_figures(tmp_path, results_tree):
+    res = results_tree.realistic_tree(tmp_path / "results")
     out = tmp_path / "out"
-    r = run_build(res, out)
+    r = results_tree.run_build(res, out)
     for key in ("table1_main", "table2_ablation", "table3_skill_selection", "table4_selection_success", "table5_real_robot"):
         assert (out / f"{key}.md").is_file()
         _check_latex((out / f"{key}.tex").read_text())
@@ -271,23 +178,23 @@ def test_outputs_latex_and_figures(tmp_path):
     assert r["issues"]["Missing cells and seeds"] == []
 
 
-def test_deterministic(tmp_path):
-    res = realistic_tree(tmp_path / "results", small=True)
+def test_deterministic(tmp_path, results_tree):
+    res = results_tree.realistic_tree(tmp_path / "results", small=True)
     out = tmp_path / "out"
-    run_build(res, out)
+    results_tree.run_build(res, out)
     first = {p.relative_to(out): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()}
-    run_build(res, out)
+    results_tree.run_build(res, out)
     second = {p.relative_to(out): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()}
     assert first.keys() == second.keys() and all(first[k] == second[k] for k in first)
     assert sum(1 for k in first if str(k).endswith(".png")) == 8  # 7 paper figures + the diagnosis of `ours`
 
 
-def test_tensorboard_fallback(tmp_path):
+def test_tensorboard_fallback(tmp_path, results_tree):
     from tensorboard.compat.proto import event_pb2, summary_pb2
     from tensorboard.summary.writer.event_file_writer import EventFileWriter
 
     res = tmp_path / "results"
-    d = write_run(res, "main_table", "ours", "sugar_pose2", 0, 0.5, curve=False)
+    d = results_tree.write_run(res, "main_table", "ours", "sugar_pose2", 0, 0.5, curve=False)
     w = EventFileWriter(str(d / "tb"))
     for step in (0, 100, 200):
         for tag, v in (("curve/success_rate", step / 400), ("curve/sigma", 0.0), ("train/loss", 1.0)):
@@ -311,9 +218,9 @@ def test_empty_results(tmp_path, capsys):
     assert "Runs read: none." in (out / "README.md").read_text()
 
 
-def test_quick_markdown_only(tmp_path, capsys):
+def test_quick_markdown_only(tmp_path, capsys, results_tree):
     res = tmp_path / "make_run"
-    write_run(res, "single", "ours", "sugar_pose2", 0, 0.5)
+    results_tree.write_run(res, "single", "ours", "sugar_pose2", 0, 0.5)
     out = tmp_path / "out"
     assert tables.main(["--results", str(res), "--out", str(out), "--quick"]) == 0
     printed = capsys.readouterr().out
@@ -321,7 +228,7 @@ def test_quick_markdown_only(tmp_path, capsys):
     assert {p.suffix for p in out.rglob("*") if p.is_file()} == {".md"}
 
 
-def test_beyond_table_charges_pretrain_steps(tmp_path):
+def test_beyond_table_charges_pretrain_steps(tmp_path, results_tree):
     """The beyond-the-paper table: exact first success / 80 % steps of the search, pretrain steps charged to
     the residual variant, PPO's test-only 80 % as an upper bound."""
     import json
@@ -339,11 +246,11 @@ def test_beyond_table_charges_pretrain_steps(tmp_path):
     (d / "metrics.json").write_text(json.dumps(dict(base, exp="demo_edit_oc", budget="search", total_steps=12000,
                                                     test_success_rate=0.85, first_success_step=1500,
                                                     steps_to_test_80=8000, eval_sigma=1.0, algo="edit_search")))
-    d2 = write_run(res, "beyond", "residual_edit_oc", "mustard_pose1", 0, 0.9, budget="residual", steps=6000)
+    d2 = results_tree.write_run(res, "beyond", "residual_edit_oc", "mustard_pose1", 0, 0.9, budget="residual", steps=6000)
     m = json.loads((d2 / "metrics.json").read_text())
     m.update(pretrain_steps=12000, pretrain_first_success_step=1500, test_sigma=1.0)
     (d2 / "metrics.json").write_text(json.dumps(m))
-    write_run(res, "beyond", "ours_fixed", "mustard_pose1", 0, 0.0, steps=5000)
+    results_tree.write_run(res, "beyond", "ours_fixed", "mustard_pose1", 0, 0.0, steps=5000)
     runs = beyond.run_table(agg.load_results(res)).set_index("exp")
     assert runs.loc["demo_edit_oc", "first_success_step"] == 1500
     assert runs.loc["demo_edit_oc", "steps_to_80_test"] == "8.0k" and runs.loc["demo_edit_oc", "steps_to_80_train"] == 12000
@@ -355,26 +262,26 @@ def test_beyond_table_charges_pretrain_steps(tmp_path):
     assert beyond.curves_figure(agg.load_results(res), runs.reset_index(), tmp_path / "fig").is_file()
 
 
-def test_missing_report_lists_only_defined_cells(tmp_path):
+def test_missing_report_lists_only_defined_cells(tmp_path, results_tree):
     """Issue 15.6: cells a sweep does not define, and budgets a defined cell never ran at, are not 'missing'."""
     res = tmp_path / "results"
     sd = tmp_path / "sweep"
     sd.mkdir()
     (sd / "scan.yaml").write_text("hydra:\n  sweeper:\n    params:\n      +exp: a,b\n      env: sugar_pose1\n      seed: range(2)\n")
     for seed in (0, 1):
-        write_run(res, "scan", "a", "sugar_pose1", seed, 0.5, budget="short", curve=False)
-    write_run(res, "scan", "b", "sugar_pose1", 0, 0.5, budget="long", curve=False)
-    write_run(res, "scan", "extra", "sugar_pose1", 0, 0.5, budget="cpu", curve=False)  # not in the definition
-    write_run(res, "free_check", "x", "sugar_pose1", 1, 0.5, curve=False)  # a sweep without a definition
+        results_tree.write_run(res, "scan", "a", "sugar_pose1", seed, 0.5, budget="short", curve=False)
+    results_tree.write_run(res, "scan", "b", "sugar_pose1", 0, 0.5, budget="long", curve=False)
+    results_tree.write_run(res, "scan", "extra", "sugar_pose1", 0, 0.5, budget="cpu", curve=False)  # not in the definition
+    results_tree.write_run(res, "free_check", "x", "sugar_pose1", 1, 0.5, curve=False)  # a sweep without a definition
     missing = agg.missing_report(agg.load_results(res), sweep_dirs=[sd])
     assert missing == ["missing seeds 1 in scan/b/sugar_pose1 (budget long): 1/2 present"]
 
 
-def test_reference_versions_and_full_commits_in_captions(tmp_path):
+def test_reference_versions_and_full_commits_in_captions(tmp_path, results_tree):
     res = tmp_path / "results"
     v1 = json.loads((paper.REPO_ROOT / "adadex" / "data" / "reference_versions_v1.json").read_text())["references"]
-    d0 = write_run(res, "main_table", "ours", "sugar_pose2", 0, 0.5, curve=False)
-    d1 = write_run(res, "main_table", "ours", "sugar_pose2", 1, 0.7, curve=False)
+    d0 = results_tree.write_run(res, "main_table", "ours", "sugar_pose2", 0, 0.5, curve=False)
+    d1 = results_tree.write_run(res, "main_table", "ours", "sugar_pose2", 1, 0.7, curve=False)
     m = json.loads((d1 / "metrics.json").read_text())
     m.update(reference_hash="feedfacefeedface", git_commit="a" * 40 + "-dirty", eval_sigma=0.0)
     (d1 / "metrics.json").write_text(json.dumps(m))
@@ -391,27 +298,27 @@ def test_reference_versions_and_full_commits_in_captions(tmp_path):
     assert d0.is_dir()
 
 
-def test_beyond_table_has_a_caption_and_commits(tmp_path):
+def test_beyond_table_has_a_caption_and_commits(tmp_path, results_tree):
     from adadex.analysis import beyond
 
     res = tmp_path / "results"
-    write_run(res, "beyond", "ours_fixed", "mustard_pose1", 0, 0.0, steps=5000)
+    results_tree.write_run(res, "beyond", "ours_fixed", "mustard_pose1", 0, 0.0, steps=5000)
     results = agg.load_results(res)
     md = beyond.table_md(beyond.run_table(results), results)
     assert md.startswith("**Beyond the paper: steps and final test per variant**")
     assert "Provenance" in md and "abc1234def" in md and "| v1 |" in md
 
 
-def test_curriculum_figure_chooses_runs_by_their_config_not_their_name(tmp_path):
+def test_curriculum_figure_chooses_runs_by_their_config_not_their_name(tmp_path, results_tree):
     from adadex.analysis import figures
 
     res = tmp_path / "results"
     for seed in range(2):
         for exp, (mode, z, kind) in {"scan_a": ("curriculum", 0.6, "following"), "zeta_0.7": ("curriculum", 0.7, "mapping"),
                                      "straight": ("direct", 0.8, "following")}.items():
-            d = write_run(res, "curriculum_figure", exp, "sugar_pose1", seed, 0.5, zeta=z)
+            d = results_tree.write_run(res, "curriculum_figure", exp, "sugar_pose1", seed, 0.5, zeta=z)
             (d / "config.yaml").write_text(f"curriculum:\n  mode: {mode}\n  zeta: {z}\nreward:\n  kind: {kind}\n")
-        write_run(res, "curriculum_figure", "zeta_0.9", "sugar_pose2", seed, 0.5, zeta=0.9)
+        results_tree.write_run(res, "curriculum_figure", "zeta_0.9", "sugar_pose2", seed, 0.5, zeta=0.9)
         (res / "curriculum_figure" / "zeta_0.9" / "sugar_pose2" / f"seed_{seed}" / "config.yaml").unlink()  # a pre-ad91da1 run
     results = agg.load_results(res)
     runs = agg.curriculum_runs(results.ok)
@@ -423,27 +330,27 @@ def test_curriculum_figure_chooses_runs_by_their_config_not_their_name(tmp_path)
     assert len(produced) == 1 and produced[0][2] == 4, (produced, notes)
 
 
-def test_analysis_reads_config_fields_and_flags_an_unreadable_config(tmp_path):
+def test_analysis_reads_config_fields_and_flags_an_unreadable_config(tmp_path, results_tree):
     res = tmp_path / "results"
-    write_run(res, "s", "zeta_0.6", "sugar_pose1", 0, 0.5, zeta=0.6)
-    bad = write_run(res, "s", "ours", "sugar_pose1", 1, 0.5)
+    results_tree.write_run(res, "s", "zeta_0.6", "sugar_pose1", 0, 0.5, zeta=0.6)
+    bad = results_tree.write_run(res, "s", "ours", "sugar_pose1", 1, 0.5)
     (bad / "config.yaml").write_text("curriculum: [unclosed\n")
     runs = agg.load_results(res).runs.set_index("seed")
     assert (runs.loc[0, "curriculum_mode"], runs.loc[0, "zeta"], runs.loc[0, "reward_kind"]) == ("curriculum", 0.6, "following")
     assert runs.loc[1, "status"] == "failed" and "config.yaml unreadable" in runs.loc[1, "error"]
 
 
-def test_learning_curves_show_checkpoint_tests(tmp_path):
+def test_learning_curves_show_checkpoint_tests(tmp_path, results_tree):
     from adadex.analysis import figures
 
     res = tmp_path / "results"
     for seed in range(2):
-        d = write_run(res, "probe", "ours", "mustard_pose1", seed, 0.5)
+        d = results_tree.write_run(res, "probe", "ours", "mustard_pose1", seed, 0.5)
         m = json.loads((d / "metrics.json").read_text())
         m["test_curve"] = [{"step": s, "test_success_rate": v, "test_episodes": 2, "test_steps": 160}
                            for s, v in ((50_000, 0.0), (100_000, 1.0), (200_000, 0.5))]
         (d / "metrics.json").write_text(json.dumps(m))
-    plain = write_run(res, "probe", "ours", "cracker_pose2", 0, 0.5)
+    plain = results_tree.write_run(res, "probe", "ours", "cracker_pose2", 0, 0.5)
     assert agg.load_test_curve(plain) is None
     tc = agg.load_test_curve(res / "probe" / "ours" / "mustard_pose1" / "seed_1")
     assert list(tc["step"]) == [50_000, 100_000, 200_000] and tc["test_success_rate"].max() == 1.0

@@ -18,11 +18,6 @@ from adadex.skills import SkillLibrary
 from adadex.skills.library import quat_wxyz_to_matrix
 from adadex.skills.protocol import ReplayExecutor
 
-try:
-    from test_skills_fakes import fake_factory, fake_reference
-except ImportError:
-    from tests.test_skills_fakes import fake_factory, fake_reference
-
 LIB = SkillLibrary.load()
 # Real env, replaying exported joint positions as targets (measured 0.15 max, ~0 at the end: PD lag only)
 ROUND_TRIP_TOL = 0.25  # rad, max |replayed - exported| over all joints and steps
@@ -73,10 +68,10 @@ def test_cli_bad_pose(tmp_path):
     assert out.returncode == 2 and out.stderr.startswith("error:") and out.stderr.strip().count("\n") == 0
 
 
-def test_export_round_trip_fake_env(tmp_path):
+def test_export_round_trip_fake_env(tmp_path, skills_fakes):
     skill = LIB.get("bleach_bottom")
-    ex = export_trajectory(skill, _pose(), tmp_path, executor=ReplayExecutor(fake_reference),
-                           env_factory=fake_factory, video=True)
+    ex = export_trajectory(skill, _pose(), tmp_path, executor=ReplayExecutor(skills_fakes.fake_reference),
+                           env_factory=skills_fakes.fake_factory, video=True)
     csv_t = load_trajectory(tmp_path / "trajectory.csv")
     npz = load_trajectory(tmp_path / "trajectory.npz")
     assert csv_t["qpos"].shape == (81, 17) and np.allclose(csv_t["t"], np.arange(81) / 20.0)
@@ -87,7 +82,7 @@ def test_export_round_trip_fake_env(tmp_path):
     assert meta["executor"] == "reference-replay" and meta["steps"] == 80 and meta["lifted"]
     assert meta["video"] == "rollout.mp4" and (tmp_path / "rollout.mp4").stat().st_size > 0
     # the fake joints lag their targets, so replaying positions as targets reproduces them only approximately
-    ro = replay_trajectory(skill, _pose(), npz["qpos"], env_factory=fake_factory)
+    ro = replay_trajectory(skill, _pose(), npz["qpos"], env_factory=skills_fakes.fake_factory)
     assert ro.qpos.shape == (81, 17)
     assert np.abs(ro.qpos - npz["qpos"]).max() < 0.1
     assert ex.rollout.success

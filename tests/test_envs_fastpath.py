@@ -21,14 +21,9 @@ TASK = "sugar_pose2"
 
 
 def _reference():
-    try:
-        from adadex.retarget import load_reference
+    from adadex.retarget import load_reference
 
-        return load_reference(TASK)
-    except Exception:  # noqa: BLE001  (no shipped reference: synthetic FK one)
-        from test_envs_common import fk_reference
-
-        return fk_reference(TASK, "sugar")
+    return load_reference(TASK)
 
 
 def _actions(ref, env) -> list:

@@ -19,9 +19,9 @@ N = 16
 
 @pytest.fixture(scope="module")
 def env():
-    from test_envs_fastpath import _reference
+    from adadex.retarget import load_reference
 
-    e = make_env("sugar_pose2", num_envs=N, sim_backend="gpu", reference=_reference(), seed=0)
+    e = make_env("sugar_pose2", num_envs=N, sim_backend="gpu", reference=load_reference("sugar_pose2"), seed=0)
     yield e
     e.close()
 

@@ -34,7 +34,7 @@ def _reference(task: str):
 
         return load_reference(task), True
     except Exception:  # noqa: BLE001  (no shipped reference: synthetic FK one)
-        from test_envs_common import fk_reference
+        from envs_common import fk_reference
 
         return fk_reference(task, task.split("_")[0]), False
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-from test_envs_common import fk_reference, smooth_path
 
 from adadex.envs import TASKS, make_env, task_object
 from adadex.envs.agent import actuated_limits
@@ -14,8 +13,8 @@ from adadex.robot import ACTUATED_JOINTS, FINGER_Q1_CAP
 LYING = [0.0, 0.0, 0.05, 0.70710678, 0.70710678, 0.0, 0.0]  # bleach on its side (rotated 90 deg about x)
 
 
-def _ref(task: str):
-    return fk_reference(task, task_object(task), object_pose=LYING if task == "bleach_lying" else None)
+def _ref(envs_common, task: str):
+    return envs_common.fk_reference(task, task_object(task), object_pose=LYING if task == "bleach_lying" else None)
 
 
 def _finite(env) -> bool:
@@ -24,8 +23,8 @@ def _finite(env) -> bool:
 
 
 @pytest.fixture(scope="module")
-def long_env():
-    env = make_env("sugar_pose1", reference=fk_reference(), horizon=1000, seed=0)
+def long_env(envs_common):
+    env = make_env("sugar_pose1", reference=envs_common.fk_reference(), horizon=1000, seed=0)
     yield env
     env.close()
 
@@ -43,8 +42,8 @@ def test_1000_steps_finite(long_env, kind):
 
 
 @pytest.mark.parametrize("task", TASKS)
-def test_every_task_100_random_steps_finite(task):
-    env = make_env(task, reference=_ref(task), horizon=200, seed=0)
+def test_every_task_100_random_steps_finite(task, envs_common):
+    env = make_env(task, reference=_ref(envs_common, task), horizon=200, seed=0)
     rng = np.random.default_rng(1)
     for _ in range(100):
         obs, *_ = env.step(rng.uniform(env.action_space.low, env.action_space.high).astype(np.float32))
@@ -52,12 +51,12 @@ def test_every_task_100_random_steps_finite(task):
     env.close()
 
 
-def test_every_actuated_joint_held_at_both_ends(long_env):
+def test_every_actuated_joint_held_at_both_ends(long_env, envs_common):
     env = long_env
     u = env.unwrapped
     lo, hi = actuated_limits()
     assert all(hi[ACTUATED_JOINTS.index(f"{f}_q1")] == FINGER_Q1_CAP for f in ("index", "middle", "ring", "pinky"))
-    rest = torch.tensor(np.r_[smooth_path()[0, :7], np.zeros(6)], dtype=torch.float32)
+    rest = torch.tensor(np.r_[envs_common.smooth_path()[0, :7], np.zeros(6)], dtype=torch.float32)
     for j, name in enumerate(ACTUATED_JOINTS):
         for end in (lo[j], hi[j]):
             env.reset(seed=2)

@@ -7,7 +7,6 @@ import math
 import numpy as np
 import pytest
 import torch
-from test_envs_common import fk_reference
 
 from adadex.envs import TASKS, make_env, reference_schedule
 from adadex.envs.grasp_env import NonFiniteStateError
@@ -18,8 +17,8 @@ REPLAY_TIP_TOL = 0.02  # m: mean fingertip distance to the reference's pre-grasp
 
 
 @pytest.fixture(scope="module")
-def ref():
-    return fk_reference()
+def ref(envs_common):
+    return envs_common.fk_reference()
 
 
 @pytest.fixture(scope="module")
@@ -60,9 +59,9 @@ def test_robot_starts_at_reference_frame0(env, ref):
 
 
 @pytest.mark.parametrize("task", ["cracker_pose1", "sugar_pose1", "mustard_pose1", "bleach_pose1", "bleach_lying"])
-def test_object_rests_on_table(task):
+def test_object_rests_on_table(task, envs_common):
     lying = [0.0, 0.0, 0.05, 0.70710678, 0.70710678, 0.0, 0.0]
-    r = fk_reference(task, task.split("_")[0], object_pose=lying if task == "bleach_lying" else None)
+    r = envs_common.fk_reference(task, task.split("_")[0], object_pose=lying if task == "bleach_lying" else None)
     e = make_env(task, reference=r, seed=0)
     u = e.unwrapped
     p0 = u.obj.pose.raw_pose[0].clone()

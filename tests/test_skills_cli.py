@@ -7,11 +7,6 @@ import sys
 import numpy as np
 import pytest
 
-try:
-    from test_skills_fakes import FakeVLMServer
-except ImportError:  # tests/ as a package
-    from tests.test_skills_fakes import FakeVLMServer
-
 
 def run(*args, env=None, timeout=60):
     return subprocess.run([sys.executable, "-m", "adadex.skills", *args], capture_output=True, text=True,
@@ -77,9 +72,9 @@ def test_select_hard_instructions():
         assert d["skill"] == want and "Words that decided it" in d["rationale"]
 
 
-def test_vlm_cli_html_body_and_guard():
+def test_vlm_cli_html_body_and_guard(skills_fakes):
     env = {"PATH": "/usr/bin:/bin", "OPENAI_API_KEY": "k"}
-    with FakeVLMServer() as srv:
+    with skills_fakes.FakeVLMServer() as srv:
         srv.script = [(200, "text/html", b"<!doctype html><title>proxy</title>")]
         out = run("select", "--backend", "vlm", "--base-url", srv.url, "--retries", "0", "--instruction", "grab the top",
                   "--scene", "standing", env=env)

@@ -14,11 +14,6 @@ import pytest
 from adadex.skills import SkillLibrary, make_selector
 from adadex.skills.protocol import make_executor, run_protocol
 
-try:
-    from test_skills_fakes import fake_factory
-except ImportError:
-    from tests.test_skills_fakes import fake_factory
-
 ROOT = Path(__file__).resolve().parents[1]
 LIB = SkillLibrary.load()
 
@@ -43,7 +38,7 @@ def test_manifest_paths_match_the_skills_sweep(trained):
     assert LIB.runs_dir == "runs" and LIB[0].checkpoint_path() == ROOT / "runs" / "skills" / "ours" / "bleach_bottom" / "seed_0"
 
 
-def test_protocol_policy_executor_cli(trained, tmp_path):
+def test_protocol_policy_executor_cli(trained, tmp_path, skills_fakes):
     out = subprocess.run([sys.executable, "-m", "adadex.skills", "protocol", "--backend", "offline", "--executor", "policy",
                           "--trials", "1", "--runs-dir", str(trained / "runs"), "--out", str(tmp_path), "--no-images"],
                          cwd=ROOT, capture_output=True, text=True, timeout=400)
@@ -62,7 +57,7 @@ def test_protocol_policy_executor_cli(trained, tmp_path):
 
     with pytest.raises(SkillError, match="checkpoint not found") as e:
         run_protocol(make_selector("offline"), LIB, make_executor("policy", root=str(tmp_path / "nowhere")), trials=1,
-                     env_factory=fake_factory, tasks=["T1"])
+                     env_factory=skills_fakes.fake_factory, tasks=["T1"])
     assert "\n" not in str(e.value)
 
 
@@ -84,8 +79,8 @@ def test_deploy_export_policy(trained, tmp_path):
     assert load_trajectory(tmp_path / "trajectory.npz")["qpos"].shape == (81, 17)
 
 
-def test_executor_none_selection_only(tmp_path):
-    res = run_protocol(make_selector("offline"), LIB, make_executor("none"), trials=2, env_factory=fake_factory,
+def test_executor_none_selection_only(tmp_path, skills_fakes):
+    res = run_protocol(make_selector("offline"), LIB, make_executor("none"), trials=2, env_factory=skills_fakes.fake_factory,
                        out_dir=tmp_path, backend="offline")
     on_disk = json.loads((tmp_path / "offline" / "selection.json").read_text())
     assert on_disk == json.loads(json.dumps(res))

@@ -9,11 +9,6 @@ from adadex.skills import SkillError, SkillLibrary, make_selector
 from adadex.skills.protocol import ReplayExecutor, make_executor, run_protocol
 from adadex.skills.vlm import VLMConfig, VLMSelector
 
-try:
-    from test_skills_fakes import FakeVLMServer, fake_factory, fake_reference
-except ImportError:
-    from tests.test_skills_fakes import FakeVLMServer, fake_factory, fake_reference
-
 LIB = SkillLibrary.load()
 
 
@@ -25,9 +20,9 @@ def _check(res, trials):
         assert set(t["selected"]) == set(LIB.names)
 
 
-def test_protocol_offline_fake_env(tmp_path):
-    res = run_protocol(make_selector("offline"), LIB, ReplayExecutor(fake_reference), trials=3,
-                       env_factory=fake_factory, out_dir=tmp_path, backend="offline")
+def test_protocol_offline_fake_env(tmp_path, skills_fakes):
+    res = run_protocol(make_selector("offline"), LIB, ReplayExecutor(skills_fakes.fake_reference), trials=3,
+                       env_factory=skills_fakes.fake_factory, out_dir=tmp_path, backend="offline")
     _check(res, 3)
     on_disk = json.loads((tmp_path / "offline" / "selection.json").read_text())
     assert on_disk["backend"] == "offline" and on_disk["policies"] == "reference-replay"
@@ -42,21 +37,21 @@ def test_protocol_offline_fake_env(tmp_path):
     assert on_disk["images"] == 15  # the fake env renders
 
 
-def test_protocol_random_is_seeded(tmp_path):
-    a = run_protocol(make_selector("random", seed=1), LIB, ReplayExecutor(fake_reference), trials=4,
-                     env_factory=fake_factory, backend="random")
-    b = run_protocol(make_selector("random", seed=1), LIB, ReplayExecutor(fake_reference), trials=4,
-                     env_factory=fake_factory, backend="random")
+def test_protocol_random_is_seeded(tmp_path, skills_fakes):
+    a = run_protocol(make_selector("random", seed=1), LIB, ReplayExecutor(skills_fakes.fake_reference), trials=4,
+                     env_factory=skills_fakes.fake_factory, backend="random")
+    b = run_protocol(make_selector("random", seed=1), LIB, ReplayExecutor(skills_fakes.fake_reference), trials=4,
+                     env_factory=skills_fakes.fake_factory, backend="random")
     _check(a, 4)
     assert [t["selected"] for t in a["tasks"].values()] == [t["selected"] for t in b["tasks"].values()]
     picks = {p["skill"] for t in a["tasks"].values() for p in t["per_trial"]}
     assert len(picks) > 1
 
 
-def test_protocol_vlm_local_server(tmp_path):
-    with FakeVLMServer() as srv:
+def test_protocol_vlm_local_server(tmp_path, skills_fakes):
+    with skills_fakes.FakeVLMServer() as srv:
         sel = VLMSelector(VLMConfig.from_env(base_url=srv.url, api_key="k", model="fake", timeout=5))
-        res = run_protocol(sel, LIB, ReplayExecutor(fake_reference), trials=2, env_factory=fake_factory,
+        res = run_protocol(sel, LIB, ReplayExecutor(skills_fakes.fake_reference), trials=2, env_factory=skills_fakes.fake_factory,
                            out_dir=tmp_path, backend="vlm")
         assert len(srv.requests) == 10
     _check(res, 2)
@@ -65,10 +60,10 @@ def test_protocol_vlm_local_server(tmp_path):
     assert (tmp_path / "vlm" / "selection.json").exists()
 
 
-def test_policy_executor_missing_checkpoint_one_line(tmp_path):
+def test_policy_executor_missing_checkpoint_one_line(tmp_path, skills_fakes):
     with pytest.raises(SkillError, match="checkpoint not found"):
         run_protocol(make_selector("offline"), LIB, make_executor("policy", root=str(tmp_path)), trials=1,
-                     env_factory=fake_factory, tasks=["T1"])
+                     env_factory=skills_fakes.fake_factory, tasks=["T1"])
 
 
 def test_cli_select():
@@ -101,12 +96,12 @@ def _real_env_or_skip(task="bleach_bottom"):
 
 
 @pytest.mark.slow
-def test_protocol_real_env_three_backends(tmp_path):
+def test_protocol_real_env_three_backends(tmp_path, skills_fakes):
     _real_env_or_skip("bleach_bottom").close()
     cache: dict = {}
     plan = {"offline": ["T2", "T3", "T5"], "random": ["T1"], "vlm": ["T4"]}
     try:
-        with FakeVLMServer() as srv:
+        with skills_fakes.FakeVLMServer() as srv:
             sels = {"offline": make_selector("offline"), "random": make_selector("random", seed=0),
                     "vlm": VLMSelector(VLMConfig.from_env(base_url=srv.url, api_key="k", model="fake", timeout=5))}
             for name, sel in sels.items():

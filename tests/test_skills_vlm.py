@@ -7,17 +7,12 @@ from adadex.skills import RandomSelector, SelectorError, SkillLibrary, make_sele
 from adadex.skills.protocol import TASKS
 from adadex.skills.vlm import VLMConfig, VLMSelector, parse_reply
 
-try:
-    from test_skills_fakes import FakeVLMServer
-except ImportError:  # tests/ as a package
-    from tests.test_skills_fakes import FakeVLMServer
-
 LIB = SkillLibrary.load()
 
 
 @pytest.fixture
-def server():
-    with FakeVLMServer() as s:
+def server(skills_fakes):
+    with skills_fakes.FakeVLMServer() as s:
         yield s
 
 
