@@ -492,6 +492,10 @@ def env_kwargs(cfg: DictConfig) -> dict:
             if kwargs.get("reference") not in (None, src):
                 raise ConfigError("set the reference file once: env.reference or env.kwargs.reference, not both")
             kwargs["reference"] = src
+        rule = kwargs.get("edit_rule")
+        if rule is not None and not Path(str(rule)).expanduser().is_file():
+            raise ConfigError(f"env.kwargs.edit_rule: no edit rule file {rule} (an edit policy's artifact: run "
+                              "+exp=edit_policy on this env and seed first)")
     return kwargs
 
 

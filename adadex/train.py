@@ -201,6 +201,13 @@ def run_ppo(job: Job) -> Outcome:
         if searched is not None:
             base["pretrain_steps"] = int(searched.get("total_steps") or 0)
             base["pretrain_first_success_step"] = searched.get("first_success_step")
+    rule = env_kwargs(cfg).get("edit_rule")
+    if rule is not None:  # an edit policy's artifact: its training steps count toward this variant's budget
+        from adadex.retarget.edit import EditRule
+
+        trained = EditRule.load(rule)
+        base["pretrain_steps"] = int(trained.train_steps)
+        base["pretrain_first_success_step"] = trained.first_success_step
     make_env = build_env_factory(cfg)
     env = make_env()
     try:

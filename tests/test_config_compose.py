@@ -53,7 +53,7 @@ def test_compose_exp(hydra_ctx, exp):
     else:
         assert cfg.eval.sigma == 1.0
     assert cfg.algo.name == ("edit_search" if exp.startswith("demo_edit") else
-                             "edit_policy" if exp.startswith("edit_policy") else "ppo")
+                             "edit_policy" if exp == "edit_policy" else "ppo")
     if exp.startswith("vividex"):
         assert cfg.reward.kind == "mapping"
     if exp.startswith("zeta_"):
@@ -76,10 +76,11 @@ def _expand(value: str) -> list[str]:
 def test_compose_sweep(hydra_ctx, sweep):
     cfg = compose("config", overrides=[f"+sweep={sweep}"], return_hydra_config=True)
     params = OmegaConf.to_container(cfg.hydra.sweeper.params)
-    assert cfg.sweep_name == ("beyond" if sweep == "beyond_envs" else sweep)  # both fill results/beyond/
+    # several grids fill one results sweep: results/beyond/ (the edit search's and the edit policy's), results/skills/
+    assert cfg.sweep_name == {"beyond_envs": "beyond", "edit_policy": "beyond", "skills_edit_policy": "skills"}.get(sweep, sweep)
     grid = {k: _expand(v) for k, v in params.items()}
     expected = {"main_table": 120, "ablation_table": 160, "curriculum_figure": 60, "skills": 15, "beyond": 12,
-                "beyond_envs": 6, "cpu_repro_budget": 3}[sweep]
+                "beyond_envs": 6, "cpu_repro_budget": 3, "edit_policy": 24, "skills_edit_policy": 3}[sweep]
     assert len(list(itertools.product(*grid.values()))) == expected
     # every (exp, env) cell composes and validates (seeds do not change composition)
     for exp, env in itertools.product(grid["+exp"], grid["env"]):

@@ -94,7 +94,7 @@ def test_edit_rule_is_the_deterministic_policy(hydra_ctx):
     tr = EditPolicyTrainer.__new__(EditPolicyTrainer)
     conf = EditPolicyConf()
     ref = SimpleNamespace(content_hash=lambda: "abc")
-    tr.actor, tr.conf = actor, conf
+    tr.actor, tr.conf, tr.step, tr.first_success_step = actor, conf, 0, None
     tr.env = SimpleNamespace(init=np.array(conf.init_mean), half=np.array(conf.half_range), p_max=0.05,
                              yaw_max=np.deg2rad(30.0), reference=ref)
     rule = tr.edit_rule()
@@ -103,3 +103,62 @@ def test_edit_rule_is_the_deterministic_policy(hydra_ctx):
         with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
             a = actor(TensorDict({"observation": obs}, batch_size=[]))["action"].numpy()
         assert rule.action(np.array(dxy), yaw) == pytest.approx(a, abs=1e-5)
+
+
+def test_residual_env_replays_the_edit_policy_at_zero_action(hydra_ctx, tmp_path, threads):
+    """env.kwargs.edit_rule: at each reset the env applies the rule's edit for the pose and moves the reference; a
+    zero residual action then replays what the edit policy's own episode replays (same success and lift), and a
+    run on it counts the rule's training steps (pretrain_steps)."""
+    from adadex.envs.spec import EnvSpec
+    from adadex.retarget import load_reference
+    from adadex.retarget.edit import EditRule
+    from adadex.retarget.edit_search import search_env
+    from adadex.rl.edit_policy import EditDecisionEnv
+    from adadex.train import train
+
+    ref = load_reference(ENV)
+    zero = (np.zeros((4, 3)), np.zeros(4), np.zeros((5, 4)), np.zeros(5))
+    conf = EditPolicyConf(init_mean=[0.01, 0.0, 0.0, 0.1, 0.02])  # a zero policy: this (non-identity) edit at every pose
+    rule = EditRule(zero, np.array(conf.init_mean), np.array(conf.half_range), 0.05, np.deg2rad(30.0), conf.ramp,
+                    ref.content_hash(), train_steps=12_345, first_success_step=678)
+    rule.save(tmp_path / "edit_rule.npz")
+    seed = 4242
+    sim = search_env(EnvSpec(ENV), 0)
+    try:
+        dec = EditDecisionEnv(sim, ref, conf, 80, seed)
+        dec.set_pose_noise(1.0)
+        dec.reset()
+        _, success, lift, _, _ = dec.decide(np.zeros(5))
+    finally:
+        sim.close()
+    res = EnvSpec(ENV, kwargs={"action_mode": "residual", "object_centric": True, "residual_lead": "auto",
+                               "edit_rule": str(tmp_path / "edit_rule.npz")}).make(seed=0)
+    try:
+        res.unwrapped.set_pose_noise(1.0)
+        res.reset(seed=seed)
+        lifts, succ = [], False
+        for _ in range(80):
+            _, _, term, trunc, info = res.step(torch.zeros(1, 13))
+            lifts.append(float(info["obj_lift"][0]))
+            succ = succ or bool(info["success"][0])
+            if bool(term[0]) or bool(trunc[0]):
+                break
+    finally:
+        res.close()
+    assert succ == success and max(lifts) == pytest.approx(lift, abs=1e-4)
+    m = train(compose("config", overrides=["+exp=edit_policy_residual", f"env={ENV}", "budget=smoke", "logger=none",
+                                           f"env.kwargs.edit_rule={tmp_path}/edit_rule.npz",
+                                           f"results_dir={tmp_path}/results", f"runs_dir={tmp_path}/runs"]))
+    assert m["status"] == "ok" and m["pretrain_steps"] == 12_345 and m["pretrain_first_success_step"] == 678
+    other = EditRule(zero, np.zeros(5), np.ones(5), 0.05, 0.5, 8, "another-reference")
+    other.save(tmp_path / "other.npz")
+    with pytest.raises(ValueError, match="was trained on reference another-reference"):
+        EnvSpec(ENV, kwargs={"object_centric": True, "edit_rule": str(tmp_path / "other.npz")}).make(seed=0)
+
+
+def test_missing_edit_rule_is_one_line(hydra_ctx, tmp_path):
+    from adadex.config import env_kwargs
+
+    cfg = compose("config", overrides=["+exp=edit_policy_residual", f"env={ENV}", f"results_dir={tmp_path}"])
+    with pytest.raises(ConfigError, match="no edit rule file .*run \\+exp=edit_policy on this env and seed first"):
+        env_kwargs(cfg)

@@ -65,6 +65,7 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
         robot_uids: str = AGENT_UID,
         fast: bool = True,
         object_centric: bool = False,
+        edit_rule: str | None = None,
         **kwargs,
     ):
         if nan_policy not in NAN_POLICIES:
@@ -77,6 +78,16 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
         self.task = task
         self.object_name, self.reference = resolve_task(task, reference)
         self.object_centric = bool(object_centric)
+        self.edit_rule = None  # an edit policy's EditRule (edit_rule.npz): the object-centric move applies its edit
+        if edit_rule is not None:
+            from adadex.retarget.edit import EditRule
+
+            if not self.object_centric:
+                raise ValueError("edit_rule needs object_centric=True (its edit is applied with the object-centric move)")
+            self.edit_rule = EditRule.load(edit_rule)
+            if self.edit_rule.reference_hash != self.reference.content_hash():
+                raise ValueError(f"edit rule {edit_rule} was trained on reference {self.edit_rule.reference_hash}, "
+                                 f"not on this env's ({self.reference.content_hash()})")
         self.reward_cfg = reward_cfg
         self.horizon = int(horizon)
         self._control_freq = int(control_freq)
@@ -280,16 +291,19 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
         """Object-centric reference: the per-sub-env joint targets of the reference moved rigidly with
         each object's initial pose (arm IK per reset, ~20 ms on CPU; adadex.retarget.edit)."""
         from adadex.envs.registry import reference_schedule
-        from adadex.retarget.edit import object_shift, transform_reference
+        from adadex.retarget.edit import edit_and_move, object_shift, transform_reference
 
         idx13 = [REFERENCE_JOINTS.index(j) for j in ACTUATED_JOINTS]
         sched = reference_schedule(self.reference, self.horizon, control_freq=self._control_freq)
         for row, i in enumerate(env_idx.tolist()):
             dxy, yaw = object_shift(self.reference, pose[row].cpu().numpy().astype(np.float64))
-            if np.abs(dxy).max() < 1e-6 and abs(yaw) < 1e-6:
+            if self.edit_rule is not None:  # the edit policy's edit for this pose, then the move
+                moved = edit_and_move(self.reference, self.edit_rule.edit_for(dxy, yaw), dxy, yaw)
+            elif np.abs(dxy).max() < 1e-6 and abs(yaw) < 1e-6:
                 self._ref_targets[i] = self._ref_targets0
                 continue
-            moved = transform_reference(self.reference, dxy, yaw)
+            else:
+                moved = transform_reference(self.reference, dxy, yaw)
             self._ref_targets[i] = torch.as_tensor(moved.qpos[sched][:, idx13], dtype=torch.float32, device=self.device)
 
     def reference_targets(self, offset: int = 0) -> torch.Tensor:

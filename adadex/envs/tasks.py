@@ -24,7 +24,7 @@ def make_env(
 ):
     """The ManiSkill env of one task (gym.make of AdaDexGrasp-v0, TimeLimit = horizon), wrapped in
     adadex.envs.wrappers: NanGuard (outermost: `env.nan_resets`) and, for action_mode="residual",
-    ResidualActions (residual_scale).
+    ResidualActions (residual_scale; residual_lead: the base target's look-ahead in steps, 0 by default, "auto" = the replay's PD-lag lead).
 
     reward_cfg=None -> sparse success reward; else the dense reward of adadex.rewards.build_reward.
     `seed` seeds the first reset (call env.reset(seed=seed) yourself to reseed later).
@@ -38,6 +38,11 @@ def make_env(
 
     task_object(task)
     action_mode, residual_scale = kwargs.pop("action_mode", "delta"), float(kwargs.pop("residual_scale", 1.0))
+    residual_lead = kwargs.pop("residual_lead", 0)
+    if residual_lead == "auto":  # the open-loop replay's PD-lag lead (adadex.envs.replay.pd_lead_steps)
+        from adadex.envs.replay import pd_lead_steps
+
+        residual_lead = pd_lead_steps(control_freq)
     if action_mode not in ACTION_MODES:
         raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {action_mode!r}")
     backend = BACKENDS.get(sim_backend, sim_backend)
@@ -62,7 +67,7 @@ def make_env(
         **kwargs,
     )
     if action_mode == "residual":
-        env = ResidualActions(env, residual_scale)
+        env = ResidualActions(env, residual_scale, int(residual_lead))
     env = NanGuard(env, kwargs.get("nan_policy", "raise"))
     if seed is not None:
         env.reset(seed=seed)

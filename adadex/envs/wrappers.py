@@ -23,9 +23,10 @@ class ResidualActions(gym.Wrapper):
     """Residual action a -> the delta that moves the PD targets to reference(t) + scale * a (the controller
     then clips it to its per-step bounds, as for any delta action)."""
 
-    def __init__(self, env: gym.Env, scale: float = 1.0) -> None:
+    def __init__(self, env: gym.Env, scale: float = 1.0, lead: int = 0) -> None:
         super().__init__(env)
         self.scale = float(scale)
+        self.lead = int(lead)  # control steps the base target looks ahead (the open-loop replay's PD-lag lead)
         self._bounds: tuple[torch.Tensor, torch.Tensor] | None = None
 
     def step(self, action):
@@ -40,7 +41,7 @@ class ResidualActions(gym.Wrapper):
             self._bounds = tuple(torch.as_tensor(b, dtype=torch.float32, device=u.device) for b in (space.low, space.high))
         a = torch.as_tensor(action, dtype=torch.float32, device=u.device).reshape(u.num_envs, -1)
         a = torch.clamp(torch.nan_to_num(a, nan=0.0), *self._bounds)
-        return u.reference_targets() + self.scale * a - u.agent.actuated_targets()
+        return u.reference_targets(self.lead) + self.scale * a - u.agent.actuated_targets()
 
 
 class NanGuard(gym.Wrapper):

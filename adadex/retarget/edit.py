@@ -257,6 +257,8 @@ class EditRule:
     yaw_max: float  # rad
     ramp: int
     reference_hash: str
+    train_steps: int = 0  # simulated steps its training took (a run built on it counts them)
+    first_success_step: int | None = None  # its training's first successful episode (steps)
 
     def action(self, dxy: np.ndarray, yaw: float) -> np.ndarray:
         h = np.array([dxy[0] / self.p_max, dxy[1] / self.p_max, yaw / self.yaw_max], dtype=np.float64)
@@ -275,8 +277,9 @@ class EditRule:
         from adadex.io import save_npz_atomic
 
         arrays = {f"w{i}": np.asarray(w, dtype=np.float64) for i, w in enumerate(self.weights)}
+        first = -1 if self.first_success_step is None else int(self.first_success_step)
         arrays.update(init=self.init, half=self.half, scalars=np.array([self.p_max, self.yaw_max, self.ramp], dtype=np.float64),
-                      reference_hash=np.array(self.reference_hash))
+                      reference_hash=np.array(self.reference_hash), steps=np.array([int(self.train_steps), first], dtype=np.int64))
         save_npz_atomic(path, arrays)
 
     @classmethod
@@ -287,8 +290,9 @@ class EditRule:
         n = sum(1 for k in z if k.startswith("w"))
         try:
             p_max, yaw_max, ramp = (float(v) for v in z["scalars"])
+            steps, first = (int(v) for v in z["steps"])
             return cls(tuple(z[f"w{i}"] for i in range(n)), z["init"], z["half"], p_max, yaw_max, int(ramp),
-                       str(z["reference_hash"]))
+                       str(z["reference_hash"]), steps, None if first < 0 else first)
         except KeyError as e:
             raise ValueError(f"edit rule {path}: missing {e}") from None
 

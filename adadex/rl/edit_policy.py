@@ -278,7 +278,7 @@ class EditPolicyTrainer:
             if isinstance(m, nn.Linear):
                 ws += [m.weight.detach().double().numpy().copy(), m.bias.detach().double().numpy().copy()]
         return EditRule(tuple(ws), self.env.init.copy(), self.env.half.copy(), self.env.p_max, self.env.yaw_max,
-                        int(self.conf.ramp), self.env.reference.content_hash())
+                        int(self.conf.ramp), self.env.reference.content_hash(), int(self.step), self.first_success_step)
 
     def mean_edit(self) -> dict[str, float]:
         """The deterministic policy's edit at the reference's own pose (zero features)."""
