@@ -404,3 +404,57 @@ def run_edit_policy(cfg: DictConfig, run_dir: Path, env_kwargs: dict | None = No
     finally:
         sim.close()
         test_sim.close()
+
+
+def export_rule(result_dir: str | Path, checkpoint: str | Path | None = None) -> Path:
+    """Write edit_rule.npz beside a finished edit-policy result (its metrics.json and config.yaml) from the run's
+    checkpoint (edit_policy.pt; default: the run_dir its metrics.json names), for results made before runs wrote
+    the rule themselves. The reference hash is the result's; the feature range and box are its config's."""
+    import json
+
+    from adadex.io import read_yaml
+    from adadex.retarget.edit import EDIT_RULE_NAME
+    from adadex.rl.policy import build_policy
+
+    result_dir = Path(result_dir)
+    m = json.loads((result_dir / "metrics.json").read_text())
+    if m.get("algo") != "edit_policy":
+        raise ValueError(f"{result_dir}: not an edit-policy result")
+    cfg = OmegaConf.create(read_yaml(result_dir / "config.yaml", ValueError, "run config"))
+    ckpt = Path(checkpoint) if checkpoint is not None else Path(m["run_dir"]) / CKPT_NAME
+    st = load_checkpoint(ckpt)
+    conf = EditPolicyConf(**OmegaConf.to_container(cfg.edit_policy, resolve=True))
+    actor, _, _ = build_policy(OBS_DIM, Bounded(-1.0, 1.0, (len(EDIT_PARAMS),), dtype=torch.float32), list(conf.hidden),
+                               list(conf.hidden), init_log_std=conf.init_log_std, norm_obs=False)
+    actor.load_state_dict(st["actor"])
+    tr = EditPolicyTrainer.__new__(EditPolicyTrainer)  # only what edit_rule() reads
+    tr.actor, tr.conf, tr.step, tr.first_success_step = actor, conf, int(st["step"]), st["first_success_step"]
+
+    class _Ref:
+        def content_hash(self) -> str:
+            return str(m["reference_hash"])
+
+    p_max, yaw_max = float(cfg.curriculum.p_max), float(np.deg2rad(float(cfg.curriculum.theta_max_deg)))
+    tr.env = type("_Env", (), {"init": np.asarray(conf.init_mean, dtype=np.float64),
+                               "half": np.asarray(conf.half_range, dtype=np.float64), "p_max": p_max,
+                               "yaw_max": yaw_max, "reference": _Ref()})()
+    out = result_dir / EDIT_RULE_NAME
+    tr.edit_rule().save(out)
+    return out
+
+
+if __name__ == "__main__":
+    import argparse
+    import sys
+
+    ap = argparse.ArgumentParser(prog="python -m adadex.rl.edit_policy", description="edit-policy utilities")
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    e = sub.add_parser("export", help="write edit_rule.npz beside a finished result from its run's checkpoint")
+    e.add_argument("result_dir")
+    e.add_argument("--checkpoint", default=None, help="edit_policy.pt (default: the run_dir in its metrics.json)")
+    a = ap.parse_args()
+    try:
+        print(export_rule(a.result_dir, a.checkpoint))
+    except (ValueError, OSError, KeyError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        raise SystemExit(2) from None
