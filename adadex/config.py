@@ -190,7 +190,9 @@ class EditPolicyConf:
     # the edit = init_mean + action * half_range (action in [-1, 1]^5, EDIT_PARAMS order): a box around the
     # shipped reference's own grasp (zero edit) for the refined references
     init_mean: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0, 0.0, 0.0])
-    half_range: list[float] = field(default_factory=lambda: [0.03, 0.03, 0.03, 0.4, 0.05])  # m, m, m, rad, m
+    # widened after the first run (mustard_pose1, 500k steps, half_range 0.03 / 0.03 / 0.03 / 0.4 / 0.05) ended with
+    # four of its five parameters at 64-99 % of the box edge
+    half_range: list[float] = field(default_factory=lambda: [0.06, 0.06, 0.06, 0.8, 0.10])  # m, m, m, rad, m
     lift_credit: float = 0.5  # reward of a failure = lift_credit * max_lift / success_lift, as the CEM search ...
     lift_floor: float = 0.02  # m ... when the object rose at least this much
     collision_coef: float = 0.5  # reward - collision_coef * min(depth / collision_depth, 1) ...

@@ -41,7 +41,7 @@ def test_action_maps_into_the_box_and_table_depth(hydra_ctx):
 
     env = EditDecisionEnv(_Sim(), None, conf, 80, 0)
     e = env.edit_of(torch.tensor([1.0, -1.0, 0.0, 2.0, -0.5]))  # out-of-range actions are clipped
-    assert (e.approach, e.lateral, e.height, e.squeeze, e.extra_lift) == pytest.approx((0.03, -0.03, 0.0, 0.4, -0.025))
+    assert (e.approach, e.lateral, e.height, e.squeeze, e.extra_lift) == pytest.approx((0.06, -0.06, 0.0, 0.8, -0.05))
     ref = load_reference(ENV)
     assert table_depth(ref) == 0.0  # the shipped grasp stays above the table
     low = ref.__class__(**{**ref.__dict__, "object_pose": ref.object_pose - np.array([0, 0, 0.3, 0, 0, 0, 0])})
