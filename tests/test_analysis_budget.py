@@ -56,6 +56,9 @@ def test_fallback_blocked_and_undecided(tmp_path):
     _probe(u, "mustard_pose1", _curve({}, last=600_064), 50_000)  # stopped early: not yet decidable
     d = b.decide(b.read_probe(u))
     assert d.budget is None and d.reason.startswith("undecided") and not d.complete
+    # every finished run fails, but an env of the probe sweep has not finished: the fallback waits for it
+    d = b.decide(b.read_probe(a), expected_envs=["mustard_pose1", "cracker_pose2", "sugar_pose1"])
+    assert d.budget is None and not d.complete and d.reason.endswith("not finished: sugar_pose1")
 
 
 def test_cli_writes_the_decision_and_refuses_a_run_without_test_curve(tmp_path, capsys):

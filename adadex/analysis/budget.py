@@ -28,6 +28,7 @@ CANDIDATES = (250_000, 500_000, 1_000_000)
 PASS_RATE = 0.5  # fixed-pose test success a candidate needs on an env
 ENVS_NEEDED = 2  # of the probe's envs
 FALLBACK = 500_000  # the budget when no candidate passes but some training success exists
+SWEEP = "cpu_repro_budget"  # the probe's sweep preset (conf/sweep/); its env list is the set that must finish
 
 
 @dataclass
@@ -85,20 +86,23 @@ def read_probe(results: Path, exp: str = "ours") -> list[EnvProbe]:
     return out
 
 
-def decide(probes: list[EnvProbe]) -> Decision:
+def decide(probes: list[EnvProbe], expected_envs: list[str] | None = None) -> Decision:
     """Issue 17's rule: the smallest candidate with >= ENVS_NEEDED envs at >= PASS_RATE; none by the largest:
-    FALLBACK, said so; no training success on any env by the largest: blocked (budget None)."""
+    FALLBACK, said so; no training success on any env by the largest: blocked (budget None). With
+    `expected_envs` (the probe sweep's envs), a run not finished yet keeps the fallback and the block undecided."""
     if not probes:
         raise ValueError("no finished probe runs")
-    complete = all(p.test_at[CANDIDATES[-1]] is not None for p in probes)
+    missing = sorted(set(expected_envs or []) - {p.env for p in probes})
+    complete = all(p.test_at[CANDIDATES[-1]] is not None for p in probes) and not missing
     passing = {c: sorted(p.env for p in probes if (p.test_at[c] or 0.0) >= PASS_RATE) for c in CANDIDATES}
     for c in CANDIDATES:
         if len(passing[c]) >= ENVS_NEEDED:
             return Decision(c, f"{len(passing[c])} of {len(probes)} envs reach >= {PASS_RATE:.0%} fixed-pose test "
                                f"success by {c:,} steps ({', '.join(passing[c])})", passing, complete)
     if not complete:
+        unfinished = f"; not finished: {', '.join(missing)}" if missing else ""
         return Decision(None, "undecided: no candidate passes yet and not every run has reached "
-                              f"{CANDIDATES[-1]:,} steps (resume the sweep)", passing, complete)
+                              f"{CANDIDATES[-1]:,} steps (resume the sweep){unfinished}", passing, complete)
     if all(p.first_train_success_step is None for p in probes):
         return Decision(None, f"blocked: no training success on any env by {CANDIDATES[-1]:,} steps", passing, complete)
     return Decision(FALLBACK, f"no candidate passes by {CANDIDATES[-1]:,} steps; the issue's fallback "
@@ -161,10 +165,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--results", type=Path, default=Path("results/cpu_repro_budget"))
     ap.add_argument("--exp", default="ours")
     ap.add_argument("--out", type=Path, default=None, help="write budget_decision.json, budget_probe.md/.png here")
+    ap.add_argument("--sweep", default=SWEEP, help=f"the probe's sweep preset, whose envs must all finish (default {SWEEP})")
     a = ap.parse_args(argv)
+    from adadex.analysis.aggregate import sweep_definition
+    from adadex.analysis.paper import REPO_ROOT
+
+    expected = sweep_definition(a.sweep, [REPO_ROOT / "conf" / "sweep"]).get("env") or None
     try:
         probes = read_probe(a.results, a.exp)
-        decision = decide(probes)
+        decision = decide(probes, expected)
     except ValueError as e:
         print(f"budget: {e} (under {a.results})", file=sys.stderr)
         return 2
@@ -174,7 +183,7 @@ def main(argv: list[str] | None = None) -> int:
     if a.out is not None:
         write_json_atomic(a.out / "budget_decision.json", {
             **decision.to_dict(), "probes": [asdict(p) for p in probes], "candidates": list(CANDIDATES),
-            "pass_rate": PASS_RATE, "envs_needed": ENVS_NEEDED})
+            "pass_rate": PASS_RATE, "envs_needed": ENVS_NEEDED, "expected_envs": expected})
         write_text_atomic(a.out / "budget_probe.md", f"{text}\n\n{verdict}\n")
         figure(a.results, probes, a.out / "budget_probe.png", a.exp)
     return 0
