@@ -170,3 +170,10 @@ def test_missing_edit_rule_is_one_line(hydra_ctx, tmp_path):
     cfg = compose("config", overrides=["+exp=edit_policy_residual", f"env={ENV}", f"results_dir={tmp_path}"])
     with pytest.raises(ConfigError, match="no edit rule file .*run \\+exp=edit_policy on this env and seed first"):
         env_kwargs(cfg)
+
+
+def test_edit_fields_are_the_config_params():
+    from adadex.config import EDIT_PARAMS
+    from adadex.retarget.edit import EDIT_FIELDS, ReferenceEdit
+
+    assert EDIT_FIELDS == EDIT_PARAMS == tuple(f for f in ReferenceEdit.__dataclass_fields__ if f != "ramp")
