@@ -284,7 +284,10 @@ class EditRuleExecutor:
 
     @property
     def checkpoints(self) -> dict[str, Any]:
-        return {n: {"edit_rule": str(path), "reference_hash": rule.reference_hash} for n, (rule, _, path) in self._cache.items()}
+        from adadex.provenance import repo_relative
+
+        return {n: {"edit_rule": repo_relative(path), "reference_hash": rule.reference_hash}
+                for n, (rule, _, path) in self._cache.items()}
 
     def _load(self, skill: Skill):
         from adadex.retarget.edit import EDIT_RULE_NAME, EditRule
