@@ -18,7 +18,7 @@ One JSON line per env and sigma (names are a contract, DESIGN.md section 2; othe
   tf_return                trajectory-following reward summed over the replay (paper constants)
 Episode values are means over --episodes (success and within_eps_frac as rates); reference-only values are
 exact. The replay leads the reference by `lead_steps` control steps (the PD drives' lag, see
-adadex.envs.replay.pd_lead_steps); --lead 0 replays without the lead.
+adadex.envs.agent.pd_lead_steps); --lead 0 replays without the lead.
 """
 
 from __future__ import annotations
@@ -96,7 +96,8 @@ def episode_metrics(trace, ref, cfg) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     from adadex.envs import ENV_TASKS, TASKS, make_env
-    from adadex.envs.replay import pd_lead_steps, replay_trace
+    from adadex.envs.agent import pd_lead_steps
+    from adadex.envs.replay import replay_trace
     from adadex.provenance import git_commit, machine
     from adadex.retarget import load_reference
     from adadex.retarget.build import reference_path

@@ -18,7 +18,8 @@ ALL_EXPS = sorted(p.stem for p in (ROOT / "conf" / "exp").glob("*.yaml"))
 # PPO presets self-contained at budget=smoke (the edit search and the residual preset built on its
 # result have their own test below)
 SEARCH_EXPS = ("demo_edit", "demo_edit_best", "demo_edit_oc")
-EXPS = [e for e in ALL_EXPS if e not in SEARCH_EXPS and not e.startswith("residual_edit_oc")]  # these need a search result
+# these need an artifact of another run: a search's edited reference, an edit policy's rule
+EXPS = [e for e in ALL_EXPS if e not in SEARCH_EXPS and not e.startswith("residual_edit_oc") and e != "edit_policy_residual"]
 REQUIRED = ("exp", "env", "seed", "budget", "total_steps", "test_success_rate", "test_episodes", "wall_clock_s",
             "git_commit", "machine", "versions", "config_hash", "reference_hash")
 COLUMNS = ("step", "success_rate", "sigma", "demo_progress", "contact_rate")

@@ -54,6 +54,12 @@ AGENT_UID = "xarm7_ability_fixed"
 ARM_DELTA = 0.05  # rad per control step (20 Hz -> at most 1 rad/s per arm joint)
 HAND_DELTA = 0.10  # rad per control step (2 rad/s per hand joint)
 ARM_STIFFNESS, ARM_DAMPING, ARM_FORCE_LIMIT = 1e3, 1e2, 500.0  # as shipped
+
+
+def pd_lead_steps(control_freq: int) -> int:
+    """Control steps by which a PD joint drive (zero velocity target) lags a ramp: damping / stiffness
+    seconds. An open-loop replay commands the reference this many steps ahead to cancel that lag."""
+    return int(round(ARM_DAMPING / ARM_STIFFNESS * control_freq))
 HAND_STIFFNESS, HAND_DAMPING = 1e3, 1e2  # as shipped
 HAND_FORCE_LIMIT = 6.0  # N m: the URDF effort of the finger joints (shipped controller: 50 -> NaN, docs/envs.md)
 FINGER_FRICTION = dict(static_friction=2.0, dynamic_friction=1.5, restitution=0.0)  # as shipped

@@ -47,14 +47,6 @@ class ReplayTrace:
         return self.contacts[:, 0] & (self.contacts[:, 1:].sum(axis=1) >= min_other)
 
 
-def pd_lead_steps(control_freq: int) -> int:
-    """Control steps by which a PD joint drive (zero velocity target) lags a ramp: damping / stiffness
-    seconds. An open-loop replay commands the reference this many steps ahead to cancel that lag."""
-    from adadex.envs.agent import ARM_DAMPING, ARM_STIFFNESS
-
-    return int(round(ARM_DAMPING / ARM_STIFFNESS * control_freq))
-
-
 def replay_targets(reference, horizon: int, control_freq: int, lead: int) -> np.ndarray:
     """[horizon, 13] the actuated-joint target an open-loop replay commands at each step: the reference frame
     scheduled `lead` steps later (held at the last step)."""
@@ -79,6 +71,8 @@ def replay_trace(env, reference, horizon: int, lead: int | None = None, on_step=
     grasp survive an imperfect follower?"""
     u = env.unwrapped
     if lead is None:
+        from adadex.envs.agent import pd_lead_steps
+
         lead = pd_lead_steps(u.control_freq)
     sched = reference_schedule(reference, horizon, control_freq=u.control_freq)
     targets = replay_targets(reference, horizon, u.control_freq, lead)

@@ -39,8 +39,8 @@ def make_env(
     task_object(task)
     action_mode, residual_scale = kwargs.pop("action_mode", "delta"), float(kwargs.pop("residual_scale", 1.0))
     residual_lead = kwargs.pop("residual_lead", 0)
-    if residual_lead == "auto":  # the open-loop replay's PD-lag lead (adadex.envs.replay.pd_lead_steps)
-        from adadex.envs.replay import pd_lead_steps
+    if residual_lead == "auto":  # the open-loop replay's PD-lag lead (adadex.envs.agent.pd_lead_steps)
+        from adadex.envs.agent import pd_lead_steps
 
         residual_lead = pd_lead_steps(control_freq)
     if action_mode not in ACTION_MODES:

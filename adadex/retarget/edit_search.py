@@ -246,7 +246,7 @@ def replay_lead_of(sc: EditSearchConf, control_freq: int) -> int:
     """The replay lead (steps) a search with settings `sc` uses."""
     if sc.replay_lead is not None:
         return int(sc.replay_lead)
-    from adadex.envs.replay import pd_lead_steps
+    from adadex.envs.agent import pd_lead_steps
 
     return pd_lead_steps(control_freq)
 

@@ -267,7 +267,7 @@ def refine(task: str, s: RefineSettings | None = None, base: RobotReference | No
     """Search, record and build the refined reference of `task` from its kinematic reference.
     With `edit` (PARAMS -> value) the search is skipped and `search_record` (the "refined" provenance of
     the search that found the edit: its curve, steps and commit) is carried over; the steps still count."""
-    from adadex.envs.replay import pd_lead_steps
+    from adadex.envs.agent import pd_lead_steps
     from adadex.envs.tasks import make_env
     from adadex.provenance import git_commit
     from adadex.retarget.build import load_kinematic_reference

@@ -61,7 +61,7 @@ def collect_replays(env: EnvBase, episodes: int, noise: float, seed: int, sigma:
     """Noisy replays of `env`'s reference at pose noise `sigma` (module docstring; sigma > 0 needs an
     object-centric env); returns the labelled steps (observation, action = the label, target = the label
     in action-bound units, reward, done) and {"steps", "successes"}."""
-    from adadex.envs.replay import pd_lead_steps
+    from adadex.envs.agent import pd_lead_steps
 
     u = _adapter(env)
     if sigma > 0 and not getattr(u, "object_centric", False):

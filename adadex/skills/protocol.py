@@ -308,7 +308,8 @@ class EditRuleExecutor:
         return rule, ref, path
 
     def __call__(self, env: Any, skill: Skill, obs: Any, horizon: int = HORIZON, render: bool = False) -> Rollout:
-        from adadex.envs.replay import pd_lead_steps, replay_delta, replay_targets
+        from adadex.envs.agent import pd_lead_steps
+        from adadex.envs.replay import replay_delta, replay_targets
         from adadex.retarget.edit import edit_and_move, object_shift
 
         if skill.name not in self._cache:
