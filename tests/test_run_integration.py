@@ -18,8 +18,9 @@ ALL_EXPS = sorted(p.stem for p in (ROOT / "conf" / "exp").glob("*.yaml"))
 # PPO presets self-contained at budget=smoke (the edit search and the residual preset built on its
 # result have their own test below)
 SEARCH_EXPS = ("demo_edit", "demo_edit_best", "demo_edit_oc")
-# these need an artifact of another run: a search's edited reference, an edit policy's rule
-EXPS = [e for e in ALL_EXPS if e not in SEARCH_EXPS and not e.startswith("residual_edit_oc") and e != "edit_policy_residual"]
+# PPO presets only: the searches and the edit policy count their own steps (tests/test_beyond_edit.py,
+# tests/test_edit_policy.py), and the residual ones need another run's artifact (an edited reference, an edit rule)
+EXPS = [e for e in ALL_EXPS if e not in SEARCH_EXPS and not e.startswith(("residual_edit_oc", "edit_policy"))]
 REQUIRED = ("exp", "env", "seed", "budget", "total_steps", "test_success_rate", "test_episodes", "wall_clock_s",
             "git_commit", "machine", "versions", "config_hash", "reference_hash")
 COLUMNS = ("step", "success_rate", "sigma", "demo_progress", "contact_rate")
