@@ -86,26 +86,19 @@ def test_killed_run_resumes_bit_for_bit(hydra_ctx, tmp_path, threads):
 
 
 def test_edit_rule_is_the_deterministic_policy(hydra_ctx):
-    from types import SimpleNamespace
-
     from tensordict import TensorDict
     from torchrl.data import Bounded
     from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-    from adadex.rl.edit_policy import EditPolicyTrainer
+    from adadex.rl.edit_policy import edit_rule_of
     from adadex.rl.policy import build_policy
 
     torch.manual_seed(0)
     actor, _, _ = build_policy(3, Bounded(-1.0, 1.0, (5,)), [16, 16], [16], norm_obs=False)
     for p in actor.parameters():  # weights that matter (the last layer starts near zero)
         p.data.normal_(0, 0.5)
-    tr = EditPolicyTrainer.__new__(EditPolicyTrainer)
     conf = EditPolicyConf()
-    ref = SimpleNamespace(content_hash=lambda: "abc")
-    tr.actor, tr.conf, tr.step, tr.first_success_step = actor, conf, 0, None
-    tr.env = SimpleNamespace(init=np.array(conf.init_mean), half=np.array(conf.half_range), p_max=0.05,
-                             yaw_max=np.deg2rad(30.0), reference=ref)
-    rule = tr.edit_rule()
+    rule = edit_rule_of(actor, conf.init_mean, conf.half_range, 0.05, np.deg2rad(30.0), conf.ramp, "abc", 0, None)
     for dxy, yaw in (((0.02, -0.03), 0.3), ((-0.05, 0.05), -0.52)):
         obs = torch.tensor([dxy[0] / 0.05, dxy[1] / 0.05, yaw / np.deg2rad(30.0)], dtype=torch.float32)
         with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):

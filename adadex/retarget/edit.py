@@ -211,16 +211,18 @@ def object_shift(reference, obj_init_pose: np.ndarray) -> tuple[np.ndarray, floa
     return np.asarray(obj_init_pose[:2] - reference.object_pose[0, :2], dtype=np.float64), yaw
 
 
+def _moved_object(ref: RobotReference, D: pin.SE3) -> np.ndarray:
+    """[T, 7] the reference's object trajectory moved by the world transform D."""
+    return np.stack([se3_to_pose(D * pose_to_se3(p)) for p in ref.object_pose])
+
+
 def transform_reference(ref: RobotReference, dxy: np.ndarray, yaw: float) -> RobotReference:
     """The object-centric reference for an object placed at the reference's initial pose shifted by
     dxy (m, world) and turned by yaw (rad, about world z through its centre): the hand trajectory and
     the object trajectory move with it; fingertips in the object frame are unchanged up to IK error."""
     D = yaw_about(ref.object_pose[0, :3], np.asarray(dxy, dtype=np.float64), float(yaw))
-    T = ref.num_frames
     targets = [D * b for b in commanded_bases(ref)]
-    obj = np.empty_like(ref.object_pose)
-    for t in range(T):
-        obj[t] = se3_to_pose(D * pose_to_se3(ref.object_pose[t]))
+    obj = _moved_object(ref, D)
     prov = dict(ref.provenance, object_shift=[float(dxy[0]), float(dxy[1]), float(yaw)])
     return _resolve(ref, targets, _actuated_hand(ref), obj, ref.name, prov)
 
@@ -231,13 +233,18 @@ def edit_and_move(ref: RobotReference, edit: ReferenceEdit, dxy: np.ndarray, yaw
     was most of its wall time; docs/edit_policy_plan.md). Equal to the two-step result up to IK tolerance."""
     targets, hand = _edit_targets(ref, edit) if not edit.is_identity else (commanded_bases(ref), _actuated_hand(ref))
     D = yaw_about(ref.object_pose[0, :3], np.asarray(dxy, dtype=np.float64), float(yaw))
-    obj = np.empty_like(ref.object_pose)
-    for t in range(ref.num_frames):
-        obj[t] = se3_to_pose(D * pose_to_se3(ref.object_pose[t]))
+    obj = _moved_object(ref, D)
     prov = dict(ref.provenance, edit=edit.as_dict(), edited_from=ref.name,
                 object_shift=[float(dxy[0]), float(dxy[1]), float(yaw)])
     return _resolve(ref, [D * t for t in targets], hand, obj, ref.name, prov)
 
+
+
+def edit_from_action(action, init: np.ndarray, half: np.ndarray, ramp: int) -> ReferenceEdit:
+    """The ReferenceEdit of an edit policy's action in [-1, 1]^5 (clipped): init + action * half, EDIT_FIELDS order."""
+    a = np.clip(np.asarray(action, dtype=np.float64).reshape(-1), -1.0, 1.0)
+    return ReferenceEdit(**{k: float(v) for k, v in zip(EDIT_FIELDS, np.asarray(init) + a * np.asarray(half))},
+                         ramp=int(ramp))
 
 
 EDIT_RULE_NAME = "edit_rule.npz"  # an edit policy's artifact, beside its metrics.json
@@ -270,8 +277,7 @@ class EditRule:
         return np.tanh(h)
 
     def edit_for(self, dxy: np.ndarray, yaw: float) -> ReferenceEdit:
-        x = self.init + np.clip(self.action(dxy, yaw), -1.0, 1.0) * self.half
-        return ReferenceEdit(**{k: float(v) for k, v in zip(EDIT_FIELDS, x)}, ramp=int(self.ramp))
+        return edit_from_action(self.action(dxy, yaw), self.init, self.half, self.ramp)
 
     def save(self, path) -> None:
         from adadex.io import save_npz_atomic

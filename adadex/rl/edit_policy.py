@@ -56,6 +56,21 @@ def table_depth(ref) -> float:
     return max(0.0, TABLE_TOP_Z - low)
 
 
+def edit_rule_of(actor, init, half, p_max: float, yaw_max: float, ramp: int, reference_hash: str, train_steps: int,
+                 first_success_step: int | None):
+    """The actor's deterministic policy (tanh of its MLP's mean) as an EditRule."""
+    from torch import nn
+
+    from adadex.retarget.edit import EditRule
+
+    ws = []
+    for m in actor.module[0].module.mlp.modules():
+        if isinstance(m, nn.Linear):
+            ws += [m.weight.detach().double().numpy().copy(), m.bias.detach().double().numpy().copy()]
+    return EditRule(tuple(ws), np.array(init, dtype=np.float64), np.array(half, dtype=np.float64), float(p_max),
+                    float(yaw_max), int(ramp), str(reference_hash), int(train_steps), first_success_step)
+
+
 class EditDecisionEnv(EnvBase):
     """One decision per episode (see the module docstring). `sim`: a one-sub-env CPU AdaDex env with the
     sparse success reward (adadex.retarget.edit_search.search_env); `reference`: the base reference.
@@ -93,11 +108,9 @@ class EditDecisionEnv(EnvBase):
 
     def edit_of(self, action) -> Any:
         """The ReferenceEdit of an action in [-1, 1]^5."""
-        from adadex.retarget.edit import ReferenceEdit
+        from adadex.retarget.edit import edit_from_action
 
-        a = np.clip(np.asarray(action, dtype=np.float64).reshape(-1), -1.0, 1.0)
-        x = self.init + a * self.half
-        return ReferenceEdit(**{k: float(v) for k, v in zip(EDIT_PARAMS, x)}, ramp=int(self.conf.ramp))
+        return edit_from_action(action, self.init, self.half, self.conf.ramp)
 
     def _zeros(self) -> dict[str, torch.Tensor]:
         return {"success": torch.zeros(1), "max_lift": torch.zeros(1), "sim_steps": torch.zeros(1, dtype=torch.int64),
@@ -268,17 +281,8 @@ class EditPolicyTrainer:
 
     def edit_rule(self):
         """The deterministic policy as an EditRule (numpy; the artifact a skill or an env applies)."""
-        from torch import nn
-
-        from adadex.retarget.edit import EditRule
-
-        net = self.actor.module[0].module.mlp
-        ws = []
-        for m in net.modules():
-            if isinstance(m, nn.Linear):
-                ws += [m.weight.detach().double().numpy().copy(), m.bias.detach().double().numpy().copy()]
-        return EditRule(tuple(ws), self.env.init.copy(), self.env.half.copy(), self.env.p_max, self.env.yaw_max,
-                        int(self.conf.ramp), self.env.reference.content_hash(), int(self.step), self.first_success_step)
+        return edit_rule_of(self.actor, self.env.init, self.env.half, self.env.p_max, self.env.yaw_max, self.conf.ramp,
+                            self.env.reference.content_hash(), self.step, self.first_success_step)
 
     def mean_edit(self) -> dict[str, float]:
         """The deterministic policy's edit at the reference's own pose (zero features)."""
@@ -427,19 +431,10 @@ def export_rule(result_dir: str | Path, checkpoint: str | Path | None = None) ->
     actor, _, _ = build_policy(OBS_DIM, Bounded(-1.0, 1.0, (len(EDIT_PARAMS),), dtype=torch.float32), list(conf.hidden),
                                list(conf.hidden), init_log_std=conf.init_log_std, norm_obs=False)
     actor.load_state_dict(st["actor"])
-    tr = EditPolicyTrainer.__new__(EditPolicyTrainer)  # only what edit_rule() reads
-    tr.actor, tr.conf, tr.step, tr.first_success_step = actor, conf, int(st["step"]), st["first_success_step"]
-
-    class _Ref:
-        def content_hash(self) -> str:
-            return str(m["reference_hash"])
-
     p_max, yaw_max = float(cfg.curriculum.p_max), float(np.deg2rad(float(cfg.curriculum.theta_max_deg)))
-    tr.env = type("_Env", (), {"init": np.asarray(conf.init_mean, dtype=np.float64),
-                               "half": np.asarray(conf.half_range, dtype=np.float64), "p_max": p_max,
-                               "yaw_max": yaw_max, "reference": _Ref()})()
     out = result_dir / EDIT_RULE_NAME
-    tr.edit_rule().save(out)
+    edit_rule_of(actor, conf.init_mean, conf.half_range, p_max, yaw_max, conf.ramp, m["reference_hash"], int(st["step"]),
+                 st["first_success_step"]).save(out)
     return out
 
 
