@@ -190,18 +190,27 @@ def _smoke_trainer(tmp_path, *overrides):
     return PPOTrainer(cfg, env, tmp_path), env
 
 
-def test_target_kl_stops_the_update_and_reward_scale_reaches_gae(tmp_path):
-    """target_kl: an update stops at the first minibatch whose KL to the collecting policy exceeds it
-    (the first minibatch has KL ~0, within float rounding, so a tiny target leaves at least one step and
-    stops well before the end); reward_scale scales the batch's rewards before GAE."""
-    tr, env = _smoke_trainer(tmp_path, "algo.target_kl=1e-6", "algo.reward_scale=0.25")
+def test_target_kl_stops_the_update_and_reward_scale_reaches_gae(tmp_path, monkeypatch):
+    """target_kl: an update stops at the first minibatch whose KL to the collecting policy exceeds it (the
+    check is made before that minibatch's step); reward_scale scales the batch's rewards before GAE. The KL
+    the loss reports is scripted here: the real first-minibatch KL is 0 only up to float rounding."""
+    tr, env = _smoke_trainer(tmp_path, "algo.target_kl=0.5", "algo.reward_scale=0.25")
     try:
         collector = tr._collector()
         data = next(iter(collector))
         collector.shutdown(close_env=False)
         raw = data["next", "reward"].clone()
+        real = tr.loss.forward
+        kls = iter([0.0, 0.1, 0.2, 0.9] + [0.0] * 32)
+
+        def scripted(batch):
+            out = real(batch)
+            out.set("kl_approx", torch.full_like(out["kl_approx"], next(kls)))
+            return out
+
+        monkeypatch.setattr(tr.loss, "forward", scripted)
         stats = tr._update(data)
-        assert 1.0 <= stats["train/minibatch_steps"] < 12.0  # stopped early, after at least the first step
+        assert stats["train/minibatch_steps"] == 3.0  # the 4th minibatch's KL 0.9 > 0.5: no 4th step
         torch.testing.assert_close(data["next", "reward"], raw * 0.25)
         tr.cfg.algo.target_kl = -1.0  # every minibatch is "too far": stops before the first step
         assert tr._update(data)["train/minibatch_steps"] == 0.0
