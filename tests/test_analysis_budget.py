@@ -78,3 +78,37 @@ def test_cli_writes_the_decision_and_refuses_a_run_without_test_curve(tmp_path, 
 def test_no_runs_is_one_line(tmp_path, capsys):
     assert b.main(["--results", str(tmp_path)]) == 2
     assert "no finished probe runs" in capsys.readouterr().err
+
+
+def test_candidates_are_ruled_out_early_and_runs_in_progress_count(tmp_path, capsys):
+    """A candidate at which too few envs can still pass is ruled out before the probe ends; once all are, the
+    fallback is certain. Runs in progress are read from their checkpoints (--runs)."""
+    import torch
+
+    envs = ["mustard_pose1", "cracker_pose2", "sugar_pose1"]
+    _probe(tmp_path / "r", "mustard_pose1", _curve({}), 50_000)  # finished, fails everywhere
+    ck = tmp_path / "runs" / "ours" / "cracker_pose2" / "seed_0" / "cpu_1m-abc" / "checkpoint.pt"
+    ck.parent.mkdir(parents=True)
+    tc = [{"step": s, "test_success_rate": v} for s, v in _curve({275_000: 1.0, 300_000: 0.0}, last=525_000)]
+    torch.save({"global_step": 525_000, "test_curve": tc, "curve": [{"step": 256, "success_rate": 0.0},
+                                                                  {"step": 173_056, "success_rate": 0.25}]}, ck)
+    probes = b.read_probe(tmp_path / "r") + b.read_partial(tmp_path / "runs", finished=b.read_probe(tmp_path / "r"))
+    part = probes[-1]
+    assert part.partial and part.total_steps == 525_000 and part.first_train_success_step == 173_056
+    assert part.test_at[250_000] == 0.0 and part.test_at[500_000] == 0.0 and part.test_at[1_000_000] is None
+    d = b.decide(probes, expected_envs=envs)  # sugar has not started: 1M could still pass (cracker + sugar)
+    assert d.budget is None and d.ruled_out == [250_000, 500_000] and "ruled out: 250k, 500k" in d.reason
+    # the same, but cracker failed at 1M too: nothing can pass any more -> the fallback, decided early
+    tc_all = [{"step": s, "test_success_rate": 0.0} for s in range(25_000, 1_000_001, 25_000)]
+    torch.save({"global_step": 1_000_000, "test_curve": tc_all, "curve": []}, ck)
+    d = b.decide(b.read_probe(tmp_path / "r") + b.read_partial(tmp_path / "runs"), expected_envs=envs)
+    assert d.budget == b.FALLBACK and not d.complete and d.reason.startswith("every candidate is ruled out")
+    # a smaller candidate that could still pass keeps a larger passing one from being chosen
+    early = [b._probe_of("a", 0, 1_000_000, [{"step": 250_000, "test_success_rate": 1.0},
+                                             {"step": 500_000, "test_success_rate": 1.0}], 10),
+             b._probe_of("b", 0, 1_000_000, [{"step": 250_000, "test_success_rate": 0.0},
+                                             {"step": 500_000, "test_success_rate": 1.0}], 10)]
+    assert b.decide(early, expected_envs=["a", "b", "c"]).budget is None  # c may pass at 250k
+    assert b.decide(early, expected_envs=["a", "b"]).budget == 500_000
+    assert b.main(["--results", str(tmp_path / "r"), "--runs", str(tmp_path / "runs"), "--out", str(tmp_path / "o")]) == 0
+    assert "(running)" in capsys.readouterr().out and (tmp_path / "o" / "budget_probe.png").stat().st_size > 0
