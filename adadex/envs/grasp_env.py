@@ -35,6 +35,12 @@ SOLVER_POSITION_ITERATIONS = 20  # ManiSkill's note: ">= 20 preferred for stable
 SOLVER_VELOCITY_ITERATIONS = 1
 CONTACT_FORCE_THRESHOLD = 0.1  # N: a finger "touches" when |F(finger link, object)| exceeds this
 REST_CLEARANCE = 1e-4  # m above the table at reset (the object settles onto it, < 1 mm)
+# A perturbed initial pose (sigma > 0) whose object would start inside the robot (the robot's contact with it
+# deeper than this, m, at the first PhysX step) is drawn again, up to START_REDRAWS times: without it 0-17 % of
+# the sigma = 1 test poses of an env put the object into the hand's fingers at reset and PhysX throws it away in
+# the first step, whatever the policy does (docs/envs.md, "Initial poses inside the robot"). None: no check.
+START_PENETRATION_MAX = 1e-3
+START_REDRAWS = 50
 NAN_POLICIES = ("raise", "terminate")
 
 
@@ -66,6 +72,7 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
         fast: bool = True,
         object_centric: bool = False,
         edit_rule: str | None = None,
+        start_penetration_max: float | None = START_PENETRATION_MAX,
         **kwargs,
     ):
         if nan_policy not in NAN_POLICIES:
@@ -96,6 +103,11 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
         self.contact_force_threshold = float(contact_force_threshold)
         self.success_lift = float(success_lift)
         self.nan_policy = nan_policy
+        if start_penetration_max is not None and not float(start_penetration_max) >= 0:
+            raise ValueError(f"start_penetration_max must be >= 0 (m) or None, got {start_penetration_max}")
+        self.start_penetration_max = None if start_penetration_max is None else float(start_penetration_max)
+        self.start_redraws = 0  # poses drawn again at the last reset (sub-env 0 on CPU; 0 where unchecked)
+        self.start_redraws_total = 0  # since the env was built
         self._use_ycb = use_ycb
         self.reward = None
         self._sigma_value: float | torch.Tensor = 0.0
@@ -270,22 +282,70 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
             self.agent.reset(self._init_qpos.expand(b, -1))
             self.scene.adadex_reset_idx = env_idx
             sigma = self._sigma[env_idx]
-            u = torch.rand(b, 3) * 2 - 1
-            xy = self._ref_obj_pose0[:2].expand(b, 2) + u[:, :2] * (sigma * self.pos_noise_max)[:, None]
-            yaw = u[:, 2] * sigma * self.yaw_noise_max
-            q_yaw = torch.stack([torch.cos(yaw / 2), torch.zeros(b), torch.zeros(b), torch.sin(yaw / 2)], -1)
-            q = _quat_mul(q_yaw, self._ref_obj_pose0[3:].expand(b, 4))
-            q = q / q.norm(dim=-1, keepdim=True)
-            z = self.grasp_object.rest_z(q) + REST_CLEARANCE
-            pose = torch.cat([xy, z[:, None], q], -1)
-            self.obj.set_pose(Pose.create(pose))
-            self.obj.set_linear_velocity(torch.zeros(b, 3))
-            self.obj.set_angular_velocity(torch.zeros(b, 3))
+            pose = self._place_object(sigma)
+            self.start_redraws = 0
+            if self._checks_start(sigma):
+                for _ in range(START_REDRAWS):
+                    if self._start_penetration() <= self.start_penetration_max:
+                        break
+                    self.agent.reset(self._init_qpos.expand(b, -1))
+                    pose = self._place_object(sigma)
+                    self.start_redraws += 1
+                self.start_redraws_total += self.start_redraws
+                # the probe stepped PhysX: the episode starts from a fresh scene in the reset state (the same
+                # scene an unchecked reset of this pose gives), whatever the number of draws
+                self._renew_physx_scene()
+                self.agent.reset(self._init_qpos.expand(b, -1))
+                self._set_object(pose)
             self.obj_init_pose[env_idx] = pose
             if self.reward is not None:
                 self.reward.reset(env_idx)
             if self.object_centric:
                 self._move_reference(env_idx, pose)
+
+    def _place_object(self, sigma: torch.Tensor) -> torch.Tensor:
+        """Draw the initial object poses of the sub-envs being reset (U(-1, 1) x sigma x the range, about the
+        reference's pose) and put the object there at rest; returns them ([b, 7])."""
+        b = len(sigma)
+        u = torch.rand(b, 3) * 2 - 1
+        xy = self._ref_obj_pose0[:2].expand(b, 2) + u[:, :2] * (sigma * self.pos_noise_max)[:, None]
+        yaw = u[:, 2] * sigma * self.yaw_noise_max
+        q_yaw = torch.stack([torch.cos(yaw / 2), torch.zeros(b), torch.zeros(b), torch.sin(yaw / 2)], -1)
+        q = _quat_mul(q_yaw, self._ref_obj_pose0[3:].expand(b, 4))
+        q = q / q.norm(dim=-1, keepdim=True)
+        z = self.grasp_object.rest_z(q) + REST_CLEARANCE
+        pose = torch.cat([xy, z[:, None], q], -1)
+        self._set_object(pose)
+        return pose
+
+    def _set_object(self, pose: torch.Tensor) -> None:
+        b = pose.shape[0]
+        self.obj.set_pose(Pose.create(pose))
+        self.obj.set_linear_velocity(torch.zeros(b, 3))
+        self.obj.set_angular_velocity(torch.zeros(b, 3))
+
+    def _checks_start(self, sigma: torch.Tensor) -> bool:
+        """The start check runs on the CPU sim (one sub-env), for a perturbed pose; the reference's own pose
+        (sigma 0) is where the demo started, clear of the robot by construction."""
+        return (self.start_penetration_max is not None and not self.gpu_sim_enabled and self.renew_physx_scene
+                and self.num_envs == 1 and bool((sigma > 0).any()))
+
+    def _start_penetration(self) -> float:
+        """How deep (m, >= 0) the robot's links reach into the object: the contacts of one PhysX step from the
+        current state (the table's contacts do not count). The step changes the state: the caller restores it."""
+        px = self.scene.px
+        px.step()
+        obj = set(self.obj._bodies)
+        depth = 0.0
+        for c in px.get_contacts():
+            b0, b1 = c.bodies
+            if (b0 in obj) == (b1 in obj):
+                continue
+            other = b1 if b0 in obj else b0
+            if not isinstance(other, sapien.physx.PhysxArticulationLinkComponent) or not c.points:
+                continue
+            depth = max(depth, -min(float(pt.separation) for pt in c.points))
+        return depth
 
     def _move_reference(self, env_idx: torch.Tensor, pose: torch.Tensor) -> None:
         """Object-centric reference: the per-sub-env joint targets of the reference moved rigidly with
