@@ -190,9 +190,13 @@ class EditPolicyConf:
     # the edit = init_mean + action * half_range (action in [-1, 1]^5, EDIT_PARAMS order): a box around the
     # shipped reference's own grasp (zero edit) for the refined references
     init_mean: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0, 0.0, 0.0])
-    # widened after the first run (mustard_pose1, 500k steps, half_range 0.03 / 0.03 / 0.03 / 0.4 / 0.05) ended with
-    # four of its five parameters at 64-99 % of the box edge
-    half_range: list[float] = field(default_factory=lambda: [0.06, 0.06, 0.06, 0.8, 0.10])  # m, m, m, rad, m
+    # The first run (mustard_pose1, 500k steps) ended with four of its five parameters at 64-99 % of this box's edge;
+    # twice the box (0.06 / 0.06 / 0.06 / 0.8 / 0.10) trained worse, though (training success 0.4-0.7 at 190-258k
+    # steps against 0.7-0.85 here; stopped at 258k, 708eaf6): the exploration noise scales with the box
+    half_range: list[float] = field(default_factory=lambda: [0.03, 0.03, 0.03, 0.4, 0.05])  # m, m, m, rad, m
+    # rad: > 0 adds a sixth action, grasp_yaw (the hand trajectory turned about the object's vertical axis) in
+    # [-range, +range] around 0; 0 = the five EDIT_PARAMS only (every edit-policy result before it)
+    grasp_yaw_range: float = 0.0
     lift_credit: float = 0.5  # reward of a failure = lift_credit * max_lift / success_lift, as the CEM search ...
     lift_floor: float = 0.02  # m ... when the object rose at least this much
     collision_coef: float = 0.5  # reward - collision_coef * min(depth / collision_depth, 1) ...
@@ -322,6 +326,8 @@ def validate(cfg: DictConfig) -> None:
             raise ConfigError(f"search.lower / search.upper must be {len(EDIT_PARAMS)} values ({', '.join(EDIT_PARAMS)}) with upper > lower")
     if a.name == "edit_policy":
         ep = cfg.edit_policy
+        if not ep.grasp_yaw_range >= 0:
+            raise ConfigError(f"edit_policy.grasp_yaw_range must be >= 0 (rad), got {ep.grasp_yaw_range}")
         if len(ep.init_mean) != len(EDIT_PARAMS) or len(ep.half_range) != len(EDIT_PARAMS) or any(h <= 0 for h in ep.half_range):
             raise ConfigError(f"edit_policy.init_mean / half_range must be {len(EDIT_PARAMS)} values ({', '.join(EDIT_PARAMS)}), "
                               "half_range > 0")

@@ -53,7 +53,7 @@ def test_compose_exp(hydra_ctx, exp):
     else:
         assert cfg.eval.sigma == 1.0
     assert cfg.algo.name == ("edit_search" if exp.startswith("demo_edit") else
-                             "edit_policy" if exp == "edit_policy" else "ppo")
+                             "edit_policy" if exp in ("edit_policy", "edit_policy_yaw") else "ppo")
     if exp.startswith("vividex"):
         assert cfg.reward.kind == "mapping"
     if exp.startswith("zeta_"):

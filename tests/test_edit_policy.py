@@ -41,7 +41,7 @@ def test_action_maps_into_the_box_and_table_depth(hydra_ctx):
 
     env = EditDecisionEnv(_Sim(), None, conf, 80, 0)
     e = env.edit_of(torch.tensor([1.0, -1.0, 0.0, 2.0, -0.5]))  # out-of-range actions are clipped
-    assert (e.approach, e.lateral, e.height, e.squeeze, e.extra_lift) == pytest.approx((0.06, -0.06, 0.0, 0.8, -0.05))
+    assert (e.approach, e.lateral, e.height, e.squeeze, e.extra_lift) == pytest.approx((0.03, -0.03, 0.0, 0.4, -0.025))
     ref = load_reference(ENV)
     assert table_depth(ref) == 0.0  # the shipped grasp stays above the table
     low = ref.__class__(**{**ref.__dict__, "object_pose": ref.object_pose - np.array([0, 0, 0.3, 0, 0, 0, 0])})
@@ -167,6 +167,43 @@ def test_missing_edit_rule_is_one_line(hydra_ctx, tmp_path):
 
 def test_edit_fields_are_the_config_params():
     from adadex.config import EDIT_PARAMS
-    from adadex.retarget.edit import EDIT_FIELDS, ReferenceEdit
+    from adadex.retarget.edit import EDIT_FIELDS, GRASP_YAW, ReferenceEdit, edit_fields
 
-    assert EDIT_FIELDS == EDIT_PARAMS == tuple(f for f in ReferenceEdit.__dataclass_fields__ if f != "ramp")
+    assert EDIT_FIELDS == EDIT_PARAMS == tuple(f for f in ReferenceEdit.__dataclass_fields__ if f not in ("ramp", GRASP_YAW))
+    assert edit_fields(5) == EDIT_FIELDS and edit_fields(6) == EDIT_FIELDS + (GRASP_YAW,)
+    with pytest.raises(ValueError, match="5 or 6 values"):
+        edit_fields(4)
+
+
+def test_grasp_yaw_turns_the_hand_about_the_object_and_adds_an_action(hydra_ctx):
+    """grasp_yaw turns every hand-base target about the vertical axis through the object's initial centre (the
+    distance to that axis and the height are kept; the object's trajectory is not moved); an edit policy with
+    grasp_yaw_range > 0 has a sixth action whose edit is +-range at the box edges."""
+    from adadex.retarget import load_reference
+    from adadex.retarget.edit import ReferenceEdit, _edit_targets, commanded_bases, edit_from_action
+    from adadex.rl.edit_policy import EditDecisionEnv, edit_box
+
+    ref = load_reference(ENV)
+    base = commanded_bases(ref)
+    turned, _ = _edit_targets(ref, ReferenceEdit(grasp_yaw=0.3))
+    c = ref.object_pose[0, :3]
+    for t in (0, ref.pregrasp_index, ref.num_frames - 1):
+        a, b = base[t].translation - c, turned[t].translation - c
+        assert np.isclose(np.hypot(a[0], a[1]), np.hypot(b[0], b[1])) and np.isclose(a[2], b[2])
+        ang = np.arctan2(b[1], b[0]) - np.arctan2(a[1], a[0])
+        assert np.isclose((ang + np.pi) % (2 * np.pi) - np.pi, 0.3)
+    assert not ReferenceEdit(grasp_yaw=0.1).is_identity
+    conf = EditPolicyConf(grasp_yaw_range=0.5)
+    init, half = edit_box(conf)
+    assert len(init) == len(half) == 6 and half[-1] == 0.5
+    assert edit_from_action(np.r_[np.zeros(5), 1.0], init, half, 8).grasp_yaw == 0.5
+    assert edit_box(EditPolicyConf())[1].size == 5
+
+    class _Sim:  # only what the constructor reads
+        class unwrapped:  # noqa: N801
+            pos_noise_max, yaw_noise_max, success_lift = 0.05, np.deg2rad(30.0), 0.2
+
+    env = EditDecisionEnv(_Sim(), None, conf, 80, 0)
+    assert env.action_spec.shape == (6,) and env.edit_of(torch.tensor([0.0] * 5 + [-1.0])).grasp_yaw == -0.5
+    with pytest.raises(ConfigError, match="grasp_yaw_range"):
+        validate(compose("config", overrides=["+exp=edit_policy", f"env={ENV}", "edit_policy.grasp_yaw_range=-1"]))

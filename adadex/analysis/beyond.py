@@ -34,6 +34,7 @@ LABELS = {
     "residual_edit_oc_lowlr": "edit search + residual PPO (success reward, lr 5e-5), object-centric, sigma = 1",
     "residual_edit_oc_dense": "edit search + residual PPO (paper's dense reward; rejected), sigma = 1",
     "edit_policy": "edit policy (PPO, one pose-conditioned edit per episode), object-centric, sigma = 1",
+    "edit_policy_yaw": "edit policy + grasp yaw (the hand turned about the object's axis), object-centric, sigma = 1",
 }
 MIN_EPISODES = 20  # the "80 % train" rate is taken over windows of at least this many training episodes
 

@@ -43,6 +43,10 @@ class ReferenceEdit:
     height: float = 0.0  # m, up
     squeeze: float = 0.0  # rad added to the thumb + finger flexors after the pre-grasp (capped)
     extra_lift: float = 0.0  # m: the hand rises this much more by the last frame (fades in after the squeeze)
+    # rad: the whole hand trajectory (every frame's hand-base target, after the offsets) turned about the vertical
+    # axis through the object's initial centre: the grasp taken from another side of the object. Varied by the
+    # edit policy only (edit_policy.grasp_yaw_range), not by the CEM search (EDIT_FIELDS)
+    grasp_yaw: float = 0.0
     ramp: int = 8  # frames: the offset fades in over the `ramp` frames up to the pre-grasp, the squeeze after it
 
     def as_dict(self) -> dict:
@@ -50,11 +54,12 @@ class ReferenceEdit:
 
     @property
     def is_identity(self) -> bool:
-        return not any((self.approach, self.lateral, self.height, self.squeeze, self.extra_lift))
+        return not any((self.approach, self.lateral, self.height, self.squeeze, self.extra_lift, self.grasp_yaw))
 
 
 # the fields an edit search / policy varies, in order (adadex.config.EDIT_PARAMS is the same tuple; a test checks)
 EDIT_FIELDS = ("approach", "lateral", "height", "squeeze", "extra_lift")
+GRASP_YAW = "grasp_yaw"  # the edit policy's optional sixth field (after EDIT_FIELDS)
 
 
 def _smooth_step(u: np.ndarray) -> np.ndarray:
@@ -172,6 +177,9 @@ def _edit_targets(ref: RobotReference, edit: ReferenceEdit) -> tuple[list[pin.SE
     up = np.array([0.0, 0.0, edit.extra_lift])
     targets = [pin.SE3(b.rotation, b.translation + w_pos[t] * offset + w_lift[t] * up)
                for t, b in enumerate(commanded_bases(ref))]
+    if edit.grasp_yaw:
+        Y = yaw_about(ref.object_pose[0, :3], np.zeros(2), float(edit.grasp_yaw))
+        targets = [Y * b for b in targets]
     hand = _actuated_hand(ref)
     sq = np.zeros(6)
     sq[list(SQUEEZE_JOINTS)] = edit.squeeze
@@ -240,10 +248,22 @@ def edit_and_move(ref: RobotReference, edit: ReferenceEdit, dxy: np.ndarray, yaw
 
 
 
+def edit_fields(n: int) -> tuple[str, ...]:
+    """The ReferenceEdit fields of an edit policy's n-dim action: EDIT_FIELDS, then grasp_yaw when n = 6."""
+    fields = EDIT_FIELDS + (GRASP_YAW,)
+    if n not in (len(EDIT_FIELDS), len(fields)):
+        raise ValueError(f"an edit policy's action has {len(EDIT_FIELDS)} or {len(fields)} values ({', '.join(fields)}), got {n}")
+    return fields[:n]
+
+
 def edit_from_action(action, init: np.ndarray, half: np.ndarray, ramp: int) -> ReferenceEdit:
-    """The ReferenceEdit of an edit policy's action in [-1, 1]^5 (clipped): init + action * half, EDIT_FIELDS order."""
+    """The ReferenceEdit of an edit policy's action in [-1, 1]^n (clipped): init + action * half, in edit_fields(n)
+    order (n = len(half): 5, or 6 with grasp_yaw)."""
     a = np.clip(np.asarray(action, dtype=np.float64).reshape(-1), -1.0, 1.0)
-    return ReferenceEdit(**{k: float(v) for k, v in zip(EDIT_FIELDS, np.asarray(init) + a * np.asarray(half))},
+    half = np.asarray(half, dtype=np.float64)
+    if a.shape != half.shape:
+        raise ValueError(f"edit policy action has {a.size} values, its box {half.size}")
+    return ReferenceEdit(**{k: float(v) for k, v in zip(edit_fields(half.size), np.asarray(init) + a * half)},
                          ramp=int(ramp))
 
 
@@ -254,7 +274,7 @@ EDIT_RULE_NAME = "edit_rule.npz"  # an edit policy's artifact, beside its metric
 class EditRule:
     """A pose-conditioned edit (a trained edit policy, adadex.rl.edit_policy, as plain numpy): features
     (dx / p_max, dy / p_max, yaw / yaw_max) of the object's initial pose relative to the reference's -> a Tanh MLP
-    -> tanh -> edit = init + action * half (EDIT_PARAMS order). Keeps the hash of the reference it was trained
+    -> tanh -> edit = init + action * half (edit_fields order: EDIT_PARAMS, then grasp_yaw if the box has 6). Keeps the hash of the reference it was trained
     on, so a skill or an env cannot apply it to another one unnoticed."""
 
     weights: tuple[np.ndarray, ...]  # W0, b0, W1, b1, ... (Linear layers, torch layout [out, in])

@@ -4,7 +4,7 @@ suite's references).
 
 An episode is one decision. `EditDecisionEnv` (a TorchRL env) resets the simulator, observes the object's
 initial pose relative to the reference's (dx / P_max, dy / P_max, yaw / Theta_max), takes an action in
-[-1, 1]^5, maps it to a `ReferenceEdit` (init_mean + action * half_range, EDIT_PARAMS order), moves the edited
+[-1, 1]^5 (or ^6 with grasp_yaw), maps it to a `ReferenceEdit` (init + action * half, `edit_box`), moves the edited
 reference with the object (`edit_and_move`, one arm IK), replays it open loop and ends. Its reward: 1 on success,
 else the CEM search's lift credit (lift_credit * max_lift / success_lift once the object rose lift_floor), minus
 a table-collision penalty (collision_coef * min(depth / collision_depth, 1), depth = how far the planned
@@ -56,6 +56,14 @@ def table_depth(ref) -> float:
     return max(0.0, TABLE_TOP_Z - low)
 
 
+def edit_box(conf: EditPolicyConf) -> tuple[np.ndarray, np.ndarray]:
+    """(init, half) of the action -> edit map: the five EDIT_PARAMS' box, then grasp_yaw's when its range is > 0."""
+    init, half = list(conf.init_mean), list(conf.half_range)
+    if conf.grasp_yaw_range > 0:
+        init, half = init + [0.0], half + [float(conf.grasp_yaw_range)]
+    return np.asarray(init, dtype=np.float64), np.asarray(half, dtype=np.float64)
+
+
 def edit_rule_of(actor, init, half, p_max: float, yaw_max: float, ramp: int, reference_hash: str, train_steps: int,
                  first_success_step: int | None):
     """The actor's deterministic policy (tanh of its MLP's mean) as an EditRule."""
@@ -86,8 +94,7 @@ class EditDecisionEnv(EnvBase):
         # features are offsets in units of the training range (P_max m, Theta_max rad); a wider test keeps them
         self.p_max, self.yaw_max = feature_range or (float(u.pos_noise_max), float(u.yaw_noise_max))
         self.success_lift = float(u.success_lift)
-        self.init = np.asarray(conf.init_mean, dtype=np.float64)
-        self.half = np.asarray(conf.half_range, dtype=np.float64)
+        self.init, self.half = edit_box(conf)
         self.observation_spec = Composite(
             observation=Unbounded((OBS_DIM,), dtype=torch.float32),
             success=Unbounded((1,), dtype=torch.float32),
@@ -95,7 +102,7 @@ class EditDecisionEnv(EnvBase):
             sim_steps=Unbounded((1,), dtype=torch.int64),
             table_depth=Unbounded((1,), dtype=torch.float32),
         )
-        self.action_spec = Bounded(-1.0, 1.0, (len(EDIT_PARAMS),), dtype=torch.float32)
+        self.action_spec = Bounded(-1.0, 1.0, (len(self.half),), dtype=torch.float32)
         self.reward_spec = Unbounded((1,), dtype=torch.float32)
         self._shift: tuple[np.ndarray, float] = (np.zeros(2), 0.0)
         self._obs = torch.zeros(OBS_DIM)
@@ -318,7 +325,7 @@ class EditPolicyTrainer:
                        "contact_rate": "", "episode_return": float(nxt["reward"].mean()), "episodes": int(len(succ)),
                        "iteration": self.iteration, "table_depth_max": float(nxt["table_depth"].max()),
                        "log_std": float(self.actor.module[0].module.log_std.detach().mean()), **stats,
-                       **{f"edit_{k}": v for k, v in self.mean_edit().items() if k in EDIT_PARAMS}}
+                       **{f"edit_{k}": v for k, v in self.mean_edit().items() if k in EDIT_PARAMS or (k == "grasp_yaw" and self.conf.grasp_yaw_range > 0)}}
                 if self.iteration % c.test_every == 0 or self.step >= self.total:
                     h = self._heldout()
                     row.update(test_success_rate=h.success_rate, test_max_lift=h.max_lift, test_episodes=h.episodes,
@@ -428,12 +435,13 @@ def export_rule(result_dir: str | Path, checkpoint: str | Path | None = None) ->
     ckpt = Path(checkpoint) if checkpoint is not None else Path(m["run_dir"]) / CKPT_NAME
     st = load_checkpoint(ckpt)
     conf = EditPolicyConf(**OmegaConf.to_container(cfg.edit_policy, resolve=True))
-    actor, _, _ = build_policy(OBS_DIM, Bounded(-1.0, 1.0, (len(EDIT_PARAMS),), dtype=torch.float32), list(conf.hidden),
+    init, half = edit_box(conf)
+    actor, _, _ = build_policy(OBS_DIM, Bounded(-1.0, 1.0, (len(half),), dtype=torch.float32), list(conf.hidden),
                                list(conf.hidden), init_log_std=conf.init_log_std, norm_obs=False)
     actor.load_state_dict(st["actor"])
     p_max, yaw_max = float(cfg.curriculum.p_max), float(np.deg2rad(float(cfg.curriculum.theta_max_deg)))
     out = result_dir / EDIT_RULE_NAME
-    edit_rule_of(actor, conf.init_mean, conf.half_range, p_max, yaw_max, conf.ramp, m["reference_hash"], int(st["step"]),
+    edit_rule_of(actor, init, half, p_max, yaw_max, conf.ramp, m["reference_hash"], int(st["step"]),
                  st["first_success_step"]).save(out)
     return out
 
