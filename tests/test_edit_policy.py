@@ -83,6 +83,14 @@ def test_killed_run_resumes_bit_for_bit(hydra_ctx, tmp_path, threads):
     assert np.array_equal(again.init, rule.init) and np.array_equal(again.half, rule.half)
     assert (again.p_max, again.yaw_max, again.ramp, again.reference_hash, again.train_steps, again.first_success_step) == \
         (rule.p_max, rule.yaw_max, rule.ramp, rule.reference_hash, rule.train_steps, rule.first_success_step)
+    from adadex.rl.edit_policy import retest  # the final test again, with the exported rule: the same outcome
+
+    out = retest(res_dir, why="test")
+    assert out["retest"]["why"] == "test" and out["retest"]["previous"]["test_success_rate"] == whole["test_success_rate"]
+    assert out["test_success_rate"] == whole["test_success_rate"] and out["test_episodes"] == whole["test_episodes"]
+    assert out["test_max_lift"] == pytest.approx(whole["test_max_lift"], abs=1e-3) and out["test_start_redraws"] >= 0
+    again = retest(res_dir, why="twice")
+    assert again["retest"]["original"] == out["retest"]["original"] and len(again["retest"]["earlier"]) == 1
 
 
 def test_edit_rule_is_the_deterministic_policy(hydra_ctx):

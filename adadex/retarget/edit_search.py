@@ -439,7 +439,12 @@ def _retest_heldout(search: EditSearch, rows: list[dict], sigma: float, seed: in
     return {"generations": len(rows), "changed_generations": int(changed), "heldout_steps": cum}
 
 
-def retest(result_dir: Path, episodes: int | None = None, reference: str | None = None, heldout: bool = False) -> dict:
+RETEST_WHY = ("final test (and, with heldout, the per-generation held-out tests) re-run after episodes became "
+              "independent of the previous one (issue 15.1), with the search's own reference")
+
+
+def retest(result_dir: Path, episodes: int | None = None, reference: str | None = None, heldout: bool = False,
+           why: str = RETEST_WHY) -> dict:
     """Re-run the final test protocol of a finished search (its recorded edit, task, horizon, sigma) on the
     seeds of `final_test_seed`, with the reference the search was made with (`retest_reference`), and
     rewrite its metrics.json test fields, recording the values before under "retest" (with the commit,
@@ -504,8 +509,7 @@ def retest(result_dir: Path, episodes: int | None = None, reference: str | None 
         earlier.append({k: v for k, v in m["retest"].items() if k not in ("original", "earlier")})
     record.update({"previous": {k: m.get(k) for k in new}, "original": first, "earlier": earlier,
                    "previous_search": {k: v for k, v in before.items() if m.get(k) != v},
-                   "why": "final test (and, with heldout, the per-generation held-out tests) re-run after episodes "
-                          "became independent of the previous one (issue 15.1), with the search's own reference"})
+                   "why": why})
     m["retest"] = record
     m.update(new)
     m["reference_hash"] = ref_hash
@@ -527,13 +531,14 @@ def _main(argv: list[str] | None = None) -> int:
     r.add_argument("--reference", default=None,
                    help="v1, shipped or a reference .npz (default: the one the result was made with; none recorded = v1)")
     r.add_argument("--heldout", action="store_true", help="also re-run the per-generation held-out tests (curve.csv)")
+    r.add_argument("--why", default=RETEST_WHY, help="the reason recorded in the retest record")
     a = ap.parse_args(argv)
     if a.episodes is not None and a.episodes < 1:
         print("error: --episodes must be >= 1", file=sys.stderr)
         return 2
     for d in a.result_dirs:
         try:
-            out = retest(Path(d), a.episodes, a.reference, a.heldout)
+            out = retest(Path(d), a.episodes, a.reference, a.heldout, a.why)
         except (ValueError, OSError, KeyError) as e:
             print(f"error: {d}: {e}", file=sys.stderr)
             return 2

@@ -178,7 +178,17 @@ class PolicyTest:
 
 def evaluate_policy(env: EditDecisionEnv, actor, episodes: int, sigma: float, seed0: int) -> PolicyTest:
     """The deterministic policy on `episodes` fresh poses (reset seeds seed0 + i) at `sigma` (an env kept for
-    tests: its noise stays at `sigma`; its seeds are restored afterwards)."""
+    tests: its noise stays at `sigma`; its seeds are restored afterwards). `actor`: the TorchRL actor or an
+    EditRule (its numpy copy, as exported)."""
+    from adadex.retarget.edit import EditRule
+
+    if isinstance(actor, EditRule):
+        rule = actor
+
+        def actor(td):  # noqa: F811  (the rule on the features the env observed)
+            dxy, yaw = env._shift
+            return {"action": torch.as_tensor(rule.action(dxy, yaw), dtype=torch.float32)}
+
     keep = (env.seed0, env.next_index)
     env.seed0, env.next_index = int(seed0), 0
     env.set_pose_noise(sigma)
@@ -417,6 +427,63 @@ def run_edit_policy(cfg: DictConfig, run_dir: Path, env_kwargs: dict | None = No
         test_sim.close()
 
 
+def retest(result_dir: str | Path, why: str, episodes: int | None = None) -> dict:
+    """Re-run a finished edit-policy result's final test (and its wider-range test) with its exported rule
+    (edit_rule.npz) in the env of the current code, on the same seeds; rewrite metrics.json's test fields and
+    keep the values before under "retest" (commit, why, previous, original, earlier)."""
+    import json
+
+    from adadex.io import read_yaml, write_json_atomic
+    from adadex.provenance import git_commit
+    from adadex.retarget.edit import EDIT_RULE_NAME, EditRule
+    from adadex.retarget.edit_search import final_test_seed, replay_lead_of, search_env
+
+    result_dir = Path(result_dir)
+    path = result_dir / "metrics.json"
+    m = json.loads(path.read_text())
+    if m.get("algo") != "edit_policy":
+        raise ValueError(f"{path}: not an edit-policy result")
+    rule = EditRule.load(result_dir / EDIT_RULE_NAME)
+    cfg = OmegaConf.create(read_yaml(result_dir / "config.yaml", ValueError, "run config"))
+    conf = EditPolicyConf(**OmegaConf.to_container(cfg.edit_policy, resolve=True))
+    spec = env_spec(cfg)
+    seed, horizon, sigma = int(m["seed"]), int(m["horizon"]), float(m["test_sigma"])
+    lead = int(m.get("replay_lead", replay_lead_of(conf, int(cfg.env.control_freq))))
+    n = int(episodes or m["test_episodes"])
+    new: dict[str, Any] = {}
+    specs = [("test", spec, None)]
+    if m.get("test_wide_scale"):
+        s = float(m["test_wide_scale"])
+        specs.append(("test_wide", spec.replace(pos_noise_max=spec.pos_noise_max * s,
+                                                yaw_noise_max_deg=spec.yaw_noise_max_deg * s), (rule.p_max, rule.yaw_max)))
+    for prefix, sp, feature_range in specs:
+        sim = search_env(sp, seed)
+        try:
+            if sim.unwrapped.reference.content_hash() != rule.reference_hash:
+                raise ValueError(f"{result_dir}: its rule was trained on reference {rule.reference_hash}, the env has "
+                                 f"{sim.unwrapped.reference.content_hash()}")
+            env = EditDecisionEnv(sim, sim.unwrapped.reference, conf, horizon, final_test_seed(seed), lead, feature_range)
+            t = evaluate_policy(env, rule, n, sigma, final_test_seed(seed))
+            redraws = sim.unwrapped.start_redraws_total
+        finally:
+            sim.close()
+        new.update({f"{prefix}_success_rate": t.success_rate, f"{prefix}_max_lift": t.max_lift,
+                    f"{prefix}_episodes": t.episodes, f"{prefix}_start_redraws": int(redraws)})
+        if prefix == "test":
+            new["test_steps"] = t.steps
+    keys = [k for k in new if k in m]
+    old = m.get("retest") or {}
+    earlier = list(old.get("earlier", []))
+    if old:
+        earlier.append({k: v for k, v in old.items() if k not in ("original", "earlier")})
+    m["retest"] = {"commit": git_commit(), "why": why, "seed_base": final_test_seed(seed),
+                   "previous": {k: m.get(k) for k in keys}, "original": old.get("original", {k: m.get(k) for k in keys}),
+                   "earlier": earlier}
+    m.update(new)
+    write_json_atomic(path, m)
+    return m
+
+
 def export_rule(result_dir: str | Path, checkpoint: str | Path | None = None) -> Path:
     """Write edit_rule.npz beside a finished edit-policy result (its metrics.json and config.yaml) from the run's
     checkpoint (edit_policy.pt; default: the run_dir its metrics.json names), for results made before runs wrote
@@ -455,9 +522,19 @@ if __name__ == "__main__":
     e = sub.add_parser("export", help="write edit_rule.npz beside a finished result from its run's checkpoint")
     e.add_argument("result_dir")
     e.add_argument("--checkpoint", default=None, help="edit_policy.pt (default: the run_dir in its metrics.json)")
+    r = sub.add_parser("retest", help="re-run a finished result's final tests with its edit_rule.npz (current env)")
+    r.add_argument("result_dirs", nargs="+")
+    r.add_argument("--why", required=True, help="the reason recorded in metrics.json's retest record")
+    r.add_argument("--episodes", type=int, default=None, help="test episodes (default: the result's own count)")
     a = ap.parse_args()
     try:
-        print(export_rule(a.result_dir, a.checkpoint))
+        if a.cmd == "export":
+            print(export_rule(a.result_dir, a.checkpoint))
+        else:
+            for d in a.result_dirs:
+                out = retest(d, a.why, a.episodes)
+                prev = out["retest"]["previous"]
+                print(f"{d}: " + ", ".join(f"{k} {prev[k]} -> {out[k]}" for k in prev), flush=True)
     except (ValueError, OSError, KeyError) as err:
         print(f"error: {err}", file=sys.stderr)
         raise SystemExit(2) from None
