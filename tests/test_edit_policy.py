@@ -57,6 +57,7 @@ def test_killed_run_resumes_bit_for_bit(hydra_ctx, tmp_path, threads):
     assert whole["status"] == "ok" and whole["algo"] == "edit_policy" and whole["iterations"] >= 2
     assert whole["total_steps"] >= 400 and whole["decisions"] == 4 * whole["iterations"]
     assert whole["heldout_steps_counted"] is False and whole["test_episodes"] == 1 and whole["test_sigma"] == 1.0
+    assert whole["test_start_redraws"] >= 0
     failed = train(_cfg(tmp_path / "b", "fail_at_step=1"))  # dies right after the first iteration's checkpoint
     assert failed["status"] == "failed" and "injected failure" in failed["error"]
     resumed = train(_cfg(tmp_path / "b"))

@@ -388,7 +388,9 @@ def run_edit_policy(cfg: DictConfig, run_dir: Path, env_kwargs: dict | None = No
             logger.close()
         t1 = time.time()
         sigma = float(cfg.eval.sigma)
+        redraws0 = test_sim.unwrapped.start_redraws_total
         test = evaluate_policy(test_env, tr.actor, eval_episode_count(cfg), sigma, final_test_seed(seed))
+        test_redraws = test_sim.unwrapped.start_redraws_total - redraws0  # initial poses drawn again (docs/envs.md)
         wide: dict[str, Any] = {}
         if conf.wide_test_scale > 0:
             s = conf.wide_test_scale
@@ -398,17 +400,19 @@ def run_edit_policy(cfg: DictConfig, run_dir: Path, env_kwargs: dict | None = No
                 wenv = EditDecisionEnv(wsim, ref, conf, horizon, final_test_seed(seed), lead, (env.p_max, env.yaw_max))
                 w = evaluate_policy(wenv, tr.actor,
                                 eval_episode_count(cfg), sigma, final_test_seed(seed))
+                wide_redraws = wsim.unwrapped.start_redraws_total
             finally:
                 wsim.close()
             wide = {"test_wide_success_rate": w.success_rate, "test_wide_max_lift": w.max_lift,
-                    "test_wide_episodes": w.episodes, "test_wide_scale": s,
+                    "test_wide_episodes": w.episodes, "test_wide_scale": s, "test_wide_start_redraws": int(wide_redraws),
                     "test_wide_pos_noise_max": wspec.pos_noise_max, "test_wide_yaw_noise_max_deg": wspec.yaw_noise_max_deg}
         eval_s = time.time() - t1
         rows = tr.rows
         metrics = {
             "status": "ok", "total_steps": tr.step, "train_steps": tr.step, "decisions": int(sum(r["episodes"] for r in rows)),
             "test_success_rate": test.success_rate, "test_max_lift": test.max_lift, "test_episodes": test.episodes,
-            "test_sigma": sigma, "test_cases": 1 if sigma == 0.0 else test.episodes, "test_steps": test.steps, **wide,
+            "test_sigma": sigma, "test_cases": 1 if sigma == 0.0 else test.episodes, "test_steps": test.steps,
+            "test_start_redraws": int(test_redraws), **wide,
             "success_at_end": rows[-1]["success_rate"] if rows else None,
             "wall_clock_s": tr.train_wall + eval_s, "train_wall_s": tr.train_wall, "eval_wall_s": eval_s,
             "frames_per_s": tr.step / max(tr.train_wall, 1e-9), "final_sigma": tr.curriculum.sigma,
