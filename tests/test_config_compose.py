@@ -77,10 +77,12 @@ def test_compose_sweep(hydra_ctx, sweep):
     cfg = compose("config", overrides=[f"+sweep={sweep}"], return_hydra_config=True)
     params = OmegaConf.to_container(cfg.hydra.sweeper.params)
     # several grids fill one results sweep: results/beyond/ (the edit search's and the edit policy's), results/skills/
-    assert cfg.sweep_name == {"beyond_envs": "beyond", "edit_policy": "beyond", "skills_edit_policy": "skills"}.get(sweep, sweep)
+    assert cfg.sweep_name == {"beyond_envs": "beyond", "edit_policy": "beyond", "edit_policy_yaw": "beyond",
+                              "skills_edit_policy": "skills"}.get(sweep, sweep)
     grid = {k: _expand(v) for k, v in params.items()}
     expected = {"main_table": 120, "ablation_table": 160, "curriculum_figure": 60, "skills": 15, "beyond": 12,
-                "beyond_envs": 6, "cpu_repro_budget": 3, "edit_policy": 24, "skills_edit_policy": 3}[sweep]
+                "beyond_envs": 6, "cpu_repro_budget": 3, "edit_policy": 24, "edit_policy_yaw": 24,
+                "skills_edit_policy": 3}[sweep]
     assert len(list(itertools.product(*grid.values()))) == expected
     # every (exp, env) cell composes and validates (seeds do not change composition)
     for exp, env in itertools.product(grid["+exp"], grid["env"]):
