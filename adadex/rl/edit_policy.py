@@ -450,6 +450,9 @@ def retest(result_dir: str | Path, why: str, episodes: int | None = None) -> dic
     rule = EditRule.load(result_dir / EDIT_RULE_NAME)
     cfg = OmegaConf.create(read_yaml(result_dir / "config.yaml", ValueError, "run config"))
     conf = EditPolicyConf(**OmegaConf.to_container(cfg.edit_policy, resolve=True))
+    init, half = edit_box(conf)
+    if not (np.allclose(init, rule.init) and np.allclose(half, rule.half)):
+        raise ValueError(f"{result_dir}: its edit rule's box ({rule.half.tolist()}) is not its config's ({half.tolist()})")
     spec = env_spec(cfg)
     seed, horizon, sigma = int(m["seed"]), int(m["horizon"]), float(m["test_sigma"])
     lead = int(m.get("replay_lead", replay_lead_of(conf, int(cfg.env.control_freq))))
