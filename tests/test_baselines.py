@@ -43,6 +43,23 @@ def test_zero_action_holds_the_start_and_random_moves(tmp_path):
         assert got["b"][k] == got["c"][k]
 
 
+def test_edit_policy_baselines_use_its_decision_and_test_poses(tmp_path):
+    """For algo=edit_policy the baselines are edits: zero = the un-edited reference moved with the object, random =
+    a seeded uniform edit in the box; both on the edit policy's own final-test poses (the same numbers twice)."""
+    from adadex.rl.baselines import main
+
+    got = {}
+    for policy, folder in (("zero", "a"), ("random", "b"), ("random", "c")):
+        assert main(["--policy", policy, "+exp=edit_policy_yaw", "env=mustard_pose1", "eval.episodes=2", "env.horizon=16",
+                     f"results_dir={tmp_path / folder}", "sweep_name=t", "logger=none"]) == 0
+        got[folder] = json.loads((tmp_path / folder / "t" / f"baseline_{policy}" / "mustard_pose1" / "seed_0" /
+                                  "metrics.json").read_text())
+    a = got["a"]
+    assert a["algo"] == "edit_policy_baseline" and a["baseline_of"] == "edit_policy_yaw" and a["test_episodes"] == 2
+    assert a["test_sigma"] == 1.0 and a["total_steps"] == 0 and a["test_steps"] > 0 and a["test_start_redraws"] >= 0
+    assert got["b"]["test_max_lift"] == got["c"]["test_max_lift"] and got["b"]["test_steps"] == got["c"]["test_steps"]
+
+
 def test_baseline_bad_input_is_one_line(capsys):
     from adadex.rl.baselines import main
 

@@ -69,7 +69,8 @@ def make_policy(name: str, env, seed: int) -> TensorDictModuleBase:
 
 def run_baseline(cfg, policy: str) -> dict:
     """Evaluate `policy` on the env of `cfg` (cfg.eval.sigma, cfg.eval.episodes or budget.eval_episodes)
-    and write the result contract; returns the metrics."""
+    and write the result contract; returns the metrics. For `algo=edit_policy` the baseline is the edit
+    policy's decision (`run_edit_baseline`)."""
     from adadex.config import config_hash, eval_episode_count, validate
     from adadex.provenance import git_commit, machine, versions
     from adadex.results import result_dir, write_results
@@ -78,6 +79,8 @@ def run_baseline(cfg, policy: str) -> dict:
 
     validate(cfg)
     torch.set_num_threads(1)
+    if cfg.algo.name == "edit_policy":
+        return run_edit_baseline(cfg, policy)
     t0 = time.time()
     env = env_factory(cfg, int(cfg.seed))()
     try:
@@ -100,6 +103,53 @@ def run_baseline(cfg, policy: str) -> dict:
     row = {"step": 0, "success_rate": test["test_success_rate"], "sigma": float(cfg.eval.sigma),
            "demo_progress": test["test_demo_progress"], "contact_rate": test["test_contact_rate"]}
     write_results(Path(out), metrics, [row])
+    return metrics
+
+
+def run_edit_baseline(cfg, policy: str) -> dict:
+    """The edit policy's baselines, by its own final-test protocol (the same 20 poses, seeds final_test_seed):
+    "zero" = action 0, the reference's own grasp moved with the object (no edit); "random" = a uniform action in
+    [-1, 1]^n, i.e. a random edit in the policy's box, per episode. Result: results/<sweep>/baseline_<policy>/..."""
+    from omegaconf import OmegaConf
+
+    from adadex.config import EditPolicyConf, config_hash, env_spec, eval_episode_count
+    from adadex.provenance import git_commit, machine, versions
+    from adadex.results import result_dir, write_results
+    from adadex.retarget.edit_search import final_test_seed, replay_lead_of, search_env
+    from adadex.rl.edit_policy import EditDecisionEnv, evaluate_policy
+
+    if policy not in POLICIES:
+        raise ValueError(f"unknown baseline policy {policy!r}; known: {', '.join(POLICIES)}")
+    t0 = time.time()
+    conf = EditPolicyConf(**OmegaConf.to_container(cfg.edit_policy, resolve=True))
+    seed, sigma, n = int(cfg.seed), float(cfg.eval.sigma), eval_episode_count(cfg)
+    sim = search_env(env_spec(cfg), seed)
+    try:
+        env = EditDecisionEnv(sim, sim.unwrapped.reference, conf, int(cfg.env.horizon), final_test_seed(seed),
+                              replay_lead_of(conf, int(cfg.env.control_freq)))
+        gen = torch.Generator().manual_seed(seed)
+        dim = env.action_spec.shape[-1]
+
+        def actor(td):
+            a = torch.zeros(dim) if policy == "zero" else torch.rand(dim, generator=gen) * 2 - 1
+            return {"action": a}
+
+        t = evaluate_policy(env, actor, n, sigma, final_test_seed(seed))
+        ref, redraws = sim.unwrapped.reference, sim.unwrapped.start_redraws_total
+    finally:
+        sim.close()
+    exp = f"baseline_{policy}"
+    metrics = {
+        "exp": exp, "env": cfg.env.name, "seed": seed, "budget": cfg.budget.name, "sweep": cfg.sweep_name,
+        "status": "ok", "total_steps": 0, "test_success_rate": t.success_rate, "test_max_lift": t.max_lift,
+        "test_episodes": t.episodes, "test_sigma": sigma, "test_cases": 1 if sigma == 0.0 else t.episodes,
+        "test_steps": t.steps, "test_start_redraws": int(redraws), "wall_clock_s": time.time() - t0,
+        "git_commit": git_commit(), "machine": machine(), "versions": versions(), "config_hash": config_hash(cfg),
+        "baseline_policy": policy, "baseline_of": cfg.exp_name, "eval_sigma": sigma, "algo": "edit_policy_baseline",
+        "object_centric": True, "reference_hash": ref.content_hash(), "evaluation_steps": t.steps,
+    }
+    out = result_dir(cfg.results_dir, cfg.sweep_name, exp, cfg.env.name, seed)
+    write_results(Path(out), metrics, [{"step": 0, "success_rate": t.success_rate, "sigma": sigma}])
     return metrics
 
 
@@ -134,8 +184,10 @@ def main(argv: list[str] | None = None) -> int:
     except (ConfigError, ValueError, KeyError) as e:
         print(f"error: {str(e).splitlines()[0] if str(e) else type(e).__name__}", file=sys.stderr)
         return 2
+    extra = (f"demo_progress={m['test_demo_progress']:.3f} contact_rate={m['test_contact_rate']:.3f}"
+             if "test_demo_progress" in m else f"max_lift={m['test_max_lift']:.3f} (edit policy's baseline)")
     print(f"[baseline] {m['exp']}/{m['env']}/seed_{m['seed']} sigma={m['eval_sigma']}: success={m['test_success_rate']:.3f} "
-          f"demo_progress={m['test_demo_progress']:.3f} contact_rate={m['test_contact_rate']:.3f}")
+          + extra)
     return 0
 
 
