@@ -146,8 +146,11 @@ def test_curriculum_override_changes_sampled_poses():
         finally:
             env.close()
 
-    (p0, y0), dxy0, yaw0 = sampled()
-    (p1, y1), dxy1, yaw1 = sampled("curriculum.p_max=0.1", "curriculum.theta_max_deg=60")
+    # the sampler alone: without the start check, which draws a pose again where the object would start inside the
+    # robot (at twice the range this seed's first draw does)
+    off = "+env.kwargs.start_penetration_max=null"
+    (p0, y0), dxy0, yaw0 = sampled(off)
+    (p1, y1), dxy1, yaw1 = sampled(off, "curriculum.p_max=0.1", "curriculum.theta_max_deg=60")
     assert p0 == POS_NOISE_MAX and y0 == pytest.approx(math.radians(YAW_NOISE_MAX_DEG))
     assert p1 == 0.1 and y1 == pytest.approx(math.radians(60.0))
     assert float(dxy0.abs().max()) > 1e-3 and float(yaw0.abs()) > 1e-3  # the noise is really sampled
