@@ -87,6 +87,8 @@ def run_table(results: agg.Results, sweep: str = SWEEP) -> pd.DataFrame:
         else:
             test80_text = "-"
         train80 = _first_step(curve, "success_rate", 0.8, min_episodes=MIN_EPISODES) + pre
+        if m.get("baseline_policy"):  # a baseline trains nothing: its one curve row is its test
+            first = train80 = float("nan")
         retest = m.get("retest") if isinstance(m.get("retest"), dict) else {}
         rows.append({
             "exp": r.exp, "env": r.env, "seed": int(r.seed), "budget": r.budget,
