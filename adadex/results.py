@@ -105,3 +105,15 @@ def write_failure(out_dir: Path, metrics: dict[str, Any]) -> Path:
             pass
     write_json_atomic(target, _clean(metrics))
     return target
+
+
+def retest_history(m: dict[str, Any], keys) -> dict[str, Any]:
+    """The history part of a re-test record for a result's metrics `m` about to be overwritten in `keys`:
+    "previous" (their values now), "original" (the run's own, kept across re-tests) and "earlier" (the records
+    of the re-tests before this one, without their own history)."""
+    old = m.get("retest") or {}
+    earlier = list(old.get("earlier", []))
+    if old:
+        earlier.append({k: v for k, v in old.items() if k not in ("original", "earlier")})
+    return {"previous": {k: m.get(k) for k in keys}, "original": old.get("original", {k: m.get(k) for k in keys}),
+            "earlier": earlier}

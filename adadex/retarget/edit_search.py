@@ -454,7 +454,7 @@ def retest(result_dir: Path, episodes: int | None = None, reference: str | None 
     from adadex.curriculum import Curriculum, CurriculumConfig
     from adadex.io import write_text_atomic
     from adadex.provenance import git_commit, repo_relative
-    from adadex.results import curve_csv
+    from adadex.results import curve_csv, retest_history
     from adadex.retarget.edit import ReferenceEdit
 
     result_dir = Path(result_dir)
@@ -503,11 +503,7 @@ def retest(result_dir: Path, episodes: int | None = None, reference: str | None 
         new = search.test(x, int(episodes or m["test_episodes"]), sigma, seed=final_test_seed(seed))
     finally:
         env.close()
-    first = m.get("retest", {}).get("original", {k: m.get(k) for k in new})  # the run's own test, kept across retests
-    earlier = list(m.get("retest", {}).get("earlier", []))
-    if m.get("retest"):
-        earlier.append({k: v for k, v in m["retest"].items() if k not in ("original", "earlier")})
-    record.update({"previous": {k: m.get(k) for k in new}, "original": first, "earlier": earlier,
+    record.update({**retest_history(m, new),  # the run's own test ("original") is kept across retests
                    "previous_search": {k: v for k, v in before.items() if m.get(k) != v},
                    "why": why})
     m["retest"] = record

@@ -110,18 +110,16 @@ def run_edit_baseline(cfg, policy: str) -> dict:
     """The edit policy's baselines, by its own final-test protocol (the same 20 poses, seeds final_test_seed):
     "zero" = action 0, the reference's own grasp moved with the object (no edit); "random" = a uniform action in
     [-1, 1]^n, i.e. a random edit in the policy's box, per episode. Result: results/<sweep>/baseline_<policy>/..."""
-    from omegaconf import OmegaConf
-
-    from adadex.config import EditPolicyConf, config_hash, env_spec, eval_episode_count
+    from adadex.config import config_hash, env_spec, eval_episode_count
     from adadex.provenance import git_commit, machine, versions
     from adadex.results import result_dir, write_results
     from adadex.retarget.edit_search import final_test_seed, replay_lead_of, search_env
-    from adadex.rl.edit_policy import EditDecisionEnv, evaluate_policy
+    from adadex.rl.edit_policy import EditDecisionEnv, evaluate_policy, policy_conf
 
     if policy not in POLICIES:
         raise ValueError(f"unknown baseline policy {policy!r}; known: {', '.join(POLICIES)}")
     t0 = time.time()
-    conf = EditPolicyConf(**OmegaConf.to_container(cfg.edit_policy, resolve=True))
+    conf = policy_conf(cfg)
     seed, sigma, n = int(cfg.seed), float(cfg.eval.sigma), eval_episode_count(cfg)
     sim = search_env(env_spec(cfg), seed)
     try:

@@ -33,7 +33,7 @@ from torchrl.data import Bounded, Composite, Unbounded
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from adadex.config import EDIT_PARAMS, EditPolicyConf, curriculum_config, env_spec, eval_episode_count
+from adadex.config import EditPolicyConf, curriculum_config, env_spec, eval_episode_count
 from adadex.rl.checkpoint import load_checkpoint, rng_state, save_checkpoint, set_rng_state
 
 TABLE_TOP_Z = 0.0  # m: ManiSkill's TableSceneBuilder puts the table top at z = 0
@@ -54,6 +54,16 @@ def table_depth(ref) -> float:
     tips = np.einsum("tij,tkj->tki", R, ref.fingertip_rel_obj[:, :, :3]) + ref.object_pose[:, None, :3]
     low = min(float(tips[..., 2].min()), float(ref.hand_base_pose[:, 2].min()))
     return max(0.0, TABLE_TOP_Z - low)
+
+
+def policy_conf(cfg: DictConfig) -> EditPolicyConf:
+    """The run config's edit_policy group as an EditPolicyConf."""
+    return EditPolicyConf(**OmegaConf.to_container(cfg.edit_policy, resolve=True))
+
+
+def wide_spec(spec, scale: float):
+    """`spec` with its initial-pose range (position and yaw) scaled by `scale` (the wider-range test)."""
+    return spec.replace(pos_noise_max=spec.pos_noise_max * scale, yaw_noise_max_deg=spec.yaw_noise_max_deg * scale)
 
 
 def edit_box(conf: EditPolicyConf) -> tuple[np.ndarray, np.ndarray]:
@@ -218,7 +228,7 @@ class EditPolicyTrainer:
         from adadex.rl.policy import build_policy
 
         self.cfg, self.env, self.test_env, self.run_dir = cfg, env, test_env, Path(run_dir)
-        self.conf = EditPolicyConf(**OmegaConf.to_container(cfg.edit_policy, resolve=True))
+        self.conf = policy_conf(cfg)
         self.total = int(cfg.budget.total_steps)
         self.seed = int(cfg.seed)
         self.actor, self.critic, _ = build_policy(OBS_DIM, env.action_spec, list(self.conf.hidden), list(self.conf.hidden),
@@ -310,7 +320,10 @@ class EditPolicyTrainer:
     def run(self, logger=None) -> None:
         from torchrl.collectors import Collector
 
+        from adadex.retarget.edit import edit_fields
+
         c = self.conf
+        logged = edit_fields(len(self.env.half))  # the edit's varied fields, logged per iteration
         self.env.set_pose_noise(self.curriculum.sigma)
         collector = Collector(self.env, self.actor, frames_per_batch=c.decisions_per_batch, total_frames=-1,
                               auto_register_policy_transforms=False)
@@ -335,7 +348,7 @@ class EditPolicyTrainer:
                        "contact_rate": "", "episode_return": float(nxt["reward"].mean()), "episodes": int(len(succ)),
                        "iteration": self.iteration, "table_depth_max": float(nxt["table_depth"].max()),
                        "log_std": float(self.actor.module[0].module.log_std.detach().mean()), **stats,
-                       **{f"edit_{k}": v for k, v in self.mean_edit().items() if k in EDIT_PARAMS or (k == "grasp_yaw" and self.conf.grasp_yaw_range > 0)}}
+                       **{f"edit_{k}": v for k, v in self.mean_edit().items() if k in logged}}
                 if self.iteration % c.test_every == 0 or self.step >= self.total:
                     h = self._heldout()
                     row.update(test_success_rate=h.success_rate, test_max_lift=h.max_lift, test_episodes=h.episodes,
@@ -366,7 +379,7 @@ def run_edit_policy(cfg: DictConfig, run_dir: Path, env_kwargs: dict | None = No
     from adadex.retarget.edit_search import final_test_seed, replay_lead_of, search_env, steps_to
     from adadex.run_logger import RunLogger
 
-    conf = EditPolicyConf(**OmegaConf.to_container(cfg.edit_policy, resolve=True))
+    conf = policy_conf(cfg)
     spec = env_spec(cfg, env_kwargs)
     seed, horizon = int(cfg.seed), int(cfg.env.horizon)
     lead = replay_lead_of(conf, int(cfg.env.control_freq))
@@ -394,7 +407,7 @@ def run_edit_policy(cfg: DictConfig, run_dir: Path, env_kwargs: dict | None = No
         wide: dict[str, Any] = {}
         if conf.wide_test_scale > 0:
             s = conf.wide_test_scale
-            wspec = spec.replace(pos_noise_max=spec.pos_noise_max * s, yaw_noise_max_deg=spec.yaw_noise_max_deg * s)
+            wspec = wide_spec(spec, s)
             wsim = search_env(wspec, seed)
             try:
                 wenv = EditDecisionEnv(wsim, ref, conf, horizon, final_test_seed(seed), lead, (env.p_max, env.yaw_max))
@@ -439,6 +452,7 @@ def retest(result_dir: str | Path, why: str, episodes: int | None = None) -> dic
 
     from adadex.io import read_yaml, write_json_atomic
     from adadex.provenance import git_commit
+    from adadex.results import retest_history
     from adadex.retarget.edit import EDIT_RULE_NAME, EditRule
     from adadex.retarget.edit_search import final_test_seed, replay_lead_of, search_env
 
@@ -449,7 +463,7 @@ def retest(result_dir: str | Path, why: str, episodes: int | None = None) -> dic
         raise ValueError(f"{path}: not an edit-policy result")
     rule = EditRule.load(result_dir / EDIT_RULE_NAME)
     cfg = OmegaConf.create(read_yaml(result_dir / "config.yaml", ValueError, "run config"))
-    conf = EditPolicyConf(**OmegaConf.to_container(cfg.edit_policy, resolve=True))
+    conf = policy_conf(cfg)
     init, half = edit_box(conf)
     if not (np.allclose(init, rule.init) and np.allclose(half, rule.half)):
         raise ValueError(f"{result_dir}: its edit rule's box ({rule.half.tolist()}) is not its config's ({half.tolist()})")
@@ -460,9 +474,7 @@ def retest(result_dir: str | Path, why: str, episodes: int | None = None) -> dic
     new: dict[str, Any] = {}
     specs = [("test", spec, None)]
     if m.get("test_wide_scale"):
-        s = float(m["test_wide_scale"])
-        specs.append(("test_wide", spec.replace(pos_noise_max=spec.pos_noise_max * s,
-                                                yaw_noise_max_deg=spec.yaw_noise_max_deg * s), (rule.p_max, rule.yaw_max)))
+        specs.append(("test_wide", wide_spec(spec, float(m["test_wide_scale"])), (rule.p_max, rule.yaw_max)))
     for prefix, sp, feature_range in specs:
         sim = search_env(sp, seed)
         try:
@@ -478,14 +490,8 @@ def retest(result_dir: str | Path, why: str, episodes: int | None = None) -> dic
                     f"{prefix}_episodes": t.episodes, f"{prefix}_start_redraws": int(redraws)})
         if prefix == "test":
             new["test_steps"] = t.steps
-    keys = [k for k in new if k in m]
-    old = m.get("retest") or {}
-    earlier = list(old.get("earlier", []))
-    if old:
-        earlier.append({k: v for k, v in old.items() if k not in ("original", "earlier")})
     m["retest"] = {"commit": git_commit(), "why": why, "seed_base": final_test_seed(seed),
-                   "previous": {k: m.get(k) for k in keys}, "original": old.get("original", {k: m.get(k) for k in keys}),
-                   "earlier": earlier}
+                   **retest_history(m, [k for k in new if k in m])}
     m.update(new)
     write_json_atomic(path, m)
     return m
@@ -508,7 +514,7 @@ def export_rule(result_dir: str | Path, checkpoint: str | Path | None = None) ->
     cfg = OmegaConf.create(read_yaml(result_dir / "config.yaml", ValueError, "run config"))
     ckpt = Path(checkpoint) if checkpoint is not None else Path(m["run_dir"]) / CKPT_NAME
     st = load_checkpoint(ckpt)
-    conf = EditPolicyConf(**OmegaConf.to_container(cfg.edit_policy, resolve=True))
+    conf = policy_conf(cfg)
     init, half = edit_box(conf)
     actor, _, _ = build_policy(OBS_DIM, Bounded(-1.0, 1.0, (len(half),), dtype=torch.float32), list(conf.hidden),
                                list(conf.hidden), init_log_std=conf.init_log_std, norm_obs=False)
