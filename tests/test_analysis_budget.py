@@ -112,3 +112,6 @@ def test_candidates_are_ruled_out_early_and_runs_in_progress_count(tmp_path, cap
     assert b.decide(early, expected_envs=["a", "b"]).budget == 500_000
     assert b.main(["--results", str(tmp_path / "r"), "--runs", str(tmp_path / "runs"), "--out", str(tmp_path / "o")]) == 0
     assert "(running)" in capsys.readouterr().out and (tmp_path / "o" / "budget_probe.png").stat().st_size > 0
+    assert b.main(["--results", str(tmp_path / "r"), "--runs", str(tmp_path / "nowhere")]) == 2
+    err = capsys.readouterr().err
+    assert "no such runs directory" in err and err.count("\n") == 1

@@ -228,6 +228,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         probes = read_probe(a.results, a.exp)
         if a.runs is not None:
+            if not a.runs.is_dir():
+                raise ValueError(f"--runs {a.runs}: no such runs directory")
             probes += read_partial(a.runs, a.exp, probes)
         decision = decide(probes, expected)
     except ValueError as e:
