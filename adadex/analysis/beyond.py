@@ -104,11 +104,11 @@ def run_table(results: agg.Results, sweep: str = SWEEP) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def _save(fig, out: Path, name: str) -> Path:
-    """Deterministic PNG (the figures module's DPI / metadata) at out/name."""
+def _save(fig, out: Path, name: str, rect: tuple[float, float, float, float] | None = None) -> Path:
+    """Deterministic PNG (the figures module's DPI / metadata) at out/name; `rect` leaves room for a figure legend."""
     from adadex.analysis.figures import DPI, SAVE_METADATA, plt
 
-    fig.tight_layout()
+    fig.tight_layout(rect=rect)
     out.mkdir(parents=True, exist_ok=True)
     fig.savefig(out / name, dpi=DPI, metadata=SAVE_METADATA)
     plt.close(fig)

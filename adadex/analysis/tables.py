@@ -381,7 +381,7 @@ def build(results_dir: str | Path, out_dir: str | Path, quick: bool = False, str
     out.add("summary.md", summary_md(summ), "every cell (sweep, exp, env, budget) with the paper's value", n_runs)
     if not quick:
         out.add("summary.csv", summ.to_csv(index=False, float_format="%.4f", lineterminator="\n"), "every cell, machine-readable", n_runs)
-    from adadex.analysis import beyond, claims
+    from adadex.analysis import beyond, claims, edit_policy_table
 
     claim_lines = claims.claims_frame(results, paper_dir)
     out.add("claims.md", claims.claims_md(claim_lines), "the paper's claims checked from these results (verdict per budget)",
@@ -391,6 +391,10 @@ def build(results_dir: str | Path, out_dir: str | Path, quick: bool = False, str
     beyond_runs = beyond.run_table(results)
     out.add("beyond_paper.md", beyond.table_md(beyond_runs, results), "Beyond the paper: sample efficiency of the new variants",
             len(beyond_runs))
+    policy_runs = edit_policy_table.policy_runs(results)
+    out.add("edit_policy.md", edit_policy_table.table_md(results, paper_dir=paper_dir),
+            f"Issue 18: the edit policy `{edit_policy_table.EXP}` per env at sigma = 1, beside its baselines and the paper",
+            len(policy_runs))
     out_dir.mkdir(parents=True, exist_ok=True)
     _clean(out_dir)
     figs: list[tuple[str, str, int]] = []
@@ -401,7 +405,9 @@ def build(results_dir: str | Path, out_dir: str | Path, quick: bool = False, str
         for path, what in ((beyond.curves_figure(results, beyond_runs, out_dir / figures.FIG_DIR),
                             "Beyond the paper: success vs steps, new variants beside ours"),
                            (beyond.diagnosis_figure(results, out_dir / figures.FIG_DIR),
-                            "Diagnosis: ours at the CPU budget (success, demo progress, contact rate)")):
+                            "Diagnosis: ours at the CPU budget (success, demo progress, contact rate)"),
+                           (edit_policy_table.figure(results, out_dir / figures.FIG_DIR, paper_dir=paper_dir),
+                            "Issue 18: the edit policy's success vs steps beside the CEM search, ours and the paper")):
             if path is not None:
                 figs.append((path.relative_to(out_dir).as_posix(), what, len(beyond_runs)))
     args_line = args_line or f"python -m adadex.analysis.tables --results {results_dir} --out {out_dir}" + (" --quick" if quick else "")
