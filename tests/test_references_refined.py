@@ -160,3 +160,27 @@ def test_refine_cli_takes_a_search_box_and_refuses_an_empty_one(capsys):
     assert main(["sugar_pose1", "--lower", "0", "0", "0", "0", "0", "--upper", "0", "1", "1", "1", "1"]) == 2
     err = capsys.readouterr().err
     assert "search box is empty" in err and "approach" in err
+
+
+def test_a_six_value_box_also_searches_the_grasp_yaw(capsys):
+    """With a sixth bound the search varies grasp_yaw too (recorded in the edit, inside its bounds); the report
+    table names it; a box of another length is one clear error."""
+    from adadex.retarget.refine import main
+
+    s = RefineSettings(generations=1, population=2, robust_episodes=0, lower=RefineSettings.lower + (-0.5,),
+                       upper=RefineSettings.upper + (0.5,))
+    assert s.params[-1] == "grasp_yaw" and s.start_mean()[-1] == 0.0
+    r = refine("sugar_pose2", s).provenance["refined"]
+    assert set(r["edit"]) == set(s.params) and -0.5 <= r["edit"]["grasp_yaw"] <= 0.5
+    assert main(["sugar_pose1", "--lower", "0", "0", "0", "0", "--upper", "1", "1", "1", "1"]) == 2
+    assert "5 values" in capsys.readouterr().err
+
+
+def test_report_table_shows_a_searched_grasp_yaw(tmp_path):
+    from adadex.retarget.refine import report_table
+
+    r = {"success": False, "contact_gate_steps": 3, "edit": {"approach": 0.0, "lateral": 0.0, "height": 0.0, "squeeze": 0.4,
+         "extra_lift": 0.02, "grasp_yaw": 0.5236}, "settings": {"population": 2, "robust_episodes": 0}, "curve": [{}],
+         "simulated_steps": 10, "search_git_commit": "abcdef0"}
+    (tmp_path / "t.json").write_text(json.dumps({"task": "t", "reason": "no lift", "refined": r}))
+    assert "grasp yaw 30 deg" in report_table(tmp_path)

@@ -5,7 +5,8 @@ hand tracked by PD drives does not end where its kinematics say: the fingers sto
 shifts as they close, the arm lags. Two steps turn it into a reference the robot can follow and grasp with:
 
 1. **A grasp edit found in simulation.** CEM over `ReferenceEdit` (hand base toward / beside / above the
-   object, a flexor squeeze, extra lift), each candidate replayed open loop at the fixed initial pose
+   object, a flexor squeeze, extra lift; with a 6-value box also grasp_yaw, the hand turned about the object's
+   vertical axis), each candidate replayed open loop at the fixed initial pose
    (sigma = 0). Score: success, else a share for lift, plus a share for steps with the contact gate on.
    The edited joints are rate limited to the retargeting's joint speed limits, so the timing contract holds.
 2. **Targets the robot reaches.** The best candidate is replayed once more and recorded. The refined
@@ -33,7 +34,7 @@ import numpy as np
 from adadex.config import EDIT_PARAMS
 from adadex.envs.spec import CONTROL_FREQ, HORIZON
 from adadex.retarget.build import REFINED_DIR, RetargetSettings, frame_gap, rate_limit
-from adadex.retarget.edit import ReferenceEdit, edit_reference
+from adadex.retarget.edit import ReferenceEdit, edit_fields, edit_reference
 from adadex.retarget.reference import RobotReference
 from adadex.robot import expand_hand
 
@@ -52,9 +53,10 @@ class RefineSettings:
     uniform_generations: int = 1  # the first generation samples the whole box
     restart_after: int = 6  # generations without a success after which the search starts over (uniform again)
     min_std_fraction: float = 0.08
-    lower: tuple[float, ...] = (-0.02, -0.04, -0.06, 0.0, 0.0)  # m, m, m, rad, m (PARAMS order)
+    # m, m, m, rad, m (PARAMS order); a sixth value bounds grasp_yaw (rad), which the default box leaves out
+    lower: tuple[float, ...] = (-0.02, -0.04, -0.06, 0.0, 0.0)
     upper: tuple[float, ...] = (0.06, 0.04, 0.04, 1.0, 0.08)
-    init_mean: tuple[float, ...] = (0.0, 0.0, 0.0, 0.4, 0.02)
+    init_mean: tuple[float, ...] = (0.0, 0.0, 0.0, 0.4, 0.02)  # grasp_yaw, when searched, starts at 0
     ramp_s: float = 0.5  # the edit fades in over this long before the pre-grasp (and the squeeze after it)
     gate_credit: float = 0.25  # score share for the contact gate: gate_credit * min(gate steps, gate_steps_full) / gate_steps_full
     gate_steps_full: int = 10
@@ -72,6 +74,17 @@ class RefineSettings:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+    @property
+    def params(self) -> tuple[str, ...]:
+        """The edit fields searched: PARAMS, then grasp_yaw when the box has six values."""
+        return edit_fields(len(self.lower))
+
+    def start_mean(self) -> np.ndarray:
+        """init_mean in `params` order (a field it does not name starts at 0)."""
+        m = np.zeros(len(self.params))
+        m[: len(self.init_mean)] = self.init_mean
+        return m
 
 
 @dataclass
@@ -100,8 +113,9 @@ class Recording:
 
 
 def edited(ref: RobotReference, x: np.ndarray, s: RefineSettings, limits: RetargetSettings | None = None) -> RobotReference:
-    """`ref` with the edit x (PARAMS order) applied, ramped over ramp_s, the joints rate limited."""
-    edit = ReferenceEdit(**{k: float(v) for k, v in zip(PARAMS, x)}, ramp=max(int(round(s.ramp_s * ref.fps)), 1))
+    """`ref` with the edit x (edit_fields order: PARAMS, then grasp_yaw if x has 6 values) applied, ramped over
+    ramp_s, the joints rate limited."""
+    edit = ReferenceEdit(**{k: float(v) for k, v in zip(edit_fields(len(x)), x)}, ramp=max(int(round(s.ramp_s * ref.fps)), 1))
     out = edit_reference(ref, edit)
     if out is ref:
         return ref
@@ -147,7 +161,7 @@ def search(env, ref: RobotReference, s: RefineSettings, progress=None) -> tuple[
     rng = np.random.default_rng(s.seed)
     lo, hi = np.asarray(s.lower, dtype=float), np.asarray(s.upper, dtype=float)
     width = hi - lo
-    mean = np.clip(np.asarray(s.init_mean, dtype=float), lo, hi)
+    mean = np.clip(s.start_mean(), lo, hi)
     std = 0.35 * width
     success_lift = float(env.unwrapped.success_lift)
     best: Candidate | None = None
@@ -158,11 +172,11 @@ def search(env, ref: RobotReference, s: RefineSettings, progress=None) -> tuple[
         if best is not None and best.score >= top - 1e-9:
             break  # a grasp with the full contact and robustness credit: nothing left to find
         if not (best and best.success) and g - start >= s.restart_after:
-            start, mean, std = g, np.clip(np.asarray(s.init_mean, dtype=float), lo, hi), 0.35 * width
+            start, mean, std = g, np.clip(s.start_mean(), lo, hi), 0.35 * width
         if g - start < s.uniform_generations:
-            xs = lo + width * rng.random((s.population, len(PARAMS)))
+            xs = lo + width * rng.random((s.population, len(lo)))
         else:
-            xs = np.clip(mean + std * rng.standard_normal((s.population, len(PARAMS))), lo, hi)
+            xs = np.clip(mean + std * rng.standard_normal((s.population, len(lo))), lo, hi)
         xs[0] = mean
         cands = []
         for x in xs:
@@ -282,7 +296,7 @@ def refine(task: str, s: RefineSettings | None = None, base: RobotReference | No
             best, rows, steps = search(env, base, s, progress)
             x, score, wins, search_commit = best.x, best.score, best.robust_wins, git_commit()
         else:
-            x = np.array([float(edit[k]) for k in PARAMS])
+            x = np.array([float(edit[k]) for k in s.params])
             rec0 = search_record or {}
             rows, steps = rec0.get("curve", []), int(rec0.get("search_steps", rec0.get("simulated_steps", 0)))
             score, wins = rec0.get("score"), rec0.get("robust_wins")
@@ -296,7 +310,7 @@ def refine(task: str, s: RefineSettings | None = None, base: RobotReference | No
         prov = dict(ref_edit.provenance)
         prov["refined"] = {
             "version": REFINE_VERSION, "base_reference_hash": base.content_hash(), "task": task,
-            "edit": {k: float(v) for k, v in zip(PARAMS, x)}, "score": score, "robust_wins": wins,
+            "edit": {k: float(v) for k, v in zip(s.params, x)}, "score": score, "robust_wins": wins,
             "success": rec.success, "max_lift_m": round(rec.max_lift, 4), "contact_gate_steps": rec.gate_steps,
             "recorded_steps": rec.steps, "lead_steps": lead, "search_steps": steps,
             "simulated_steps": steps + rec.steps, "settings": s.to_dict(), "curve": rows,
@@ -333,9 +347,10 @@ def report_table(report_dir: Path) -> str:
         r = d["refined"]
         e, st = r["edit"], r["settings"]
         robust = f"{r['robust_wins']} of {st['robust_episodes']}" if r["success"] and r.get("robust_wins") is not None else "-"
+        yaw = f"; grasp yaw {np.degrees(e['grasp_yaw']):.0f} deg" if "grasp_yaw" in e else ""
         lines.append(f"| {d['task']} | {'yes' if r.get('shipped') else 'no: ' + d['reason']} | {r['success']} | "
                      f"{r['contact_gate_steps']} | {robust} | {e['approach']:.3f}, {e['lateral']:.3f}, {e['height']:.3f}; "
-                     f"{e['squeeze']:.2f}; {e['extra_lift']:.3f} | {r['settings']['population']} x {len(r['curve'])} | "
+                     f"{e['squeeze']:.2f}; {e['extra_lift']:.3f}{yaw} | {r['settings']['population']} x {len(r['curve'])} | "
                      f"{r['simulated_steps']:,} | {str(r['search_git_commit'])[:7]} |")
     return "\n".join(lines)
 
@@ -350,9 +365,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--generations", type=int, default=RefineSettings.generations)
     ap.add_argument("--population", type=int, default=RefineSettings.population)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--lower", type=float, nargs=len(PARAMS), default=None, metavar="X",
-                    help=f"the search box's lower corner, {', '.join(PARAMS)} (default: {RefineSettings.lower})")
-    ap.add_argument("--upper", type=float, nargs=len(PARAMS), default=None, metavar="X",
+    ap.add_argument("--lower", type=float, nargs="+", default=None, metavar="X",
+                    help=f"the search box's lower corner, {', '.join(PARAMS)} [, grasp_yaw rad] "
+                         f"(default: {RefineSettings.lower})")
+    ap.add_argument("--upper", type=float, nargs="+", default=None, metavar="X",
                     help=f"the search box's upper corner (default: {RefineSettings.upper})")
     ap.add_argument("--out", type=Path, default=REFINED_DIR, help="where grasps are written (default: the shipped folder)")
     ap.add_argument("--report", type=Path, default=Path("results/refine"),
@@ -371,8 +387,12 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     box = {k: tuple(v) for k, v in (("lower", a.lower), ("upper", a.upper)) if v is not None}
     s = RefineSettings(generations=a.generations, population=a.population, seed=a.seed, **box)
+    if len(s.lower) != len(s.upper) or len(s.lower) not in (len(PARAMS), len(PARAMS) + 1):
+        print(f"refine: --lower and --upper need {len(PARAMS)} values ({', '.join(PARAMS)}) or {len(PARAMS) + 1} "
+              f"(and grasp_yaw), got {len(s.lower)} and {len(s.upper)}", file=sys.stderr)
+        return 2
     if any(lo >= hi for lo, hi in zip(s.lower, s.upper)):
-        print(f"refine: the search box is empty: lower {s.lower} must be below upper {s.upper} ({', '.join(PARAMS)})",
+        print(f"refine: the search box is empty: lower {s.lower} must be below upper {s.upper} ({', '.join(s.params)})",
               file=sys.stderr)
         return 2
     eps = RewardConfig().eps
