@@ -503,7 +503,7 @@ def env_kwargs(cfg: DictConfig) -> dict:
         rule = kwargs.get("edit_rule")
         if rule is not None and not Path(str(rule)).expanduser().is_file():
             raise ConfigError(f"env.kwargs.edit_rule: no edit rule file {rule} (an edit policy's artifact: run "
-                              "+exp=edit_policy on this env and seed first)")
+                              "that edit policy, +exp=edit_policy or +exp=edit_policy_yaw, on this env and seed first)")
     return kwargs
 
 

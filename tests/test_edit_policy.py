@@ -170,7 +170,7 @@ def test_missing_edit_rule_is_one_line(hydra_ctx, tmp_path):
     from adadex.config import env_kwargs
 
     cfg = compose("config", overrides=["+exp=edit_policy_residual", f"env={ENV}", f"results_dir={tmp_path}"])
-    with pytest.raises(ConfigError, match="no edit rule file .*run \\+exp=edit_policy on this env and seed first"):
+    with pytest.raises(ConfigError, match="no edit rule file .*run that edit policy, \\+exp=edit_policy or \\+exp=edit_policy_yaw, on this env and seed first"):
         env_kwargs(cfg)
 
 
@@ -216,3 +216,9 @@ def test_grasp_yaw_turns_the_hand_about_the_object_and_adds_an_action(hydra_ctx)
     assert env.action_spec.shape == (6,) and env.edit_of(torch.tensor([0.0] * 5 + [-1.0])).grasp_yaw == -0.5
     with pytest.raises(ConfigError, match="grasp_yaw_range"):
         validate(compose("config", overrides=["+exp=edit_policy", f"env={ENV}", "edit_policy.grasp_yaw_range=-1"]))
+
+
+def test_yaw_residual_preset_builds_on_the_grasp_yaw_policy(hydra_ctx, tmp_path):
+    cfg = compose("config", overrides=["+exp=edit_policy_yaw_residual", f"env={ENV}", "seed=2", f"results_dir={tmp_path}"])
+    assert cfg.exp_name == "edit_policy_yaw_residual" and cfg.env.kwargs.action_mode == "residual"
+    assert cfg.env.kwargs.edit_rule == f"{tmp_path}/beyond/edit_policy_yaw/{ENV}/seed_2/edit_rule.npz"
