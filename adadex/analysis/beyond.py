@@ -35,6 +35,7 @@ LABELS = {
     "residual_edit_oc_dense": "edit search + residual PPO (paper's dense reward; rejected), sigma = 1",
     "edit_policy": "edit policy (PPO, one pose-conditioned edit per episode), object-centric, sigma = 1",
     "edit_policy_yaw": "edit policy + grasp yaw (the hand turned about the object's axis), object-centric, sigma = 1",
+    "edit_policy_yaw_residual": "edit policy + grasp yaw, then residual PPO in closed loop (success reward), sigma = 1",
     "baseline_zero": "zero action (edit policy: the shipped grasp moved with the object, no edit), sigma = 1",
     "baseline_random": "uniform random action (edit policy: a random edit in its box), sigma = 1",
 }
