@@ -357,3 +357,20 @@ def test_learning_curves_show_checkpoint_tests(tmp_path, results_tree):
     notes: list[str] = []
     produced = figures.learning_curves(agg.load_results(res), tmp_path / "figs", notes)
     assert len(produced) == 1 and produced[0][2] == 3 and not notes
+
+
+def test_sigma_one_results_tested_before_the_start_fix_are_tagged(tmp_path, results_tree):
+    """Tag [o]: a sigma > 0 test run by code without the start-clearance fix (some poses started inside the robot);
+    not for a fixed-pose test, a test by code with the fix, or one that reports its start redraws."""
+    res = tmp_path / "results"
+    cases = {0: (agg.HISTORY_FIX_COMMIT, 1.0, {}), 1: (agg.START_FIX_COMMIT, 1.0, {}),
+             2: (agg.HISTORY_FIX_COMMIT, 0.0, {}), 3: (agg.HISTORY_FIX_COMMIT, 1.0, {"test_start_redraws": 0})}
+    for seed, (commit, sigma, extra) in cases.items():
+        d = results_tree.write_run(res, "beyond", "demo_edit_oc", "mustard_pose1", seed, 0.5, curve=False)
+        m = json.loads((d / "metrics.json").read_text())
+        m.update(git_commit=commit, test_sigma=sigma, **extra)
+        (d / "metrics.json").write_text(json.dumps(m))
+    runs = agg.load_results(res).runs.set_index("seed")
+    assert [bool(runs.loc[s, "before_start_fix"]) for s in cases] == [True, False, False, False]
+    assert agg.run_tags(runs.loc[[0]]) == "o" and "o" not in agg.run_tags(runs.loc[[1, 2, 3]])
+    assert "[o] tested at sigma > 0 before the start-clearance fix" in agg.tags_legend(["o"])

@@ -12,7 +12,9 @@ h = tested before the history-independence fix (commit HISTORY_FIX_COMMIT): its 
     after another in one env whose physics kept state from the previous episode;
 f = fixed pose (test sigma 0): every test episode of a seed is one deterministic case, so n counts seeds
     of one case each (the paper's fixed-pose protocol; the episode count is not a sample size);
-s = the tested edit was selected on held-out episodes that are, at sigma 0, the test case itself.
+s = the tested edit was selected on held-out episodes that are, at sigma 0, the test case itself;
+o = tested at sigma > 0 before the start-clearance fix (commit START_FIX_COMMIT): some of its test poses started
+    inside the robot and were thrown away in the first step, whatever the policy did.
 """
 
 from __future__ import annotations
@@ -38,7 +40,7 @@ CELL_KEYS = ["sweep", "exp", "env", "budget", "reference"]
 RUN_COLUMNS = [
     "sweep", "exp", "env", "seed", "budget", "status", "test_success_rate", "total_steps", "test_episodes",
     "git_commit", "sigma_reached_1_step", "error", "later_failure", "run_dir",
-    "reference", "reference_hash", "test_commit", "dirty", "before_history_fix", "fixed_pose", "selected_on_test",
+    "reference", "reference_hash", "test_commit", "dirty", "before_history_fix", "fixed_pose", "selected_on_test", "before_start_fix",
     "test_cases", "curriculum_mode", "zeta", "reward_kind",
 ]
 # Columns read from the run's resolved config (config.yaml beside metrics.json, written since ad91da1):
@@ -46,6 +48,7 @@ RUN_COLUMNS = [
 CONFIG_COLUMNS = {"curriculum_mode": "curriculum.mode", "zeta": "curriculum.zeta", "reward_kind": "reward.kind"}
 # Episodes became independent of the previous one in the same env at this commit (issue 15.1).
 HISTORY_FIX_COMMIT = "460bee0"
+START_FIX_COMMIT = "e30277f"  # initial poses inside the robot are drawn again (docs/envs.md)
 TAG_LEGEND = {
     "d": "from a tree with uncommitted changes (commit -dirty)",
     "h": "tested before the history-independence fix (460bee0): test episodes ran back to back in one env that kept "
@@ -53,6 +56,7 @@ TAG_LEGEND = {
     "f": "fixed pose (test sigma 0, the paper's fixed-pose protocol): each seed's test episodes are one deterministic "
          "case, so n = seeds, one case each",
     "s": "edit selected on held-out episodes that are, at sigma 0, the test case itself",
+    "o": "tested at sigma > 0 before the start-clearance fix (e30277f): some test poses started inside the robot",
 }
 DATA_DIR = Path(__file__).resolve().parents[1] / "data"
 # FAILED.json (a run that died before metrics) or failed.json (run.py: a later attempt failed, good metrics kept)
@@ -150,11 +154,17 @@ def reference_label(h: str | None, task: str | None = None, version=None) -> str
 def after_history_fix(commit: str | None) -> bool | None:
     """True when `commit` (the code that ran the test) contains the history-independence fix; None when
     git cannot tell (no repository, unknown commit)."""
+    return contains_commit(commit, HISTORY_FIX_COMMIT)
+
+
+@functools.lru_cache(maxsize=4096)
+def contains_commit(commit: str | None, fix: str) -> bool | None:
+    """True when `commit` has `fix` among its ancestors (or is it); None when git cannot tell."""
     sha = str(commit or "").removesuffix("-dirty")
     if not re.fullmatch(r"[0-9a-f]{7,40}", sha):
         return None
     try:
-        r = subprocess.run(["git", "merge-base", "--is-ancestor", HISTORY_FIX_COMMIT, sha], cwd=paper.REPO_ROOT,
+        r = subprocess.run(["git", "merge-base", "--is-ancestor", fix, sha], cwd=paper.REPO_ROOT,
                            capture_output=True, text=True, timeout=10)
     except Exception:  # noqa: BLE001
         return None
@@ -294,6 +304,8 @@ def _provenance(rec: dict, data: dict) -> None:
         rec["before_history_fix"] = after_history_fix(rec["test_commit"]) is not True
     sigma = data.get("test_sigma", data.get("eval_sigma"))
     rec["fixed_pose"] = sigma is not None and float(sigma) == 0.0
+    rec["before_start_fix"] = (sigma is not None and float(sigma) > 0.0 and "test_start_redraws" not in data
+                               and contains_commit(rec["test_commit"], START_FIX_COMMIT) is False)
     rec["selected_on_test"] = bool(data.get("selected_on_test_case")) or (
         rec["fixed_pose"] and data.get("select") == "best_heldout")
     rec["test_cases"] = data.get("test_cases", 1 if rec["fixed_pose"] else data.get("test_episodes"))
@@ -304,7 +316,8 @@ def run_tags(rows: pd.DataFrame) -> str:
     if rows.empty:
         return ""
     out = []
-    for tag, col in (("d", "dirty"), ("h", "before_history_fix"), ("f", "fixed_pose"), ("s", "selected_on_test")):
+    for tag, col in (("d", "dirty"), ("h", "before_history_fix"), ("f", "fixed_pose"), ("s", "selected_on_test"),
+                     ("o", "before_start_fix")):
         if col in rows.columns and rows[col].fillna(False).astype(bool).any():
             out.append(tag)
     return ",".join(out)
