@@ -71,3 +71,27 @@ def test_sigma_zero_is_not_checked_and_bad_values_are_refused():
         env.close()
     with pytest.raises(ValueError, match="start_penetration_max"):
         make_env(TASK, num_envs=1, sim_backend="physx_cpu", reward_cfg=None, start_penetration_max=-1.0)
+
+
+def test_the_test_protocol_reports_its_start_redraws():
+    """adadex.rl.evaluate counts the test poses drawn again (test_start_redraws, from the adapter's per-episode
+    ep_start_redraws). The env's own total is larger: it also counts the auto-resets after each round's last
+    episode, whose episodes are not part of the test. With the check off, none."""
+    from adadex.envs.spec import EnvSpec
+    from adadex.rl.evaluate import evaluate
+    from adadex.rl.torchrl_env import make_torchrl_env
+
+    counts = []
+    for spm in (1e-3, None):
+        env = make_torchrl_env(EnvSpec(TASK, horizon=3, kwargs={"start_penetration_max": spm}), seed=0)
+        try:
+            u = env._env.unwrapped
+            before = u.start_redraws_total
+            shape = env.action_spec.shape
+            res = evaluate(env, lambda td, shape=shape: td.set("action", torch.zeros(shape)), episodes=12, sigma=1.0, seed=0)
+            counts.append((res["test_start_redraws"], u.start_redraws_total - before))
+        finally:
+            env.close()
+    (checked, total), (unchecked, _) = counts
+    assert 0 < checked <= total, "no test pose of these 12 overlapped the robot: pick another seed"
+    assert unchecked == 0

@@ -2,7 +2,9 @@
 
 success = object lifted >= 0.20 m (the env's `success`). Reported: test_success_rate (success at any
 step of the episode, "success_once"), success_at_end, demo progress (max k_max / (T-1) over the
-episode), contact rate (fraction of steps with thumb + >= 2 other fingers on the object).
+episode), contact rate (fraction of steps with thumb + >= 2 other fingers on the object), and
+test_start_redraws: the test's initial poses drawn again because the object would have started inside the
+robot (docs/envs.md; a table tags a sigma > 0 test without this field by its commit).
 
 At sigma = 0 (the paper's fixed-pose protocol) every episode starts from the same state, and on the CPU
 backend with deterministic actions it is the same episode (issue 15.1): `test_cases` = 1 (distinct initial
@@ -34,7 +36,8 @@ def evaluate(env: EnvBase, actor, episodes: int, sigma: float, deterministic: bo
     env.set_pose_noise(float(sigma))
     if seed is not None:
         env.set_seed(int(seed))
-    keys = ("ep_success_once", "ep_success_end", "ep_demo_progress", "ep_contact_rate", "ep_return", "ep_len")
+    keys = ("ep_success_once", "ep_success_end", "ep_demo_progress", "ep_contact_rate", "ep_return", "ep_len",
+            "ep_start_redraws")
     acc: dict[str, list[float]] = {k: [] for k in keys}
     nan_resets = 0
     steps = 0  # simulated steps, every sub-env's, also those of a sub-env whose episode already ended
@@ -84,4 +87,5 @@ def evaluate(env: EnvBase, actor, episodes: int, sigma: float, deterministic: bo
         "test_distinct_outcomes": len(outcomes),
         "test_nan_resets": nan_resets,
         "test_steps": steps,
+        "test_start_redraws": int(round(sum(acc["ep_start_redraws"]))),
     }

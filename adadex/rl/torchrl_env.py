@@ -12,7 +12,9 @@ Conventions (TorchRL's):
   reward_terms (one [B, K] tensor, column k = term `reward_term_names()[k]`: one TensorDict leaf
   instead of K, under both the root and "next", which the Collector copies every step), and episode summaries
   valid where done: ep_success_once (success at any step), ep_success_end, ep_demo_progress
-  (max over the episode), ep_contact_rate (fraction of steps with contact), ep_len, ep_return.
+  (max over the episode), ep_contact_rate (fraction of steps with contact), ep_len, ep_return,
+  ep_start_redraws (initial poses drawn again at this episode's reset because the object would have started
+  inside the robot; checked for a single CPU sub-env only, else 0; docs/envs.md).
 """
 
 from __future__ import annotations
@@ -28,7 +30,8 @@ from torchrl.envs import EnvBase
 
 from adadex.envs.spec import EnvSpec
 
-EP_KEYS = ("ep_success_once", "ep_success_end", "ep_demo_progress", "ep_contact_rate", "ep_len", "ep_return")
+EP_KEYS = ("ep_success_once", "ep_success_end", "ep_demo_progress", "ep_contact_rate", "ep_len", "ep_return",
+           "ep_start_redraws")
 
 
 def _contact_gate(contacts: torch.Tensor, min_other: int = 2) -> torch.Tensor:
@@ -151,7 +154,7 @@ class ManiSkillTorchRLEnv(EnvBase):
     def _init_episode_stats(self, mask: torch.Tensor) -> None:
         B = self.num_envs
         if not hasattr(self, "_ep"):
-            self._ep = {k: torch.zeros(B, device=self.device) for k in ("succ", "prog", "contact", "len", "ret")}
+            self._ep = {k: torch.zeros(B, device=self.device) for k in ("succ", "prog", "contact", "len", "ret", "redraws")}
         for v in self._ep.values():
             v[mask] = 0.0
 
@@ -174,6 +177,8 @@ class ManiSkillTorchRLEnv(EnvBase):
             obs, _ = self._env.reset(options={"env_idx": idx})
         obs = self._obs_tensor(obs)
         self._init_episode_stats(mask)
+        if self.num_envs == 1:  # the env checks a single CPU sub-env's start (AdaDexGraspEnv.start_redraws)
+            self._ep["redraws"][:] = float(getattr(self._env.unwrapped, "start_redraws", 0))
         self._last_obs = obs
         out = TensorDict(
             {
@@ -213,6 +218,7 @@ class ManiSkillTorchRLEnv(EnvBase):
         infos["ep_contact_rate"] = ep["contact"] / ep["len"].clamp(min=1)
         infos["ep_len"] = ep["len"].clone()
         infos["ep_return"] = ep["ret"].clone()
+        infos["ep_start_redraws"] = ep["redraws"].clone()
         for k in EP_KEYS:
             infos[k] = infos[k].reshape(B, 1)
         if not torch.isfinite(obs).all():
