@@ -165,6 +165,7 @@ def test_refine_cli_takes_a_search_box_and_refuses_an_empty_one(capsys):
 def test_a_six_value_box_also_searches_the_grasp_yaw(capsys):
     """With a sixth bound the search varies grasp_yaw too (recorded in the edit, inside its bounds); the report
     table names it; a box of another length is one clear error."""
+    from adadex.envs import make_env
     from adadex.retarget.refine import main
 
     s = RefineSettings(generations=1, population=2, robust_episodes=0, lower=RefineSettings.lower + (-0.5,),
@@ -172,6 +173,20 @@ def test_a_six_value_box_also_searches_the_grasp_yaw(capsys):
     assert s.params[-1] == "grasp_yaw" and s.start_mean()[-1] == 0.0
     r = refine("sugar_pose2", s).provenance["refined"]
     assert set(r["edit"]) == set(s.params) and -0.5 <= r["edit"]["grasp_yaw"] <= 0.5
+    # a turned grasp also turns the path's first frame: the recording starts the robot there, so an env on the
+    # refined reference (which starts the robot at its frame 0) begins where the recorded targets begin
+    s = RefineSettings(generations=1, population=1, elites=1, robust_episodes=0, lower=s.lower, upper=s.upper,
+                       init_mean=RefineSettings.init_mean + (0.4,))
+    ref = refine("sugar_pose2", s)
+    assert ref.provenance["refined"]["edit"]["grasp_yaw"] == pytest.approx(0.4)
+    env = make_env("sugar_pose2", reference=ref)
+    try:
+        env.unwrapped.set_pose_noise(0.0)
+        env.reset(seed=1000)
+        tips0 = env.unwrapped._relative()["rel_obj"][0, :5, :3].cpu().numpy()
+    finally:
+        env.close()
+    assert np.linalg.norm(tips0 - ref.fingertip_rel_obj[0, :, :3], axis=-1).sum() <= 1e-3
     assert main(["sugar_pose1", "--lower", "0", "0", "0", "0", "--upper", "1", "1", "1", "1"]) == 2
     assert "5 values" in capsys.readouterr().err
 

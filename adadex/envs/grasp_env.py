@@ -150,13 +150,7 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
         dev = self.device
         n = self.num_envs
         ref = self.reference
-        lo, hi = actuated_limits()
-        # Robot start: reference frame 0, actuated values clamped into the target range, mimic re-derived.
-        q17 = np.asarray(ref.qpos[0], dtype=np.float64)
-        act = np.clip(q17[[REFERENCE_JOINTS.index(j) for j in ACTUATED_JOINTS]], lo, hi)
-        q17 = np.concatenate([act[:7], expand_hand(act[7:])])
-        self._init_qpos17 = torch.tensor(q17, dtype=torch.float32, device=dev)
-        self._init_qpos = self.agent.qpos17_to_sapien(self._init_qpos17)
+        self.set_start_qpos(ref.qpos[0])  # robot start: reference frame 0
         self._ref_obj_pose0 = torch.tensor(ref.object_pose[0], dtype=torch.float32, device=dev)
         self.obj_init_pose = self._ref_obj_pose0.expand(n, 7).clone()
         self._sigma = torch.zeros(n, device=dev)
@@ -365,6 +359,17 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
             else:
                 moved = transform_reference(self.reference, dxy, yaw)
             self._ref_targets[i] = torch.as_tensor(moved.qpos[sched][:, idx13], dtype=torch.float32, device=self.device)
+
+    def set_start_qpos(self, q17) -> None:
+        """Start the robot at `q17` (REFERENCE_JOINTS order; actuated values clamped into the target range, mimic
+        re-derived) from the next reset on. The env starts it at the reference's frame 0; the reference refiner
+        moves the start with a candidate whose edit turns the hand's whole path (grasp_yaw), its first frame too."""
+        lo, hi = actuated_limits()
+        q17 = np.asarray(q17, dtype=np.float64)
+        act = np.clip(q17[[REFERENCE_JOINTS.index(j) for j in ACTUATED_JOINTS]], lo, hi)
+        q17 = np.concatenate([act[:7], expand_hand(act[7:])])
+        self._init_qpos17 = torch.tensor(q17, dtype=torch.float32, device=self.device)
+        self._init_qpos = self.agent.qpos17_to_sapien(self._init_qpos17)
 
     def reference_targets(self, offset: int = 0) -> torch.Tensor:
         """[B, 13] the (object-centric, when enabled) reference's actuated joints at the current step

@@ -34,7 +34,7 @@ import numpy as np
 from adadex.config import EDIT_PARAMS
 from adadex.envs.spec import CONTROL_FREQ, HORIZON
 from adadex.retarget.build import REFINED_DIR, RetargetSettings, frame_gap, rate_limit
-from adadex.retarget.edit import ReferenceEdit, edit_fields, edit_reference
+from adadex.retarget.edit import GRASP_YAW, ReferenceEdit, edit_fields, edit_reference
 from adadex.retarget.reference import RobotReference
 from adadex.robot import expand_hand
 
@@ -127,11 +127,16 @@ def edited(ref: RobotReference, x: np.ndarray, s: RefineSettings, limits: Retarg
 
 
 def record(env, ref: RobotReference, s: RefineSettings, sigma: float = 0.0, seed: int | None = None) -> Recording:
-    """Reset `env` (pose noise sigma) and replay `ref` open loop, recording the state after reset and every step."""
+    """Reset `env` (pose noise sigma) and replay `ref` open loop, recording the state after reset and every step.
+    With a searched grasp_yaw the robot starts at `ref`'s own first frame (the turn moves it too), as it will in
+    every env built on the refined reference; otherwise at the env's (the kinematic reference's, which a ramped
+    edit leaves unchanged)."""
     from adadex.envs.replay import replay_trace
 
     u = env.unwrapped
     u.set_pose_noise(float(sigma))
+    if GRASP_YAW in s.params:
+        u.set_start_qpos(ref.qpos[0])
     env.reset(seed=s.seed if seed is None else seed)
     rows: dict[str, list] = {"qpos": [], "tips": [], "hand": [], "obj": []}
 
