@@ -95,3 +95,24 @@ def test_the_test_protocol_reports_its_start_redraws():
     (checked, total), (unchecked, _) = counts
     assert 0 < checked <= total, "no test pose of these 12 overlapped the robot: pick another seed"
     assert unchecked == 0
+
+
+def test_unseeded_resets_do_not_depend_on_torch_global_rng():
+    """After a seeded reset, the next (unseeded) resets draw the same initial poses whatever else drew from torch's
+    global RNG in between (ManiSkill's enhanced_determinism; before, a test's poses after its first episode
+    depended on what had run before it in the process)."""
+    env = _env(1e-3)
+    try:
+        runs = []
+        for noise in (1, 2):
+            env.reset(seed=5)
+            torch.manual_seed(noise)
+            torch.rand(noise * 7)
+            poses = []
+            for _ in range(3):
+                env.reset()
+                poses.append(env.unwrapped.obj_init_pose[0].clone())
+            runs.append(torch.stack(poses))
+        assert torch.equal(runs[0], runs[1]) and not torch.equal(runs[0][0], runs[0][1])
+    finally:
+        env.close()

@@ -49,6 +49,10 @@ def make_env(
     kwargs.setdefault("obs_mode", "state")
     kwargs.setdefault("control_mode", "pd_joint_delta_pos")
     kwargs.setdefault("reward_mode", "sparse" if reward_cfg is None else "dense")
+    # An unseeded reset draws its episode seed from the env's own RNG (seeded by the last seeded reset), not from
+    # torch's global RNG, which ManiSkill otherwise uses there: without it the initial poses after a protocol's
+    # first episode depended on whatever had drawn from torch before (training, another test in the process).
+    kwargs.setdefault("enhanced_determinism", True)
     if pos_noise_max is not None:
         kwargs["pos_noise_max"] = float(pos_noise_max)
     if yaw_noise_max_deg is not None:
