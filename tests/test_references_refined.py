@@ -40,11 +40,11 @@ def test_refined_reference_keeps_commands_and_takes_recorded_states():
 
 
 def test_refined_references_ship_for_most_envs():
-    """Refined grasps ship for 7 of the 8 object-pose envs (issue 14 asks for 6; sugar_pose2 has none yet,
+    """Refined grasps ship for all 8 object-pose envs (issue 14 asks for 6; sugar_pose2's needed the grasp yaw,
     results/refine): losing one is a regression."""
     from adadex.envs import ENV_TASKS
 
-    assert len(set(SHIPPED) & set(ENV_TASKS)) >= 7, SHIPPED
+    assert set(ENV_TASKS) <= set(SHIPPED), SHIPPED
 
 
 def test_noisy_replay_of_a_refined_reference_still_lifts():
