@@ -21,9 +21,11 @@ TASK = "sugar_pose2"
 
 
 def _reference():
-    from adadex.retarget import load_reference
+    """The version-2 (kinematic) reference: its squeeze touches the box, so the contact path is tested (the
+    refined one's grasp is turned 90 deg, away from this test's scripted closure)."""
+    from adadex.retarget.build import load_kinematic_reference
 
-    return load_reference(TASK)
+    return load_kinematic_reference(TASK)
 
 
 def _actions(ref, env) -> list:

@@ -102,12 +102,19 @@ def _bang_bang(env, k: int, steps: int) -> float:
     return vmax
 
 
+def _v2_reference():
+    """sugar_pose2's version-2 (kinematic) reference, the one these regressions were found and scripted on."""
+    from adadex.retarget.build import load_kinematic_reference
+
+    return load_kinematic_reference("sugar_pose2")
+
+
 def test_fingers_pressed_into_table_stay_finite():
     """Regression (docs/envs.md, "NaN under learned policies"): with HAND_FORCE_LIMIT = 50 and no
     hand-joint armature (as shipped) this
     sequence (k = 19) blows up at step 56 (|qvel| ~ 1e15, NaN a few steps later); with the URDF effort
     (6 N m) it stays finite and calm."""
-    env = make_env("sugar_pose2", horizon=200, seed=0, nan_policy="terminate")
+    env = make_env("sugar_pose2", reference=_v2_reference(), horizon=200, seed=0, nan_policy="terminate")
     vmax = _bang_bang(env, 19, 70)
     assert env.nan_resets == 0 and vmax < 300.0, vmax  # the NanGuard wrapper counts
     env.close()
@@ -121,7 +128,7 @@ def test_nan_policy_terminate_counts_and_sanitises(monkeypatch):
 
     monkeypatch.setattr(agent_mod, "HAND_FORCE_LIMIT", 50.0)  # the shipped, unstable hand drives
     monkeypatch.setattr(agent_mod, "HAND_JOINT_ARMATURE", 0.0)
-    env = make_env("sugar_pose2", horizon=200, seed=0, nan_policy="terminate")
+    env = make_env("sugar_pose2", reference=_v2_reference(), horizon=200, seed=0, nan_policy="terminate")
     hi = env.action_space.high
     rng = np.random.default_rng(19)
     obs, _ = env.reset(seed=19)
