@@ -44,7 +44,7 @@ def test_rows_mean_and_incomplete_acceptance(tmp_path, results_tree):
     md = ept.table_md(results)
     row = next(line for line in md.splitlines() if line.startswith("| mustard_pose1 |"))
     assert "| 3 |" in row and "**90 +- 10 %**" in row and "70 % / 20 %" in row and "10k, 20k, 30k" in row
-    assert "61.45 %" in row and "0 % (1 runs, <= 240k" in row
+    assert "61.45 %" in row and "0 % (1 run, <= 240k" in row
     sugar = next(line for line in md.splitlines() if line.startswith("| sugar_pose1 |"))
     assert "- / -" in sugar  # the baseline of another variant is not shown
     assert "not run" in next(line for line in md.splitlines() if line.startswith("| bleach_pose2 |"))

@@ -93,7 +93,7 @@ def _ours_cpu(results: agg.Results, env: str) -> str:
             if len(hit):
                 first.append(float(hit.iloc[0]))
     fs = f", first success {_k(min(first))}" if first else ", no success"
-    return f"{100 * max(tests):.0f} % ({len(sel)} runs, <= {_k(max(steps))}{fs})"
+    return f"{100 * max(tests):.0f} % ({len(sel)} run{'s' if len(sel) > 1 else ''}, <= {_k(max(steps))}{fs})"
 
 
 def _cem(results: agg.Results, env: str) -> str:
