@@ -64,3 +64,23 @@ def test_acceptance_verdicts():
     acc = ept.acceptance(pd.DataFrame(over), avg)
     assert acc["verdict"] == "incomplete" and acc["over_budget"] == ["sugar_pose2"]
     assert ept.acceptance(pd.DataFrame(rows[:-1]), avg)["verdict"] == "incomplete"
+
+
+def test_closed_loop_rows_stand_beside_their_own_zero_residual(tmp_path, results_tree):
+    res = tmp_path / "results"
+    _policy_run(results_tree, res, "cracker_pose1", 0, 0.7)
+    d = results_tree.write_run(res, "beyond", "edit_policy_yaw_residual", "cracker_pose1", 0, 0.6, budget="residual",
+                               steps=60_000)
+    m = json.loads((d / "metrics.json").read_text())
+    m.update(pretrain_steps=200_000)
+    (d / "metrics.json").write_text(json.dumps(m))
+    _baseline(results_tree, res, "zero", "cracker_pose1", 0.35)  # the edit policy's own baseline: not this one
+    for kind, v in (("zero", 0.85), ("random", 0.45)):
+        b = results_tree.write_run(res, "beyond_residual_baselines", f"baseline_{kind}", "cracker_pose1", 0, v, steps=0,
+                                   curve=False)
+        mb = json.loads((b / "metrics.json").read_text())
+        mb.update(baseline_of="edit_policy_yaw_residual", baseline_policy=kind)
+        (b / "metrics.json").write_text(json.dumps(mb))
+    md = ept.table_md(agg.load_results(res))
+    assert "| cracker_pose1 | 0 | 260k | **60 %** | 85 % | 45 % |" in md
+    assert ept.residual_md(agg.load_results(tmp_path / "none")) == ""

@@ -23,6 +23,7 @@ EXP = "edit_policy_yaw"  # the variant the acceptance is checked on (a config kn
 SWEEP = "beyond"
 CEM_EXP = "demo_edit_oc"
 OURS_EXPS = ("ours", "ours_fixed")
+RESIDUAL_EXP = "edit_policy_yaw_residual"  # the closed-loop variant on top of EXP
 ACCEPT_SEEDS = 3  # issue 18: 3 seeds per env
 ACCEPT_MAX_STEPS = 2_000_000  # issue 18: <= 1/100 of the paper's 200M steps per env
 
@@ -120,8 +121,35 @@ def acceptance(runs: pd.DataFrame, paper_avg: float, envs=paper.ENVS) -> dict:
             "seeds": seeds, "over_budget": over}
 
 
+def residual_md(results: agg.Results, exp: str = RESIDUAL_EXP, sweep: str = SWEEP) -> str:
+    """The closed-loop check: per (env, seed) of `exp` (residual PPO on top of the edit policy's edit), its test
+    beside the zero residual (the edit policy's open-loop edit) and a random residual on the same test poses (the
+    PPO protocol's, which are not the edit policy's own test poses). "" when there are none."""
+    ok = results.ok
+    sel = ok[(ok["sweep"] == sweep) & (ok["exp"] == exp)].sort_values(["env", "seed"], kind="mergesort")
+    if sel.empty:
+        return ""
+    lines = [f"**Closed loop: `{exp}`** (PPO on small residual actions around the edit policy's edited reference, "
+             "success reward; steps = the edit policy's training + the residual's). Test at sigma = 1 on the PPO test "
+             "protocol's 20 poses, beside a zero residual (= the edit policy's open-loop edit) and a uniform random "
+             "residual on the same poses.", "",
+             "| env | seed | steps | residual PPO | zero residual (edit policy alone) | random residual |", "|---|---|---|---|---|---|"]
+    for r in sel.itertuples():
+        m = _metrics(results, r)
+        steps = float(m["total_steps"]) + float(m.get("pretrain_steps") or 0)
+        base = {}
+        for kind in ("zero", "random"):
+            b = ok[(ok["exp"] == f"baseline_{kind}") & (ok["env"] == r.env) & (ok["seed"] == r.seed)]
+            vals = [float(_metrics(results, x)["test_success_rate"]) for x in b.itertuples()
+                    if _metrics(results, x).get("baseline_of") == exp]
+            base[kind] = _pct(vals)
+        lines.append(f"| {r.env} | {int(r.seed)} | {_k(steps)} | **{_pct([m['test_success_rate']])}** | {base['zero']} | "
+                     f"{base['random']} |")
+    return "\n".join(lines) + "\n"
+
+
 def table_md(results: agg.Results, exp: str = EXP, paper_dir: Path | None = None) -> str:
-    """Markdown: one row per env, the mean row, and the acceptance line."""
+    """Markdown: one row per env, the mean row, the acceptance line, and the closed-loop check."""
     runs = policy_runs(results, exp)
     t1 = paper.env_table(paper.TABLE1, paper_dir)
     paper_avg = t1.get(("ours", "avg"), float(np.mean([t1[("ours", e)] for e in paper.ENVS])))
@@ -177,7 +205,8 @@ def table_md(results: agg.Results, exp: str = EXP, paper_dir: Path | None = None
                   + (f"; over the step limit: {', '.join(acc['over_budget'])}" if acc["over_budget"] else "") + "."]
         lines += ["", "Commits: " + ", ".join(sorted({str(c)[:10] + ("-dirty" if d else "") for c, d in
                                                      zip(runs["git_commit"], runs["dirty"])})) + "."]
-    return "\n".join(lines) + "\n"
+    closed = residual_md(results)
+    return "\n".join(lines) + "\n" + ("\n" + closed if closed else "")
 
 
 def figure(results: agg.Results, out: Path, exp: str = EXP, name: str = "edit_policy_curves.png",
