@@ -18,6 +18,7 @@ import pandas as pd
 
 from adadex.analysis import aggregate as agg
 from adadex.analysis import paper
+from adadex.analysis.beyond import _k, _save
 
 EXP = "edit_policy_yaw"  # the variant the acceptance is checked on (a config knob of the CLI: --exp)
 SWEEP = "beyond"
@@ -30,13 +31,6 @@ ACCEPT_MAX_STEPS = 2_000_000  # issue 18: <= 1/100 of the paper's 200M steps per
 
 def _metrics(results: agg.Results, row) -> dict:
     return json.loads((results.root / row.run_dir / "metrics.json").read_text())
-
-
-def _k(x) -> str:
-    if x is None or (isinstance(x, float) and math.isnan(x)):
-        return "-"
-    x = float(x)
-    return f"{x / 1e3:.1f}k" if x < 1e4 else f"{x / 1e3:.0f}k"
 
 
 def _pct(values) -> str:
@@ -213,7 +207,6 @@ def figure(results: agg.Results, out: Path, exp: str = EXP, name: str = "edit_po
            paper_dir: Path | None = None) -> Path | None:
     """Per env: the edit policy's training success (mean over seeds, band = min..max) and held-out test, the CEM
     search's held-out test, `ours` on this CPU, and as levels the paper's `ours`, the zero and the random edit."""
-    from adadex.analysis.beyond import _save
     from adadex.analysis.figures import plt
 
     runs = policy_runs(results, exp)

@@ -402,14 +402,15 @@ def build(results_dir: str | Path, out_dir: str | Path, quick: bool = False, str
         from adadex.analysis import figures
 
         figs = figures.all_figures(results, cells, out_dir, issues["Notes"])
-        for path, what in ((beyond.curves_figure(results, beyond_runs, out_dir / figures.FIG_DIR),
-                            "Beyond the paper: success vs steps, new variants beside ours"),
-                           (beyond.diagnosis_figure(results, out_dir / figures.FIG_DIR),
-                            "Diagnosis: ours at the CPU budget (success, demo progress, contact rate)"),
-                           (edit_policy_table.figure(results, out_dir / figures.FIG_DIR, paper_dir=paper_dir),
-                            "Issue 18: the edit policy's success vs steps beside the CEM search, ours and the paper")):
+        for path, what, n in ((beyond.curves_figure(results, beyond_runs, out_dir / figures.FIG_DIR),
+                               "Beyond the paper: success vs steps, new variants beside ours", len(beyond_runs)),
+                              (beyond.diagnosis_figure(results, out_dir / figures.FIG_DIR),
+                               "Diagnosis: ours at the CPU budget (success, demo progress, contact rate)", len(beyond_runs)),
+                              (edit_policy_table.figure(results, out_dir / figures.FIG_DIR, paper_dir=paper_dir),
+                               "Issue 18: the edit policy's success vs steps beside the CEM search, ours and the paper",
+                               len(policy_runs))):
             if path is not None:
-                figs.append((path.relative_to(out_dir).as_posix(), what, len(beyond_runs)))
+                figs.append((path.relative_to(out_dir).as_posix(), what, n))
     args_line = args_line or f"python -m adadex.analysis.tables --results {results_dir} --out {out_dir}" + (" --quick" if quick else "")
     out.files["README.md"] = _readme(args_line, results, out, figs, issues)
     for rel, text in sorted(out.files.items()):
