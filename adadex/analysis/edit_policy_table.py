@@ -18,7 +18,7 @@ import pandas as pd
 
 from adadex.analysis import aggregate as agg
 from adadex.analysis import paper
-from adadex.analysis.beyond import _k, _save
+from adadex.analysis.beyond import _first_step, _k, _save
 
 EXP = "edit_policy_yaw"  # the variant the acceptance is checked on (a config knob of the CLI: --exp)
 SWEEP = "beyond"
@@ -48,11 +48,9 @@ def policy_runs(results: agg.Results, exp: str = EXP, sweep: str = SWEEP) -> pd.
     rows = []
     for r in ok[(ok["sweep"] == sweep) & (ok["exp"] == exp)].itertuples():
         m = _metrics(results, r)
-        rows.append({"env": r.env, "seed": int(r.seed), "budget": r.budget, "total_steps": float(m["total_steps"]),
+        rows.append({"env": r.env, "seed": int(r.seed), "total_steps": float(m["total_steps"]),
                      "first_success_step": m.get("first_success_step"), "steps_to_test_80": m.get("steps_to_test_80"),
                      "test": float(m["test_success_rate"]), "test_wide": m.get("test_wide_success_rate"),
-                     "test_sigma": m.get("test_sigma"), "test_episodes": int(m.get("test_episodes", 0)),
-                     "retested": bool((m.get("retest") or {}).get("commit")) if isinstance(m.get("retest"), dict) else False,
                      "git_commit": r.git_commit, "dirty": bool(r.dirty), "run_dir": r.run_dir})
     df = pd.DataFrame(rows)
     if df.empty:
@@ -60,10 +58,14 @@ def policy_runs(results: agg.Results, exp: str = EXP, sweep: str = SWEEP) -> pd.
     return df.sort_values(["env", "seed"], kind="mergesort").reset_index(drop=True)
 
 
-def _baseline(results: agg.Results, kind: str, env: str, exp: str) -> list[float]:
+def _baseline(results: agg.Results, kind: str, env: str, exp: str, seed: int | None = None) -> list[float]:
+    """Test successes of the `kind` baselines made for `exp` on `env` (any sweep; one seed, or all)."""
     ok = results.ok
+    sel = ok[(ok["exp"] == f"baseline_{kind}") & (ok["env"] == env)]
+    if seed is not None:
+        sel = sel[sel["seed"] == seed]
     out = []
-    for r in ok[(ok["exp"] == f"baseline_{kind}") & (ok["env"] == env)].itertuples():
+    for r in sel.itertuples():
         m = _metrics(results, r)
         if m.get("baseline_of") == exp:
             out.append(float(m["test_success_rate"]))
@@ -82,11 +84,9 @@ def _ours_cpu(results: agg.Results, env: str) -> str:
         m = _metrics(results, r)
         tests.append(float(m["test_success_rate"]))
         steps.append(float(m["total_steps"]))
-        curve = agg.load_curve(results.root / r.run_dir)
-        if curve is not None and "success_rate" in curve.columns:
-            hit = curve["step"][pd.to_numeric(curve["success_rate"], errors="coerce").fillna(0) > 0]
-            if len(hit):
-                first.append(float(hit.iloc[0]))
+        step = _first_step(agg.load_curve(results.root / r.run_dir), "success_rate", 0.0, strict=True)
+        if not math.isnan(step):
+            first.append(step)
     fs = f", first success {_k(min(first))}" if first else ", no success"
     return f"{100 * max(tests):.0f} % ({len(sel)} run{'s' if len(sel) > 1 else ''}, <= {_k(max(steps))}{fs})"
 
@@ -131,12 +131,7 @@ def residual_md(results: agg.Results, exp: str = RESIDUAL_EXP, sweep: str = SWEE
     for r in sel.itertuples():
         m = _metrics(results, r)
         steps = float(m["total_steps"]) + float(m.get("pretrain_steps") or 0)
-        base = {}
-        for kind in ("zero", "random"):
-            b = ok[(ok["exp"] == f"baseline_{kind}") & (ok["env"] == r.env) & (ok["seed"] == r.seed)]
-            vals = [float(_metrics(results, x)["test_success_rate"]) for x in b.itertuples()
-                    if _metrics(results, x).get("baseline_of") == exp]
-            base[kind] = _pct(vals)
+        base = {kind: _pct(_baseline(results, kind, r.env, exp, seed=r.seed)) for kind in ("zero", "random")}
         lines.append(f"| {r.env} | {int(r.seed)} | {_k(steps)} | **{_pct([m['test_success_rate']])}** | {base['zero']} | "
                      f"{base['random']} |")
     return "\n".join(lines) + "\n"
