@@ -71,9 +71,7 @@ def run_baseline(cfg, policy: str) -> dict:
     """Evaluate `policy` on the env of `cfg` (cfg.eval.sigma, cfg.eval.episodes or budget.eval_episodes)
     and write the result contract; returns the metrics. For `algo=edit_policy` the baseline is the edit
     policy's decision (`run_edit_baseline`)."""
-    from adadex.config import config_hash, eval_episode_count, validate
-    from adadex.provenance import git_commit, machine, versions
-    from adadex.results import result_dir, write_results
+    from adadex.config import eval_episode_count, validate
     from adadex.rl.evaluate import evaluate, protocol_seed
     from adadex.rl.torchrl_env import env_factory
 
@@ -89,20 +87,29 @@ def run_baseline(cfg, policy: str) -> dict:
         ref = env_reference(env)
     finally:
         env.close()
+    row = {"step": 0, "success_rate": test["test_success_rate"], "sigma": float(cfg.eval.sigma),
+           "demo_progress": test["test_demo_progress"], "contact_rate": test["test_contact_rate"]}
+    return write_baseline(cfg, policy, t0, ref, row, {
+        **test, "reward_kind": cfg.reward.kind, "curriculum_mode": cfg.curriculum.mode,
+        "evaluation_steps": int(round(test["test_episode_len"] * test["test_episodes"]))})
+
+
+def write_baseline(cfg, policy: str, t0: float, ref, row: dict, fields: dict) -> dict:
+    """Write a baseline's result contract (results/<sweep>/baseline_<policy>/<env>/seed_<k>: metrics.json with the
+    provenance every baseline records, plus `fields`; one curve row `row`) and return its metrics."""
+    from adadex.config import config_hash
+    from adadex.provenance import git_commit, machine, versions
+    from adadex.results import result_dir, write_results
+
     exp = f"baseline_{policy}"
     metrics = {
         "exp": exp, "env": cfg.env.name, "seed": int(cfg.seed), "budget": cfg.budget.name, "sweep": cfg.sweep_name,
-        "status": "ok", "total_steps": 0, **test, "wall_clock_s": time.time() - t0,
+        "status": "ok", "total_steps": 0, **fields, "wall_clock_s": time.time() - t0,
         "git_commit": git_commit(), "machine": machine(), "versions": versions(), "config_hash": config_hash(cfg),
         "baseline_policy": policy, "baseline_of": cfg.exp_name, "eval_sigma": float(cfg.eval.sigma),
-        "reward_kind": cfg.reward.kind, "curriculum_mode": cfg.curriculum.mode,
         "reference_hash": ref.content_hash() if ref is not None else None,
-        "evaluation_steps": int(round(test["test_episode_len"] * test["test_episodes"])),
     }
-    out = result_dir(cfg.results_dir, cfg.sweep_name, exp, cfg.env.name, int(cfg.seed))
-    row = {"step": 0, "success_rate": test["test_success_rate"], "sigma": float(cfg.eval.sigma),
-           "demo_progress": test["test_demo_progress"], "contact_rate": test["test_contact_rate"]}
-    write_results(Path(out), metrics, [row])
+    write_results(Path(result_dir(cfg.results_dir, cfg.sweep_name, exp, cfg.env.name, int(cfg.seed))), metrics, [row])
     return metrics
 
 
@@ -110,9 +117,7 @@ def run_edit_baseline(cfg, policy: str) -> dict:
     """The edit policy's baselines, by its own final-test protocol (the same 20 poses, seeds final_test_seed):
     "zero" = action 0, the reference's own grasp moved with the object (no edit); "random" = a uniform action in
     [-1, 1]^n, i.e. a random edit in the policy's box, per episode. Result: results/<sweep>/baseline_<policy>/..."""
-    from adadex.config import config_hash, env_spec, eval_episode_count
-    from adadex.provenance import git_commit, machine, versions
-    from adadex.results import result_dir, write_results
+    from adadex.config import env_spec, eval_episode_count
     from adadex.retarget.edit_search import final_test_seed, replay_lead_of, search_env
     from adadex.rl.edit_policy import EditDecisionEnv, evaluate_policy, policy_conf
 
@@ -136,19 +141,11 @@ def run_edit_baseline(cfg, policy: str) -> dict:
         ref, redraws = sim.unwrapped.reference, sim.unwrapped.start_redraws_total
     finally:
         sim.close()
-    exp = f"baseline_{policy}"
-    metrics = {
-        "exp": exp, "env": cfg.env.name, "seed": seed, "budget": cfg.budget.name, "sweep": cfg.sweep_name,
-        "status": "ok", "total_steps": 0, "test_success_rate": t.success_rate, "test_max_lift": t.max_lift,
-        "test_episodes": t.episodes, "test_sigma": sigma, "test_cases": 1 if sigma == 0.0 else t.episodes,
-        "test_steps": t.steps, "test_start_redraws": int(redraws), "wall_clock_s": time.time() - t0,
-        "git_commit": git_commit(), "machine": machine(), "versions": versions(), "config_hash": config_hash(cfg),
-        "baseline_policy": policy, "baseline_of": cfg.exp_name, "eval_sigma": sigma, "algo": "edit_policy_baseline",
-        "object_centric": True, "reference_hash": ref.content_hash(), "evaluation_steps": t.steps,
-    }
-    out = result_dir(cfg.results_dir, cfg.sweep_name, exp, cfg.env.name, seed)
-    write_results(Path(out), metrics, [{"step": 0, "success_rate": t.success_rate, "sigma": sigma}])
-    return metrics
+    return write_baseline(cfg, policy, t0, ref, {"step": 0, "success_rate": t.success_rate, "sigma": sigma}, {
+        "test_success_rate": t.success_rate, "test_max_lift": t.max_lift, "test_episodes": t.episodes,
+        "test_sigma": sigma, "test_cases": 1 if sigma == 0.0 else t.episodes, "test_steps": t.steps,
+        "test_start_redraws": int(redraws), "algo": "edit_policy_baseline", "object_centric": True,
+        "evaluation_steps": t.steps})
 
 
 def env_reference(env):
