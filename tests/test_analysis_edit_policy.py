@@ -3,6 +3,7 @@
 
 import json
 
+import numpy as np
 import pandas as pd
 
 from adadex.analysis import aggregate as agg
@@ -64,6 +65,15 @@ def test_acceptance_verdicts():
     acc = ept.acceptance(pd.DataFrame(over), avg)
     assert acc["verdict"] == "incomplete" and acc["over_budget"] == ["sugar_pose2"]
     assert ept.acceptance(pd.DataFrame(rows[:-1]), avg)["verdict"] == "incomplete"
+
+
+def test_env_mean_interval_brackets_the_mean_and_keeps_every_env():
+    per_env = [np.array([1.0, 1.0, 1.0]), np.array([0.2, 0.4, 0.6])]
+    lo, hi = ept.env_mean_ci(per_env)
+    assert lo < 0.7 < hi  # the mean of the env means
+    assert lo >= (1.0 + 0.2) / 2 and hi <= (1.0 + 0.6) / 2  # env 1 is in every draw; env 2 resamples its seeds
+    assert ept.env_mean_ci(per_env) == (lo, hi)  # deterministic
+    assert ept.env_mean_ci([np.array([0.5])]) == (0.5, 0.5)
 
 
 def test_closed_loop_rows_stand_beside_their_own_zero_residual(tmp_path, results_tree):

@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from adadex.analysis import aggregate as agg
-from adadex.analysis import paper
+from adadex.analysis import claims, paper
 from adadex.analysis.beyond import _first_step, _k, _save
 
 EXP = "edit_policy_yaw"  # the variant the acceptance is checked on (a config knob of the CLI: --exp)
@@ -101,6 +101,22 @@ def _cem(results: agg.Results, env: str) -> str:
     return f"{_pct(tests)} ({len(tests)} seed{'s' if len(tests) > 1 else ''}, ref {', '.join(refs)})"
 
 
+def env_mean_ci(per_env: list[np.ndarray], draws: int = claims.BOOTSTRAP, seed: int = claims.RNG_SEED) -> tuple[float, float]:
+    """Percentile interval (claims.CI) of the mean over envs of each env's mean over seeds, resampling the seeds
+    within each env (a stratified bootstrap: every draw keeps every env). It shows how far the seeds spread the
+    mean; it does not include the binomial noise of each seed's 20 test poses."""
+    per_env = [np.asarray(v, dtype=float) for v in per_env if len(v)]
+    if not per_env:
+        return math.nan, math.nan
+    rng = np.random.default_rng(seed)
+    total = np.zeros(draws)
+    for v in per_env:
+        total += v[rng.integers(0, len(v), size=(draws, len(v)))].mean(axis=1)
+    stats = total / len(per_env)
+    a = (1.0 - claims.CI) / 2.0
+    return float(np.quantile(stats, a)), float(np.quantile(stats, 1.0 - a))
+
+
 def acceptance(runs: pd.DataFrame, paper_avg: float, envs=paper.ENVS) -> dict:
     """Issue 18's check: every env with >= ACCEPT_SEEDS seeds, each run <= ACCEPT_MAX_STEPS, mean over the 8 envs'
     means >= the paper's average. Reports what is missing rather than a partial mean as the verdict."""
@@ -109,10 +125,11 @@ def acceptance(runs: pd.DataFrame, paper_avg: float, envs=paper.ENVS) -> dict:
     over = sorted({e for e, g in per_env.items() if (g["total_steps"] > ACCEPT_MAX_STEPS).any()})
     present = [e for e in envs if seeds[e] > 0]
     mean_present = float(np.mean([per_env[e]["test"].mean() for e in present])) if present else math.nan
+    lo, hi = env_mean_ci([per_env[e]["test"].to_numpy() for e in present])
     complete = all(seeds[e] >= ACCEPT_SEEDS for e in envs) and not over
     verdict = ("met" if mean_present * 100 >= paper_avg else "not met") if complete else "incomplete"
     return {"verdict": verdict, "mean_pct": 100 * mean_present, "envs_run": len(present), "paper_avg": paper_avg,
-            "seeds": seeds, "over_budget": over}
+            "seeds": seeds, "over_budget": over, "ci_pct": (100 * lo, 100 * hi)}
 
 
 def residual_md(results: agg.Results, exp: str = RESIDUAL_EXP, sweep: str = SWEEP) -> str:
@@ -188,7 +205,8 @@ def table_md(results: agg.Results, exp: str = EXP, paper_dir: Path | None = None
     else:
         short = [f"{e} ({s})" for e, s in acc["seeds"].items() if s < ACCEPT_SEEDS]
         lines += ["", f"**Acceptance (issue 18): {acc['verdict']}.** Mean test over the {acc['envs_run']} envs run: "
-                  f"{acc['mean_pct']:.1f} %, against the paper's Table I average of `ours`, {acc['paper_avg']:.2f} % "
+                  f"{acc['mean_pct']:.1f} % ({int(claims.CI * 100)} % bootstrap over seeds within each env: "
+                  f"{acc['ci_pct'][0]:.1f}-{acc['ci_pct'][1]:.1f} %), against the paper's Table I average of `ours`, {acc['paper_avg']:.2f} % "
                   f"(8 envs, 200M steps each). Needs all 8 envs with >= {ACCEPT_SEEDS} seeds, each <= "
                   f"{ACCEPT_MAX_STEPS / 1e6:.0f}M steps" + (f"; short of seeds: {', '.join(short)}" if short else "")
                   + (f"; over the step limit: {', '.join(acc['over_budget'])}" if acc["over_budget"] else "") + "."]
