@@ -92,5 +92,5 @@ def test_closed_loop_rows_stand_beside_their_own_zero_residual(tmp_path, results
         mb.update(baseline_of="edit_policy_yaw_residual", baseline_policy=kind)
         (b / "metrics.json").write_text(json.dumps(mb))
     md = ept.table_md(agg.load_results(res))
-    assert "| cracker_pose1 | 0 | 260k | **60 %** | 85 % | 45 % |" in md
+    assert "| cracker_pose1 | 0 | `edit_policy_yaw_residual` | 260k | **60 %** | 85 % | 45 % |" in md
     assert ept.residual_md(agg.load_results(tmp_path / "none")) == ""

@@ -222,3 +222,10 @@ def test_yaw_residual_preset_builds_on_the_grasp_yaw_policy(hydra_ctx, tmp_path)
     cfg = compose("config", overrides=["+exp=edit_policy_yaw_residual", f"env={ENV}", "seed=2", f"results_dir={tmp_path}"])
     assert cfg.exp_name == "edit_policy_yaw_residual" and cfg.env.kwargs.action_mode == "residual"
     assert cfg.env.kwargs.edit_rule == f"{tmp_path}/beyond/edit_policy_yaw/{ENV}/seed_2/edit_rule.npz"
+
+
+def test_skill_residual_preset_builds_on_the_table_iv_skill(hydra_ctx, tmp_path):
+    cfg = compose("config", overrides=["+exp=edit_policy_skill_residual", "env=bleach_lying", "seed=0",
+                                       f"results_dir={tmp_path}"])
+    assert cfg.exp_name == "edit_policy_skill_residual" and cfg.env.kwargs.action_mode == "residual"
+    assert cfg.env.kwargs.edit_rule == f"{tmp_path}/skills/edit_policy/bleach_lying/seed_0/edit_rule.npz"

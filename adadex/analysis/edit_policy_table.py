@@ -24,7 +24,8 @@ EXP = "edit_policy_yaw"  # the variant the acceptance is checked on (a config kn
 SWEEP = "beyond"
 CEM_EXP = "demo_edit_oc"
 OURS_EXPS = ("ours", "ours_fixed")
-RESIDUAL_EXP = "edit_policy_yaw_residual"  # the closed-loop variant on top of EXP
+# the closed-loop variants: on top of EXP (the 8 envs), and on top of a Table IV skill's edit policy (the lying bottle)
+RESIDUAL_EXPS = ("edit_policy_yaw_residual", "edit_policy_skill_residual")
 ACCEPT_SEEDS = 3  # issue 18: 3 seeds per env
 ACCEPT_MAX_STEPS = 2_000_000  # issue 18: <= 1/100 of the paper's 200M steps per env
 
@@ -132,25 +133,28 @@ def acceptance(runs: pd.DataFrame, paper_avg: float, envs=paper.ENVS) -> dict:
             "seeds": seeds, "over_budget": over, "ci_pct": (100 * lo, 100 * hi)}
 
 
-def residual_md(results: agg.Results, exp: str = RESIDUAL_EXP, sweep: str = SWEEP) -> str:
-    """The closed-loop check: per (env, seed) of `exp` (residual PPO on top of the edit policy's edit), its test
+def residual_md(results: agg.Results, exps: tuple[str, ...] = RESIDUAL_EXPS, sweep: str = SWEEP) -> str:
+    """The closed-loop check: per run of each of `exps` (residual PPO on top of an edit policy's edit), its test
     beside the zero residual (the edit policy's open-loop edit) and a random residual on the same test poses (the
     PPO protocol's, which are not the edit policy's own test poses). "" when there are none."""
     ok = results.ok
-    sel = ok[(ok["sweep"] == sweep) & (ok["exp"] == exp)].sort_values(["env", "seed"], kind="mergesort")
+    sel = ok[(ok["sweep"] == sweep) & ok["exp"].isin(exps)].copy()
     if sel.empty:
         return ""
-    lines = [f"**Closed loop: `{exp}`** (PPO on small residual actions around the edit policy's edited reference, "
-             "success reward; steps = the edit policy's training + the residual's). Test at sigma = 1 on the PPO test "
-             "protocol's 20 poses, beside a zero residual (= the edit policy's open-loop edit) and a uniform random "
-             "residual on the same poses.", "",
-             "| env | seed | steps | residual PPO | zero residual (edit policy alone) | random residual |", "|---|---|---|---|---|---|"]
+    sel["order"] = sel["exp"].map({e: i for i, e in enumerate(exps)})
+    sel = sel.sort_values(["order", "env", "seed"], kind="mergesort")
+    lines = ["**Closed loop: " + ", ".join(f"`{e}`" for e in exps if e in set(sel["exp"])) + "** (PPO on small "
+             "residual actions around an edit policy's edited reference, success reward; steps = the edit policy's "
+             "training + the residual's). Test at sigma = 1 on the PPO test protocol's 20 poses, beside a zero residual "
+             "(= the edit policy's open-loop edit) and a uniform random residual on the same poses.", "",
+             "| env | seed | variant | steps | residual PPO | zero residual (edit policy alone) | random residual |",
+             "|---|---|---|---|---|---|---|"]
     for r in sel.itertuples():
         m = _metrics(results, r)
         steps = float(m["total_steps"]) + float(m.get("pretrain_steps") or 0)
-        base = {kind: _pct(_baseline(results, kind, r.env, exp, seed=r.seed)) for kind in ("zero", "random")}
-        lines.append(f"| {r.env} | {int(r.seed)} | {_k(steps)} | **{_pct([m['test_success_rate']])}** | {base['zero']} | "
-                     f"{base['random']} |")
+        base = {kind: _pct(_baseline(results, kind, r.env, r.exp, seed=r.seed)) for kind in ("zero", "random")}
+        lines.append(f"| {r.env} | {int(r.seed)} | `{r.exp}` | {_k(steps)} | **{_pct([m['test_success_rate']])}** | "
+                     f"{base['zero']} | {base['random']} |")
     return "\n".join(lines) + "\n"
 
 
