@@ -153,11 +153,12 @@ edit_policy:
   - 0.0
   - 0.0
   half_range:
-  - 0.06
-  - 0.06
-  - 0.06
-  - 0.8
-  - 0.1
+  - 0.03
+  - 0.03
+  - 0.03
+  - 0.4
+  - 0.05
+  grasp_yaw_range: 0.0
   lift_credit: 0.5
   lift_floor: 0.02
   collision_coef: 0.5
@@ -172,7 +173,7 @@ sweep_name: skills
 seed: 0
 results_dir: results
 runs_dir: runs
-run_dir: runs/skills/edit_policy/bleach_lying/seed_0/edit_policy_200k-208726cd1d2b
+run_dir: runs/skills/edit_policy/bleach_lying/seed_0/edit_policy_200k-398093011f2b
 resume: auto
 sparse_reward: false
 allow_dirty: false
