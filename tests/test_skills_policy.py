@@ -51,7 +51,8 @@ def test_protocol_policy_executor_cli(trained, tmp_path, skills_fakes):
         assert c["train_task"] == name and c["global_step"] == 192
     for t in res["tasks"].values():
         assert t["trials"] == 1 and isinstance(t["success"], int) and isinstance(t["executed_success"], int)
-        assert np.isfinite(t["per_trial"][0]["lift_m"])
+        assert np.isfinite(t["per_trial"][0]["lift_m"]) and t["per_trial"][0]["max_lift_m"] >= t["per_trial"][0]["lift_m"]
+        assert t["executed_success"] <= t["executed_lifted_once"] <= t["trials"]
     # a runs root without the checkpoints: one line
     from adadex.skills import SkillError
 

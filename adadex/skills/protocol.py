@@ -142,6 +142,12 @@ class Rollout:
     def lift(self) -> float:
         return float(self.obj_pose[-1, 2] - self.obj_pose[0, 2])
 
+    @property
+    def max_lift(self) -> float:
+        """The highest lift at any step: a skill that lifts and then drops the object has max_lift >= 0.2 m and no
+        success (success is the lift at the episode's end)."""
+        return float(np.max(self.obj_pose[:, 2] - self.obj_pose[0, 2]))
+
 
 def rollout(env: Any, obs: Any, step_fn: Callable[[int, Any], Any], horizon: int = HORIZON,
             render: bool = False) -> Rollout:
@@ -435,13 +441,13 @@ def run_protocol(
                                                     "in the task's accepted set"}
     if not execute:
         result["note"] = ("selection only (--executor none): no skill was executed, so success, executed_success "
-                          "and the per-trial lifted/lift_m/success are null; P(skill | task) = selected / trials")
+                          "and the per-trial lifted/lift_m/max_lift_m/success are null; P(skill | task) = selected / trials")
     images_used = 0
     try:
         for ti, key in enumerate(keys):
             spec = TASKS[key]
             counts = {n: 0 for n in lib.names}
-            n_success, n_exec, per_trial = 0, 0, []
+            n_success, n_exec, n_once, per_trial = 0, 0, 0, []
             for k in range(trials):
                 trial_seed = int(seed * 100_000 + (ti + 1) * 1000 + k)
                 scene_env = envs.get(SCENE_TASK[spec.scene])
@@ -456,7 +462,7 @@ def run_protocol(
                 counts[skill.name] += 1
                 accepted = spec.accepted is None or skill.name in spec.accepted
                 trial = {"seed": trial_seed, "obj_pose": [round(float(v), 5) for v in pose], "skill": skill.name,
-                         "accepted": accepted, "lifted": None, "lift_m": None, "success": None,
+                         "accepted": accepted, "lifted": None, "lift_m": None, "max_lift_m": None, "success": None,
                          "rationale": sel.rationale}
                 if execute:
                     env = envs.get(skill.task)
@@ -466,8 +472,9 @@ def run_protocol(
                     ro = executor(env, skill, obs, horizon=horizon)
                     ok = bool(ro.success and accepted)
                     n_exec += ro.success
+                    n_once += ro.max_lift >= SUCCESS_LIFT
                     n_success += ok
-                    trial.update(lifted=ro.success, lift_m=round(ro.lift, 4), success=ok)
+                    trial.update(lifted=ro.success, lift_m=round(ro.lift, 4), max_lift_m=round(ro.max_lift, 4), success=ok)
                 per_trial.append(trial)
                 if log:
                     log(f"{key} trial {k + 1}/{trials}: {skill.name} accepted={accepted} "
@@ -478,6 +485,8 @@ def run_protocol(
                                     "selected": counts, "selected_accepted": sum(p["accepted"] for p in per_trial),
                                     "success": n_success if execute else None,
                                     "executed_success": n_exec if execute else None,
+                                    # lifted >= SUCCESS_LIFT at some step (then maybe dropped): not a success here
+                                    "executed_lifted_once": n_once if execute else None,
                                     "per_trial": per_trial}
     finally:
         envs.close()
