@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from adadex.skills import SkillError, SkillLibrary, make_selector
-from adadex.skills.protocol import ReplayExecutor, make_executor, run_protocol
+from adadex.skills.protocol import SUCCESS_LIFT, ReplayExecutor, Rollout, make_executor, run_protocol
 from adadex.skills.vlm import VLMConfig, VLMSelector
 
 LIB = SkillLibrary.load()
@@ -162,3 +162,11 @@ def test_edit_policy_executor_replays_the_rule_and_refuses_a_wrong_one(tmp_path)
     trial = res["tasks"]["T2"]["per_trial"][0]
     assert res["executor"] == "edit_policy" and trial["skill"] == "bleach_bottom" and isinstance(trial["lifted"], bool)
     assert res["checkpoints"]["bleach_bottom"]["edit_rule"].endswith(EDIT_RULE_NAME)
+
+
+def test_rollout_max_lift_sees_a_lift_that_was_dropped():
+    z = np.array([0.03, 0.10, 0.03 + SUCCESS_LIFT + 0.01, 0.03])  # lifted past the success height, then dropped
+    pose = np.zeros((4, 7))
+    pose[:, 2], pose[:, 3] = z, 1.0
+    ro = Rollout(np.zeros((4, 17)), np.zeros((3, 17)), pose, success=False)
+    assert ro.lift == 0.0 and abs(ro.max_lift - (SUCCESS_LIFT + 0.01)) < 1e-12
