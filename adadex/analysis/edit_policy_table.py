@@ -113,9 +113,7 @@ def env_mean_ci(per_env: list[np.ndarray], draws: int = claims.BOOTSTRAP, seed: 
     total = np.zeros(draws)
     for v in per_env:
         total += v[rng.integers(0, len(v), size=(draws, len(v)))].mean(axis=1)
-    stats = total / len(per_env)
-    a = (1.0 - claims.CI) / 2.0
-    return float(np.quantile(stats, a)), float(np.quantile(stats, 1.0 - a))
+    return claims._quantiles(total / len(per_env))
 
 
 def acceptance(runs: pd.DataFrame, paper_avg: float, envs=paper.ENVS) -> dict:
@@ -143,7 +141,8 @@ def residual_md(results: agg.Results, exps: tuple[str, ...] = RESIDUAL_EXPS, swe
         return ""
     sel["order"] = sel["exp"].map({e: i for i, e in enumerate(exps)})
     sel = sel.sort_values(["order", "env", "seed"], kind="mergesort")
-    lines = ["**Closed loop: " + ", ".join(f"`{e}`" for e in exps if e in set(sel["exp"])) + "** (PPO on small "
+    present = set(sel["exp"])
+    lines = ["**Closed loop: " + ", ".join(f"`{e}`" for e in exps if e in present) + "** (PPO on small "
              "residual actions around an edit policy's edited reference, success reward; steps = the edit policy's "
              "training + the residual's). Test at sigma = 1 on the PPO test protocol's 20 poses, beside a zero residual "
              "(= the edit policy's open-loop edit) and a uniform random residual on the same poses.", "",
