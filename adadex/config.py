@@ -53,20 +53,41 @@ class EnvConf:
     # Project choice: a sub-env whose physics blows up ends its episode as a failure and is counted
     # (train/nan_resets, test_nan_resets) instead of killing the run; "raise" stops at the first one.
     nan_policy: str = "terminate"
+    # [ours] training MDP of every PPO variant (the paper is silent): an episode runs its full horizon,
+    # success does not end it. A success that ended the episode cut the return there, while the per-step
+    # R_c (1 + R_h) kept paying a hovering episode (2 (1 + 50 x 0.19) = 21 a step at 0.19 m): hovering was
+    # worth more than lifting (docs/experiments.md). The test protocol then measures the held rate
+    # (test_held_rate: still lifted at the last step) beside test_success_rate (lifted at some step).
+    stop_at_success: bool = False
+    # [ours] the trajectory reward's state ((best matched frame + 1) / frames) in the observation: the reward
+    # is Markov in it (ViViDex's mapping reward keeps no state but the step, which `progress` observes)
+    observe_reward_state: bool = True
 
 
 @dataclass
 class PPOConf:
+    """PPO's settings. The update regime ([ours], docs/experiments.md "The update regime") is chosen for
+    1-2 CPU sub-envs: 256-sample batches x 8 epochs x 8 minibatches of 32 moved the policy on noise (per
+    update a median 79 % of the samples outside the clip range, KL 0.19, explained variance 0.07 on
+    mustard_pose1), so a batch is 2048 steps (budget.rollout_steps x sub-envs; TorchRL's MuJoCo PPO uses
+    2048, ManiSkill's CPU example 3200), 4 epochs x 4 minibatches of 512 (ManiSkill: 4 epochs, minibatches
+    of 400-3200), a KL stop at 0.1 (ManiSkill's target_kl), rewards scaled by 0.01 before GAE and the
+    critic, and the actor's and critic's gradients clipped apart."""
+
     name: str = "ppo"
     lr: float = 3e-4
     gamma: float = 0.99
     lmbda: float = 0.95
     clip_epsilon: float = 0.2
-    epochs: int = 8
-    num_minibatches: int = 8
+    epochs: int = 4  # [ours] (was 8 at 256-sample batches)
+    num_minibatches: int = 4  # [ours] (was 8)
     entropy_coef: float = 0.0
     critic_coef: float = 0.5
     max_grad_norm: float = 0.5
+    # [ours] "separate": the actor's and the critic's gradients are each clipped at max_grad_norm (with one
+    # clip over both, the critic's gradient of a minibatch holding a reward shrank the actor's step most
+    # where it was informative); "joint": one clip over all parameters (the earlier behaviour)
+    grad_clip: str = "separate"
     normalize_advantage: bool = True
     clip_value: bool = False
     actor_hidden: list[int] = field(default_factory=lambda: [256, 256, 256])
@@ -75,13 +96,16 @@ class PPOConf:
     norm_obs: bool = True
     samples_mc_entropy: int = 1
     anneal_lr: bool = False
+    # [ours] "normal": a Normal in normalised action units whose sample the env clips, log-prob exact at any
+    # mean (ManiSkill's PPO baseline); "tanh_normal": TanhNormal, whose recomputed log-prob drifts once the
+    # action saturates (adadex.rl.policy)
+    action_dist: str = "normal"
     # [ours] stop an update's epochs once a minibatch's approximate KL to the collecting policy exceeds this
-    # (CleanRL's target_kl); None: always all epochs x minibatches. Without it, 8 epochs of 32-sample
-    # minibatches reached KL 0.1-3 and clip fraction 0.6 per update on mustard_pose1 (docs/experiments.md).
-    target_kl: float | None = None
-    # [ours] rewards are multiplied by this before GAE and the critic (returns reach ~1e3 with eta = 30;
-    # an unscaled critic loss of ~1e3 dominates the shared gradient clip). Logged curves keep raw rewards.
-    reward_scale: float = 1.0
+    # (CleanRL's target_kl, ManiSkill's 0.1); None: always all epochs x minibatches
+    target_kl: float | None = 0.1
+    # [ours] rewards are multiplied by this before GAE and the critic (a held lift pays ~62 a step and the
+    # trajectory term ~30-45 per new frame, so unscaled returns reach ~1e3-5e3). Logged curves keep raw rewards.
+    reward_scale: float = 0.01
     # [ours] warm start (adadex.rl.warmstart; beyond the paper, 0 = off = the paper's method): behaviour
     # cloning of this many noisy open-loop replays of the reference before PPO; every replay step counts
     warmstart_episodes: int = 0
@@ -132,6 +156,9 @@ class EvalConf:
     # Those episodes train nothing; their steps are counted apart ("checkpoint_test_steps").
     at_checkpoints: bool = False
     checkpoint_episodes: int | None = None  # None: the final test's episode count
+    # each checkpoint test also runs the sampling policy on the same poses (curve keys stochastic_*): a
+    # policy whose samples grasp while its mean does not shows up here
+    stochastic_at_checkpoints: bool = True
 
 
 @dataclass
@@ -346,6 +373,10 @@ def validate(cfg: DictConfig) -> None:
         raise ConfigError(f"algo.lr must be > 0, got {a.lr}")
     if not 0 < a.max_grad_norm < float("inf"):
         raise ConfigError(f"algo.max_grad_norm must be > 0, got {a.max_grad_norm}")
+    if a.get("grad_clip", "joint") not in ("separate", "joint"):
+        raise ConfigError(f"algo.grad_clip must be 'separate' or 'joint', got {a.grad_clip!r}")
+    if a.get("action_dist", "tanh_normal") not in ("normal", "tanh_normal"):
+        raise ConfigError(f"algo.action_dist must be 'normal' or 'tanh_normal', got {a.action_dist!r}")
     if not 0 <= a.entropy_coef < float("inf"):
         raise ConfigError(f"algo.entropy_coef must be >= 0 (0: no entropy bonus), got {a.entropy_coef}")
     if not 0 <= a.critic_coef < float("inf"):
@@ -495,6 +526,7 @@ def env_kwargs(cfg: DictConfig) -> dict:
     kwargs = OmegaConf.to_container(cfg.env.kwargs, resolve=True)
     if not cfg.env.maniskill_id:  # the AdaDex task knows the NaN policy; built-in ManiSkill envs do not
         kwargs.setdefault("nan_policy", cfg.env.nan_policy)
+        kwargs.setdefault("observe_reward_state", bool(cfg.env.get("observe_reward_state", False)))
         src = reference_source(cfg)
         if src is not None:
             if kwargs.get("reference") not in (None, src):
@@ -523,7 +555,8 @@ def env_spec(cfg: DictConfig, env_kwargs_: dict | None = None) -> EnvSpec:
         task=str(cfg.env.task), horizon=int(cfg.env.horizon), control_freq=int(cfg.env.control_freq),
         num_envs=int(num_envs(cfg)), backend=sim_backend(cfg), parallel=cfg.sim.parallel,
         reward=None if cfg.get("sparse_reward", False) else reward_config(cfg), reference=reference,
-        maniskill_id=cfg.env.maniskill_id or None, kwargs=kwargs, **noise,
+        maniskill_id=cfg.env.maniskill_id or None, kwargs=kwargs,
+        stop_at_success=bool(cfg.env.get("stop_at_success", True)), **noise,
     )
 
 

@@ -239,6 +239,12 @@ def run_ppo(job: Job) -> Outcome:
             trace: list[dict] = []
             test = evaluate(env, trainer.actor, eval_episode_count(cfg), float(cfg.eval.sigma),
                             deterministic=cfg.eval.deterministic, seed=protocol_seed(int(cfg.seed)), trace=trace)
+            if bool(cfg.eval.get("stochastic_at_checkpoints", False)) and bool(cfg.eval.deterministic):
+                # the sampling policy on the same poses, beside the deterministic test (its steps counted apart)
+                stoch = evaluate(env, trainer.actor, eval_episode_count(cfg), float(cfg.eval.sigma),
+                                 deterministic=False, seed=protocol_seed(int(cfg.seed)))
+                test.update({f"stochastic_{k}": stoch[k] for k in ("test_success_rate", "test_held_rate",
+                                                                    "test_demo_progress", "test_steps")})
             eval_s = time.time() - t_eval
             logger.scalars(res.total_steps, {f"test/{k}": v for k, v in test.items()})
         finally:
@@ -354,7 +360,9 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None, variant: str | Non
         write_results(out_dir, metrics, outcome.curve, trace=outcome.trace, config=config_text, artifacts=outcome.artifacts)
         (out_dir / "failed.json").unlink(missing_ok=True)
         publish_latest(cfg, run_dir)
-        print(f"[run] {cfg.exp_name}/{cfg.env.name}/seed_{cfg.seed}: test_success_rate={metrics['test_success_rate']:.3f} "
+        held = metrics.get("test_held_rate")
+        held = f"test_held_rate={held:.3f} " if isinstance(held, (int, float)) else ""
+        print(f"[run] {cfg.exp_name}/{cfg.env.name}/seed_{cfg.seed}: test_success_rate={metrics['test_success_rate']:.3f} {held}"
               f"{outcome.summary} -> {out_dir}", flush=True)
         return metrics
     except Exception as exc:  # noqa: BLE001 - recorded, reported in one line

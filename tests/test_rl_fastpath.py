@@ -31,10 +31,11 @@ def _spec():
     return Bounded(low=-2 * torch.ones(1, ACT), high=torch.ones(1, ACT), shape=(1, ACT))
 
 
+@pytest.mark.parametrize("dist", ["tanh_normal", "normal"])
 @pytest.mark.parametrize("seed", [0, 1])
-def test_fast_collect_policy_bit_identical(seed):
+def test_fast_collect_policy_bit_identical(seed, dist):
     torch.manual_seed(seed)
-    actor, _, norm = build_policy(OBS, _spec(), [16, 16], [8])
+    actor, _, norm = build_policy(OBS, _spec(), [16, 16], [8], action_dist=dist)
     norm.update(torch.randn(50, OBS))
     fast = FastCollectPolicy(actor)
     obs = torch.randn(1, OBS) * 3
@@ -64,6 +65,7 @@ def _reference_update(tr: PPOTrainer, data, algo) -> dict[str, float]:
                        loss_critic_type="l2", normalize_advantage=algo.normalize_advantage, clip_value=algo.clip_value)
     loss.make_value_estimator(ValueEstimators.GAE, gamma=algo.gamma, lmbda=algo.lmbda)
     optim = torch.optim.Adam(loss.parameters(), lr=algo.lr)
+    data.set(("next", "reward"), data["next", "reward"] * algo.reward_scale)
     with torch.no_grad():
         loss.value_estimator(data)
     flat = data.reshape(-1)
@@ -78,7 +80,13 @@ def _reference_update(tr: PPOTrainer, data, algo) -> dict[str, float]:
             total = total + out["loss_entropy"]
         optim.zero_grad(set_to_none=True)
         total.backward()
-        gn = torch.nn.utils.clip_grad_norm_(loss.parameters(), algo.max_grad_norm)
+        if algo.grad_clip == "separate":  # the actor's and the critic's gradients clipped apart
+            ga = torch.nn.utils.clip_grad_norm_(list(tr.actor.parameters()), algo.max_grad_norm)
+            gc = torch.nn.utils.clip_grad_norm_([p for p in tr.critic.parameters()
+                                                 if all(p is not q for q in tr.actor.parameters())], algo.max_grad_norm)
+            gn = torch.sqrt(ga ** 2 + gc ** 2)
+        else:
+            gn = torch.nn.utils.clip_grad_norm_(loss.parameters(), algo.max_grad_norm)
         optim.step()
         for k in ("loss_objective", "loss_critic", "kl_approx", "clip_fraction"):
             sums[k] = sums.get(k, 0.0) + float(out[k].detach().mean())
@@ -109,9 +117,14 @@ def _batch(tr: PPOTrainer, T: int) -> TensorDict:
     return td
 
 
-def test_update_matches_replay_buffer_path():
+@pytest.mark.parametrize("regime", [
+    dict(action_dist="tanh_normal", grad_clip="joint", reward_scale=1.0),  # the update before the regime change
+    dict(action_dist="normal", grad_clip="separate", reward_scale=0.01),  # PPOConf's defaults
+])
+def test_update_matches_replay_buffer_path(regime):
     T = 64
-    algo = OmegaConf.structured(PPOConf(epochs=3, num_minibatches=4, actor_hidden=[16, 16], critic_hidden=[16]))
+    algo = OmegaConf.structured(PPOConf(epochs=3, num_minibatches=4, actor_hidden=[16, 16], critic_hidden=[16],
+                                        target_kl=None, **regime))
     cfg = OmegaConf.create({"algo": algo, "budget": {"rollout_steps": T, "total_steps": 2 * T}})
     torch.manual_seed(0)
     a = PPOTrainer(cfg, _fake_env(), run_dir="/nonexistent")

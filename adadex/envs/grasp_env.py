@@ -73,6 +73,7 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
         object_centric: bool = False,
         edit_rule: str | None = None,
         start_penetration_max: float | None = START_PENETRATION_MAX,
+        observe_reward_state: bool = False,
         **kwargs,
     ):
         if nan_policy not in NAN_POLICIES:
@@ -114,6 +115,10 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
         self._contact_query = None
         self._state_cache = None
         self.fast = bool(fast)
+        # [ours] append the trajectory reward's episode state, (best matched frame + 1) / frames used, to the
+        # observation, so that the reward is Markov in what the policy sees (R_t pays only past that frame).
+        # False (the default of the bare env): the 124-dim observation that earlier checkpoints were trained on.
+        self.observe_reward_state = bool(observe_reward_state)
         super().__init__(*args, robot_uids=robot_uids, **kwargs)
 
     # ---- configuration ------------------------------------------------------------------------
@@ -425,8 +430,24 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
     _EXTRA_KEYS = (("hand_pose", 7), ("tip_poses", 35), ("obj_pose", 7), ("obj_vel", 6), ("tip_to_obj", 15),
                    ("contacts", 5), ("obj_lift", 1), ("progress", 1))
 
+    def reward_state(self) -> torch.Tensor:
+        """[B, 1] the trajectory reward's episode state as observed: (best matched frame + 1) / frames used,
+        0 before any frame matched, 1 once the last one did (zeros without a dense reward). It is the best
+        frame before this step's reward (the reward that follows is a function of it and of the observed
+        fingertip and object poses), in the fast and in ManiSkill's own observation path alike."""
+        follow = getattr(self.reward, "follow", None) if self.reward is not None else None
+        if follow is None:
+            return torch.zeros(self.num_envs, 1, device=self.device)
+        best = follow.best_k.to(device=self.device, dtype=torch.float32)
+        return ((best + 1.0) / float(follow.num_frames)).reshape(self.num_envs, 1)
+
+    @property
+    def _extra_keys(self) -> tuple[tuple[str, int], ...]:
+        return self._EXTRA_KEYS + ((("reward_state", 1),) if self.observe_reward_state else ())
+
     def _flat_state_obs(self) -> torch.Tensor | None:
-        """[1, 124] flattened state observation straight from the CPU fast fetch (None elsewhere)."""
+        """[1, 124] flattened state observation straight from the CPU fast fetch (None elsewhere); [1, 125]
+        with observe_reward_state."""
         st = self._fetch_state()
         obs = st.get("obs")
         if obs is None:
@@ -434,17 +455,20 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
         c = self.agent.controller.controllers
         src = st["target_src"]
         if src[0] is not c["arm"]._target_qpos or src[1] is not c["hand"]._target_qpos:  # targets set since
-            return torch.cat([obs[:, :34], self.agent.actuated_targets(), obs[:, 47:]], -1)
+            obs = torch.cat([obs[:, :34], self.agent.actuated_targets(), obs[:, 47:]], -1)
+        if self.observe_reward_state:
+            obs = torch.cat([obs, self.reward_state()], -1)
         return obs
 
     def _get_obs_state_dict(self, info: dict):
         flat = self._flat_state_obs()
         if flat is None:
             return super()._get_obs_state_dict(info)
-        parts = flat.split((17, 17, 13) + tuple(n for _, n in self._EXTRA_KEYS), -1)
+        keys = self._extra_keys
+        parts = flat.split((17, 17, 13) + tuple(n for _, n in keys), -1)
         return dict(
             agent=dict(zip(("qpos", "qvel", "target"), parts[:3])),
-            extra={k: p for (k, _), p in zip(self._EXTRA_KEYS, parts[3:])},
+            extra={k: p for (k, _), p in zip(keys, parts[3:])},
         )
 
     def _get_obs_agent(self):
@@ -470,7 +494,7 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
         vel = st["vel_base"]
         b = rel.shape[0]
         tips, obj = rel[:, :5], rel[:, 6]
-        return dict(
+        extra = dict(
             hand_pose=rel[:, 5],
             tip_poses=tips.reshape(b, 35),
             obj_pose=obj,
@@ -480,6 +504,9 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
             obj_lift=info["obj_lift"][:, None],
             progress=(info["elapsed_steps"].float() / self.horizon).reshape(b, 1),
         )
+        if self.observe_reward_state:
+            extra["reward_state"] = self.reward_state()
+        return extra
 
     # ---- contacts -----------------------------------------------------------------------------
     def finger_contact_forces(self) -> torch.Tensor:

@@ -39,6 +39,8 @@ class EnvSpec:
     yaw_noise_max_deg: float = YAW_NOISE_MAX_DEG
     reference: Any = None  # a reference .npz path or RobotReference; None = the task's shipped one
     maniskill_id: str | None = None  # a built-in ManiSkill env instead of the AdaDex task (dev / tests)
+    # the TorchRL adapter ends an episode at its first success (ManiSkill's convention) or runs the full horizon
+    stop_at_success: bool = True
     kwargs: dict = field(default_factory=dict)  # more AdaDexGraspEnv options (action_mode, object_centric, ...)
 
     def __post_init__(self) -> None:

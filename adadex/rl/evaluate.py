@@ -1,7 +1,8 @@
 """Test protocol: N episodes at sigma = cfg.eval.sigma (paper: 1), deterministic actions (mean).
 
 success = object lifted >= 0.20 m (the env's `success`). Reported: test_success_rate (success at any
-step of the episode, "success_once"), success_at_end, demo progress (max k_max / (T-1) over the
+step of the episode, "success_once"), test_held_rate (lifted at the last step of a full-horizon episode:
+the env's episodes do not stop at success, env.stop_at_success=False; None where they do), success_at_end, demo progress (max k_max / (T-1) over the
 episode), contact rate (fraction of steps with thumb + >= 2 other fingers on the object), and
 test_start_redraws: the test's initial poses drawn again because the object would have started inside the
 robot (docs/envs.md; a table tags a sigma > 0 test without this field by its commit).
@@ -26,6 +27,16 @@ def protocol_seed(seed: int) -> int:
     """Seed of the test protocol's episodes for run seed `seed` (the final test, every checkpoint test and
     the baselines: the same initial poses)."""
     return int(seed) + 1_000_003
+
+
+def runs_full_horizon(env: EnvBase) -> bool:
+    """Whether the env's episodes run their full horizon (success does not end them: the TorchRL adapter's
+    stop_at_success=False), so that success at the last step is the held outcome. A batched wrapper
+    (SerialEnv / ParallelEnv) answers for its first sub-env."""
+    flag = getattr(env, "stop_at_success", True)
+    if isinstance(flag, (list, tuple)):
+        flag = flag[0] if flag else True
+    return not bool(flag)
 
 
 def evaluate(env: EnvBase, actor, episodes: int, sigma: float, deterministic: bool = True,
@@ -71,11 +82,13 @@ def evaluate(env: EnvBase, actor, episodes: int, sigma: float, deterministic: bo
             for k in keys:
                 acc[k].extend(stats[k][:want].tolist())
     mean = {k: (sum(v) / len(v) if v else float("nan")) for k, v in acc.items()}
+    held = mean["ep_success_end"] if runs_full_horizon(env) else None
     outcomes = {(s > 0.5, round(float(ret), 6), int(n_steps)) for s, ret, n_steps in
                 zip(acc["ep_success_once"], acc["ep_return"], acc["ep_len"])}
     n_eps = len(acc["ep_success_once"])
     return {
         "test_success_rate": mean["ep_success_once"],
+        "test_held_rate": held,
         "success_at_end": mean["ep_success_end"],
         "test_demo_progress": mean["ep_demo_progress"],
         "test_contact_rate": mean["ep_contact_rate"],

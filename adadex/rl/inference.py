@@ -7,8 +7,9 @@ normaliser are rebuilt with `adadex.rl.policy.build_policy` from the checkpoint'
 tensor shapes, with the AdaDex action bounds (adadex.envs.agent ARM_DELTA / HAND_DELTA).
 
 `LoadedPolicy.act(obs [B, obs_dim]) -> action [B, act_dim]` runs the very actor module that
-evaluation uses under `ExplorationType.DETERMINISTIC`: tanh of the TanhNormal mean, rescaled into the
-action bounds (env units: joint-position deltas in rad), after the stored normaliser.
+evaluation uses under `ExplorationType.DETERMINISTIC`, after the stored normaliser: tanh of the TanhNormal
+mean rescaled into the action bounds, or the Normal's mean clipped to them (policy_spec "action_dist";
+env units: joint-position deltas in rad).
 """
 
 from __future__ import annotations
@@ -100,6 +101,10 @@ class LoadedPolicy:
         td = TensorDict({"observation": x}, batch_size=[x.shape[0]], device=self.device)
         with set_exploration_type(ExplorationType.DETERMINISTIC):
             a = self.actor(td)["action"]
+        if self.spec.get("action_dist", "tanh_normal") == "normal":  # the Normal's mean: clipped as the env clips it
+            low = torch.as_tensor(self.spec["action_low"], dtype=a.dtype, device=a.device)
+            high = torch.as_tensor(self.spec["action_high"], dtype=a.dtype, device=a.device)
+            a = torch.maximum(torch.minimum(a, high), low)
         return a[0] if single else a
 
     __call__ = act
@@ -126,7 +131,8 @@ def load_policy(path: str | Path, device: str | torch.device = "cpu") -> LoadedP
     action_spec = Bounded(low=low[None], high=high[None], shape=(1, low.numel()), dtype=torch.float32, device=dev)
     actor, _critic, norm = build_policy(int(spec["obs_dim"]), action_spec, list(spec["actor_hidden"]),
                                         list(spec["critic_hidden"]), init_log_std=float(spec["init_log_std"]),
-                                        norm_obs=bool(spec["norm_obs"]), device=dev)
+                                        norm_obs=bool(spec["norm_obs"]), device=dev,
+                                        action_dist=str(spec.get("action_dist", "tanh_normal")))
     norm.clip = float(spec.get("norm_clip", norm.clip))
     try:
         actor.load_state_dict(st["actor"])

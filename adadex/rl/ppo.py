@@ -74,8 +74,34 @@ def boundary_seed(seed: int, global_step: int) -> int:
     return (10_000_019 * (int(seed) + 1) + int(global_step)) % (2**31 - 1)
 
 
-TEST_CURVE_KEYS = ("test_success_rate", "test_demo_progress", "test_contact_rate", "test_return", "test_episodes",
-                   "test_steps")
+# per-update diagnostics copied into each curve row (the update of the row's last batch)
+UPDATE_CURVE_KEYS = ("kl_approx", "clip_fraction", "explained_variance", "grad_norm_actor", "grad_norm_critic",
+                     "minibatch_steps")
+
+TEST_CURVE_KEYS = ("test_success_rate", "test_held_rate", "test_demo_progress", "test_contact_rate", "test_return",
+                   "test_episodes", "test_steps")
+
+
+def _explained_variance(value: torch.Tensor, target: torch.Tensor) -> float:
+    """1 - Var(target - value) / Var(target) of a batch (NaN when the targets do not vary)."""
+    var = float(target.float().var()) if target.numel() > 1 else 0.0
+    if not var > 0:
+        return float("nan")
+    return 1.0 - float((target - value).float().var()) / var
+
+
+def _grad_norm(params: list[torch.Tensor]) -> torch.Tensor:
+    grads = [p.grad.detach().reshape(-1) for p in params if p.grad is not None]
+    return torch.cat(grads).norm() if grads else torch.zeros(())
+
+
+def _param_groups(actor, critic) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
+    """The actor's and the critic's trainable parameters, the shared observation normaliser in neither
+    (it holds buffers only)."""
+    actor_params = [p for p in actor.parameters() if p.requires_grad]
+    seen = {id(p) for p in actor_params}
+    critic_params = [p for p in critic.parameters() if p.requires_grad and id(p) not in seen]
+    return actor_params, critic_params
 
 
 def seed_everything(seed: int) -> None:
@@ -122,6 +148,7 @@ class PPOTrainer:
         self.actor, self.critic, self.norm = build_policy(
             obs_dim, env.action_spec, list(a.actor_hidden), list(a.critic_hidden),
             init_log_std=a.init_log_std, norm_obs=a.norm_obs, device=self.device,
+            action_dist=str(a.get("action_dist", "tanh_normal")),
         )
         self.loss = ClipPPOLoss(
             self.actor, self.critic, clip_epsilon=a.clip_epsilon, entropy_bonus=a.entropy_coef > 0,
@@ -174,9 +201,11 @@ class PPOTrainer:
             "act_dim": int(self.env.action_spec.shape[-1]),
             "actor_hidden": [int(h) for h in a.actor_hidden], "critic_hidden": [int(h) for h in a.critic_hidden],
             "init_log_std": float(a.init_log_std), "norm_obs": bool(a.norm_obs), "norm_clip": float(self.norm.clip),
+            "action_dist": str(a.get("action_dist", "tanh_normal")),
             "action_low": spec.low.reshape(-1, spec.low.shape[-1])[0].cpu().tolist(),
             "action_high": spec.high.reshape(-1, spec.high.shape[-1])[0].cpu().tolist(),
-            "env": {k: env_cfg.get(k) for k in ("name", "task", "horizon", "control_freq")},
+            "env": {k: env_cfg.get(k) for k in ("name", "task", "horizon", "control_freq", "observe_reward_state",
+                                                "stop_at_success")},
         }
 
     def save(self) -> None:
@@ -243,6 +272,8 @@ class PPOTrainer:
         with torch.no_grad():
             self.loss.value_estimator(data)
         flat = data.reshape(-1)
+        explained_variance = _explained_variance(flat[self.loss.tensor_keys.value].reshape(-1),
+                                                 flat[self.loss.tensor_keys.value_target].reshape(-1))
         keys = [k for k in self._loss_keys() if k in flat.keys(include_nested=True)]
         if getattr(self, "_rb", None) is None:
             self._rb = TensorDictReplayBuffer(
@@ -257,6 +288,8 @@ class PPOTrainer:
                 g["lr"] = a.lr * max(0.0, 1.0 - self.iteration / self.iterations)
         log_keys = ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl_approx", "clip_fraction")
         sums: dict[str, list[torch.Tensor]] = {}
+        actor_params, critic_params = _param_groups(self.actor, self.critic)
+        separate = str(a.get("grad_clip", "joint")) == "separate"
         params = list(self.loss.parameters())
         target_kl = a.get("target_kl", None)
         bc_coef = 0.0
@@ -289,15 +322,25 @@ class PPOTrainer:
                     sums.setdefault("bc_loss", []).append(lb.detach())
                 self.optim.zero_grad(set_to_none=True)
                 total.backward()
-                gn = torch.nn.utils.clip_grad_norm_(params, a.max_grad_norm)
+                if separate:  # each network's gradient clipped on its own (norms before clipping logged)
+                    gn_actor = torch.nn.utils.clip_grad_norm_(actor_params, a.max_grad_norm)
+                    gn_critic = torch.nn.utils.clip_grad_norm_(critic_params, a.max_grad_norm)
+                    gn = torch.sqrt(gn_actor ** 2 + gn_critic ** 2)
+                else:
+                    gn_actor = _grad_norm(actor_params)
+                    gn_critic = _grad_norm(critic_params)
+                    gn = torch.nn.utils.clip_grad_norm_(params, a.max_grad_norm)
                 self.optim.step()
                 for k in log_keys:
                     if k in out.keys():
                         sums.setdefault(k, []).append(out[k].detach().mean())
                 sums.setdefault("grad_norm", []).append(gn.detach())
+                sums.setdefault("grad_norm_actor", []).append(gn_actor.detach())
+                sums.setdefault("grad_norm_critic", []).append(gn_critic.detach())
                 steps += 1
         self.norm.update(flat["observation"])
         stats = {f"train/{k}": float(torch.stack(v).float().mean()) for k, v in sums.items()}
+        stats["train/explained_variance"] = explained_variance
         stats["train/lr"] = self.optim.param_groups[0]["lr"]
         stats["train/minibatch_steps"] = float(steps)
         stats["train/log_std"] = float(self.actor.module[0].module.log_std.detach().mean())
@@ -318,19 +361,29 @@ class PPOTrainer:
 
         e, t0 = self.cfg.eval, time.time()
         rngs = rng_state()
+        episodes = eval_episode_count(self.cfg, at_checkpoint=True)
         try:
-            res = evaluate(self.env, self.actor, eval_episode_count(self.cfg, at_checkpoint=True), float(e.sigma),
-                           deterministic=bool(e.deterministic),
+            res = evaluate(self.env, self.actor, episodes, float(e.sigma), deterministic=bool(e.deterministic),
                            seed=protocol_seed(int(self.cfg.seed)))
+            stoch = None
+            if bool(e.get("stochastic_at_checkpoints", False)) and bool(e.deterministic):  # the sampling policy, same poses, beside it
+                stoch = evaluate(self.env, self.actor, episodes, float(e.sigma), deterministic=False,
+                                 seed=protocol_seed(int(self.cfg.seed)))
         finally:
             set_rng_state(rngs)
         if not self._async:
             self.env.set_pose_noise(sigma)  # evaluate set the test's; the collector's env trains at the curriculum's
         step = self.global_step + self.step_offset
-        row = {"step": step, **{k: res[k] for k in TEST_CURVE_KEYS}, "wall_s": round(time.time() - t0, 2)}
+        row = {"step": step, **{k: res[k] for k in TEST_CURVE_KEYS}}
+        if stoch is not None:
+            row.update({f"stochastic_{k}": stoch[k] for k in ("test_success_rate", "test_held_rate", "test_demo_progress",
+                                                               "test_steps")})
+        row["wall_s"] = round(time.time() - t0, 2)
         self.test_curve.append(row)
         if logger is not None:
-            logger.scalars(step, {f"test/{k}": res[k] for k in TEST_CURVE_KEYS if k != "test_steps"})
+            logger.scalars(step, {f"test/{k}": v for k, v in row.items()
+                                  if k not in ("step", "wall_s", "test_steps", "stochastic_test_steps")
+                                  and isinstance(v, (int, float)) and v == v})
 
     def _set_sigma(self, sigma: float) -> None:
         """Curriculum noise to the env that collects: in-process, or through shared memory to the
@@ -427,6 +480,7 @@ class PPOTrainer:
                             "frames_per_s": fps, "wall_clock_s": self.prev_wall + time.time() - self._t0,
                             "step_reward": step_reward,
                             "nan_resets": int(cat["nan"].sum()),
+                            **{k: stats.get(f"train/{k}", float("nan")) for k in UPDATE_CURVE_KEYS},
                         }
                         self.curve.append(row)
                         pending = self._pending = {k: [] for k in pending}

@@ -58,6 +58,7 @@ class ManiSkillTorchRLEnv(EnvBase):
         device: str | torch.device = "cpu",
         torch_threads: int | None = None,
         allow_done_after_reset: bool = False,
+        stop_at_success: bool = True,
     ) -> None:
         if torch_threads is not None:
             torch.set_num_threads(torch_threads)
@@ -66,6 +67,7 @@ class ManiSkillTorchRLEnv(EnvBase):
         self.num_envs = int(getattr(base, "num_envs", 1))
         super().__init__(device=device, batch_size=torch.Size([self.num_envs]))
         self._allow_done_after_reset = allow_done_after_reset
+        self.stop_at_success = bool(stop_at_success)
         self.horizon = horizon
         act_space = getattr(base, "single_action_space", None) or self._env.action_space
         low = torch.as_tensor(np.asarray(act_space.low), dtype=torch.float32).reshape(-1)
@@ -208,6 +210,8 @@ class ManiSkillTorchRLEnv(EnvBase):
         ep["succ"] = torch.maximum(ep["succ"], infos["success"].reshape(B))
         ep["prog"] = torch.maximum(ep["prog"], infos["demo_progress"].reshape(B))
         ep["contact"] += infos["contact"].reshape(B)
+        if not self.stop_at_success:  # success does not end the episode: only a failed (NaN) state does
+            terminated = terminated & ~(infos["success"].reshape(B) > 0.5)
         if self.horizon is not None:
             truncated = truncated | (ep["len"] >= self.horizon)
         truncated = truncated & ~terminated
@@ -278,7 +282,8 @@ class ManiSkillTorchRLEnv(EnvBase):
 def _worker_env(torch_threads: int | None, spec: EnvSpec, seed: int | None, device: str) -> ManiSkillTorchRLEnv:
     if torch_threads is not None:
         torch.set_num_threads(torch_threads)
-    return ManiSkillTorchRLEnv(spec.make(num_envs=1, seed=seed), horizon=spec.horizon, device=device)
+    return ManiSkillTorchRLEnv(spec.make(num_envs=1, seed=seed), horizon=spec.horizon, device=device,
+                               stop_at_success=spec.stop_at_success)
 
 
 def make_torchrl_env(spec: EnvSpec, seed: int | None = None) -> EnvBase:
@@ -289,9 +294,11 @@ def make_torchrl_env(spec: EnvSpec, seed: int | None = None) -> EnvBase:
 
     n = spec.num_envs
     if spec.gpu:
-        env = ManiSkillTorchRLEnv(spec.make(seed=seed), horizon=spec.horizon, device="cuda")
+        env = ManiSkillTorchRLEnv(spec.make(seed=seed), horizon=spec.horizon, device="cuda",
+                                  stop_at_success=spec.stop_at_success)
     elif n == 1:
-        env = ManiSkillTorchRLEnv(spec.make(num_envs=1, seed=seed), horizon=spec.horizon)
+        env = ManiSkillTorchRLEnv(spec.make(num_envs=1, seed=seed), horizon=spec.horizon,
+                                  stop_at_success=spec.stop_at_success)
     else:
         fns = [functools.partial(_worker_env, None if spec.parallel is False else 1, spec,
                                  None if seed is None else seed + i, "cpu") for i in range(n)]

@@ -164,7 +164,10 @@ def bc_targets(action: torch.Tensor, low: torch.Tensor, high: torch.Tensor) -> t
 
 
 def bc_loss(net, obs: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-    """Mean squared error of tanh(actor mean) against the labels (action-bound units)."""
+    """Mean squared error of the deterministic action in action-bound units against the labels: tanh of the
+    TanhNormal mean, or the Normal's mean in normalised units (clipped to the box, as the env clips it)."""
+    if getattr(net, "rescale", False):
+        return (net.mlp(net.norm(obs)).clamp(-1.0, 1.0) - target).pow(2).mean()
     loc, _ = net(obs)
     return (torch.tanh(loc) - target).pow(2).mean()
 

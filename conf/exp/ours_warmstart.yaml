@@ -19,5 +19,11 @@ algo:
   target_kl: 0.02
   reward_scale: 0.02
   warmstart_bc_coef: 1.0
+  # the update it was tuned and tested with (before the from-scratch regime of adadex.config.PPOConf):
+  # TanhNormal (the cloning regresses tanh of the mean), one gradient clip, 8 epochs x 8 minibatches
+  action_dist: tanh_normal
+  grad_clip: joint
+  epochs: 8
+  num_minibatches: 8
 
 exp_name: ours_warmstart
