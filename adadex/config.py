@@ -92,7 +92,10 @@ class PPOConf:
     clip_value: bool = False
     actor_hidden: list[int] = field(default_factory=lambda: [256, 256, 256])
     critic_hidden: list[int] = field(default_factory=lambda: [256, 256, 256])
-    init_log_std: float = -0.5
+    # [ours] exp(-1.2) = 0.30 of each joint's action bound: an open-loop replay of the reference with that much
+    # noise still lifts mustard_pose1 5 of 5 times, at 0.5 bounds none of three envs lifts (docs/experiments.md,
+    # "Why ours does not follow"): exploration of the earlier -0.5 (0.48-0.6 bounds) hid the grasp it had to find
+    init_log_std: float = -1.2
     norm_obs: bool = True
     samples_mc_entropy: int = 1
     anneal_lr: bool = False
