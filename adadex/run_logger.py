@@ -13,11 +13,15 @@ test/<metric>        evaluation results at the end
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 from typing import Any
 
 
 class RunLogger:
+    """progress_bar: a tqdm bar on a terminal; where stderr is not a terminal (a log file, a SLURM job) one
+    plain line per checkpoint instead (`checkpoint`), so a log does not fill with carriage returns."""
+
     def __init__(self, log_dir: Path, tensorboard: bool = True, progress_bar: bool = True,
                  total: int = 0, initial: int = 0, desc: str = "") -> None:
         self.writer = None
@@ -26,7 +30,9 @@ class RunLogger:
 
             self.writer = SummaryWriter(log_dir=str(log_dir), purge_step=initial if initial else None)
         self.bar = None
-        if progress_bar:
+        self.total, self.desc = int(total), desc
+        self.lines = bool(progress_bar) and not sys.stderr.isatty()
+        if progress_bar and not self.lines:
             from tqdm import tqdm
 
             self.bar = tqdm(total=total, initial=initial, desc=desc, unit="fr", unit_scale=True, dynamic_ncols=True)
@@ -45,6 +51,12 @@ class RunLogger:
         if self.bar is not None:
             self.bar.update(frames)
             self.bar.set_postfix({k: (f"{v:.3g}" if isinstance(v, float) else v) for k, v in postfix.items()}, refresh=False)
+
+    def checkpoint(self, step: int, values: dict[str, Any]) -> None:
+        """One line at a checkpoint where no bar is drawn (a log)."""
+        if self.lines:
+            shown = " ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in values.items())
+            print(f"[progress] {self.desc} {step}/{self.total} steps {shown}", flush=True)
 
     def close(self) -> None:
         if self.bar is not None:

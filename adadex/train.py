@@ -264,7 +264,8 @@ def run_ppo(job: Job) -> Outcome:
         "eval_sigma": float(cfg.eval.sigma), "run_dir": str(run_dir),
     }
     if res.test_curve:  # eval.at_checkpoints (beyond the paper's protocol): the final test is the curve's last row
-        final = {"step": res.total_steps, **{k: test[k] for k in TEST_CURVE_KEYS}, "wall_s": round(eval_s, 2)}
+        final = {"step": res.total_steps, **{k: test[k] for k in TEST_CURVE_KEYS},
+                 **{k: v for k, v in test.items() if k.startswith("stochastic_")}, "wall_s": round(eval_s, 2)}
         metrics["test_curve"] = [*res.test_curve, final]
         metrics["checkpoint_test_steps"] = int(sum(r["test_steps"] for r in res.test_curve))
     if res.warmstart is not None:  # beyond the paper: its replay steps are already in total_steps

@@ -26,12 +26,16 @@ FIXTURE_CONFIG = {
 
 def write_run(root: Path, sweep: str, exp: str, env: str, seed: int, sr: float, budget: str = "cpu",
               steps: int = 200_000, curve: bool = True, trace: bool = False, status: str | None = None,
-              zeta: float | None = None, rng: np.random.Generator | None = None) -> Path:
+              zeta: float | None = None, rng: np.random.Generator | None = None, held: float | None | str = "sr") -> Path:
+    """One fixture run; `held` is its test_held_rate (default: the same as `sr`; None: not measured, as before
+    the held rate existed)."""
     d = root / sweep / exp / env / f"seed_{seed}"
     d.mkdir(parents=True, exist_ok=True)
     rng = rng or np.random.default_rng(seed)
     m = dict(exp=exp, env=env, seed=seed, budget=budget, total_steps=steps, test_success_rate=sr, test_episodes=100,
              wall_clock_s=12.5, git_commit="abc1234def", machine="fixture", versions={"torch": "x"}, config_hash="h", sweep=sweep)
+    if held is not None:
+        m["test_held_rate"] = sr if held == "sr" else held
     if status:
         m["status"] = status
         m["error"] = "NaN in simulation"

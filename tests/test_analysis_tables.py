@@ -298,6 +298,28 @@ def test_reference_versions_and_full_commits_in_captions(tmp_path, results_tree)
     assert d0.is_dir()
 
 
+def test_cells_show_the_held_rate_and_tag_runs_without_it(tmp_path, results_tree):
+    """A run that measured the held rate counts with it (here below its lifted-at-some-step rate); a cell of runs
+    from before it existed keeps the lifted-once rate and is tagged [l], explained in the caption."""
+    res = tmp_path / "results"
+    for seed, (sr, held) in enumerate([(0.9, 0.6), (0.8, 0.4)]):
+        results_tree.write_run(res, "main_table", "ours", "sugar_pose2", seed, sr, curve=False, held=held)
+    for seed in (0, 1):
+        results_tree.write_run(res, "main_table", "vividex", "sugar_pose2", seed, 0.5, curve=False, held=None)
+    cells = agg.aggregate(agg.load_results(res)).set_index("exp")
+    assert cells.loc["ours", "mean_pct"] == pytest.approx(50.0) and "l" not in cells.loc["ours", "tags"].split(",")
+    assert cells.loc["vividex", "mean_pct"] == pytest.approx(50.0) and "l" in cells.loc["vividex", "tags"].split(",")
+    md, _, _ = tables.env_table(paper.ENV_TABLES[0], cells.reset_index())
+    assert "[l] lifted at some step" in md
+
+
+def test_a_held_rate_outside_0_1_is_a_broken_result(tmp_path, results_tree):
+    res = tmp_path / "results"
+    results_tree.write_run(res, "main_table", "ours", "sugar_pose2", 0, 0.5, curve=False, held=1.7)
+    runs = agg.load_results(res).runs
+    assert runs.iloc[0]["status"] == "failed" and "test_held_rate 1.7 outside 0..1" in str(runs.iloc[0]["error"])
+
+
 def test_beyond_table_has_a_caption_and_commits(tmp_path, results_tree):
     from adadex.analysis import beyond
 

@@ -41,7 +41,7 @@ RUN_COLUMNS = [
     "sweep", "exp", "env", "seed", "budget", "status", "test_success_rate", "total_steps", "test_episodes",
     "git_commit", "sigma_reached_1_step", "error", "later_failure", "run_dir",
     "reference", "reference_hash", "test_commit", "dirty", "before_history_fix", "fixed_pose", "selected_on_test", "before_start_fix",
-    "test_cases", "curriculum_mode", "zeta", "reward_kind",
+    "test_cases", "curriculum_mode", "zeta", "reward_kind", "test_held_rate", "lifted_once_only",
 ]
 # Columns read from the run's resolved config (config.yaml beside metrics.json, written since ad91da1):
 # the analysis groups by these, never by parsing a preset's name. Older runs have none (None / NaN).
@@ -57,6 +57,8 @@ TAG_LEGEND = {
          "case, so n = seeds, one case each",
     "s": "edit selected on held-out episodes that are, at sigma 0, the test case itself",
     "o": "tested at sigma > 0 before the start-clearance fix (e30277f): some test poses started inside the robot",
+    "l": "lifted at some step (test_success_rate): tested before the held rate was measured, in episodes that "
+         "ended at the first success; elsewhere a cell is the held rate (above 0.20 m at the episode's last step)",
 }
 DATA_DIR = Path(__file__).resolve().parents[1] / "data"
 # FAILED.json (a run that died before metrics) or failed.json (run.py: a later attempt failed, good metrics kept)
@@ -248,6 +250,10 @@ def _run_record(run_dir: Path, root: Path) -> dict:
     if str(data.get("status", "ok")).lower() != "ok":
         rec["status"] = "failed"
     rec["test_success_rate"] = _float_or_nan(data.get("test_success_rate"))
+    rec["test_held_rate"] = _float_or_nan(data.get("test_held_rate"))
+    if np.isfinite(rec["test_held_rate"]) and not 0.0 <= rec["test_held_rate"] <= 1.0:
+        errors.append(f"test_held_rate {rec['test_held_rate']} outside 0..1")
+    rec["lifted_once_only"] = not np.isfinite(rec["test_held_rate"])
     rec["total_steps"] = _float_or_nan(data.get("total_steps"))
     rec["test_episodes"] = _float_or_nan(data.get("test_episodes"))
     rec["sigma_reached_1_step"] = _float_or_nan(data.get("sigma_reached_1_step", data.get("sigma_full_step")))
@@ -311,13 +317,22 @@ def _provenance(rec: dict, data: dict) -> None:
     rec["test_cases"] = data.get("test_cases", 1 if rec["fixed_pose"] else data.get("test_episodes"))
 
 
+def run_values(rows: pd.DataFrame) -> np.ndarray:
+    """Each run's success value (0..1): the held rate where measured, else the lifted-at-some-step rate."""
+    succ = rows["test_success_rate"].to_numpy(dtype=float)
+    if "test_held_rate" not in rows.columns:
+        return succ
+    held = rows["test_held_rate"].to_numpy(dtype=float)
+    return np.where(np.isfinite(held), held, succ)
+
+
 def run_tags(rows: pd.DataFrame) -> str:
     """The provenance tags (TAG_LEGEND) that apply to any of `rows` (the runs of one cell), e.g. "d,h,f"."""
     if rows.empty:
         return ""
     out = []
     for tag, col in (("d", "dirty"), ("h", "before_history_fix"), ("f", "fixed_pose"), ("s", "selected_on_test"),
-                     ("o", "before_start_fix")):
+                     ("o", "before_start_fix"), ("l", "lifted_once_only")):
         if col in rows.columns and rows[col].fillna(False).astype(bool).any():
             out.append(tag)
     return ",".join(out)
@@ -393,7 +408,9 @@ def _commits(values: Iterable) -> str:
 
 
 def aggregate(results: Results | pd.DataFrame, strict_budget: bool = False) -> pd.DataFrame:
-    """One row per cell (sweep, exp, env, budget): mean/std (percent, ddof=1) and n over ok seeds, failed count."""
+    """One row per cell (sweep, exp, env, budget): mean/std (percent, ddof=1) and n over ok seeds, failed count.
+    A run's value is its held rate (test_held_rate: above the target at the episode's last step) where it was
+    measured, else its lifted-at-some-step rate (test_success_rate; the cell is tagged [l])."""
     runs = results.runs if isinstance(results, Results) else results
     cols = CELL_KEYS + ["mean_pct", "std_pct", "n", "seeds", "n_failed", "total_steps", "git_commit", "tags"]
     if runs.empty:
@@ -402,7 +419,7 @@ def aggregate(results: Results | pd.DataFrame, strict_budget: bool = False) -> p
     rows = []
     for key, g in runs.groupby(CELL_KEYS, sort=True):
         ok = g[g["status"] == "ok"]
-        vals = ok["test_success_rate"].to_numpy(dtype=float) * 100.0
+        vals = run_values(ok) * 100.0
         n = len(vals)
         mean = float(np.mean(vals)) if n else math.nan
         std = float(np.std(vals, ddof=STD_DDOF)) if n > STD_DDOF else math.nan

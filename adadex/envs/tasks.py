@@ -46,6 +46,11 @@ def make_env(
     if action_mode not in ACTION_MODES:
         raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {action_mode!r}")
     backend = BACKENDS.get(sim_backend, sim_backend)
+    import torch
+
+    # ManiSkill asks for a CUDA render device by default and, without one, warns and falls back to the CPU:
+    # ask for the CPU (lavapipe) directly on a machine without CUDA (the same device, without the warning)
+    kwargs.setdefault("render_backend", "sapien_cuda" if torch.cuda.is_available() else "sapien_cpu")
     kwargs.setdefault("obs_mode", "state")
     kwargs.setdefault("control_mode", "pd_joint_delta_pos")
     kwargs.setdefault("reward_mode", "sparse" if reward_cfg is None else "dense")

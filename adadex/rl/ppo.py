@@ -499,6 +499,11 @@ class PPOTrainer:
                         self._checkpoint_test(float(sigma), logger)  # before save: a resume keeps its row
                     if saved:
                         self.save()
+                        if logger is not None:
+                            last = self.curve[-1] if self.curve else {}
+                            logger.checkpoint(self.global_step + self.step_offset,
+                                              {"sigma": float(sigma), "succ": last.get("success_rate", 0.0),
+                                               "progress": last.get("demo_progress", 0.0), "fps": fps})
                     if cfg.fail_at_step is not None and self.global_step >= cfg.fail_at_step:
                         raise InjectedFailure(f"injected failure at step {self.global_step} (fail_at_step)")
                     if saved and not self._async and self.iteration < self.iterations:
