@@ -18,7 +18,8 @@ def test_spec_of_a_run_config(hydra_ctx):
     s = env_spec(cfg)
     assert (s.task, s.horizon, s.control_freq, s.num_envs, s.backend) == ("mustard_pose1", HORIZON, CONTROL_FREQ, 1, "cpu")
     assert (s.pos_noise_max, s.yaw_noise_max_deg) == (0.03, 20.0) and s.reward == reward_config(cfg)
-    assert s.kwargs == {"action_mode": "residual", "nan_policy": "terminate"} and s.reference is None
+    assert s.kwargs == {"action_mode": "residual", "nan_policy": "terminate", "observe_reward_state": True}
+    assert s.reference is None and s.stop_at_success is False
     sparse = env_spec(compose("config", overrides=["+exp=ours", "sparse_reward=true", "env.reference=v2"]))
     assert sparse.reward is None and str(sparse.reference).endswith("references/sugar_pose2.npz")
     pick = env_spec(compose("config", overrides=["env=pickcube"]))

@@ -50,3 +50,16 @@ def test_off_by_default_in_the_bare_env():
     obs, _ = env.reset(seed=0)
     assert obs.shape[-1] == 124
     env.close()
+
+
+def test_sparse_reward_env_tracks_the_same_state(fast_rows):
+    """The skill protocol and deployment run the sparse-reward env: its observation carries the same reward
+    state as the dense training env's (a tracker with the paper's constants), so a trained policy sees it."""
+    env = make_env(TASK, observe_reward_state=True)
+    obs, _ = env.reset(seed=3)
+    states = [float(obs.reshape(-1)[-1])]
+    for _ in range(len(fast_rows[0]) - 1):
+        obs = env.step(torch.zeros(1, 13))[0]
+        states.append(float(obs.reshape(-1)[-1]))
+    env.close()
+    assert states == pytest.approx([float(o[-1]) for o, _ in fast_rows[0]])

@@ -38,10 +38,13 @@ def _eval_actions(run_dir: Path):
     from adadex.rl.torchrl_env import make_torchrl_env
 
     cfg = OmegaConf.load(run_dir / "config.yaml")
-    env = make_torchrl_env(EnvSpec(cfg.env.task, horizon=int(cfg.env.horizon), control_freq=int(cfg.env.control_freq)), seed=0)
+    spec = EnvSpec(cfg.env.task, horizon=int(cfg.env.horizon), control_freq=int(cfg.env.control_freq),
+                   kwargs={"observe_reward_state": bool(cfg.env.observe_reward_state)})
+    env = make_torchrl_env(spec, seed=0)
     try:
         actor, _, norm = build_policy(env.observation_spec["observation"].shape[-1], env.action_spec,
-                                      list(cfg.algo.actor_hidden), list(cfg.algo.critic_hidden))
+                                      list(cfg.algo.actor_hidden), list(cfg.algo.critic_hidden),
+                                      action_dist=str(cfg.algo.action_dist))
         st = load_checkpoint(run_dir / "checkpoint.pt")
         actor.load_state_dict(st["actor"])
         norm.load_state_dict(st["norm"])
@@ -61,12 +64,14 @@ def _eval_actions(run_dir: Path):
 
 def test_load_policy_matches_evaluation(run_dir):
     pol = load_policy(run_dir)
-    assert pol.spec["version"] == 1 and pol.obs_dim == 124 and pol.act_dim == 13
+    assert pol.spec["version"] == 1 and pol.obs_dim == 125 and pol.act_dim == 13  # + the reward state
+    assert pol.observes_reward_state and pol.spec["action_dist"] == "normal"
     assert pol.spec["actor_hidden"] == [32, 32] and pol.task == "bleach_bottom" and pol.horizon == 16
     assert float(pol.norm.count) > 0  # the trained normaliser statistics came back
     obs, act, low, high = _eval_actions(run_dir)
     assert obs.shape[0] == 16 and not torch.equal(act[0], act[-1])
     got = pol.act(obs)
+    act = torch.maximum(torch.minimum(act, high), low)  # the Normal's mean, clipped as the env's controller clips it
     assert got.shape == act.shape == (16, 13)
     assert torch.allclose(got, act, rtol=0, atol=1e-7)
     assert torch.allclose(pol.act(obs[3]), act[3], rtol=0, atol=1e-7)  # unbatched [obs_dim] -> [13]
@@ -74,9 +79,10 @@ def test_load_policy_matches_evaluation(run_dir):
     assert torch.equal(torch.tensor(pol.spec["action_high"]), high)
     # the file path works too, and the normaliser matters (raw observations give another action)
     assert torch.equal(load_policy(run_dir / "checkpoint.pt").act(obs), got)
-    raw = pol.actor.module[0].module.mlp(obs)
-    assert not torch.allclose(torch.tanh(raw) * high, got, atol=1e-9)
-    with pytest.raises(ValueError, match="expects observations of size 124"):
+    net = pol.actor.module[0].module
+    raw = (net.act_center + net.act_half * net.mlp(obs)).clamp(low, high)
+    assert not torch.allclose(raw, got, atol=1e-9)
+    with pytest.raises(ValueError, match="expects observations of size 125"):
         pol.act(torch.zeros(2, 100))
 
 
@@ -84,7 +90,7 @@ def test_legacy_checkpoint_without_spec(run_dir, tmp_path):
     st = torch.load(run_dir / "checkpoint.pt", weights_only=False)
     st.pop("policy_spec")
     torch.save(st, tmp_path / "checkpoint.pt")
-    obs = torch.randn(5, 124) * 0.1
+    obs = torch.randn(5, 125) * 0.1
     old, new = load_policy(tmp_path), load_policy(run_dir)
     assert old.spec["version"] == 0 and old.spec["actor_hidden"] == [32, 32]
     assert torch.equal(old.act(obs), new.act(obs))

@@ -299,6 +299,8 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
             self.obj_init_pose[env_idx] = pose
             if self.reward is not None:
                 self.reward.reset(env_idx)
+            elif self.observe_reward_state:
+                self._reward_state_tracker().reset(env_idx)
             if self.object_centric:
                 self._move_reference(env_idx, pose)
 
@@ -424,6 +426,8 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
         self.obj_init_pose[idx] = pose
         if self.reward is not None:
             self.reward.reset(idx)
+        elif self.observe_reward_state:
+            self._reward_state_tracker().reset(idx)
         self._state_cache = None
 
     # ---- observations -------------------------------------------------------------------------
@@ -435,11 +439,33 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
         0 before any frame matched, 1 once the last one did (zeros without a dense reward). It is the best
         frame before this step's reward (the reward that follows is a function of it and of the observed
         fingertip and object poses), in the fast and in ManiSkill's own observation path alike."""
-        follow = getattr(self.reward, "follow", None) if self.reward is not None else None
+        follow = self._reward_state_tracker()
         if follow is None:
             return torch.zeros(self.num_envs, 1, device=self.device)
         best = follow.best_k.to(device=self.device, dtype=torch.float32)
         return ((best + 1.0) / float(follow.num_frames)).reshape(self.num_envs, 1)
+
+    def _reward_state_tracker(self):
+        """The trajectory term's tracker: the dense reward's own, or (sparse reward, as the skill protocol and
+        deployment run) one with the paper's constants on this env's reference, advanced once per step where
+        the sparse reward is computed (after the observation, as the dense reward is)."""
+        if self.reward is not None:
+            return getattr(self.reward, "follow", None)
+        if not self.observe_reward_state:
+            return None
+        tr = getattr(self, "_follow_for_obs", None)
+        if tr is None or tr.num_envs != self.num_envs:
+            from adadex.rewards import RewardConfig
+            from adadex.rewards.trajectory_following import TrajectoryFollowing
+
+            c = RewardConfig()
+            tips = torch.as_tensor(np.asarray(self.reference.fingertip_rel_obj), dtype=torch.float32, device=self.device)
+            tr = self._follow_for_obs = TrajectoryFollowing(tips, self.num_envs, c.a1, c.a2, c.eta, c.b, c.eps)
+        return tr
+
+    def _advance_obs_tracker(self, info: dict) -> None:
+        if self.reward is None and self.observe_reward_state:
+            self._reward_state_tracker().compute(info["tip_rel_obj"])
 
     @property
     def _extra_keys(self) -> tuple[tuple[str, int], ...]:
@@ -643,6 +669,7 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
         return obs, reward, terminated, truncated, info
 
     def compute_sparse_reward(self, obs: Any, action: torch.Tensor, info: dict):
+        self._advance_obs_tracker(info)
         st = self._state_cache
         if st is not None and "info" in st and info.get("success") is st["info"]["success"]:
             return st["sparse_reward"]  # CPU fast path: success - fail, computed in the fetch

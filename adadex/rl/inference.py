@@ -53,7 +53,8 @@ def _legacy_spec(actor_sd: dict[str, torch.Tensor], where: Path) -> dict[str, An
     from adadex.envs.agent import ARM_DELTA, HAND_DELTA
 
     low = [-ARM_DELTA] * 7 + [-HAND_DELTA] * 6
-    return {"version": 0, "obs_dim": int(ws[0].shape[1]), "act_dim": act_dim,
+    dist = "normal" if "module.0.module.act_half" in actor_sd else "tanh_normal"  # the Normal keeps its box
+    return {"version": 0, "obs_dim": int(ws[0].shape[1]), "act_dim": act_dim, "action_dist": dist,
             "actor_hidden": [int(w.shape[0]) for w in ws[:-1]], "critic_hidden": [int(w.shape[0]) for w in ws[:-1]],
             "init_log_std": -0.5, "norm_obs": True, "norm_clip": 10.0,
             "action_low": low, "action_high": [-v for v in low], "env": {}}
@@ -81,6 +82,11 @@ class LoadedPolicy:
     @property
     def task(self) -> str | None:
         return (self.spec.get("env") or {}).get("task")
+
+    @property
+    def observes_reward_state(self) -> bool:
+        """Trained on observations that end with the trajectory reward's state (env.observe_reward_state)."""
+        return bool((self.spec.get("env") or {}).get("observe_reward_state", False))
 
     @property
     def horizon(self) -> int | None:

@@ -58,8 +58,10 @@ TASKS: dict[str, TaskSpec] = {
 
 
 def default_env_factory(task: str, seed: int | None = None, render_mode: str | None = None) -> Any:
-    """The skill protocol's env: one CPU sub-env of `task` with the spec's defaults (sparse reward)."""
-    return EnvSpec(task).make(seed=seed, render_mode=render_mode)
+    """The skill protocol's env: one CPU sub-env of `task` with the spec's defaults (sparse reward), its
+    observation carrying the trajectory reward's state as the training env's does (env.observe_reward_state;
+    a policy trained without it gets the observation without that last value, PolicyExecutor)."""
+    return EnvSpec(task, kwargs={"observe_reward_state": True}).make(seed=seed, render_mode=render_mode)
 
 
 def _np(x: Any) -> np.ndarray:
@@ -266,8 +268,11 @@ class PolicyExecutor:
         policy = self._cache[skill.name]
 
         def step(t: int, o: Any) -> Any:
+            x = torch.as_tensor(o, dtype=torch.float32).reshape(1, -1)
+            if x.shape[-1] == policy.obs_dim + 1 and not policy.observes_reward_state:
+                x = x[:, :-1]  # trained on the observation without the reward state (its last value)
             try:
-                a = policy.act(torch.as_tensor(o, dtype=torch.float32).reshape(1, -1))
+                a = policy.act(x)
             except ValueError as e:  # e.g. observation size differs from the checkpoint's
                 raise SkillError(f"skill {skill.name!r}: {str(e).splitlines()[0]}") from None
             return env.step(a)[0], None
