@@ -1,12 +1,14 @@
 """TensorBoard + tqdm for one run (a base module: PPO, the edit search and the edit policy log through it). Tag names are stable (docs/experiments.md lists them; tables read them).
 
 curve/success_rate   success (any step) of training episodes finished since the last log row
+curve/held_rate      the same episodes still lifted at their last step
 curve/sigma          curriculum noise factor in use
 curve/demo_progress  max demo progress (k_max / (T-1)) per finished episode, mean
 curve/contact_rate   fraction of steps with thumb + >= 2 fingers on the object, per finished episode, mean
 curve/episode_return mean return of finished episodes
 train/loss_objective, train/loss_critic, train/loss_entropy, train/entropy, train/kl_approx,
-train/clip_fraction, train/grad_norm, train/lr, train/log_std, train/frames_per_s, train/env_frames_per_s
+train/clip_fraction, train/grad_norm, train/grad_norm_actor, train/grad_norm_critic, train/explained_variance,
+train/minibatch_steps, train/lr, train/log_std, train/frames_per_s, train/env_frames_per_s
 reward/<term>        mean per-step value of each reward term in the batch (column <term> of info "reward_terms")
 test/<metric>        evaluation results at the end
 """

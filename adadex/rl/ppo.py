@@ -430,7 +430,8 @@ class PPOTrainer:
             collector = self._collector()
             batches = iter(collector)
             restored = self._pending or {}  # a resume's stats not yet in a curve row
-            pending: dict[str, list[torch.Tensor]] = {k: list(restored.get(k, [])) for k in ("succ", "prog", "contact", "ret", "nan")}
+            pending: dict[str, list[torch.Tensor]] = {k: list(restored.get(k, []))
+                                                      for k in ("succ", "held", "prog", "contact", "ret", "nan")}
             self._pending = pending
             t_last = time.time()
             try:
@@ -446,6 +447,7 @@ class PPOTrainer:
                     info = nxt["info"]
                     succ = info["ep_success_once"].squeeze(-1)[done]
                     pending["succ"].append(succ)
+                    pending["held"].append(info["ep_success_end"].squeeze(-1)[done])  # lifted at the episode's end
                     pending["prog"].append(info["ep_demo_progress"].squeeze(-1)[done])
                     pending["contact"].append(info["ep_contact_rate"].squeeze(-1)[done])
                     pending["ret"].append(info["ep_return"].squeeze(-1)[done])
@@ -474,7 +476,7 @@ class PPOTrainer:
                         cat = {k: torch.cat(v) if v else torch.zeros(0) for k, v in pending.items()}
                         row = {
                             "step": self.global_step + self.step_offset,
-                            "success_rate": _mean(cat["succ"]), "sigma": float(sigma),
+                            "success_rate": _mean(cat["succ"]), "held_rate": _mean(cat["held"]), "sigma": float(sigma),
                             "demo_progress": _mean(cat["prog"]), "contact_rate": _mean(cat["contact"]),
                             "episode_return": _mean(cat["ret"]), "episodes": int(cat["succ"].numel()),
                             "frames_per_s": fps, "wall_clock_s": self.prev_wall + time.time() - self._t0,
@@ -485,7 +487,7 @@ class PPOTrainer:
                         self.curve.append(row)
                         pending = self._pending = {k: [] for k in pending}
                         if logger is not None:
-                            curve_tags = {f"curve/{k}": row[k] for k in ("success_rate", "sigma", "demo_progress",
+                            curve_tags = {f"curve/{k}": row[k] for k in ("success_rate", "held_rate", "sigma", "demo_progress",
                                                                           "contact_rate", "episode_return", "step_reward")}
                             logger.scalars(self.global_step + self.step_offset, {**curve_tags, **stats, **reward_terms,
                                                               "train/frames_per_s": fps, "train/env_frames_per_s": env_fps})
