@@ -139,3 +139,20 @@ def test_held_rate_is_not_reported_when_episodes_stop_at_success():
     env = ManiSkillTorchRLEnv(ScriptedLiftEnv(lifts_then_drops), horizon=HORIZON, stop_at_success=True)
     res = evaluate(env, _ZeroActor(), episodes=1, sigma=0.0)
     assert res["test_success_rate"] == 1.0 and res["test_held_rate"] is None
+
+
+def test_the_test_protocol_builds_no_autograd_graph():
+    """evaluate runs under no_grad: an actor with parameters hands the env actions that need no gradient (a
+    built-in ManiSkill agent calls numpy() on them; PickCube-v1 failed there)."""
+    seen = []
+    base = ScriptedLiftEnv(hovers)
+    step = base.step
+    base.step = lambda a: (seen.append(bool(a.requires_grad)), step(a))[1]
+    lin = torch.nn.Linear(2, 2)
+
+    def actor(td):
+        td["action"] = lin(td["observation"])
+        return td
+
+    evaluate(ManiSkillTorchRLEnv(base, horizon=HORIZON, stop_at_success=False), actor, episodes=1, sigma=0.0)
+    assert seen and not any(seen)

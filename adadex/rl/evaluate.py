@@ -22,7 +22,6 @@ from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 
-@torch.no_grad()
 def protocol_seed(seed: int) -> int:
     """Seed of the test protocol's episodes for run seed `seed` (the final test, every checkpoint test and
     the baselines: the same initial poses)."""
@@ -39,6 +38,7 @@ def runs_full_horizon(env: EnvBase) -> bool:
     return not bool(flag)
 
 
+@torch.no_grad()  # the test builds no autograd graph (and a built-in ManiSkill agent refuses actions that need one)
 def evaluate(env: EnvBase, actor, episodes: int, sigma: float, deterministic: bool = True,
              seed: int | None = None, max_steps: int = 10_000, trace: list | None = None) -> dict[str, float]:
     """Run the protocol; when `trace` is a list, append the first episode's per-step rows to it
