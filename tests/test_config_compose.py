@@ -29,7 +29,7 @@ def test_groups_present():
     assert {"main_table", "ablation_table", "curriculum_figure", "skills"} <= set(SWEEPS)
     from adadex.envs import TASKS
 
-    assert ENV_FILES == ["pickcube"]  # the AdaDex tasks' env options come from the registry (register_configs)
+    assert ENV_FILES == ["pickcube", "pushcube"]  # built-in ManiSkill tasks (dev, the PPO peer check); the AdaDex tasks' env options come from the registry (register_configs)
     assert not set(TASKS) & set(ENV_FILES)
     assert {p.stem for p in (CONF / "budget").glob("*.yaml")} >= {"paper", "cpu", "demo", "smoke"}
 

@@ -1,0 +1,21 @@
+# @package _global_
+# Peer check of the PPO stack (issue 29 item 6): this project's trainer on ManiSkill's PickCube-v1 (state
+# observations, CPU), with the settings of ManiSkill's own CPU PPO example (examples/baselines/ppo/ppo_cpu.py:
+# 16 envs x 200 steps = 3,200-sample batches, 8 epochs x 8 minibatches, gamma 0.8, lambda 0.9, target_kl 0.1,
+# log-std -0.5, 1.5M steps), so "our PPO is wrong" and "the grasp task is hard" can be told apart.
+# python run.py +exp=peer_ppo seed=<k>  (about 1.5-2 h on one core; docs/experiments.md, "Peer check")
+defaults:
+  - override /env: pickcube
+  - override /curriculum: fixed
+  - override /budget: peer_check
+
+exp_name: peer_ppo
+algo:
+  gamma: 0.8
+  lmbda: 0.9
+  epochs: 8
+  num_minibatches: 8
+  reward_scale: 1.0
+  init_log_std: -0.5
+  target_kl: 0.1
+# eval.sigma stays at its default: a built-in ManiSkill task draws its own initial poses (no pose-noise knob)
