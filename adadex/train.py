@@ -344,6 +344,12 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None, variant: str | Non
         validate(cfg)
         run = algorithm(cfg.algo.name)
         plan = step_plan(cfg)  # from the config alone, before any env or trainer is built
+        if cfg.algo.name == "ppo":
+            asked = int(cfg.budget.total_steps)
+            rounded = "" if plan.total_steps == asked else \
+                f" (budget.total_steps {asked} rounded up to whole batches)"
+            print(f"[run] budget {cfg.budget.name}: {plan.total_steps} env steps, {plan.iterations} batches of "
+                  f"{plan.frames_per_batch}{rounded}", flush=True)
         run_dir = Path(cfg.run_dir) if run_dir is None else Path(run_dir)
         base["run_dir"] = str(run_dir)
         check_paths(cfg, run_dir)  # before any training: an unwritable folder is found now, not after

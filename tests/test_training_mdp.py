@@ -156,3 +156,20 @@ def test_the_test_protocol_builds_no_autograd_graph():
 
     evaluate(ManiSkillTorchRLEnv(base, horizon=HORIZON, stop_at_success=False), actor, episodes=1, sigma=0.0)
     assert seen and not any(seen)
+
+
+def test_a_run_says_its_step_budget_and_rounding(tmp_path):
+    """budget.total_steps below one batch runs one whole batch, and the run says so before it starts."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    cmd = [sys.executable, str(root / "run.py"), "+exp=ours", "env=mustard_pose1", "budget=smoke",
+           "budget.total_steps=10", "logger=none", f"results_dir={tmp_path}/results", f"runs_dir={tmp_path}/runs"]
+    out = subprocess.run(cmd, cwd=root, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    lines = [ln for ln in out.stdout.splitlines() if ln.startswith("[run]")]
+    assert lines[0] == ("[run] budget smoke: 32 env steps, 1 batches of 32 "
+                        "(budget.total_steps 10 rounded up to whole batches)")
+    assert lines[-1].startswith("[run] ours/mustard_pose1/seed_0: test_success_rate=")
