@@ -82,15 +82,21 @@ def test_headline_prints_the_run_the_baseline_and_the_paper(tmp_path):
            test_success_rate=0.0, test_demo_progress=0.05, test_contact_rate=0.0)
     text = headline(tmp_path, "ours", "sugar_pose2")
     lines = text.splitlines()
-    assert len(lines) == 3 and "success 25 %" in lines[0] and "demo progress 0.050" in lines[1]
+    assert len(lines) == 3 and "lifted at some step 25 %" in lines[0] and "demo progress 0.050" in lines[1]
     assert "98.61 %" in lines[2]  # the paper's Table I number for ours on sugar_pose2
     assert main(["--results", str(tmp_path / "nothing"), "--exp", "ours", "--env", "sugar_pose2"]) == 2
     # a preset the paper has no row for, beside the paper row named; one deterministic case said as such
     _write(tmp_path / "single" / "ours_warmstart" / "mustard_pose1" / "seed_0", total_steps=1000, eval_sigma=0.0,
            test_success_rate=1.0, test_demo_progress=0.9, test_contact_rate=0.1, test_cases=1)
     lines = headline(tmp_path, "ours_warmstart", "mustard_pose1", paper_exp="ablation_full").splitlines()
-    assert "4 episodes of 1 deterministic case" in lines[0] and "success 100 %" in lines[0]
+    assert "4 episodes of 1 deterministic case" in lines[0] and "lifted at some step 100 %" in lines[0]
     assert "n/a" in lines[1] and "ablation_full" in lines[2] and "79.84 %" in lines[2]
+    # the held rate first where the run measured it
+    _write(tmp_path / "single" / "ours" / "cracker_pose2" / "seed_0", total_steps=1000, eval_sigma=1.0,
+           test_success_rate=0.5, test_held_rate=0.25, test_demo_progress=0.3, test_contact_rate=0.1)
+    assert "held 25 %, lifted at some step 50 %" in headline(tmp_path, "ours", "cracker_pose2")
+    # a paper row asked for by name that the paper does not have: one line, exit 2
+    assert main(["--results", str(tmp_path), "--exp", "ours", "--env", "sugar_pose2", "--paper-exp", "nonsense"]) == 2
 
 
 def test_make_run_prints_the_headline_beside_the_zero_baseline():

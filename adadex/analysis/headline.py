@@ -42,14 +42,20 @@ def headline(results: Path, exp: str, env: str, paper_exp: str | None = None) ->
     if run is None:
         raise FileNotFoundError(f"no finished {exp} run for {env} under {results}")
     zero = _metrics(results, "baseline_zero", env, float(run.get("eval_sigma", run.get("test_sigma", 1.0))))
+    if paper_exp is not None:  # asked for by name: a row the paper does not have is a mistake, not "no number"
+        rows = sorted({e for spec in ENV_TABLES for e, _ in env_table(spec)})
+        if paper_exp not in rows:
+            raise ValueError(f"--paper-exp {paper_exp!r}: the paper's Tables I-II have no such row ({', '.join(rows)})")
     paper_exp = paper_exp or exp
     paper = paper_number(paper_exp, env)
 
     def fmt(m: dict | None) -> str:
         if m is None:
             return "n/a"
-        return (f"success {100 * m['test_success_rate']:.0f} %, demo progress {m['test_demo_progress']:.3f}, "
-                f"contact rate {m['test_contact_rate']:.3f}")
+        held = m.get("test_held_rate")
+        held = f"held {100 * held:.0f} %, " if isinstance(held, (int, float)) else ""
+        return (f"{held}lifted at some step {100 * m['test_success_rate']:.0f} %, demo progress "
+                f"{m['test_demo_progress']:.3f}, contact rate {m['test_contact_rate']:.3f}")
 
     steps = run["total_steps"]
     cases = run.get("test_cases", run["test_episodes"])
