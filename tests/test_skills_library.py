@@ -43,6 +43,12 @@ def test_unknown_skill_and_missing_manifest(tmp_path):
         ("skills:\n  - {name: a, task: t, reference: r, description: d, preconditions: {object: b, orientation: lying}}\n"
          "  - {name: a, task: t, reference: r, description: d, preconditions: {object: b, orientation: lying}}",
          "duplicate"),
+        ("skills:\n  - {name: a, task: t, reference: r, description: d, grasp_height: 7, "
+         "preconditions: {object: b, orientation: standing}}", r"grasp_height 7 outside \[0, 1\]"),
+        ("skills:\n  - {name: a, task: t, reference: r, description: d, grasp_height: high, "
+         "preconditions: {object: b, orientation: standing}}", "grasp_height 'high' is not a number"),
+        ("skills:\n  - {name: a, task: t, reference: r, description: d, success_rate: 1.7, "
+         "preconditions: {object: b, orientation: standing}}", r"success_rate 1.7 outside \[0, 1\]"),
     ],
 )
 def test_bad_manifests_one_line(tmp_path, text, match):

@@ -134,10 +134,7 @@ def _parse_skill(d: Any, where: str, default_object: str | None, runs_dir: str =
     if not obj:
         raise SkillError(f"{where}: skill {d['name']!r}: preconditions need 'object'")
     known = set(_REQUIRED) | {"checkpoint", "region", "grasp_height", "success_rate", "runs_dir", "results_dir"}
-    sr = d.get("success_rate")
-    if sr is not None and not 0.0 <= float(sr) <= 1.0:
-        raise SkillError(f"{where}: skill {d['name']!r}: success_rate {sr} outside [0, 1]")
-    gh = d.get("grasp_height")
+    sr, gh = _unit_interval(d, "success_rate", where), _unit_interval(d, "grasp_height", where)
     return Skill(
         name=str(d["name"]),
         task=str(d["task"]),
@@ -152,6 +149,20 @@ def _parse_skill(d: Any, where: str, default_object: str | None, runs_dir: str =
         runs_dir=str(d.get("runs_dir") or runs_dir),
         results_dir=str(d.get("results_dir") or results_dir),
     )
+
+
+def _unit_interval(d: dict, key: str, where: str) -> float | None:
+    """A manifest field on the 0..1 scale (None when absent): a number outside it, or no number, is refused."""
+    v = d.get(key)
+    if v is None:
+        return None
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        raise SkillError(f"{where}: skill {d['name']!r}: {key} {v!r} is not a number") from None
+    if not 0.0 <= x <= 1.0:  # NaN fails too
+        raise SkillError(f"{where}: skill {d['name']!r}: {key} {v} outside [0, 1]")
+    return x
 
 
 @dataclass
