@@ -313,6 +313,19 @@ def test_cells_show_the_held_rate_and_tag_runs_without_it(tmp_path, results_tree
     assert "[l] lifted at some step" in md
 
 
+def test_a_duplicated_seed_folder_is_not_counted_as_data(tmp_path, results_tree):
+    import shutil
+
+    res = tmp_path / "results"
+    for seed, sr in enumerate([0.8, 0.9, 0.85]):
+        d = results_tree.write_run(res, "main_table", "ours", "sugar_pose2", seed, sr, curve=False)
+    shutil.copytree(d, d.parent / "seed_2_copy")  # the same run twice (metrics say seed 2)
+    results = agg.load_results(res)
+    cell = agg.aggregate(results).iloc[0]
+    assert (cell["n"], cell["seeds"], cell["n_failed"]) == (2, "0,1", 2)
+    assert sum("duplicate seed 2" in n for n in results.notes) == 2
+
+
 def test_a_held_rate_outside_0_1_is_a_broken_result(tmp_path, results_tree):
     res = tmp_path / "results"
     results_tree.write_run(res, "main_table", "ours", "sugar_pose2", 0, 0.5, curve=False, held=1.7)

@@ -358,9 +358,14 @@ def load_results(root: str | Path) -> Results:
     if not runs.empty:
         runs = runs.sort_values(["sweep", "exp", "env", "budget", "seed", "run_dir"], na_position="last", kind="mergesort")
         runs = runs.reset_index(drop=True)
-        dup = runs[runs["status"] == "ok"].duplicated(CELL_KEYS + ["seed"], keep=False)
-        for r in runs[runs["status"] == "ok"][dup].itertuples():
-            notes.append(f"duplicate seed {r.seed} in {r.sweep}/{r.exp}/{r.env} (budget {r.budget}): {r.run_dir}")
+        ok = runs["status"] == "ok"
+        dup = runs[ok].duplicated(CELL_KEYS + ["seed"], keep=False).reindex(runs.index, fill_value=False)
+        for i in runs.index[dup]:  # one seed found twice in one cell is data of neither: counted as failed
+            r = runs.loc[i]
+            notes.append(f"duplicate seed {r.seed} in {r.sweep}/{r.exp}/{r.env} (budget {r.budget}): {r.run_dir} "
+                         "(counted as failed, not as data)")
+            runs.loc[i, "status"] = "failed"
+            runs.loc[i, "error"] = f"duplicate seed {r.seed} in its cell"
     selection: dict[str, dict] = {}
     selection_paths: dict[str, str] = {}
     for p in sorted(root.rglob("selection.json")):
