@@ -218,6 +218,16 @@ def test_empty_results(tmp_path, capsys):
     assert "Runs read: none." in (out / "README.md").read_text()
 
 
+def test_missing_results_folder_is_refused_and_nothing_written(tmp_path, capsys):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "table1_main.md").write_text("kept")
+    assert tables.main(["--results", str(tmp_path / "typo"), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "no such folder" in err and len(err.strip().splitlines()) == 1
+    assert [p.name for p in out.iterdir()] == ["table1_main.md"] and (out / "table1_main.md").read_text() == "kept"
+
+
 def test_quick_markdown_only(tmp_path, capsys, results_tree):
     res = tmp_path / "make_run"
     results_tree.write_run(res, "single", "ours", "sugar_pose2", 0, 0.5)

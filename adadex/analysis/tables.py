@@ -428,6 +428,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--strict-budget", action="store_true", help="refuse a cell with several budgets instead of splitting it")
     a = ap.parse_args(argv)
     line = "python -m adadex.analysis.tables " + " ".join(argv if argv is not None else sys.argv[1:])
+    if not Path(a.results).is_dir():  # a mistyped path must not replace the generated tables by paper-only ones
+        print(f"error: --results {a.results}: no such folder (nothing written)", file=sys.stderr)
+        return 2
     try:
         res = build(a.results, a.out, quick=a.quick, strict_budget=a.strict_budget, args_line=line.strip())
     except agg.MixedBudgetError as e:
