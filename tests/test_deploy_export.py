@@ -68,6 +68,15 @@ def test_cli_bad_pose(tmp_path):
     assert out.returncode == 2 and out.stderr.startswith("error:") and out.stderr.strip().count("\n") == 0
 
 
+def test_cli_out_that_is_a_file(tmp_path):
+    from adadex.deploy.__main__ import main
+
+    f = tmp_path / "taken.txt"
+    f.write_text("keep me")
+    assert main(["export", "--skill", "bleach_bottom", "--object-pose", str(f), "--out", str(f)]) == 2
+    assert f.read_text() == "keep me"
+
+
 def test_export_round_trip_fake_env(tmp_path, skills_fakes):
     skill = LIB.get("bleach_bottom")
     ex = export_trajectory(skill, _pose(), tmp_path, executor=ReplayExecutor(skills_fakes.fake_reference),

@@ -24,6 +24,12 @@ def main(argv: list[str] | None = None) -> int:
     e.add_argument("--no-video", action="store_true")
     e.add_argument("--seed", type=int, default=0)
     args = p.parse_args(argv)
+    from pathlib import Path
+
+    if Path(args.out).exists() and not Path(args.out).is_dir():
+        print(f"error: --out {args.out} is a file, not a folder (the export writes several files into a folder)",
+              file=sys.stderr)
+        return 2
     try:
         from adadex.deploy.export import main_export
 
