@@ -91,11 +91,17 @@ def run_job(cfg: DictConfig) -> dict:
     from adadex.train import train
 
     multirun = _is_multirun()
+    run_dir = _run_dir(cfg)
     try:
-        metrics = train(cfg, run_dir=_run_dir(cfg), variant=_variant(cfg), record_config_errors=multirun)
+        metrics = train(cfg, run_dir=run_dir, variant=_variant(cfg), record_config_errors=multirun)
     except ConfigError as exc:
         print(f"config error: {exc}", file=sys.stderr, flush=True)
         sys.exit(2)
+    except KeyboardInterrupt:  # Ctrl-C: one line, and the last checkpoint (atomic) is where the run resumes
+        ckpt = run_dir / "checkpoint.pt"
+        where = f"resumes from its last checkpoint {ckpt}" if ckpt.is_file() else "had no checkpoint yet (starts over)"
+        print(f"[run] interrupted: the same command (resume=auto) {where}", file=sys.stderr, flush=True)
+        sys.exit(130)
     if metrics.get("status") != "ok":
         _FAILED_JOBS.append(metrics["error"])
         if not multirun:

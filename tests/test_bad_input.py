@@ -314,3 +314,27 @@ def test_demo_with_invalid_provenance_json(tmp_path, capsys):
         assert demos_main(["show", str(tmp_path / name)]) == 2
         err = capsys.readouterr().err.strip()
         assert err.count("\n") == 0 and needle in err, err
+
+
+def test_sigint_ends_a_run_with_one_line_and_a_resumable_checkpoint(tmp_path):
+    """Ctrl-C mid-run: exit 130, one line naming the checkpoint the same command resumes from, no traceback."""
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    cmd = [sys.executable, str(root / "run.py"), "+exp=ours", "env=mustard_pose1", "budget=smoke",
+           "budget.total_steps=50000", "logger=none", f"results_dir={tmp_path}/results", f"runs_dir={tmp_path}/runs"]
+    proc = subprocess.Popen(cmd, cwd=root, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 240
+    while time.time() < deadline and not list((tmp_path / "runs").rglob("checkpoint.pt")):
+        time.sleep(0.5)
+    assert list((tmp_path / "runs").rglob("checkpoint.pt")), "no checkpoint within 240 s"
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130
+    lines = [ln for ln in err.splitlines() if ln.strip() and "[torchrl]" not in ln and "mani_skill" not in ln]
+    assert len(lines) == 1 and lines[0].startswith("[run] interrupted:") and "checkpoint.pt" in lines[0], err[-2000:]
+    assert "Traceback" not in err
