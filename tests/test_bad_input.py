@@ -338,3 +338,26 @@ def test_sigint_ends_a_run_with_one_line_and_a_resumable_checkpoint(tmp_path):
     lines = [ln for ln in err.splitlines() if ln.strip() and "[torchrl]" not in ln and "mani_skill" not in ln]
     assert len(lines) == 1 and lines[0].startswith("[run] interrupted:") and "checkpoint.pt" in lines[0], err[-2000:]
     assert "Traceback" not in err
+
+
+def test_truncated_checkpoint_names_the_file_and_the_fix(tmp_path):
+    import types
+
+    import torch
+    from omegaconf import OmegaConf
+    from torchrl.data import Bounded, Composite, Unbounded
+
+    from adadex.config import PPOConf
+    from adadex.rl.ppo import PPOTrainer, ResumeError
+
+    spec = Bounded(low=-torch.ones(1, 2), high=torch.ones(1, 2), shape=(1, 2))
+    env = types.SimpleNamespace(batch_size=torch.Size([1]), action_spec=spec,
+                                observation_spec=Composite(observation=Unbounded(shape=(1, 3)), shape=(1,)))
+    cfg = OmegaConf.create({"algo": OmegaConf.structured(PPOConf(actor_hidden=[8], critic_hidden=[8])),
+                            "budget": {"rollout_steps": 16, "total_steps": 32}})
+    tr = PPOTrainer(cfg, env, run_dir=tmp_path)
+    tr.ckpt_path.write_bytes(b"PK\x03\x04 truncated")
+    with pytest.raises(ResumeError) as e:
+        tr.maybe_resume("auto")
+    msg = str(e.value)
+    assert str(tr.ckpt_path) in msg and "resume=false" in msg and "\n" not in msg

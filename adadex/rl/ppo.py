@@ -218,7 +218,14 @@ class PPOTrainer:
             return False
         if not exists:
             raise ResumeError(f"resume=true but no checkpoint at {self.ckpt_path}")
-        st = load_checkpoint(self.ckpt_path, map_location=self.device)
+        try:
+            st = load_checkpoint(self.ckpt_path, map_location=self.device)
+        except Exception as e:  # noqa: BLE001 - a truncated or foreign file: one line with the way out
+            msg = (str(e).splitlines() or [""])[0][:160] or type(e).__name__
+            raise ResumeError(f"cannot read checkpoint {self.ckpt_path} ({type(e).__name__}: {msg}); pass resume=false "
+                              "to start over") from None
+        if not isinstance(st, dict) or "frames_per_batch" not in st:
+            raise ResumeError(f"{self.ckpt_path} is not a PPO checkpoint of this suite; pass resume=false to start over")
         if st.get("config_hash") != self.config_hash:
             raise ResumeError(f"checkpoint {self.ckpt_path} was written by a different config (default run dirs are keyed "
                               "by config; this one was set by hand: hydra.run.dir / run_dir); pass resume=false to start over")
