@@ -507,3 +507,14 @@ def test_latency_after_first_call():
         pick(r["instruction"], r["scene"])
         worst = max(worst, time.perf_counter() - t0)
     assert worst < 0.5  # issue 19's bound per instruction (measured ~1 ms: benchmarks/bench_select.py)
+
+
+def test_an_instruction_it_cannot_read_is_said_so_with_the_fallback():
+    from adadex.skills import SkillLibrary
+    from adadex.skills.offline import OfflineSelector
+
+    lib = SkillLibrary.load()
+    sel = OfflineSelector().select(None, "Hebe die Flasche unten an", lib, scene="standing")
+    assert sel.details["understood"] is False
+    assert "understood none of the instruction's words" in sel.rationale and f"Chose skill {sel.index + 1}" in sel.rationale
+    assert OfflineSelector().select(None, "Pick up the bottle at the cap", lib, scene="standing").details["understood"]

@@ -816,6 +816,18 @@ def _quotes(ms: list[Mention], sep: str = " and ", most: int = 4) -> str:
     return out + (f" (and {len(ms) - most} more)" if len(ms) > most else "")
 
 
+# Common words of an English grasp instruction: an instruction with none of them (and no place the parser read) was
+# not understood, e.g. one in another language.
+ENGLISH_WORDS = frozenset("""grab grasp hold lift move pick please raise take the this up with bottle bleach cleanser
+container jug object cap bottom top middle side handle neck low high lower upper""".split())
+
+
+def understands_any(instruction: str) -> bool:
+    """Whether `instruction` holds any word of ENGLISH_WORDS (an empty instruction counts as understood)."""
+    words = re.findall(r"[a-z]+", str(instruction).lower())
+    return not words or any(w in ENGLISH_WORDS for w in words)
+
+
 class OfflineSelector:
     name = "offline"
 
@@ -832,6 +844,8 @@ class OfflineSelector:
         return cands[0], "it is the first feasible skill in the library (no success rates recorded)"
 
     def select(self, image: Any, instruction: str, skills: list[Skill] | SkillLibrary, scene: Any = None) -> Selection:
+        """The skill for `instruction` among those whose preconditions hold in `scene`; the rationale names the
+        words that decided it, or says that none were understood and which default was taken."""
         sk = skill_list(skills)
         check_instruction(instruction, allow_empty=True)
         sc = Scene.coerce(scene)
@@ -852,12 +866,16 @@ class OfflineSelector:
             s1 += f", which rules out {', '.join(s.name for s, _ in excluded)}"
         s1 += "."
         choice, why, s2 = self._decide(pref, cands)
+        understood = understands_any(instruction) or bool(pref.mentions)
+        if not understood:  # say so, rather than read it as "no place named"
+            s2 = ("The selector understood none of the instruction's words (it reads English instructions), so "
+                  "they cannot decide the choice.")
         if choice is None:
             choice, why = self._default(cands if why is None else why)
             s3 = f"Chose skill {choice[0] + 1} ({choice[1].name}) because {why}."
         else:
             s3 = f"Chose skill {choice[0] + 1} ({choice[1].name}), {why}."
-        details = {"scene": sc.orientation, "feasible": [s.name for _, s in cands],
+        details = {"scene": sc.orientation, "feasible": [s.name for _, s in cands], "understood": understood,
                    "preference": {"wants": pref.wants, "avoids": pref.avoids, "no_preference": pref.no_preference,
                                   "words": pref.words, "mentions": [m.to_dict() for m in pref.mentions]}}
         return Selection(choice[0], choice[1].name, " ".join([s1, s2, s3]), backend=self.name, details=details)
