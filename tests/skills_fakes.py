@@ -157,8 +157,8 @@ def decide(text: str, image_url: str | None) -> int:
 
 class FakeVLMServer:
     """POST /v1/chat/completions on 127.0.0.1:<free port>. `script` (list) overrides the next replies;
-    an entry may be a string (message content), an int (HTTP status) or a tuple (status, content type,
-    raw body bytes). At most `max_requests` served."""
+    an entry may be a string (message content), an int (HTTP status), a tuple (status, content type,
+    raw body bytes) or {"trickle": body bytes, "delay": s} (sent one byte per delay). At most `max_requests` served."""
 
     def __init__(self, max_requests: int = 2000) -> None:
         self.script: list = []
@@ -182,6 +182,8 @@ class FakeVLMServer:
                 img = next((p["image_url"]["url"] for p in parts if p.get("type") == "image_url"), None)
                 if outer.script:
                     item = outer.script.pop(0)
+                    if isinstance(item, dict):  # {"trickle": bytes, "delay": s}: one byte each delay seconds
+                        return self._send_trickle(item["trickle"], float(item.get("delay", 0.5)))
                     if isinstance(item, tuple):  # (status, content type, raw body): an error page, a proxy, ...
                         return self._send_raw(*item)
                     if isinstance(item, int):
@@ -198,6 +200,21 @@ class FakeVLMServer:
 
             def _send(self, code, obj):
                 self._send_raw(code, "application/json", json.dumps(obj).encode())
+
+            def _send_trickle(self, data, delay):
+                import time
+
+                self.send_response(200)
+                self.send_header("Content-Type", "application/json")
+                self.send_header("Content-Length", str(len(data)))
+                self.end_headers()
+                try:
+                    for i in range(len(data)):
+                        self.wfile.write(data[i:i + 1])
+                        self.wfile.flush()
+                        time.sleep(delay)
+                except (BrokenPipeError, ConnectionResetError):  # the client gave up: what the test wants
+                    pass
 
             def _send_raw(self, code, content_type, data):
                 self.send_response(code)

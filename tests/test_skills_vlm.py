@@ -1,3 +1,4 @@
+import json
 import socket
 
 import numpy as np
@@ -210,3 +211,24 @@ def test_vlm_refuses_an_over_long_instruction(server):
     with pytest.raises(SelectorError, match="at most"):
         vlm(server).select(None, "x" * 114_000, LIB.skills, scene="standing")
     assert server.requests == []  # nothing was sent
+
+
+def test_a_trickling_reply_is_cut_at_the_timeout(server):
+    """A server that sends one byte every 0.3 s passes every per-read timeout; the whole reply is bounded."""
+    import time
+
+    body = json.dumps({"choices": [{"message": {"content": '{"skill": 1}'}}]}).encode()
+    server.script = [{"trickle": body, "delay": 0.3}]
+    t0 = time.monotonic()
+    with pytest.raises(SelectorError, match=r"no whole reply within 2 s") as e:
+        VLMSelector(VLMConfig.from_env(base_url=server.url, api_key="k", model="m", timeout=2, max_retries=0)).select(
+            None, "x", LIB.skills, scene="standing")
+    assert time.monotonic() - t0 < 10 and "\n" not in str(e.value)
+
+
+def test_a_huge_reply_is_refused(server):
+    big = json.dumps({"choices": [{"message": {"content": "x" * 3_000_000}}]}).encode()
+    server.script = [(200, "application/json", big)]
+    with pytest.raises(SelectorError, match="larger than 1000000 bytes"):
+        VLMSelector(VLMConfig.from_env(base_url=server.url, api_key="k", model="m", timeout=10, max_retries=0)).select(
+            None, "x", LIB.skills, scene="standing")

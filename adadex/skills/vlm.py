@@ -39,7 +39,8 @@ class VLMConfig:
     base_url: str | None = None
     model: str = DEFAULT_MODEL
     api_key: str | None = None
-    timeout: float = 30.0  # seconds per request
+    timeout: float = 30.0  # seconds per request: the whole reply, not each read (a server trickling bytes is cut)
+    max_reply_bytes: int = 1_000_000  # [ours] a longer reply body is refused (a chat completion is a few kB)
     max_retries: int = 2  # extra attempts after a malformed reply or a failed request
     temperature: float = 0.0
     max_tokens: int = 300
@@ -69,6 +70,9 @@ class VLMConfig:
         r = self.max_retries
         if isinstance(r, bool) or not isinstance(r, int) or r < 0:
             raise SelectorError(f"VLM retries must be an integer >= 0, got {r!r}")
+        m = self.max_reply_bytes
+        if isinstance(m, bool) or not isinstance(m, int) or m < 1:
+            raise SelectorError(f"VLM max_reply_bytes must be an integer >= 1, got {m!r}")
         if isinstance(self.max_tokens, bool) or not isinstance(self.max_tokens, int) or self.max_tokens < 1:
             raise SelectorError(f"VLM max_tokens must be an integer >= 1, got {self.max_tokens!r}")
 
@@ -252,6 +256,10 @@ def _reply_text(resp: Any) -> str | None:
 # ---------------------------------------------------------------- selector
 
 
+class ReplyTooSlowOrLarge(ValueError):
+    """A reply that did not arrive whole within the timeout, or was larger than max_reply_bytes."""
+
+
 class VLMSelector:
     name = "vlm"
 
@@ -272,6 +280,40 @@ class VLMSelector:
                                   timeout=self.config.timeout, max_retries=0)
         return self._client
 
+    def _bounded_reply(self, client: Any, kwargs: dict[str, Any]) -> Any:
+        """One request whose reply body is read in chunks against a deadline (config.timeout for the whole
+        reply: the HTTP client's own timeout applies per read) and a size cap (config.max_reply_bytes). Returns
+        the parsed chat completion (namespaces), or the body text when it is not JSON (_reply_text explains)."""
+        import time
+        from types import SimpleNamespace
+
+        cfg = self.config
+        deadline = time.monotonic() + float(cfg.timeout)
+        chunks, size = [], 0
+        with client.chat.completions.with_streaming_response.create(**kwargs) as raw:
+            says_json = "json" in str(raw.headers.get("content-type", "")).lower()
+            for chunk in raw.iter_bytes():
+                chunks.append(chunk)
+                size += len(chunk)
+                if size > cfg.max_reply_bytes:
+                    raise ReplyTooSlowOrLarge(f"the reply is larger than {cfg.max_reply_bytes} bytes (max_reply_bytes)")
+                if time.monotonic() > deadline:
+                    raise ReplyTooSlowOrLarge(f"no whole reply within {cfg.timeout:g} s (timeout)")
+        body = b"".join(chunks).decode("utf-8", "replace")
+        try:
+            data = json.loads(body)
+        except json.JSONDecodeError:
+            if says_json:
+                raise ValueError("the server's body is not JSON (an error page or a proxy?)") from None
+            return body
+
+        def ns(x: Any) -> Any:
+            if isinstance(x, dict):
+                return SimpleNamespace(**{k: ns(v) for k, v in x.items()})
+            return [ns(v) for v in x] if isinstance(x, list) else x
+
+        return ns(data) if isinstance(data, dict) else body
+
     def select(self, image: Any, instruction: str, skills: list[Skill] | SkillLibrary, scene: Any = None) -> Selection:
         import openai
 
@@ -288,8 +330,7 @@ class VLMSelector:
         problems: list[str] = []
         for attempt in range(cfg.max_retries + 1):
             try:
-                resp = client.chat.completions.create(**kwargs)
-                text = _reply_text(resp)
+                text = _reply_text(self._bounded_reply(client, kwargs))
             except ValueError as e:  # JSONDecodeError (a body that is not JSON) or not a chat completion
                 msg = str(e).splitlines()[0] if not isinstance(e, json.JSONDecodeError) else \
                     "the server's body is not JSON (an error page or a proxy?)"
