@@ -510,7 +510,7 @@ class PPOTrainer:
                         self.save()
                         if logger is not None:
                             last = self.curve[-1] if self.curve else {}
-                            logger.checkpoint(self.global_step + self.step_offset,
+                            logger.checkpoint(self.global_step,  # PPO's steps, of its planned total
                                               {"sigma": float(sigma), "succ": last.get("success_rate", 0.0),
                                                "progress": last.get("demo_progress", 0.0), "fps": fps})
                     if cfg.fail_at_step is not None and self.global_step >= cfg.fail_at_step:
