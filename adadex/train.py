@@ -268,6 +268,7 @@ def run_ppo(job: Job) -> Outcome:
                  **{k: v for k, v in test.items() if k.startswith("stochastic_")}, "wall_s": round(eval_s, 2)}
         metrics["test_curve"] = [*res.test_curve, final]
         metrics["checkpoint_test_steps"] = int(sum(r["test_steps"] for r in res.test_curve))
+    metrics["warmstart_episodes"] = int(cfg.algo.get("warmstart_episodes", 0))  # 0: trained from scratch
     if res.warmstart is not None:  # beyond the paper: its replay steps are already in total_steps
         metrics["warmstart"] = res.warmstart
         metrics["warmstart_steps"] = int(res.warmstart["steps"])

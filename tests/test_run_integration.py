@@ -46,6 +46,8 @@ def _check_result(tmp_path, exp, sweep="single", seed=0, env=ENV):
     assert m["status"] == "ok" and m["exp"] == exp and m["env"] == env and m["seed"] == seed
     warm = m.get("warmstart_steps", 0)  # ours_warmstart: the replays before PPO count too
     assert (warm > 0) == exp.endswith("warmstart")
+    if "warmstart_episodes" in m:  # PPO runs say whether they were trained from scratch
+        assert (m["warmstart_episodes"] > 0) == exp.endswith("warmstart")
     assert m["budget"] == "smoke" and m["total_steps"] == 192 + warm and m["test_episodes"] == 2
     assert 0.0 <= m["test_success_rate"] <= 1.0
     rows = list(csv.DictReader((d / "curve.csv").open()))
