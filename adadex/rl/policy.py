@@ -87,8 +87,7 @@ def build_policy(
     if action_dist == "normal":  # unbounded sample; the env's controller clips it to the action bounds
         dist_cls, dist_kwargs = IndependentNormal, {}
     else:
-        dist_cls = TanhNormal
-        dist_kwargs = {"low": action_spec.space.low[0], "high": action_spec.space.high[0]}
+        dist_cls, dist_kwargs = TanhNormal, {"low": low, "high": high}
     actor = ProbabilisticActor(
         TensorDictModule(actor_net, in_keys=["observation"], out_keys=["loc", "scale"]),
         in_keys=["loc", "scale"],
