@@ -187,7 +187,7 @@ class Outcome:
 
 def run_ppo(job: Job) -> Outcome:
     """algo=ppo (the paper's method): PPOTrainer with the curriculum, then the test protocol."""
-    from adadex.rl.evaluate import evaluate, protocol_seed
+    from adadex.rl.evaluate import evaluate, protocol_seed, stochastic_test
     from adadex.rl.ppo import TEST_CURVE_KEYS
     from adadex.run_logger import RunLogger
 
@@ -239,12 +239,8 @@ def run_ppo(job: Job) -> Outcome:
             trace: list[dict] = []
             test = evaluate(env, trainer.actor, eval_episode_count(cfg), float(cfg.eval.sigma),
                             deterministic=cfg.eval.deterministic, seed=protocol_seed(int(cfg.seed)), trace=trace)
-            if bool(cfg.eval.get("stochastic_at_checkpoints", False)) and bool(cfg.eval.deterministic):
-                # the sampling policy on the same poses, beside the deterministic test (its steps counted apart)
-                stoch = evaluate(env, trainer.actor, eval_episode_count(cfg), float(cfg.eval.sigma),
-                                 deterministic=False, seed=protocol_seed(int(cfg.seed)))
-                test.update({f"stochastic_{k}": stoch[k] for k in ("test_success_rate", "test_held_rate",
-                                                                    "test_demo_progress", "test_steps")})
+            # the sampling policy on the same poses, beside the deterministic test (its steps counted apart)
+            test.update(stochastic_test(env, trainer.actor, cfg.eval, eval_episode_count(cfg), protocol_seed(int(cfg.seed))))
             eval_s = time.time() - t_eval
             logger.scalars(res.total_steps, {f"test/{k}": v for k, v in test.items()})
         finally:

@@ -38,6 +38,18 @@ def runs_full_horizon(env: EnvBase) -> bool:
     return not bool(flag)
 
 
+STOCHASTIC_KEYS = ("test_success_rate", "test_held_rate", "test_demo_progress", "test_steps")
+
+
+def stochastic_test(env: EnvBase, actor, eval_cfg, episodes: int, seed: int) -> dict[str, float]:
+    """eval.stochastic_at_checkpoints: the sampling policy on the deterministic test's poses (same seed), its
+    results as stochastic_<key>; {} when off, or when the test itself samples (eval.deterministic=false)."""
+    if not (bool(eval_cfg.get("stochastic_at_checkpoints", False)) and bool(eval_cfg.deterministic)):
+        return {}
+    res = evaluate(env, actor, episodes, float(eval_cfg.sigma), deterministic=False, seed=seed)
+    return {f"stochastic_{k}": res[k] for k in STOCHASTIC_KEYS}
+
+
 @torch.no_grad()  # the test builds no autograd graph (and a built-in ManiSkill agent refuses actions that need one)
 def evaluate(env: EnvBase, actor, episodes: int, sigma: float, deterministic: bool = True,
              seed: int | None = None, max_steps: int = 10_000, trace: list | None = None) -> dict[str, float]:

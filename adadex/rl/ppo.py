@@ -364,7 +364,7 @@ class PPOTrainer:
         RNGs put back afterwards (the env's resets draw from them), so training is unchanged. Same seed as the
         final test, so the same initial poses."""
         from adadex.rl.checkpoint import rng_state
-        from adadex.rl.evaluate import evaluate, protocol_seed
+        from adadex.rl.evaluate import evaluate, protocol_seed, stochastic_test
 
         e, t0 = self.cfg.eval, time.time()
         rngs = rng_state()
@@ -372,19 +372,13 @@ class PPOTrainer:
         try:
             res = evaluate(self.env, self.actor, episodes, float(e.sigma), deterministic=bool(e.deterministic),
                            seed=protocol_seed(int(self.cfg.seed)))
-            stoch = None
-            if bool(e.get("stochastic_at_checkpoints", False)) and bool(e.deterministic):  # the sampling policy, same poses, beside it
-                stoch = evaluate(self.env, self.actor, episodes, float(e.sigma), deterministic=False,
-                                 seed=protocol_seed(int(self.cfg.seed)))
+            stoch = stochastic_test(self.env, self.actor, e, episodes, protocol_seed(int(self.cfg.seed)))
         finally:
             set_rng_state(rngs)
         if not self._async:
             self.env.set_pose_noise(sigma)  # evaluate set the test's; the collector's env trains at the curriculum's
         step = self.global_step + self.step_offset
-        row = {"step": step, **{k: res[k] for k in TEST_CURVE_KEYS}}
-        if stoch is not None:
-            row.update({f"stochastic_{k}": stoch[k] for k in ("test_success_rate", "test_held_rate", "test_demo_progress",
-                                                               "test_steps")})
+        row = {"step": step, **{k: res[k] for k in TEST_CURVE_KEYS}, **stoch}
         row["wall_s"] = round(time.time() - t0, 2)
         self.test_curve.append(row)
         if logger is not None:
