@@ -264,6 +264,9 @@ class RunConfig:
     # A run whose results_dir could be committed (inside the repository, not git-ignored) is refused on a
     # tree with uncommitted changes; true records it anyway, labelled dirty in metrics.json and every table.
     allow_dirty: bool = False
+    # One result per config: a run whose result folder holds a completed result of another config is
+    # refused; true replaces that result (adadex.results.claim_result_dir).
+    overwrite: bool = False
     fail_at_step: int | None = None  # testing hook: raise after this many env steps
 
 
@@ -520,6 +523,12 @@ def reference_source(cfg: DictConfig) -> str | None:
             if path.name == "edited_reference.npz" else ""
         raise ConfigError(f"env.reference: no reference file {path} (a .npz path, {', '.join(REFERENCE_VERSION_DIRS)}, "
                           f"or null){hint}")
+    if v == "v2":  # the kept kinematic file is a cache of its demo: never use it once the demo has changed
+        from adadex.retarget.build import demo_path, stale_reason
+
+        why = stale_reason(path, demo_path(str(cfg.env.task)))
+        if why:
+            raise ConfigError(f"env.reference=v2: {why}")
     return str(path)
 
 
@@ -580,7 +589,8 @@ def curriculum_config(cfg: DictConfig) -> CurriculumConfig:
 
 
 # Keys that do not change what is trained / measured (paths, resume policy, logging, test hooks).
-_HASH_EXCLUDE = ("results_dir", "runs_dir", "run_dir", "resume", "logger", "fail_at_step", "sweep_name", "allow_dirty")
+_HASH_EXCLUDE = ("results_dir", "runs_dir", "run_dir", "resume", "logger", "fail_at_step", "sweep_name", "allow_dirty",
+                 "overwrite")
 
 
 def _hashed_container(cfg: DictConfig) -> dict:

@@ -314,13 +314,20 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None, variant: str | Non
     import torch
 
     from adadex.provenance import dirty_tree_refusal, git_commit, is_dirty, machine, versions
-    from adadex.results import result_dir, write_failure, write_results
+    from adadex.results import (
+        ResultFolderBusy,
+        claim_result_dir,
+        release_result_dir,
+        result_dir,
+        write_failure,
+        write_results,
+    )
     from adadex.rl.ppo import seed_everything
 
     t0 = time.time()
     out_dir: Path | None = None
     base: dict = {}
-    lock = None
+    lock = result_lock = None
     try:
         commit = git_commit()
         refusal = dirty_tree_refusal(str(cfg.results_dir), bool(cfg.get("allow_dirty", False)), commit)
@@ -350,6 +357,11 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None, variant: str | Non
         run_dir = Path(cfg.run_dir) if run_dir is None else Path(run_dir)
         base["run_dir"] = str(run_dir)
         check_paths(cfg, run_dir)  # before any training: an unwritable folder is found now, not after
+        try:  # one result per config, one writer per results folder, a killed write repaired
+            result_lock = claim_result_dir(out_dir, "config_hash", base["config_hash"], bool(cfg.get("overwrite", False)))
+        except (ValueError, ResultFolderBusy) as e:
+            out_dir = None  # that folder is another run's: this one records nothing there
+            raise ConfigError(str(e)) from None
         base.update(reference_info(cfg))
         config_text = OmegaConf.to_yaml(cfg, resolve=True)  # written beside metrics.json
         lock = lock_run_dir(run_dir)
@@ -390,8 +402,9 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None, variant: str | Non
         name = "/".join(str(OmegaConf.select(cfg, k, default="?", throw_on_resolution_failure=False))
                         for k in ("exp_name", "env.name"))
         print(f"[run] FAILED {name}/seed_{OmegaConf.select(cfg, 'seed', default='?', throw_on_resolution_failure=False)}: "
-              f"{line} (recorded in {where})", file=sys.stderr, flush=True)
+              f"{line} ({f'recorded in {where}' if where else 'not recorded'})", file=sys.stderr, flush=True)
         return metrics
     finally:
+        release_result_dir(result_lock)
         if lock is not None:
             lock.close()

@@ -361,3 +361,93 @@ def test_truncated_checkpoint_names_the_file_and_the_fix(tmp_path):
         tr.maybe_resume("auto")
     msg = str(e.value)
     assert str(tr.ckpt_path) in msg and "resume=false" in msg and "\n" not in msg
+
+
+def test_demos_generate_refuses_to_overwrite_what_it_did_not_write(tmp_path, capsys):
+    """The audit's case: `demos generate --out` overwrote a folder holding a file tagged source: dexycb."""
+    from adadex.demos import HumanDemo
+    from adadex.demos.__main__ import main as demos_main
+
+    d = _demo_arrays(mirror=False)
+    d["provenance"] = {"source": "dexycb", "sequence": "fixture"}
+    HumanDemo(**d).save(tmp_path / "sugar_pose1.npz")
+    (tmp_path / "cracker_pose1.npz").write_bytes(b"not a demo")
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    assert demos_main(["generate", "--out", str(tmp_path), "sugar_pose1", "cracker_pose1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "sugar_pose1.npz (dexycb)" in err and "cracker_pose1.npz (unreadable)" in err, err
+    assert "--force" in err and {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
+    assert demos_main(["generate", "--out", str(tmp_path), "sugar_pose1"]) == 2  # one foreign file is enough
+    assert demos_main(["generate", "--out", str(tmp_path), "--force", "sugar_pose1"]) == 0
+    assert HumanDemo.load(tmp_path / "sugar_pose1.npz").provenance["source"] == "synthetic"
+    assert demos_main(["generate", "--out", str(tmp_path), "sugar_pose1"]) == 0  # its own file: rewritten freely
+
+
+def test_one_frame_reference_is_refused(tmp_path):
+    """The audit's case: a one-frame reference trained and exited 0. Now the file itself is refused, and
+    run.py with it exits non-zero in one line."""
+    import subprocess
+    import sys
+
+    from adadex.retarget.reference import ReferenceError, RobotReference
+
+    ref = _reference()
+    ref.save(tmp_path / "ok.npz")
+    z = dict(np.load(tmp_path / "ok.npz"))
+    for k in ("qpos", "fingertip_rel_obj", "hand_base_pose", "object_pose", "fingertip_err", "ik_err_pos", "ik_err_rot"):
+        z[k] = z[k][:1]
+    z["pregrasp_index"] = np.array(0)
+    np.savez(tmp_path / "one.npz", **z)
+    with pytest.raises(ReferenceError, match="at least 2 frames, got 1"):
+        RobotReference.load(tmp_path / "one.npz")
+    out = subprocess.run([sys.executable, "run.py", "+exp=ours", "env=sugar_pose2", "budget=smoke", "logger=none",
+                          f"env.reference={tmp_path / 'one.npz'}", f"results_dir={tmp_path}/results",
+                          f"runs_dir={tmp_path}/runs"], capture_output=True, text=True, timeout=300)
+    assert out.returncode != 0, out.stdout[-1000:]
+    lines = [ln for ln in out.stderr.splitlines() if "at least 2 frames" in ln]
+    assert len(lines) == 1 and "Traceback" not in out.stderr, out.stderr[-2000:]
+    assert not list((tmp_path / "results").rglob("metrics.json")) or \
+        json.loads(next((tmp_path / "results").rglob("metrics.json")).read_text())["status"] == "failed"
+
+
+def test_stale_kinematic_reference_is_refused(tmp_path, monkeypatch, hydra_ctx):
+    """The audit's case: env.reference=v2 used the kept kinematic file after its demo changed (truncated)."""
+    from hydra import compose
+
+    from adadex.config import ConfigError, reference_source
+    from adadex.demos import HumanDemo
+    from adadex.retarget import build
+
+    cfg = compose("config", overrides=["+exp=ours", "env=sugar_pose2", "env.reference=v2"])
+    assert reference_source(cfg).endswith("references/sugar_pose2.npz")  # current: used as is
+    demo = HumanDemo.load(build.demo_path("sugar_pose2"))
+    short = HumanDemo(name=demo.name, object_id=demo.object_id, keypoints=demo.keypoints[:20],
+                      wrist_quat=demo.wrist_quat[:20], object_pose=demo.object_pose[:20], fps=demo.fps,
+                      provenance=demo.provenance)
+    short.save(tmp_path / "sugar_pose2.npz")
+    monkeypatch.setattr(build, "demo_path", lambda name: tmp_path / f"{name}.npz")
+    with pytest.raises(ConfigError, match="built from another version of demo .*make references") as e:
+        reference_source(cfg)
+    assert "\n" not in str(e.value)
+
+
+def test_full_disk_checkpoint_error_names_the_file_and_the_fix(tmp_path, monkeypatch):
+    """The audit's case: a full disk surfaced as torch's `[enforce fail at inline_container.cc:672]`."""
+    import torch
+
+    from adadex.rl import checkpoint
+
+    path = tmp_path / "run" / "checkpoint.pt"
+    checkpoint.save_checkpoint(path, {"step": 1})
+    good = path.read_bytes()
+
+    def full(obj, f):
+        Path(f).write_bytes(b"PK partial")
+        raise RuntimeError("[enforce fail at inline_container.cc:672] . unexpected pos 64 vs 0")
+
+    monkeypatch.setattr(torch, "save", full)
+    with pytest.raises(checkpoint.CheckpointWriteError) as e:
+        checkpoint.save_checkpoint(path, {"step": 2})
+    msg = str(e.value)
+    assert str(path) in msg and "MiB free" in msg and "resumes from the last checkpoint" in msg and "\n" not in msg
+    assert path.read_bytes() == good and [p.name for p in path.parent.iterdir()] == ["checkpoint.pt"]

@@ -28,6 +28,23 @@ def _generate(out: Path, names) -> list[Path]:
     return paths
 
 
+def _foreign(out: Path, names) -> list[str]:
+    """The files `generate` would overwrite that it did not write: a demo whose provenance is not
+    synthetic (e.g. a converted DexYCB recording), or a file that is no readable demo at all."""
+    found = []
+    for name in names:
+        path = out / f"{name}.npz"
+        if not path.exists():
+            continue
+        try:
+            source = HumanDemo.load(path).provenance.get("source")
+        except Exception:  # noqa: BLE001 - unreadable: certainly not a file this command wrote
+            source = "unreadable"
+        if source != "synthetic":
+            found.append(f"{path} ({source})")
+    return found
+
+
 def _check(names) -> int:
     bad = 0
     with tempfile.TemporaryDirectory() as tmp:
@@ -122,6 +139,7 @@ def main(argv=None) -> int:
     g = sub.add_parser("generate", help="write the synthetic demos as npz")
     g.add_argument("--out", type=Path, default=DATA_DIR)
     g.add_argument("--check", action="store_true", help="verify the shipped files equal a fresh generation")
+    g.add_argument("--force", action="store_true", help="overwrite files that are not synthetic demos")
     g.add_argument("names", nargs="*", default=list(DEMO_NAMES))
     s = sub.add_parser("show", help="one-line summary of a demo (name or npz path)")
     s.add_argument("name")
@@ -137,6 +155,10 @@ def main(argv=None) -> int:
                 raise DemoError(f"unknown demo(s) {unknown}; known: {', '.join(DEMO_NAMES)}")
             if args.check:
                 return _check(args.names)
+            foreign = [] if args.force else _foreign(args.out, args.names)
+            if foreign:
+                raise DemoError(f"refusing to overwrite what generate did not write: {', '.join(foreign)}; "
+                                "pass --force to replace it")
             paths = _generate(args.out, args.names)
             print(f"wrote {len(paths)} demos to {args.out}")
         elif args.cmd == "show":

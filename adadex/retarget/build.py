@@ -374,6 +374,24 @@ def _read_cached(path: Path, key: str) -> RobotReference | None:
     return ref if ref.provenance.get("cache_key") == key else None
 
 
+def stale_reason(reference_file: str | Path, demo_file: str | Path,
+                 settings: RetargetSettings | None = None) -> str | None:
+    """Why a cached kinematic reference no longer belongs to its demo (the demo or the retargeting settings
+    changed since it was built: its cache key differs), or None while it is current."""
+    reference_file, demo_file = Path(reference_file), Path(demo_file)
+    if not demo_file.is_file():
+        return None  # no demo to compare with (a reference given as a file of its own)
+    key = cache_key(demo_file.read_bytes(), settings or RetargetSettings())
+    try:
+        held = RobotReference.load(reference_file).provenance.get("cache_key")
+    except ReferenceError as e:
+        return str(e)
+    if held == key:
+        return None
+    return (f"reference {reference_file} was built from another version of demo {demo_file} or other retargeting "
+            "settings (its cache key differs): rebuild it with `make references` (python -m adadex.retarget build-all)")
+
+
 def build_cached(
     demo_file: str | Path,
     settings: RetargetSettings | None = None,

@@ -95,6 +95,8 @@ class RobotReference:
     def validate(self) -> None:
         where = f"reference {self.name!r}"
         t = self.qpos.shape[0]
+        if t < 2:  # the following reward measures progress from the first frame to the last
+            raise ReferenceError(f"{where}: a trajectory needs at least 2 frames, got {t}")
         shapes = {
             "qpos": (t, 17),
             "fingertip_rel_obj": (t, 5, 7),

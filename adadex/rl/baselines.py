@@ -99,7 +99,7 @@ def write_baseline(cfg, policy: str, t0: float, ref, row: dict, fields: dict) ->
     provenance every baseline records, plus `fields`; one curve row `row`) and return its metrics."""
     from adadex.config import config_hash
     from adadex.provenance import git_commit, machine, versions
-    from adadex.results import result_dir, write_results
+    from adadex.results import claim_result_dir, release_result_dir, result_dir, write_results
 
     exp = f"baseline_{policy}"
     metrics = {
@@ -109,7 +109,14 @@ def write_baseline(cfg, policy: str, t0: float, ref, row: dict, fields: dict) ->
         "baseline_policy": policy, "baseline_of": cfg.exp_name, "eval_sigma": float(cfg.eval.sigma),
         "reference_hash": ref.content_hash() if ref is not None else None,
     }
-    write_results(Path(result_dir(cfg.results_dir, cfg.sweep_name, exp, cfg.env.name, int(cfg.seed))), metrics, [row])
+    out = Path(result_dir(cfg.results_dir, cfg.sweep_name, exp, cfg.env.name, int(cfg.seed)))
+    # locked and written as one unit like a training result; a baseline of any exp may replace another's
+    # (a zero / random policy does not depend on the algorithm's config), so no config check here
+    lock = claim_result_dir(out, "config_hash", metrics["config_hash"], overwrite=True)
+    try:
+        write_results(out, metrics, [row])
+    finally:
+        release_result_dir(lock)
     return metrics
 
 
