@@ -55,3 +55,21 @@ def test_a_spec_makes_its_env():
         assert (u.horizon, u.pos_noise_max, u.object_centric, u.reward) == (7, 0.02, True, None)
     finally:
         env.close()
+
+
+def test_no_cuda_render_warning_on_a_cpu_machine():
+    """Issue 34: without CUDA, neither a built-in ManiSkill env nor an AdaDex task asks for the CUDA
+    renderer (ManiSkill's 'Requested to use render device "sapien_cuda"' warning on every run)."""
+    import subprocess
+    import sys
+
+    import torch
+
+    if torch.cuda.is_available():
+        pytest.skip("a CUDA machine renders with sapien_cuda by design")
+    code = ("from adadex.envs.spec import EnvSpec\n"
+            "for s in (EnvSpec('pushcube', horizon=5, maniskill_id='PushCube-v1'), EnvSpec('sugar_pose2', horizon=5)):\n"
+            "    e = s.make(); e.reset(seed=0); e.close()\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "sapien_cuda" not in out.stderr + out.stdout, out.stderr[-2000:]

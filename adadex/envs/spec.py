@@ -71,9 +71,11 @@ class EnvSpec:
         if self.maniskill_id:
             import gymnasium as gym
             import mani_skill.envs  # noqa: F401  (registers the built-in envs)
+            import torch
 
+            kwargs = {"render_backend": "sapien_cuda" if torch.cuda.is_available() else "sapien_cpu", **self.kwargs}
             return gym.make(self.maniskill_id, obs_mode="state", sim_backend=self.sim_backend, num_envs=n,
-                            max_episode_steps=self.horizon, render_mode=render_mode, **self.kwargs)
+                            max_episode_steps=self.horizon, render_mode=render_mode, **kwargs)
         from adadex.envs.tasks import make_env
 
         return make_env(self.task, num_envs=n, sim_backend=self.sim_backend, reward_cfg=self.reward,
