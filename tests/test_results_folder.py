@@ -162,10 +162,14 @@ def threads():
     torch.set_num_threads(n)
 
 
-def test_train_refuses_another_configs_result(hydra_ctx, tmp_path, threads):
-    """The audit's case: the same run with algo.lr=1e-4 after one without it replaced the first result."""
+def test_train_refuses_another_configs_result(hydra_ctx, tmp_path, threads, monkeypatch):
+    """The audit's case: the same run with algo.lr=1e-4 after one without it replaced the first result.
+    (With tmp_path as the repository root, metrics.json also names its run_dir relative to it: issue 34.)"""
+    from adadex import provenance
     from adadex.config import ConfigError
     from adadex.train import train
+
+    monkeypatch.setattr(provenance, "REPO_ROOT", tmp_path)
 
     def cfg(*extra):
         return compose("config", overrides=["+exp=ours", f"env={ENV}", "budget=smoke", f"results_dir={tmp_path}/results",
@@ -173,6 +177,7 @@ def test_train_refuses_another_configs_result(hydra_ctx, tmp_path, threads):
 
     d = tmp_path / "results" / "single" / "ours" / ENV / "seed_0"
     first = train(cfg())
+    assert first["run_dir"].startswith("runs/single/ours/") and not Path(first["run_dir"]).is_absolute()
     before = {p.name: p.read_bytes() for p in d.iterdir()}
     with pytest.raises(ConfigError, match=f"{d} holds the result of another config"):
         train(cfg("algo.lr=1e-4"))
