@@ -86,8 +86,10 @@ def test_export_round_trip_fake_env(tmp_path, skills_fakes):
     assert csv_t["qpos"].shape == (81, 17) and np.allclose(csv_t["t"], np.arange(81) / 20.0)
     assert np.allclose(csv_t["qpos"], npz["qpos"], atol=1e-5)
     assert list(npz["joint_names"]) == list(REFERENCE_JOINTS)
-    assert np.allclose(npz["obj_pose"][0][:3], _pose()[:3, 3])
     meta = json.loads((tmp_path / "export.json").read_text())
+    # x, y as given; z the bottle's rest height at that orientation (0.125 m given, within REST_Z_TOL of it)
+    assert np.allclose(npz["obj_pose"][0][:2], _pose()[:2, 3]) and np.allclose(npz["obj_pose"][0][:3], meta["placed_pose7"][:3])
+    assert abs(meta["placed_pose7"][2] - 0.125) < 1e-3
     assert meta["executor"] == "reference-replay" and meta["steps"] == 80 and meta["lifted"]
     assert meta["video"] == "rollout.mp4" and (tmp_path / "rollout.mp4").stat().st_size > 0
     # the fake joints lag their targets, so replaying positions as targets reproduces them only approximately

@@ -72,12 +72,19 @@ def test_deploy_export_policy(trained, tmp_path):
     pose = np.eye(4)
     pose[:3, :3] = quat_wxyz_to_matrix(p7[3:])
     pose[:3, 3] = p7[:3] + [0.02, -0.01, 0.0]
+    # budget=smoke trains 16-step episodes: the export runs the checkpoint at its own horizon (80 is refused)
     export_trajectory(skill, pose, tmp_path, executor="policy", executor_kwargs={"root": str(trained / "runs")},
-                      video=False)
+                      video=False, horizon=16)
     meta = json.loads((tmp_path / "export.json").read_text())
-    assert meta["executor"] == "trained" and meta["steps"] == 80
+    assert meta["executor"] == "trained" and meta["steps"] == 16
     assert meta["checkpoint"]["checkpoint"].endswith("skills/ours/bleach_bottom/seed_0/checkpoint.pt")
-    assert load_trajectory(tmp_path / "trajectory.npz")["qpos"].shape == (81, 17)
+    assert load_trajectory(tmp_path / "trajectory.npz")["qpos"].shape == (17, 17)
+    from adadex.skills import SkillError
+
+    with pytest.raises(SkillError, match="horizon 16; asked for horizon 80"):
+        export_trajectory(skill, pose, tmp_path / "h80", executor="policy",
+                          executor_kwargs={"root": str(trained / "runs")}, video=False)
+    assert not (tmp_path / "h80").exists()
 
 
 def test_executor_none_selection_only(tmp_path, skills_fakes):

@@ -38,7 +38,7 @@ def main(argv: list[str] | None = None) -> int:
     except SkillError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    print(json.dumps({k: info[k] for k in ("skill", "executor", "policies", "steps", "lifted", "lift_m", "video")} | {"out": args.out}))
+    print(json.dumps({k: info[k] for k in ("skill", "executor", "policies", "steps", "lifted", "lift_m", "max_lift_m", "video")} | {"out": args.out}))
     return 0
 
 

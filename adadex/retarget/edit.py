@@ -310,17 +310,63 @@ class EditRule:
 
     @classmethod
     def load(cls, path) -> EditRule:
+        """The rule saved at `path`; a file that is not a whole, finite rule (missing arrays, layer shapes that do not
+        chain from the 3 pose features to the edit box, NaN / inf) -> a ValueError naming the file, in one line."""
         from adadex.io import read_npz
 
         z = read_npz(path, ValueError, "edit rule")
+        missing = [k for k in ("w0", "w1", "init", "half", "scalars", "reference_hash", "steps") if k not in z]
+        if missing:
+            raise ValueError(f"edit rule {path}: missing {', '.join(missing)}")
         n = sum(1 for k in z if k.startswith("w"))
+        shapes = {k: list(np.shape(z[k])) for k in ("scalars", "steps", "reference_hash")}
+        if shapes != {"scalars": [3], "steps": [2], "reference_hash": []}:
+            raise ValueError(f"edit rule {path}: scalars [3], steps [2] and a reference_hash string expected, got "
+                             f"shapes {shapes}")
         try:
-            p_max, yaw_max, ramp = (float(v) for v in z["scalars"])
+            ws = tuple(np.asarray(z[f"w{i}"], dtype=np.float64) for i in range(n))
+            init, half = np.asarray(z["init"], dtype=np.float64), np.asarray(z["half"], dtype=np.float64)
+            scalars = np.asarray(z["scalars"], dtype=np.float64)
             steps, first = (int(v) for v in z["steps"])
-            return cls(tuple(z[f"w{i}"] for i in range(n)), z["init"], z["half"], p_max, yaw_max, int(ramp),
-                       str(z["reference_hash"]), steps, None if first < 0 else first)
         except KeyError as e:
-            raise ValueError(f"edit rule {path}: missing {e}") from None
+            raise ValueError(f"edit rule {path}: weights w0..w{n - 1} expected, {e} missing") from None
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"edit rule {path}: not numbers: {str(e).splitlines()[0]}") from None
+        if not np.all(np.isfinite(scalars)):
+            raise ValueError(f"edit rule {path}: NaN or inf in scalars (p_max, yaw_max, ramp)")
+        p_max, yaw_max, ramp = (float(v) for v in scalars)
+        rule = cls(ws, init, half, p_max, yaw_max, int(ramp), str(z["reference_hash"]), steps,
+                   None if first < 0 else first)
+        bad = rule.problem()
+        if bad:
+            raise ValueError(f"edit rule {path}: {bad}")
+        return rule
+
+    def problem(self) -> str | None:
+        """What makes this rule unusable (one phrase), or None: the Linear layers must chain from the 3 pose features
+        to the edit box (5 values, or 6 with grasp_yaw), every number must be finite and the ranges positive."""
+        ws = self.weights
+        if len(ws) < 2 or len(ws) % 2:
+            return f"{len(ws)} weight arrays, expected (W, b) pairs"
+        fan_in = 3  # dx / p_max, dy / p_max, yaw / yaw_max (EditRule.action)
+        for i, (w, b) in enumerate(zip(ws[0::2], ws[1::2])):
+            if w.ndim != 2 or b.ndim != 1 or w.shape[1] != fan_in or b.shape[0] != w.shape[0]:
+                return (f"layer {i}: W {list(w.shape)}, b {list(b.shape)} do not fit an input of {fan_in} "
+                        f"(W [out, {fan_in}], b [out])")
+            fan_in = w.shape[0]
+        n = (len(EDIT_FIELDS), len(EDIT_FIELDS) + 1)
+        if self.init.shape != self.half.shape or self.half.shape not in ((n[0],), (n[1],)) or fan_in != self.half.size:
+            return (f"output of {fan_in} values, init {list(self.init.shape)}, half {list(self.half.shape)}: the edit "
+                    f"box has {n[0]} ({', '.join(EDIT_FIELDS)}) or {n[1]} (+ {GRASP_YAW}) values")
+        arrays = {**{f"w{i}": w for i, w in enumerate(ws)}, "init": self.init, "half": self.half,
+                  "scalars": np.array([self.p_max, self.yaw_max, self.ramp], dtype=np.float64)}
+        nonfinite = [k for k, a in arrays.items() if not np.all(np.isfinite(a))]
+        if nonfinite:
+            return f"NaN or inf in {', '.join(nonfinite)}"
+        if not (self.p_max > 0 and self.yaw_max > 0 and self.ramp >= 0 and np.all(self.half >= 0)):
+            return (f"p_max {self.p_max:g} and yaw_max {self.yaw_max:g} must be > 0, ramp {self.ramp} and half "
+                    f"{self.half.tolist()} >= 0")
+        return None
 
 
 def load_edit(spec) -> tuple[ReferenceEdit, dict]:

@@ -93,6 +93,16 @@ class LoadedPolicy:
         h = (self.spec.get("env") or {}).get("horizon")
         return None if h is None else int(h)
 
+    def check_trained_for(self, task: str, horizon: int | None = None) -> None:
+        """PolicyLoadError (one line naming both) when the checkpoint records another task, or another episode
+        length than `horizon`: its observation (reward state, progress = step / horizon) and its start are those of
+        its own task and horizon. A value the checkpoint does not record (written before policy_spec) passes."""
+        got = [(k, mine, want) for k, mine, want in (("task", self.task, task), ("horizon", self.horizon, horizon))
+               if mine is not None and want is not None and mine != want]
+        if got:
+            raise PolicyLoadError(f"checkpoint {self.path} was trained with " + ", ".join(f"{k} {m}" for k, m, _ in got)
+                                  + "; asked for " + ", ".join(f"{k} {w}" for k, _, w in got))
+
     @torch.no_grad()
     def act(self, obs: Any) -> torch.Tensor:
         """obs [B, obs_dim] (or [obs_dim]) -> deterministic action [B, act_dim] (or [act_dim]), env units."""

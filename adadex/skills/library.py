@@ -287,8 +287,10 @@ def feasible(skills: list[Skill] | SkillLibrary, scene: Scene) -> list[tuple[int
 # ---------------------------------------------------------------- policy loading
 
 
-def load_skill_policy(skill: Skill, device: str = "cpu", root: str | os.PathLike | None = None) -> Policy:
-    """Load the skill's trained policy through adadex.rl; missing checkpoint -> one-line SkillError."""
+def load_skill_policy(skill: Skill, device: str = "cpu", root: str | os.PathLike | None = None,
+                      horizon: int | None = None) -> Policy:
+    """Load the skill's trained policy through adadex.rl; missing checkpoint, or one trained on another task than
+    the skill's (or another episode length than `horizon`, when given) -> one-line SkillError."""
     path = skill.checkpoint_path(root)
     if path is not None and path.is_dir():
         path = path / "checkpoint.pt"  # adadex.rl.checkpoint.CKPT_NAME (run.py's run_dir layout)
@@ -308,4 +310,8 @@ def load_skill_policy(skill: Skill, device: str = "cpu", root: str | os.PathLike
         raise SkillError(f"skill {skill.name!r}: cannot load checkpoint {path}: {msg}") from None
     if not hasattr(policy, "act"):
         raise SkillError(f"adadex.rl.load_policy returned {type(policy).__name__} without an act(obs) method")
+    try:
+        getattr(policy, "check_trained_for", lambda *a: None)(skill.task, horizon)
+    except ValueError as e:
+        raise SkillError(f"skill {skill.name!r}: {e}") from None
     return policy
