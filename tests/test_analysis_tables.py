@@ -235,7 +235,7 @@ def test_quick_markdown_only(tmp_path, capsys, results_tree):
     assert tables.main(["--results", str(res), "--out", str(out), "--quick"]) == 0
     printed = capsys.readouterr().out
     assert "sugar_pose2" in printed and "50.0 ± – (1)" in printed and "98.61" in printed
-    assert {p.suffix for p in out.rglob("*") if p.is_file()} == {".md"}
+    assert {p.suffix for p in out.rglob("*") if p.is_file() and p.name != tables.MARKER} == {".md"}
 
 
 def test_beyond_table_charges_pretrain_steps(tmp_path, results_tree):
@@ -340,7 +340,7 @@ def test_a_held_rate_outside_0_1_is_a_broken_result(tmp_path, results_tree):
     res = tmp_path / "results"
     results_tree.write_run(res, "main_table", "ours", "sugar_pose2", 0, 0.5, curve=False, held=1.7)
     runs = agg.load_results(res).runs
-    assert runs.iloc[0]["status"] == "failed" and "test_held_rate 1.7 outside 0..1" in str(runs.iloc[0]["error"])
+    assert runs.iloc[0]["status"] == agg.BROKEN and "test_held_rate 1.7 outside 0..1" in str(runs.iloc[0]["error"])
 
 
 def test_beyond_table_has_a_caption_and_commits(tmp_path, results_tree):
@@ -382,7 +382,7 @@ def test_analysis_reads_config_fields_and_flags_an_unreadable_config(tmp_path, r
     (bad / "config.yaml").write_text("curriculum: [unclosed\n")
     runs = agg.load_results(res).runs.set_index("seed")
     assert (runs.loc[0, "curriculum_mode"], runs.loc[0, "zeta"], runs.loc[0, "reward_kind"]) == ("curriculum", 0.6, "following")
-    assert runs.loc[1, "status"] == "failed" and "config.yaml unreadable" in runs.loc[1, "error"]
+    assert runs.loc[1, "status"] == agg.BROKEN and "config.yaml unreadable" in runs.loc[1, "error"]
 
 
 def test_learning_curves_show_checkpoint_tests(tmp_path, results_tree):

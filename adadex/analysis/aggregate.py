@@ -6,6 +6,11 @@ nor runs made with different robot references (`reference` = the version label o
 results without one were made before References v2 and are version 1, adadex/data/reference_versions_v1.json).
 Std over seeds is the sample std (ddof=1); a cell with a single seed has no std (NaN).
 
+Broken files are never data (`Results.broken`, one line per file): an unreadable metrics.json / FAILED.json /
+config.yaml, or a rate (test_success_rate, test_held_rate) that is not a JSON number (a string "0.9" included),
+NaN / inf, or outside 0..1, makes the run `broken` (status), counted in its cell as broken, never as a value;
+a truncated or corrupt curve.csv / episode_trace.csv (read_numeric_csv) is not drawn, the run's metrics stay.
+
 Provenance tags per cell (`tags`, explained in every caption, TAG_LEGEND):
 d = a run from a tree with uncommitted changes (git_commit ends in -dirty);
 h = tested before the history-independence fix (commit HISTORY_FIX_COMMIT): its test episodes ran one
@@ -19,7 +24,9 @@ o = tested at sigma > 0 before the start-clearance fix (commit START_FIX_COMMIT)
 
 from __future__ import annotations
 
+import csv
 import functools
+import io
 import json
 import math
 import re
@@ -32,6 +39,7 @@ import numpy as np
 import pandas as pd
 
 from adadex.analysis import paper
+from adadex.results import TRACE_COLUMNS
 
 STD_DDOF = 1
 CURVE_COLUMNS = ("step", "success_rate", "sigma", "demo_progress", "contact_rate")
@@ -43,6 +51,11 @@ RUN_COLUMNS = [
     "reference", "reference_hash", "test_commit", "dirty", "before_history_fix", "fixed_pose", "selected_on_test", "before_start_fix",
     "test_cases", "curriculum_mode", "zeta", "reward_kind", "test_held_rate", "lifted_once_only",
 ]
+BROKEN = "broken"  # run status of a run with a broken file (failed runs: "failed"; good ones: "ok")
+# The columns a curve.csv must have to be read at all (every reader of a curve needs both; a budget probe's curve
+# has only these); the other contract columns (CURVE_COLUMNS) are drawn where present.
+CURVE_REQUIRED = ("step", "success_rate")
+CURVE_RATE_COLUMNS = ("success_rate", "contact_rate")  # fractions: a value outside 0..1 is a corrupt file
 # Columns read from the run's resolved config (config.yaml beside metrics.json, written since ad91da1):
 # the analysis groups by these, never by parsing a preset's name. Older runs have none (None / NaN).
 CONFIG_COLUMNS = {"curriculum_mode": "curriculum.mode", "zeta": "curriculum.zeta", "reward_kind": "reward.kind"}
@@ -78,6 +91,7 @@ class Results:
     selection: dict[str, dict] = field(default_factory=dict)  # backend -> parsed selection.json
     selection_paths: dict[str, str] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
+    broken: list[str] = field(default_factory=list)  # "<path>: <problem> (<what was done>)", one per broken file
 
     @property
     def ok(self) -> pd.DataFrame:
@@ -194,9 +208,9 @@ def _read_json(path: Path) -> tuple[dict | None, str | None]:
     try:
         data = json.loads(path.read_text())
     except (OSError, ValueError) as e:
-        return None, f"unreadable {path.name}: {type(e).__name__}: {e}".splitlines()[0]
+        return None, f"unreadable: {type(e).__name__}: {e}".splitlines()[0]
     if not isinstance(data, dict):
-        return None, f"unreadable {path.name}: not a JSON object"
+        return None, "unreadable: not a JSON object"
     return data, None
 
 
@@ -208,6 +222,22 @@ def _float_or_nan(x) -> float:
     return v
 
 
+def _rate(data: dict, key: str) -> tuple[float, str | None]:
+    """A 0..1 rate of metrics.json, strictly: absent / null -> (NaN, None); anything but a finite JSON number
+    in 0..1 (a string "0.9", a bool, NaN, 1.7) -> a problem, so a corrupt value is never coerced into data."""
+    v = data.get(key)
+    if v is None:
+        return math.nan, None
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return math.nan, f"{key} {v!r} is a {type(v).__name__}, not a number"
+    v = float(v)
+    if not math.isfinite(v):
+        return math.nan, f"{key} is {v}, not a finite number"
+    if not 0.0 <= v <= 1.0:
+        return v, f"{key} {v:g} outside 0..1"
+    return v, None
+
+
 def _run_record(run_dir: Path, root: Path) -> dict:
     keys = _path_keys(run_dir, root)
     rec: dict = {c: None for c in RUN_COLUMNS}
@@ -217,10 +247,11 @@ def _run_record(run_dir: Path, root: Path) -> dict:
     metrics_path = run_dir / "metrics.json"
     data: dict = {}
     errors: list[str] = []
+    broken: dict[str, list[str]] = {}  # file name -> its problems (the run becomes BROKEN)
     if metrics_path.is_file():
         m, err = _read_json(metrics_path)
         if err:
-            errors.append(err)
+            broken.setdefault(metrics_path.name, []).append(err)
         else:
             data.update(m)
     metrics_ok = bool(data) and str(data.get("status", "ok")).lower() == "ok"
@@ -233,10 +264,13 @@ def _run_record(run_dir: Path, root: Path) -> dict:
             rec["later_failure"] = f"{failed_path.name}: {msg}"
             continue
         rec["status"] = "failed"
-        errors.append(msg)
+        if err:
+            broken.setdefault(failed_path.name, []).append(err)
+        else:
+            errors.append(msg)
         for k, v in (f or {}).items():
             data.setdefault(k, v)
-    _config_fields(rec, run_dir, errors)
+    _config_fields(rec, run_dir, broken.setdefault("config.yaml", []))
     if isinstance(data.get("budget"), dict):  # a whole budget config: its name identifies it
         data["budget"] = data["budget"].get("name")
     for k in ("sweep", "exp", "env", "budget", "git_commit", "error"):
@@ -246,27 +280,25 @@ def _run_record(run_dir: Path, root: Path) -> dict:
         try:
             rec["seed"] = int(data["seed"])
         except (TypeError, ValueError):
-            errors.append(f"bad seed {data['seed']!r}")
+            broken.setdefault(metrics_path.name, []).append(f"bad seed {data['seed']!r}")
     if str(data.get("status", "ok")).lower() != "ok":
         rec["status"] = "failed"
-    rec["test_success_rate"] = _float_or_nan(data.get("test_success_rate"))
-    rec["test_held_rate"] = _float_or_nan(data.get("test_held_rate"))
-    if np.isfinite(rec["test_held_rate"]) and not 0.0 <= rec["test_held_rate"] <= 1.0:
-        errors.append(f"test_held_rate {rec['test_held_rate']} outside 0..1")
+    for key in ("test_success_rate", "test_held_rate"):
+        rec[key], err = _rate(data, key)
+        if err and rec["status"] == "ok":  # a failed run's values are no data either way
+            broken.setdefault(metrics_path.name, []).append(err)
     rec["lifted_once_only"] = not np.isfinite(rec["test_held_rate"])
     rec["total_steps"] = _float_or_nan(data.get("total_steps"))
     rec["test_episodes"] = _float_or_nan(data.get("test_episodes"))
     rec["sigma_reached_1_step"] = _float_or_nan(data.get("sigma_reached_1_step", data.get("sigma_full_step")))
     _provenance(rec, data)
-    if rec["status"] == "ok":
-        if not data:
-            errors.append("no metrics.json")
-        elif not np.isfinite(rec["test_success_rate"]):
-            errors.append("metrics.json has no numeric test_success_rate")
-        elif not 0.0 <= rec["test_success_rate"] <= 1.0:
-            errors.append(f"test_success_rate {rec['test_success_rate']} outside 0..1")
-        if errors:
-            rec["status"] = "failed"
+    if rec["status"] == "ok" and not broken.get(metrics_path.name) and data.get("test_success_rate") is None:
+        broken.setdefault(metrics_path.name, []).append("no test_success_rate")
+    broken = {name: probs for name, probs in broken.items() if probs}
+    if broken:
+        rec["status"] = BROKEN
+        rec["broken"] = [(name, "; ".join(probs)) for name, probs in sorted(broken.items())]
+        errors += [f"{name}: {'; '.join(probs)}" for name, probs in sorted(broken.items())]
     if errors:
         rec["error"] = "; ".join(e for e in ([rec["error"]] if rec["error"] else []) + errors if e)
     if rec["budget"] is None:
@@ -308,9 +340,9 @@ def _provenance(rec: dict, data: dict) -> None:
         rec["before_history_fix"] = False
     else:
         rec["before_history_fix"] = after_history_fix(rec["test_commit"]) is not True
-    sigma = data.get("test_sigma", data.get("eval_sigma"))
-    rec["fixed_pose"] = sigma is not None and float(sigma) == 0.0
-    rec["before_start_fix"] = (sigma is not None and float(sigma) > 0.0 and "test_start_redraws" not in data
+    sigma = _float_or_nan(data.get("test_sigma", data.get("eval_sigma")))
+    rec["fixed_pose"] = sigma == 0.0
+    rec["before_start_fix"] = (sigma > 0.0 and "test_start_redraws" not in data
                                and contains_commit(rec["test_commit"], START_FIX_COMMIT) is False)
     rec["selected_on_test"] = bool(data.get("selected_on_test_case")) or (
         rec["fixed_pose"] and data.get("select") == "best_heldout")
@@ -354,6 +386,14 @@ def load_results(root: str | Path) -> Results:
         return Results(root=root, runs=pd.DataFrame(columns=RUN_COLUMNS), notes=[f"results directory {root} does not exist"])
     run_dirs = sorted({p.parent for name in ("metrics.json", *FAILED_NAMES) for p in root.rglob(name)})
     records = [_run_record(d, root) for d in run_dirs]
+    broken = [f"{root / r['run_dir'] / name}: {problem} (run counted as broken, not as data)"
+              for r in records for name, problem in r.pop("broken", None) or []]
+    for d in run_dirs:  # a curve is checked here, once, so every broken one is listed even if no figure asks for it
+        for name, cols in (("curve.csv", CURVE_REQUIRED), ("episode_trace.csv", TRACE_COLUMNS)):
+            if (d / name).is_file():
+                err = read_numeric_csv(d / name, cols)[1]
+                if err:
+                    broken.append(f"{d / name}: {err} (not drawn; the run's metrics are used)")
     runs = pd.DataFrame(records, columns=RUN_COLUMNS)
     if not runs.empty:
         runs = runs.sort_values(["sweep", "exp", "env", "budget", "seed", "run_dir"], na_position="last", kind="mergesort")
@@ -372,14 +412,14 @@ def load_results(root: str | Path) -> Results:
         data, err = _read_json(p)
         rel = p.relative_to(root).as_posix()
         if err:
-            notes.append(f"selection file {rel}: {err}")
+            broken.append(f"{p}: {err} (not used)")
             continue
         backend = str(data.get("backend") or p.parent.name)
         if backend in selection:
             notes.append(f"selection backend {backend!r} appears twice; using {selection_paths[backend]}, ignoring {rel}")
             continue
         selection[backend], selection_paths[backend] = data, rel
-    return Results(root=root, runs=runs, selection=selection, selection_paths=selection_paths, notes=notes)
+    return Results(root=root, runs=runs, selection=selection, selection_paths=selection_paths, notes=notes, broken=broken)
 
 
 # ------------------------------------------------------------------------------------------- aggregation
@@ -413,11 +453,12 @@ def _commits(values: Iterable) -> str:
 
 
 def aggregate(results: Results | pd.DataFrame, strict_budget: bool = False) -> pd.DataFrame:
-    """One row per cell (sweep, exp, env, budget): mean/std (percent, ddof=1) and n over ok seeds, failed count.
+    """One row per cell (sweep, exp, env, budget): mean/std (percent, ddof=1) and n over ok seeds, failed and
+    broken counts (runs that give no number: n_failed died or were refused, n_broken have a broken file).
     A run's value is its held rate (test_held_rate: above the target at the episode's last step) where it was
     measured, else its lifted-at-some-step rate (test_success_rate; the cell is tagged [l])."""
     runs = results.runs if isinstance(results, Results) else results
-    cols = CELL_KEYS + ["mean_pct", "std_pct", "n", "seeds", "n_failed", "total_steps", "git_commit", "tags"]
+    cols = CELL_KEYS + ["mean_pct", "std_pct", "n", "seeds", "n_failed", "total_steps", "git_commit", "tags", "n_broken"]
     if runs.empty:
         return pd.DataFrame(columns=cols)
     check_budgets(runs, strict=strict_budget)
@@ -436,10 +477,11 @@ def aggregate(results: Results | pd.DataFrame, strict_budget: bool = False) -> p
                 std_pct=std,
                 n=n,
                 seeds=",".join(str(int(s)) for s in sorted(ok["seed"].dropna())),
-                n_failed=int((g["status"] != "ok").sum()),
+                n_failed=int(((g["status"] != "ok") & (g["status"] != BROKEN)).sum()),
                 total_steps=",".join(str(s) for s in steps),
                 git_commit=_commits(g["git_commit"]),
                 tags=run_tags(ok),
+                n_broken=int((g["status"] == BROKEN).sum()),
             )
         )
     return pd.DataFrame(rows, columns=cols)
@@ -558,7 +600,9 @@ def _seeds(seeds: list[int]) -> str:
 
 
 def failed_report(results: Results) -> list[str]:
-    lines = [f"failed run {r.run_dir}: {r.error or 'status failed'}" for r in results.failed.itertuples()]
+    """One line per failed run and per later failed attempt (broken runs: Results.broken)."""
+    failed = results.failed[results.failed["status"] != BROKEN]
+    lines = [f"failed run {r.run_dir}: {r.error or 'status failed'}" for r in failed.itertuples()]
     later = results.ok[results.ok["later_failure"].notna()]
     lines += [f"later attempt failed in {r.run_dir} ({r.later_failure}); its previous ok result is used" for r in later.itertuples()]
     return lines
@@ -592,17 +636,50 @@ def _read_tb_curve(run_dir: Path) -> pd.DataFrame | None:
     return pd.DataFrame(data)
 
 
+def read_numeric_csv(path: Path, required: Iterable[str]) -> tuple[pd.DataFrame | None, str | None]:
+    """(frame, None) for a whole numeric CSV (curve.csv, episode_trace.csv); (None, problem) for a truncated or
+    corrupt one, never a partial frame: no header, a required column missing, a row with another field count
+    or without its line end (a cut file), a non-empty cell that is not a finite number, an empty `step`, or
+    a rate (CURVE_RATE_COLUMNS) outside 0..1. Empty cells are allowed: a column not logged at that step."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as e:
+        return None, f"unreadable: {type(e).__name__}: {e}".splitlines()[0]
+    rows = list(csv.reader(io.StringIO(text)))
+    if not rows or not rows[0]:
+        return None, "empty file (no header)"
+    header = rows[0]
+    missing = [c for c in required if c not in header]
+    if missing:
+        return None, f"missing column(s) {', '.join(missing)}"
+    if not text.endswith("\n"):
+        return None, f"line {len(rows)} has no line end (file cut short)"
+    for i, row in enumerate(rows[1:], start=2):
+        if not row:
+            continue
+        if len(row) != len(header):
+            return None, f"line {i} has {len(row)} fields, the header {len(header)}"
+        for col, cell in zip(header, row):
+            if cell == "" and col != "step":
+                continue
+            try:
+                v = float(cell)
+            except ValueError:
+                v = math.nan
+            if not math.isfinite(v):
+                return None, f"line {i}, column {col}: {cell!r} is not a finite number"
+            if col in CURVE_RATE_COLUMNS and not 0.0 <= v <= 1.0:
+                return None, f"line {i}, column {col}: {v:g} outside 0..1"
+    return pd.read_csv(io.StringIO(text)), None
+
+
 def load_curve(run_dir: str | Path) -> pd.DataFrame | None:
-    """curve.csv of a run (sorted by step), or its TensorBoard `curve/*` scalars when only those exist."""
+    """curve.csv of a run (sorted by step), or its TensorBoard `curve/*` scalars when only those exist or the
+    csv is broken (read_numeric_csv: a truncated curve is never drawn)."""
     run_dir = Path(run_dir)
     p = run_dir / "curve.csv"
-    df = None
-    if p.is_file():
-        try:
-            df = pd.read_csv(p)
-        except (OSError, ValueError, pd.errors.ParserError):
-            df = None
-    if df is None or "step" not in df.columns:
+    df = read_numeric_csv(p, CURVE_REQUIRED)[0] if p.is_file() else None
+    if df is None:
         df = _read_tb_curve(run_dir)
     if df is None or df.empty or "step" not in df.columns:
         return None
@@ -621,15 +698,10 @@ def load_test_curve(run_dir: str | Path) -> pd.DataFrame | None:
 
 
 def load_trace(run_dir: str | Path) -> pd.DataFrame | None:
-    """episode_trace.csv (step, fingertip_dist_pregrasp, obj_height) of a run, if written."""
+    """episode_trace.csv (step, fingertip_dist_pregrasp, obj_height) of a run, if written and whole."""
     p = Path(run_dir) / "episode_trace.csv"
-    if not p.is_file():
-        return None
-    try:
-        df = pd.read_csv(p)
-    except (OSError, ValueError, pd.errors.ParserError):
-        return None
-    if not {"step", "fingertip_dist_pregrasp", "obj_height"} <= set(df.columns):
+    df = read_numeric_csv(p, TRACE_COLUMNS)[0] if p.is_file() else None
+    if df is None or df.empty:
         return None
     return df.sort_values("step", kind="mergesort").reset_index(drop=True)
 

@@ -8,12 +8,29 @@ Runs of different budgets or reference versions never share a cell: a sweep with
 per (budget, reference) (`--strict-budget` refuses a mixed-budget cell instead). A cell's provenance tags
 in brackets ([d,h,f,s], aggregate.TAG_LEGEND) are explained in its caption, which names the full commits
 (with -dirty). `--quick` prints the per-cell summary and writes Markdown only (no LaTeX, no figures).
+
+The output folder is the tool's own and is replaced as one set: built in a temporary sibling folder, then
+swapped in by renames, so a failure or kill mid-run leaves the previous set whole (a killed run's leftovers
+are tidied at the next start). It must be new, empty, or carry the MARKER file (`.adadex-tables`, written in
+every set; an index written before the marker existed, README.md's own header, counts too): anything else
+(a copy of docs/, `.`) is refused in one line with exit 2, nothing written or deleted.
+
+A broken result file (aggregate.Results.broken: an unreadable metrics.json, a rate that is a string, NaN or
+outside 0..1, a truncated curve.csv) is never data: its run counts as `k broken` in its cell (missing), its
+curve is not drawn, the tables are written without it, each broken file is one `broken: <path>: <problem>`
+line on stderr, and the exit code is 3, so `make tables` still writes everything but does not pass silently.
+Exit codes: 0 written; 1 writing failed (previous set kept); 2 refused (a missing --results, an --out that
+is not the tool's, a mixed-budget cell with --strict-budget), nothing written; 3 written, broken files listed.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
+import re
+import secrets
+import shutil
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,8 +43,12 @@ from adadex.analysis import paper
 
 DASH_MD, DASH_TEX = "—", "--"
 STD_NOTE = "std = sample std over seeds (ddof=1); a single seed has no std (shown as –)"
-GENERATED_PATTERNS = ("table*.md", "table*.tex", "summary.md", "summary.csv", "claims.md", "claims.csv", "README.md",
-                      "figures/*.png")
+# The output folder is the tool's own: MARKER says so, and every run replaces the folder's whole content.
+MARKER = ".adadex-tables"
+MARKER_TEXT = ("This folder is written by `python -m adadex.analysis.tables` (`make tables`): each run replaces its whole\n"
+               "content as one set. This file marks it as the tool's own; any other non-empty folder is refused.\n")
+EXIT_REFUSED, EXIT_BROKEN = 2, 3
+BROKEN_TITLE = "Broken files (not used as data)"
 
 
 @dataclass
@@ -55,13 +76,15 @@ def _num(x: float, nd: int = 1) -> str:
     return f"{x:.{nd}f}"
 
 
-def cell_text(mean: float, std: float, n: int, n_failed: int = 0, tex: bool = False, tags: str = "") -> str:
-    """`mean ± std (n)`; `—` when no successful run; failed runs noted; provenance tags as ` [d,h]`."""
-    fail = f"; {n_failed} failed" if n_failed else ""
+def cell_text(mean: float, std: float, n: int, n_failed: int = 0, tex: bool = False, tags: str = "",
+              n_broken: int = 0) -> str:
+    """`mean ± std (n)`; `—` when no successful run; failed runs and runs with a broken file noted (they are
+    missing, never a value); provenance tags as ` [d,h]`."""
+    fail = (f"; {n_failed} failed" if n_failed else "") + (f"; {n_broken} broken" if n_broken else "")
     tag = f" [{tags}]" if isinstance(tags, str) and tags else ""
     if n == 0 or not np.isfinite(mean):
         base = DASH_TEX if tex else DASH_MD
-        return f"{base} (0{fail})" if n_failed else base
+        return f"{base} (0{fail})" if fail else base
     sd = _num(std) if np.isfinite(std) else ("--" if tex else "–")
     if tex:
         return (f"${_num(mean)} \\pm {sd}$ ({n}{fail}){tag}" if np.isfinite(std)
@@ -139,7 +162,7 @@ def env_table(spec: paper.TableSpec, cells: pd.DataFrame, paper_dir: Path | None
     sel = cells[cells["sweep"] == spec.sweep]
     blocks = sorted(set(zip(sel["budget"], sel["reference"]))) or [(None, None)]
     md_parts, tex_parts = [f"# {spec.title} (paper label `{spec.label}`)\n"], []
-    runs_used = int(sel["n"].sum() + sel["n_failed"].sum()) if not sel.empty else 0
+    runs_used = int(sel["n"].sum() + sel["n_failed"].sum() + sel["n_broken"].sum()) if not sel.empty else 0
     for budget, reference in blocks:
         g = sel[(sel["budget"] == budget) & (sel["reference"] == reference)] if budget is not None else sel.iloc[0:0]
         by = {(r.exp, r.env): r for r in g.itertuples()}
@@ -148,8 +171,10 @@ def env_table(spec: paper.TableSpec, cells: pd.DataFrame, paper_dir: Path | None
         for exp, lab in exps:
             if budget is not None:
                 cs = [by.get((exp, env)) for env in paper.ENVS]
-                md = [cell_text(c.mean_pct, c.std_pct, c.n, c.n_failed, tags=c.tags) if c else DASH_MD for c in cs]
-                tx = [cell_text(c.mean_pct, c.std_pct, c.n, c.n_failed, tex=True, tags=c.tags) if c else DASH_TEX for c in cs]
+                md = [cell_text(c.mean_pct, c.std_pct, c.n, c.n_failed, tags=c.tags, n_broken=c.n_broken) if c else DASH_MD
+                      for c in cs]
+                tx = [cell_text(c.mean_pct, c.std_pct, c.n, c.n_failed, tex=True, tags=c.tags, n_broken=c.n_broken)
+                      if c else DASH_TEX for c in cs]
                 means = [c.mean_pct if c else math.nan for c in cs]
                 md_rows.append([f"{lab} (this suite)"] + md + [_avg_cell(means, False)])
                 tex_rows.append([tex_escape(f"{lab} (this suite)")] + tx + [tex_escape(_avg_cell(means, True))])
@@ -166,7 +191,9 @@ def env_table(spec: paper.TableSpec, cells: pd.DataFrame, paper_dir: Path | None
             legend = agg.tags_legend(g["tags"])
             suite = (f"suite rows: sweep `{spec.sweep}`, budget `{budget}` (total_steps {_steps_of(g)}), "
                      f"robot reference {reference}, git commit {_commits_of(g)}; cell = mean ± std (n seeds), {STD_NOTE}; "
-                     f"{DASH_MD} = no successful run; Avg = mean of the env means" + (f"; {legend}" if legend else ""))
+                     f"{DASH_MD} = no successful run; Avg = mean of the env means" + (f"; {legend}" if legend else "")
+                     + ("; k broken = runs with a broken file (listed in README.md), counted as missing"
+                        if g["n_broken"].sum() else ""))
             suite_tex = tex_escape(suite.replace("`", ""))
         paper_note = f"paper rows: the paper's reported numbers ({spec.paper_note})"
         title = f"{spec.title}: test success rate (%) in simulation"
@@ -297,11 +324,12 @@ def summary_frame(cells: pd.DataFrame, paper_dir: Path | None = None) -> pd.Data
     for r in cells.itertuples():
         pv = paper.paper_value_for(r.sweep, r.exp, r.env, paper_dir)
         rows.append(dict(sweep=r.sweep, exp=r.exp, env=r.env, budget=r.budget, reference=r.reference,
-                         suite=cell_text(r.mean_pct, r.std_pct, r.n, r.n_failed, tags=r.tags),
+                         suite=cell_text(r.mean_pct, r.std_pct, r.n, r.n_failed, tags=r.tags, n_broken=r.n_broken),
                          paper=paper_text(pv), mean_pct=r.mean_pct, std_pct=r.std_pct, n=r.n, n_failed=r.n_failed,
-                         seeds=r.seeds, total_steps=r.total_steps, git_commit=r.git_commit, tags=r.tags))
+                         seeds=r.seeds, total_steps=r.total_steps, git_commit=r.git_commit, tags=r.tags,
+                         n_broken=r.n_broken))
     return pd.DataFrame(rows, columns=["sweep", "exp", "env", "budget", "reference", "suite", "paper", "mean_pct", "std_pct", "n",
-                                       "n_failed", "seeds", "total_steps", "git_commit", "tags"])
+                                       "n_failed", "seeds", "total_steps", "git_commit", "tags", "n_broken"])
 
 
 def summary_md(summ: pd.DataFrame) -> str:
@@ -320,13 +348,23 @@ def summary_md(summ: pd.DataFrame) -> str:
 # ----------------------------------------------------------------------------------------------- driver
 
 
+README_HEAD = "# Generated tables and figures"
+README_TAIL = "do not edit by hand (rerun instead)."
+
+
+def _run_counts(results: agg.Results) -> str:
+    """`(a ok, b failed[, c broken])` of the runs read."""
+    n_broken = int((results.runs["status"] == agg.BROKEN).sum())
+    return f"({len(results.ok)} ok, {len(results.failed) - n_broken} failed" + (f", {n_broken} broken" if n_broken else "") + ")"
+
+
 def _readme(args_line: str, results: agg.Results, out: Output, figs: list[tuple[str, str, int]], issues: dict[str, list[str]]) -> str:
     runs = results.runs
-    lines = ["# Generated tables and figures", "", f"Made by `{args_line}`; do not edit by hand (rerun instead).", ""]
+    lines = [README_HEAD, "", f"Made by `{args_line}`; {README_TAIL}", ""]
     if runs.empty:
         lines.append("Runs read: none.")
     else:
-        lines.append(f"Runs read: {len(runs)} ({len(results.ok)} ok, {len(results.failed)} failed).")
+        lines.append(f"Runs read: {len(runs)} {_run_counts(results)}.")
         for (sweep, budget), g in runs.groupby(["sweep", "budget"], sort=True):
             lines.append(f"- sweep `{sweep}`, budget `{budget}`: {len(g)} runs ({int((g['status'] == 'ok').sum())} ok), "
                          f"exps {', '.join(sorted(set(g['exp'])))}")
@@ -342,21 +380,113 @@ def _readme(args_line: str, results: agg.Results, out: Output, figs: list[tuple[
     return "\n".join(lines) + "\n"
 
 
-def _clean(out: Path) -> None:
-    for pat in GENERATED_PATTERNS:
-        for p in sorted(out.glob(pat)):
-            if p.is_file():
-                p.unlink()
+class OutputRefused(ValueError):
+    """--out names a folder that `tables` must not write into (nothing is written or deleted)."""
+
+
+def _made_by_tables(out: Path) -> bool:
+    """`out` carries MARKER, or is an index written before the marker existed (its README.md's own header)."""
+    if (out / MARKER).is_file():
+        return True
+    try:
+        head = (out / "README.md").read_text(encoding="utf-8").splitlines()[:3]
+    except (OSError, UnicodeDecodeError):
+        return False
+    return len(head) == 3 and head[0] == README_HEAD and head[2].startswith("Made by `") and head[2].endswith(README_TAIL)
+
+
+def check_out(out: Path) -> None:
+    """Refuse (OutputRefused, one line) an --out whose content is not the tool's to replace: a file or link, the
+    current folder or one holding it, or an existing non-empty folder without MARKER (a copy of docs/, `.`)."""
+    if out.is_symlink() or (out.exists() and not out.is_dir()):
+        raise OutputRefused(f"--out {out}: not a folder (a file or a link); nothing written")
+    if not out.exists():
+        return
+    here = Path.cwd().resolve()
+    if out.resolve() == here or out.resolve() in here.parents:
+        raise OutputRefused(f"--out {out}: is the current folder or holds it; nothing written or deleted")
+    if any(out.iterdir()) and not _made_by_tables(out):
+        raise OutputRefused(f"--out {out}: an existing non-empty folder that `tables` did not make (no {MARKER} file); "
+                            "refusing to replace its content, nothing written or deleted (name a new or empty folder)")
+
+
+_SIBLING = re.compile(r"\.(?P<name>.+)\.tables-(?P<kind>new|old|del)\.(?P<pid>\d+)\.[0-9a-f]+")
+
+
+def _sibling(out: Path, kind: str, token: str) -> Path:
+    """Temporary sibling of `out`: `new` (the set being built), `old` (the previous set, renamed aside), `del`."""
+    return out.parent / f".{out.name}.tables-{kind}.{token}"
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def recover(out: Path) -> None:
+    """Clean the temporary siblings of `out` that a killed run left (its pid is gone): a run killed between its
+    two renames left the previous set renamed aside, which is put back; unfinished or half-deleted sets go."""
+    if not out.parent.is_dir():
+        return
+    left = []
+    for p in out.parent.iterdir():
+        m = _SIBLING.fullmatch(p.name)
+        if m and m["name"] == out.name and p.is_dir() and not _alive(int(m["pid"])):
+            left.append((p.stat().st_mtime, m["kind"], p))
+    for _, kind, p in sorted(left, reverse=True):
+        if kind == "old" and not out.exists():
+            os.rename(p, out)  # the newest whole previous set
+    for _, _, p in left:
+        if p.exists():
+            shutil.rmtree(p)
+
+
+def _replace_set(out: Path, files: dict[str, str], draw) -> None:
+    """Write `files` (+ MARKER, + what `draw(folder)` saves) into a new sibling folder, then swap it in by renames:
+    an exception or a kill mid-run leaves the previous set whole (and recover() tidies up at the next start)."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    token = f"{os.getpid()}.{secrets.token_hex(4)}"
+    new, old = _sibling(out, "new", token), _sibling(out, "old", token)
+    new.mkdir()
+    try:
+        draw(new)
+        for rel, text in sorted({**files, MARKER: MARKER_TEXT}.items()):  # plain writes: the folder is the unit
+            (new / rel).parent.mkdir(parents=True, exist_ok=True)
+            (new / rel).write_text(text, encoding="utf-8")
+        if out.exists():
+            os.rename(out, old)
+            try:
+                os.rename(new, out)
+            except OSError:
+                os.rename(old, out)
+                raise
+            trash = _sibling(out, "del", token)  # renamed first, so a half-deleted set is never put back
+            os.rename(old, trash)
+            shutil.rmtree(trash)
+        else:
+            os.rename(new, out)
+    finally:
+        if new.exists():
+            shutil.rmtree(new, ignore_errors=True)
 
 
 def build(results_dir: str | Path, out_dir: str | Path, quick: bool = False, strict_budget: bool = False,
           paper_dir: Path | None = None, sweep_dirs: list[Path] | None = None, args_line: str | None = None) -> dict:
-    """Read results, write every output; returns a dict (files, summary frame, issues) for callers and tests."""
-    results = agg.load_results(results_dir)
+    """Read results, replace the output set of `out_dir` as a whole (OutputRefused for a folder that is not the
+    tool's); returns a dict (files, summary frame, issues, broken files) for callers and tests."""
     out_dir = Path(out_dir)
+    recover(out_dir)
+    check_out(out_dir)
+    results = agg.load_results(results_dir)
     cells = agg.aggregate(results, strict_budget=strict_budget)
     issues = {
         "Failed runs": agg.failed_report(results),
+        BROKEN_TITLE: list(results.broken),
         "Missing cells and seeds": agg.missing_report(results, sweep_dirs),
         "Notes": agg.check_budgets(results.runs) + list(results.notes),
     }
@@ -395,29 +525,29 @@ def build(results_dir: str | Path, out_dir: str | Path, quick: bool = False, str
     out.add("edit_policy.md", edit_policy_table.table_md(results, paper_dir=paper_dir),
             f"Issue 18: the edit policy `{edit_policy_table.EXP}` per env at sigma = 1, beside its baselines and the paper",
             len(policy_runs))
-    out_dir.mkdir(parents=True, exist_ok=True)
-    _clean(out_dir)
     figs: list[tuple[str, str, int]] = []
-    if not quick:
-        from adadex.analysis import figures
-
-        figs = figures.all_figures(results, cells, out_dir, issues["Notes"])
-        for path, what, n in ((beyond.curves_figure(results, beyond_runs, out_dir / figures.FIG_DIR),
-                               "Beyond the paper: success vs steps, new variants beside ours", len(beyond_runs)),
-                              (beyond.diagnosis_figure(results, out_dir / figures.FIG_DIR),
-                               "Diagnosis: ours at the CPU budget (success, demo progress, contact rate)", len(beyond_runs)),
-                              (edit_policy_table.figure(results, out_dir / figures.FIG_DIR, paper_dir=paper_dir),
-                               "Issue 18: the edit policy's success vs steps beside the CEM search, ours and the paper",
-                               len(policy_runs))):
-            if path is not None:
-                figs.append((path.relative_to(out_dir).as_posix(), what, n))
     args_line = args_line or f"python -m adadex.analysis.tables --results {results_dir} --out {out_dir}" + (" --quick" if quick else "")
-    out.files["README.md"] = _readme(args_line, results, out, figs, issues)
-    for rel, text in sorted(out.files.items()):
-        (out_dir / rel).parent.mkdir(parents=True, exist_ok=True)
-        (out_dir / rel).write_text(text, encoding="utf-8")
+
+    def draw(folder: Path) -> None:
+        """The figures, saved into the new set's folder; then the README that indexes them."""
+        if not quick:
+            from adadex.analysis import figures
+
+            figs.extend(figures.all_figures(results, cells, folder, issues["Notes"]))
+            for path, what, n in ((beyond.curves_figure(results, beyond_runs, folder / figures.FIG_DIR),
+                                   "Beyond the paper: success vs steps, new variants beside ours", len(beyond_runs)),
+                                  (beyond.diagnosis_figure(results, folder / figures.FIG_DIR),
+                                   "Diagnosis: ours at the CPU budget (success, demo progress, contact rate)", len(beyond_runs)),
+                                  (edit_policy_table.figure(results, folder / figures.FIG_DIR, paper_dir=paper_dir),
+                                   "Issue 18: the edit policy's success vs steps beside the CEM search, ours and the paper",
+                                   len(policy_runs))):
+                if path is not None:
+                    figs.append((path.relative_to(folder).as_posix(), what, n))
+        out.files["README.md"] = _readme(args_line, results, out, figs, issues)
+
+    _replace_set(out_dir, out.files, draw)
     return {"results": results, "cells": cells, "summary": summ, "claims": claim_lines, "issues": issues,
-            "files": sorted(list(out.files) + [p for p, _, _ in figs])}
+            "broken": list(results.broken), "files": sorted(list(out.files) + [p for p, _, _ in figs])}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -430,31 +560,35 @@ def main(argv: list[str] | None = None) -> int:
     line = "python -m adadex.analysis.tables " + " ".join(argv if argv is not None else sys.argv[1:])
     if not Path(a.results).is_dir():  # a mistyped path must not replace the generated tables by paper-only ones
         print(f"error: --results {a.results}: no such folder (nothing written)", file=sys.stderr)
-        return 2
+        return EXIT_REFUSED
     try:
         res = build(a.results, a.out, quick=a.quick, strict_budget=a.strict_budget, args_line=line.strip())
-    except agg.MixedBudgetError as e:
+    except (agg.MixedBudgetError, OutputRefused) as e:
         print(f"error: {e}", file=sys.stderr)
-        return 2
+        return EXIT_REFUSED
+    except OSError as e:  # the previous set is whole: the new one was built aside
+        print(f"error: writing --out {a.out} failed, the previous tables are kept: {e}", file=sys.stderr)
+        return 1
     results, issues = res["results"], res["issues"]
     if results.empty:
         print(f"no results under {a.results}: tables show the paper's numbers only")
     else:
-        print(f"read {len(results.runs)} runs ({len(results.ok)} ok, {len(results.failed)} failed), "
-              f"{len(results.selection)} selection file(s) from {a.results}")
+        print(f"read {len(results.runs)} runs {_run_counts(results)}, {len(results.selection)} selection file(s) from {a.results}")
     if a.quick:
         s = res["summary"]
         if not s.empty:
             print(s[["sweep", "exp", "env", "budget", "suite", "paper"]].to_string(index=False))
     for title, items in issues.items():
-        if items:
+        if items and title != BROKEN_TITLE:  # broken files go to stderr, all of them
             print(f"{title}: {len(items)}")
             for x in items[:20]:
                 print(f"  {x}")
             if len(items) > 20:
                 print(f"  ... {len(items) - 20} more in {Path(a.out) / 'README.md'}")
     print(f"wrote {len(res['files'])} files to {a.out} (index: {Path(a.out) / 'README.md'})")
-    return 0
+    for x in res["broken"]:  # every one, on stderr, after the writing: the exit code says the tables lack them
+        print(f"broken: {x}", file=sys.stderr)
+    return EXIT_BROKEN if res["broken"] else 0
 
 
 if __name__ == "__main__":
