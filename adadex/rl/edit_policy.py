@@ -512,7 +512,11 @@ def export_rule(result_dir: str | Path, checkpoint: str | Path | None = None) ->
     if m.get("algo") != "edit_policy":
         raise ValueError(f"{result_dir}: not an edit-policy result")
     cfg = OmegaConf.create(read_yaml(result_dir / "config.yaml", ValueError, "run config"))
-    ckpt = Path(checkpoint) if checkpoint is not None else Path(m["run_dir"]) / CKPT_NAME
+    if checkpoint is None:  # metrics name run_dir relative to the repository (absolute before that change)
+        from adadex.provenance import REPO_ROOT
+
+        checkpoint = (REPO_ROOT / m["run_dir"]) / CKPT_NAME
+    ckpt = Path(checkpoint)
     st = load_checkpoint(ckpt)
     conf = policy_conf(cfg)
     init, half = edit_box(conf)
