@@ -65,7 +65,7 @@ def build_env_factory(cfg: DictConfig, seed: int | None = None) -> Callable[[], 
 
 def build_trainer(cfg: DictConfig, env: EnvBase, run_dir: str | Path, *, device: str | None = None,
                   config_hash: str | None = None, env_factory: Callable[[], EnvBase] | None = None,
-                  plan: StepPlan | None = None) -> PPOTrainer:
+                  plan: StepPlan | None = None, reference_hash: str | None = None) -> PPOTrainer:
     """PPOTrainer on `env` with the run's curriculum (Curriculum(cfg.curriculum, planned total steps)),
     constructed with it. `device` defaults to learner_device(cfg), `config_hash` to config_hash(cfg),
     `plan` to step_plan(cfg); an env whose sub-env count differs from the plan's is a ValueError."""
@@ -75,7 +75,8 @@ def build_trainer(cfg: DictConfig, env: EnvBase, run_dir: str | Path, *, device:
     plan = step_plan(cfg) if plan is None else plan
     return PPOTrainer(cfg, env, Path(run_dir), curriculum=Curriculum(curriculum_config(cfg), plan.total_steps),
                       device=learner_device(cfg) if device is None else device,
-                      config_hash=_config_hash(cfg) if config_hash is None else config_hash, env_factory=env_factory)
+                      config_hash=_config_hash(cfg) if config_hash is None else config_hash, env_factory=env_factory,
+                      reference_hash=reference_hash)
 
 
 _config_hash = config_hash  # build_trainer's keyword shadows the function
@@ -212,7 +213,7 @@ def run_ppo(job: Job) -> Outcome:
     env = make_env()
     try:
         trainer = build_trainer(cfg, env, run_dir, device=job.device, config_hash=base["config_hash"],
-                                env_factory=make_env, plan=job.plan)
+                                env_factory=make_env, plan=job.plan, reference_hash=base.get("reference_hash"))
         trainer.maybe_resume(cfg.resume)
         if int(cfg.algo.get("warmstart_episodes", 0)) > 0 and trainer.global_step == 0:
             from adadex.config import env_spec

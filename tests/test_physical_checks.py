@@ -155,8 +155,9 @@ def test_a_thrown_object_is_not_exported(tmp_path, skills_fakes):
 # ---------------------------------------------------------------- 3. a checkpoint of another task or horizon
 
 
-def _checkpoint(runs: Path, skill: str, task: str, horizon: int) -> Path:
-    """A tiny PPO checkpoint at the manifest's sub-path of `runs`, recording `task` and `horizon` (no training)."""
+def _checkpoint(runs: Path, skill: str, task: str, horizon: int, reference_hash: str | None = None) -> Path:
+    """A tiny PPO checkpoint at the manifest's sub-path of `runs`, recording `task`, `horizon` and the reference it
+    followed (no training)."""
     from torchrl.data import Bounded
 
     from adadex.rl.policy import build_policy
@@ -166,7 +167,8 @@ def _checkpoint(runs: Path, skill: str, task: str, horizon: int) -> Path:
     spec = {"version": 1, "obs_dim": 8, "act_dim": 13, "action_dist": "tanh_normal", "actor_hidden": [8],
             "critic_hidden": [8], "init_log_std": -0.5, "norm_obs": True, "norm_clip": 10.0,
             "action_low": low.tolist(), "action_high": (-low).tolist(),
-            "env": {"name": task, "task": task, "horizon": horizon, "control_freq": 20, "observe_reward_state": True}}
+            "env": {"name": task, "task": task, "horizon": horizon, "control_freq": 20, "observe_reward_state": True},
+            "reference_hash": reference_hash}
     d = runs / LIB.get(skill).checkpoint
     d.mkdir(parents=True)
     torch.save({"actor": actor.state_dict(), "norm": norm.state_dict(), "policy_spec": spec, "global_step": 7},
@@ -186,6 +188,18 @@ def test_export_refuses_a_checkpoint_of_another_task(tmp_path, capsys, task, hor
     assert not out.exists()
 
 
+def test_export_refuses_a_checkpoint_of_another_reference(tmp_path, capsys):
+    """A policy trained on another reference of the same task (e.g. an edited one) is not exported on the shipped one."""
+    from adadex.retarget import load_reference
+
+    shipped = load_reference("bleach_bottom").content_hash()
+    _checkpoint(tmp_path / "runs", "bleach_bottom", "bleach_bottom", 80, reference_hash="0123456789abcdef")
+    rc, out = _export_cli(tmp_path, _pose(), "--runs-dir", str(tmp_path / "runs"))
+    err = _one_error_line(capsys.readouterr().err)
+    assert rc == 2 and "reference 0123456789abcdef" in err and f"reference {shipped}" in err, err
+    assert not out.exists()
+
+
 def test_check_trained_for(tmp_path):
     from adadex.rl import PolicyLoadError, load_policy
 
@@ -196,6 +210,10 @@ def test_check_trained_for(tmp_path):
         pol.check_trained_for("sugar_pose1", 16)
     pol.spec["env"] = {}  # a checkpoint from before policy_spec recorded its env: nothing to compare
     pol.check_trained_for("sugar_pose1", 16)
+    pol.check_trained_for("bleach_bottom", 80, "aaaa")  # records no reference: passes
+    pol.spec["reference_hash"] = "bbbb"
+    with pytest.raises(PolicyLoadError, match="trained with reference bbbb; asked for reference aaaa"):
+        pol.check_trained_for("bleach_bottom", 80, "aaaa")
 
 
 # ---------------------------------------------------------------- 4. a malformed edit_rule.npz

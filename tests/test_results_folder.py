@@ -178,6 +178,8 @@ def test_train_refuses_another_configs_result(hydra_ctx, tmp_path, threads, monk
     d = tmp_path / "results" / "single" / "ours" / ENV / "seed_0"
     first = train(cfg())
     assert first["run_dir"].startswith("runs/single/ours/") and not Path(first["run_dir"]).is_absolute()
+    spec = torch.load(tmp_path / first["run_dir"] / "checkpoint.pt", weights_only=False)["policy_spec"]
+    assert spec["reference_hash"] == first["reference_hash"] is not None  # issue 36: used only on its reference
     before = {p.name: p.read_bytes() for p in d.iterdir()}
     with pytest.raises(ConfigError, match=f"{d} holds the result of another config"):
         train(cfg("algo.lr=1e-4"))

@@ -150,11 +150,12 @@ def check_workspace(skill: Skill, m: np.ndarray) -> np.ndarray:
 
 
 def check_trained_for(skill: Skill, executor: Any, horizon: int) -> None:
-    """Refuse, before the env is built, a trained policy recorded for another task or episode length than the
-    skill's export (adadex.rl.LoadedPolicy.check_trained_for); one line naming both."""
+    """Refuse, before the env is built, a trained policy recorded for another task, episode length or reference
+    than the skill's export (the task's shipped reference, which the export's env loads;
+    adadex.rl.LoadedPolicy.check_trained_for); one line naming both."""
     if getattr(executor, "kind", None) == "policy":
         load_skill_policy(skill, device=getattr(executor, "device", "cpu"), root=getattr(executor, "root", None),
-                          horizon=horizon)
+                          horizon=horizon, reference_hash=_task_reference(skill).content_hash())
 
 
 @dataclass

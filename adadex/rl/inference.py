@@ -89,15 +89,23 @@ class LoadedPolicy:
         return bool((self.spec.get("env") or {}).get("observe_reward_state", False))
 
     @property
+    def reference_hash(self) -> str | None:
+        """Content hash of the reference it was trained to follow (RobotReference.content_hash); None when
+        the checkpoint predates that record."""
+        return self.spec.get("reference_hash")
+
+    @property
     def horizon(self) -> int | None:
         h = (self.spec.get("env") or {}).get("horizon")
         return None if h is None else int(h)
 
-    def check_trained_for(self, task: str, horizon: int | None = None) -> None:
-        """PolicyLoadError (one line naming both) when the checkpoint records another task, or another episode
-        length than `horizon`: its observation (reward state, progress = step / horizon) and its start are those of
-        its own task and horizon. A value the checkpoint does not record (written before policy_spec) passes."""
-        got = [(k, mine, want) for k, mine, want in (("task", self.task, task), ("horizon", self.horizon, horizon))
+    def check_trained_for(self, task: str, horizon: int | None = None, reference_hash: str | None = None) -> None:
+        """PolicyLoadError (one line naming both) when the checkpoint records another task, another episode
+        length than `horizon` or another reference than `reference_hash`: its observation (reward state, progress =
+        step / horizon) and its start are those of its own task, horizon and reference. A value the checkpoint does
+        not record (written before policy_spec or its reference_hash) passes."""
+        got = [(k, mine, want) for k, mine, want in (("task", self.task, task), ("horizon", self.horizon, horizon),
+                                                     ("reference", self.reference_hash, reference_hash))
                if mine is not None and want is not None and mine != want]
         if got:
             raise PolicyLoadError(f"checkpoint {self.path} was trained with " + ", ".join(f"{k} {m}" for k, m, _ in got)

@@ -125,7 +125,8 @@ def _sigma_following_env(factory: Callable[[], EnvBase], sigma: torch.Tensor) ->
 
 class PPOTrainer:
     def __init__(self, cfg: DictConfig, env: EnvBase, run_dir: Path, curriculum: Curriculum | None = None,
-                 device: str = "cpu", config_hash: str = "", env_factory: Callable[[], EnvBase] | None = None) -> None:
+                 device: str = "cpu", config_hash: str = "", env_factory: Callable[[], EnvBase] | None = None,
+                 reference_hash: str | None = None) -> None:
         self.cfg = cfg
         self.env = env
         self.env_factory = env_factory  # algo.collector=async: builds the worker process's own env
@@ -134,6 +135,7 @@ class PPOTrainer:
         self.run_dir = Path(run_dir)
         self.device = torch.device(device)
         self.config_hash = config_hash
+        self.reference_hash = reference_hash  # recorded in policy_spec: a checkpoint is used only on its reference
         a = cfg.algo
         self.n = int(torch.Size(env.batch_size).numel())  # ParallelEnv of 1-env sims: batch [N, 1]
         plan = step_plan(cfg, self.n)  # the formula adadex.train uses before it builds anything
@@ -206,6 +208,7 @@ class PPOTrainer:
             "action_high": spec.high.reshape(-1, spec.high.shape[-1])[0].cpu().tolist(),
             "env": {k: env_cfg.get(k) for k in ("name", "task", "horizon", "control_freq", "observe_reward_state",
                                                 "stop_at_success")},
+            "reference_hash": self.reference_hash,
         }
 
     def save(self) -> None:

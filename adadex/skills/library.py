@@ -288,9 +288,10 @@ def feasible(skills: list[Skill] | SkillLibrary, scene: Scene) -> list[tuple[int
 
 
 def load_skill_policy(skill: Skill, device: str = "cpu", root: str | os.PathLike | None = None,
-                      horizon: int | None = None) -> Policy:
+                      horizon: int | None = None, reference_hash: str | None = None) -> Policy:
     """Load the skill's trained policy through adadex.rl; missing checkpoint, or one trained on another task than
-    the skill's (or another episode length than `horizon`, when given) -> one-line SkillError."""
+    the skill's (or another episode length than `horizon`, or another reference than `reference_hash`, when
+    given) -> one-line SkillError."""
     path = skill.checkpoint_path(root)
     if path is not None and path.is_dir():
         path = path / "checkpoint.pt"  # adadex.rl.checkpoint.CKPT_NAME (run.py's run_dir layout)
@@ -311,7 +312,7 @@ def load_skill_policy(skill: Skill, device: str = "cpu", root: str | os.PathLike
     if not hasattr(policy, "act"):
         raise SkillError(f"adadex.rl.load_policy returned {type(policy).__name__} without an act(obs) method")
     try:
-        getattr(policy, "check_trained_for", lambda *a: None)(skill.task, horizon)
+        getattr(policy, "check_trained_for", lambda *a: None)(skill.task, horizon, reference_hash)
     except ValueError as e:
         raise SkillError(f"skill {skill.name!r}: {e}") from None
     return policy
