@@ -16,6 +16,7 @@ test/<metric>        evaluation results at the end
 from __future__ import annotations
 
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -33,6 +34,7 @@ class RunLogger:
             self.writer = SummaryWriter(log_dir=str(log_dir), purge_step=initial if initial else None)
         self.bar = None
         self.total, self.desc = int(total), desc
+        self._t0, self._initial = time.time(), int(initial)  # for the time left in each checkpoint line
         self.lines = bool(progress_bar) and not sys.stderr.isatty()
         if progress_bar and not self.lines:
             from tqdm import tqdm
@@ -55,10 +57,12 @@ class RunLogger:
             self.bar.set_postfix({k: (f"{v:.3g}" if isinstance(v, float) else v) for k, v in postfix.items()}, refresh=False)
 
     def checkpoint(self, step: int, values: dict[str, Any]) -> None:
-        """One line at a checkpoint where no bar is drawn (a log)."""
+        """One line at a checkpoint where no bar is drawn (a log), ending with the time left at this run's pace."""
         if self.lines:
             shown = " ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in values.items())
-            print(f"[progress] {self.desc} {step}/{self.total} steps {shown}", flush=True)
+            done, spent = int(step) - self._initial, time.time() - self._t0
+            left = f" left~{(self.total - int(step)) * spent / done / 60:.0f}min" if done > 0 and self.total > step else ""
+            print(f"[progress] {self.desc} {step}/{self.total} steps {shown}{left}", flush=True)
 
     def close(self) -> None:
         if self.bar is not None:

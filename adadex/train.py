@@ -21,6 +21,7 @@ beside a previous good result), reported in one line on stderr, and the failed m
 
 from __future__ import annotations
 
+import json
 import os
 import sys
 import time
@@ -47,6 +48,7 @@ from adadex.config import (
     step_plan,
     validate,
 )
+from adadex.io import write_json_atomic
 
 if TYPE_CHECKING:  # torch / torchrl load on first use
     from torchrl.envs import EnvBase
@@ -129,6 +131,40 @@ def publish_latest(cfg: DictConfig, run_dir: Path) -> None:
             os.replace(tmp, seed_dir / name)
     except OSError as e:  # the run itself is complete; only the convenience links are missing
         print(f"[run] note: could not link the latest run in {seed_dir}: {e}", file=sys.stderr, flush=True)
+
+
+PACE_FILE = ".frames_per_s.json"  # in runs_dir (git-ignored, per machine): the last pace of each kind of run
+
+
+def _pace_key(cfg: DictConfig) -> str:
+    return f"{cfg.algo.name}/{cfg.env.name}/{num_envs(cfg)}envs/{cfg.budget.rollout_steps}"
+
+
+def time_estimate(cfg: DictConfig, steps: int) -> str:
+    """"about N min on this machine" from the frames/s the last run of this kind here measured, or a note
+    that the [progress] lines will give the time left."""
+    try:
+        fps = float(json.loads((Path(str(cfg.runs_dir)) / PACE_FILE).read_text())[_pace_key(cfg)])
+    except (OSError, ValueError, KeyError, TypeError):
+        return "time on this machine unknown until the first checkpoint (each [progress] line gives the time left)"
+    return f"about {steps / fps / 60:.0f} min on this machine (its last run of this kind: {fps:.0f} frames/s)"
+
+
+def remember_pace(cfg: DictConfig, fps: Any) -> None:
+    """Record a finished run's frames/s for time_estimate; best effort (a read-only runs_dir records nothing)."""
+    if not isinstance(fps, (int, float)) or not fps > 0:
+        return
+    path = Path(str(cfg.runs_dir)) / PACE_FILE
+    try:
+        try:
+            paces = json.loads(path.read_text())
+            paces = paces if isinstance(paces, dict) else {}
+        except (OSError, ValueError):
+            paces = {}
+        paces[_pace_key(cfg)] = round(float(fps), 1)
+        write_json_atomic(path, paces)
+    except OSError:
+        pass
 
 
 class RunDirBusy(RuntimeError):
@@ -354,7 +390,7 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None, variant: str | Non
             rounded = "" if plan.total_steps == asked else \
                 f" (budget.total_steps {asked} rounded up to whole batches)"
             print(f"[run] budget {cfg.budget.name}: {plan.total_steps} env steps, {plan.iterations} batches of "
-                  f"{plan.frames_per_batch}{rounded}", flush=True)
+                  f"{plan.frames_per_batch}{rounded}; {time_estimate(cfg, plan.total_steps)}", flush=True)
         run_dir = Path(cfg.run_dir) if run_dir is None else Path(run_dir)
         base["run_dir"] = repo_relative(run_dir)  # portable in committed results
         check_paths(cfg, run_dir)  # before any training: an unwritable folder is found now, not after
@@ -378,6 +414,8 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None, variant: str | Non
         write_results(out_dir, metrics, outcome.curve, trace=outcome.trace, config=config_text, artifacts=outcome.artifacts)
         (out_dir / "failed.json").unlink(missing_ok=True)
         publish_latest(cfg, run_dir)
+        if cfg.algo.name == "ppo" and isinstance(metrics.get("wall_clock_s"), (int, float)) and metrics["wall_clock_s"] > 0:
+            remember_pace(cfg, metrics["total_steps"] / metrics["wall_clock_s"])  # training and tests, all resumes
         held = metrics.get("test_held_rate")
         held = f"test_held_rate={held:.3f} " if isinstance(held, (int, float)) else ""
         print(f"[run] {cfg.exp_name}/{cfg.env.name}/seed_{cfg.seed}: test_success_rate={metrics['test_success_rate']:.3f} {held}"

@@ -188,3 +188,29 @@ def test_train_refuses_another_configs_result(hydra_ctx, tmp_path, threads, monk
     assert second["config_hash"] != first["config_hash"]
     assert json.loads((d / "metrics.json").read_text())["config_hash"] == second["config_hash"]
     assert not list(d.parent.glob(".*"))  # no lock or temp folder left beside the result
+
+
+def test_a_run_prints_its_time_estimate_and_progress_lines(hydra_ctx, tmp_path, threads, capsys, monkeypatch):
+    """Issue 34: a run names its budget in steps and, from this machine's last run of its kind, in minutes;
+    each [progress] line (a log, not a terminal) gives the time left and the checkpoint's test."""
+    import sys
+
+    from adadex.train import PACE_FILE, train
+
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: False)
+
+    def cfg(*extra):
+        return compose("config", overrides=["+exp=ours", f"env={ENV}", "budget=smoke", f"results_dir={tmp_path}/results",
+                                            f"runs_dir={tmp_path}/runs", "logger=none", "logger.progress_bar=true",
+                                            "budget.checkpoint_every=64", "eval.at_checkpoints=true", *extra])
+
+    train(cfg())
+    out = capsys.readouterr().out
+    assert "env steps, 6 batches of 32; time on this machine unknown until the first checkpoint" in out, out
+    progress = [ln for ln in out.splitlines() if ln.startswith("[progress]")]
+    assert len(progress) == 3 and "left~" in progress[0] and "test_success=" in progress[0], progress
+    assert "left~" not in progress[-1]  # nothing left at the last checkpoint
+    paces = json.loads((tmp_path / "runs" / PACE_FILE).read_text())
+    assert list(paces) == ["ppo/sugar_pose2/1envs/32"] and paces["ppo/sugar_pose2/1envs/32"] > 0
+    train(cfg("seed=1"))
+    assert "; about 0 min on this machine (its last run of this kind: " in capsys.readouterr().out

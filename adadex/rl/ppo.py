@@ -507,9 +507,13 @@ class PPOTrainer:
                         self.save()
                         if logger is not None:
                             last = self.curve[-1] if self.curve else {}
-                            logger.checkpoint(self.global_step,  # PPO's steps, of its planned total
-                                              {"sigma": float(sigma), "succ": last.get("success_rate", 0.0),
-                                               "progress": last.get("demo_progress", 0.0), "fps": fps})
+                            shown = {"sigma": float(sigma), "succ": last.get("success_rate", 0.0),
+                                     "progress": last.get("demo_progress", 0.0), "fps": fps}
+                            test = self.test_curve[-1] if self.test_curve else {}
+                            if test.get("step") == self.global_step + self.step_offset:  # this checkpoint's test
+                                shown.update({f"test_{k}": test[f"test_{k}_rate"] for k in ("success", "held")
+                                              if isinstance(test.get(f"test_{k}_rate"), float)})
+                            logger.checkpoint(self.global_step, shown)  # PPO's steps, of its planned total
                     if cfg.fail_at_step is not None and self.global_step >= cfg.fail_at_step:
                         raise InjectedFailure(f"injected failure at step {self.global_step} (fail_at_step)")
                     if saved and not self._async and self.iteration < self.iterations:
