@@ -14,6 +14,7 @@ configs never share a checkpoint and a rerun of the same config resumes exactly 
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -253,7 +254,9 @@ class RunConfig:
     exp_name: str = "ours"
     sweep_name: str = "single"
     seed: int = 0
-    results_dir: str = "results"
+    # results/ (committed, read by `make tables`) for a declared table sweep (conf/sweep/*.yaml), else
+    # outputs/results (git-ignored): a trial run never lands in the tables. An explicit results_dir= wins.
+    results_dir: str = "${adadex_results_dir:}"
     runs_dir: str = "runs"  # checkpoints, TensorBoard, Hydra logs (not committed)
     # Keyed by budget and config hash (the last part), so different configs never share a checkpoint;
     # the seed folder above it links checkpoint.pt / config.yaml of the last completed run (run.py).
@@ -623,6 +626,44 @@ def _run_key_resolver(*, _root_: DictConfig) -> str:
 
 if not OmegaConf.has_resolver("adadex_run_key"):
     OmegaConf.register_new_resolver("adadex_run_key", _run_key_resolver)
+
+TABLES_RESULTS_DIR, TRIAL_RESULTS_DIR = "results", "outputs/results"
+
+
+@functools.lru_cache(maxsize=1)
+def table_sweeps() -> frozenset[str]:
+    """The sweep_name of every declared table sweep (a `sweep_name:` line in conf/sweep/*.yaml)."""
+    names = set()
+    for p in (CONF_DIR / "sweep").glob("*.yaml"):
+        for line in p.read_text().splitlines():
+            m = re.match(r"^sweep_name:\s*([A-Za-z0-9_.-]+)\s*(#.*)?$", line)
+            if m:
+                names.add(m[1])
+    return frozenset(names)
+
+
+def default_results_dir(sweep_name: str) -> str:
+    """results/ for a declared table sweep, outputs/results (git-ignored) for a single run or an ad-hoc sweep."""
+    return TABLES_RESULTS_DIR if str(sweep_name) in table_sweeps() else TRIAL_RESULTS_DIR
+
+
+def _results_dir_resolver(*, _root_: DictConfig) -> str:
+    return default_results_dir(str(OmegaConf.select(_root_, "sweep_name", default="single")))
+
+
+if not OmegaConf.has_resolver("adadex_results_dir"):
+    OmegaConf.register_new_resolver("adadex_results_dir", _results_dir_resolver)
+
+
+def _artifacts_dir_resolver(sweep: str, *, _root_: DictConfig) -> str:
+    """Where a preset finds another sweep's artifact (an edited reference, an edit rule): that sweep's
+    results folder, unless this run names its own results_dir (then there, as before)."""
+    own = str(OmegaConf.select(_root_, "results_dir", default=TRIAL_RESULTS_DIR))
+    return default_results_dir(str(sweep)) if own == TRIAL_RESULTS_DIR else own
+
+
+if not OmegaConf.has_resolver("adadex_artifacts_dir"):
+    OmegaConf.register_new_resolver("adadex_artifacts_dir", _artifacts_dir_resolver)
 
 
 # ------------------------------------------------------------------------------------ command line

@@ -14,7 +14,7 @@ defaults:
 exp_name: ours
 sweep_name: single
 seed: 0
-results_dir: results
+results_dir: ${adadex_results_dir:}  # results/ for a declared table sweep (conf/sweep/), else outputs/results
 runs_dir: runs
 resume: auto
 

@@ -129,3 +129,22 @@ def test_cli_bad_config_one_line(tmp_path, override, needle):
     assert len(lines) == 1, lines
     assert needle in lines[0] and "Traceback" not in r.stderr
     assert not (tmp_path / "r").exists()  # a rejected config writes no (failure) result
+
+
+def test_trial_runs_default_to_git_ignored_outputs(hydra_ctx):
+    """Issue 34: a single run or an undeclared sweep writes outputs/results (git-ignored), a declared table
+    sweep results/, an explicit results_dir= wins."""
+    import subprocess
+
+    from adadex.config import table_sweeps
+    from adadex.provenance import REPO_ROOT
+
+    assert {"main_table", "ablation_table", "curriculum_figure", "beyond", "skills"} <= table_sweeps()
+    assert compose("config", overrides=["+exp=ours"]).results_dir == "outputs/results"
+    assert compose("config", overrides=["+exp=ours", "sweep_name=probe_x"]).results_dir == "outputs/results"
+    assert compose("config", overrides=["+exp=ours", "sweep_name=main_table"]).results_dir == "results"
+    assert compose("config", overrides=["+exp=ours", "results_dir=results/diagnosis"]).results_dir == "results/diagnosis"
+    if (REPO_ROOT / ".git").exists():
+        ignored = subprocess.run(["git", "check-ignore", "-q", "--no-index", "outputs/results/single/ours/e/seed_0/metrics.json"],
+                                 cwd=REPO_ROOT)
+        assert ignored.returncode == 0

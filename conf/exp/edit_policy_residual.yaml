@@ -14,7 +14,7 @@ env:
     action_mode: residual
     object_centric: true
     residual_lead: auto  # the replay's PD-lag lead (adadex.envs.agent.pd_lead_steps)
-    edit_rule: ${results_dir}/beyond/edit_policy/${env.name}/seed_${seed}/edit_rule.npz
+    edit_rule: ${adadex_artifacts_dir:beyond}/beyond/edit_policy/${env.name}/seed_${seed}/edit_rule.npz
 algo:
   init_log_std: -1.5
   lr: 5.0e-5

@@ -9,4 +9,4 @@ defaults:
 exp_name: edit_policy_skill_residual
 env:
   kwargs:
-    edit_rule: ${results_dir}/skills/edit_policy/${env.name}/seed_${seed}/edit_rule.npz
+    edit_rule: ${adadex_artifacts_dir:skills}/skills/edit_policy/${env.name}/seed_${seed}/edit_rule.npz

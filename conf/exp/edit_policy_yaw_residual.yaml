@@ -8,4 +8,4 @@ defaults:
 exp_name: edit_policy_yaw_residual
 env:
   kwargs:
-    edit_rule: ${results_dir}/beyond/edit_policy_yaw/${env.name}/seed_${seed}/edit_rule.npz
+    edit_rule: ${adadex_artifacts_dir:beyond}/beyond/edit_policy_yaw/${env.name}/seed_${seed}/edit_rule.npz

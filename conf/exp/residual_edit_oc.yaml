@@ -13,7 +13,7 @@ exp_name: residual_edit_oc
 env:
   # the edit search's artifact: its reference with the searched edit applied (content-hashed; its search
   # steps in the provenance)
-  reference: ${results_dir}/beyond/demo_edit_oc/${env.name}/seed_${seed}/edited_reference.npz
+  reference: ${adadex_artifacts_dir:beyond}/beyond/demo_edit_oc/${env.name}/seed_${seed}/edited_reference.npz
   kwargs:
     action_mode: residual
     object_centric: true
