@@ -375,6 +375,19 @@ def test_curriculum_figure_chooses_runs_by_their_config_not_their_name(tmp_path,
     assert len(produced) == 1 and produced[0][2] == 4, (produced, notes)
 
 
+def test_curriculum_figure_skip_names_the_sweep_it_draws(tmp_path, results_tree):
+    """Issue 34: the skip line named edit-policy runs as curriculum candidates; it names the sweep it looked for."""
+    from adadex.analysis import figures
+
+    res = tmp_path / "results"
+    d = results_tree.write_run(res, "main_table", "ours", "sugar_pose1", 0, 0.5)
+    (d / "config.yaml").write_text("curriculum:\n  mode: curriculum\n  zeta: 0.9\nreward:\n  kind: following\n")
+    notes: list[str] = []
+    assert figures.curriculum_figure(agg.load_results(res), tmp_path / "figs", notes) == []
+    assert len(notes) == 1 and "it draws sweep curriculum_figure (python run.py -m +sweep=curriculum_figure)" in notes[0]
+    assert "ours in main_table" in notes[0], notes
+
+
 def test_analysis_reads_config_fields_and_flags_an_unreadable_config(tmp_path, results_tree):
     res = tmp_path / "results"
     results_tree.write_run(res, "s", "zeta_0.6", "sugar_pose1", 0, 0.5, zeta=0.6)

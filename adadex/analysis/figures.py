@@ -185,8 +185,10 @@ def curriculum_figure(results: agg.Results, out: Path, notes: list[str]) -> Prod
         name = f"curriculum_{_slug(sweep)}_{_slug(budget)}{rsuf}.png"
         produced.append((_save(fig, out, name), f"curriculum figure (sweep {sweep}, budget {budget}, reference {reference})", n_used))
     if not produced:
-        notes.append(f"curriculum figure skipped: the chosen runs ({', '.join(sorted(set(cur['exp'])))}) have no curves, "
-                     "or are one run type outside the curriculum sweep (nothing to compare)")
+        found = ", ".join(f"{e} in {w}" for e, w in sorted(set(zip(cur["exp"], cur["sweep"]))))
+        notes.append(f"curriculum figure skipped: it draws sweep {paper.CURRICULUM_SWEEP} (python run.py -m "
+                     f"+sweep={paper.CURRICULUM_SWEEP}), which has no runs with curves; the other following-reward "
+                     f"curriculum runs found ({found}) are one run type per sweep, nothing to compare")
     return produced
 
 
