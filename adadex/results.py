@@ -31,7 +31,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from adadex.io import write_json_atomic, write_text_atomic
+from adadex.io import exclusive_lock, write_json_atomic, write_text_atomic
 
 CURVE_COLUMNS = ("step", "success_rate", "sigma", "demo_progress", "contact_rate", "episode_return",
                  "episodes", "frames_per_s", "wall_clock_s")
@@ -194,19 +194,9 @@ def claim_result_dir(out_dir: Path, key: str, value: str, overwrite: bool = Fals
     refused: ResultFolderBusy), repair a killed write there, and refuse (ValueError) a folder holding another
     config's result unless `overwrite`. Returns the lock: close it (release_result_dir) when done."""
     out_dir = Path(out_dir)
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    lock_path = out_dir.parent / f".{out_dir.name}.lock"
-    f = open(lock_path, "a+")  # noqa: SIM115 - held open for the run's lifetime
-    try:
-        import fcntl
-
-        fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        f.close()
-        raise ResultFolderBusy(f"results folder {out_dir} is being written by another run; wait for it or "
-                               "give this one its own sweep_name=...") from None
-    except ImportError:  # pragma: no cover - not POSIX: no lock
-        pass
+    f = exclusive_lock(out_dir.parent / f".{out_dir.name}.lock", lambda: ResultFolderBusy(
+        f"results folder {out_dir} is being written by another run; wait for it or give this one its own "
+        "sweep_name=..."))
     try:
         clean_leftovers(out_dir)
         why = None if overwrite else result_conflict(out_dir, key, value)

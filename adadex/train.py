@@ -48,7 +48,7 @@ from adadex.config import (
     step_plan,
     validate,
 )
-from adadex.io import write_json_atomic
+from adadex.io import exclusive_lock, write_json_atomic
 
 if TYPE_CHECKING:  # torch / torchrl load on first use
     from torchrl.envs import EnvBase
@@ -175,19 +175,9 @@ def lock_run_dir(run_dir: Path):
     """Hold an exclusive lock on <run_dir>/.lock for the whole job: two runs of one config (the same
     keyed run dir, e.g. a sweep over resume / logger / fail_at_step, which the key leaves out) must not
     write one checkpoint at the same time. The lock dies with the process."""
-    try:
-        import fcntl
-    except ImportError:  # pragma: no cover - not POSIX
-        return None
-    run_dir.mkdir(parents=True, exist_ok=True)
-    f = open(run_dir / ".lock", "a+")  # noqa: SIM115 - held open for the job's lifetime
-    try:
-        fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        f.close()
-        raise RunDirBusy(f"run dir {run_dir} is in use by another run of the same config; wait for it "
-                         "or give this one its own folder (hydra.run.dir=...)") from None
-    return f
+    return exclusive_lock(run_dir / ".lock", lambda: RunDirBusy(
+        f"run dir {run_dir} is in use by another run of the same config; wait for it or give this one its own "
+        "folder (hydra.run.dir=...)"))
 
 
 def one_line(exc: BaseException) -> str:

@@ -214,3 +214,16 @@ def test_a_run_prints_its_time_estimate_and_progress_lines(hydra_ctx, tmp_path, 
     assert list(paces) == ["ppo/sugar_pose2/1envs/32"] and paces["ppo/sugar_pose2/1envs/32"] > 0
     train(cfg("seed=1"))
     assert "; about 0 min on this machine (its last run of this kind: " in capsys.readouterr().out
+
+
+def test_a_run_dir_in_use_refuses_a_second_run(tmp_path):
+    """Two runs of one config (one keyed run dir) never write one checkpoint at once (adadex.io.exclusive_lock)."""
+    from adadex.train import RunDirBusy, lock_run_dir
+
+    first = lock_run_dir(tmp_path / "run")
+    try:
+        with pytest.raises(RunDirBusy, match="in use by another run of the same config"):
+            lock_run_dir(tmp_path / "run")
+    finally:
+        first.close()
+    lock_run_dir(tmp_path / "run").close()  # free once the first is done
