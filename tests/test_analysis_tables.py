@@ -382,10 +382,18 @@ def test_curriculum_figure_skip_names_the_sweep_it_draws(tmp_path, results_tree)
     res = tmp_path / "results"
     d = results_tree.write_run(res, "main_table", "ours", "sugar_pose1", 0, 0.5)
     (d / "config.yaml").write_text("curriculum:\n  mode: curriculum\n  zeta: 0.9\nreward:\n  kind: following\n")
+    for exp in ("edit_policy_yaw", "edit_policy_yaw_residual"):  # their configs have a curriculum too: not PPO's
+        d = results_tree.write_run(res, "beyond", exp, "sugar_pose1", 0, 0.9)
+        (d / "config.yaml").write_text("algo:\n  name: edit_policy\ncurriculum:\n  mode: curriculum\n"
+                                       "reward:\n  kind: following\n")
+    d = results_tree.write_run(res / "diagnosis", "probe", "zeta_0.7", "sugar_pose1", 0, 0.5)  # no table's data
+    (d / "config.yaml").write_text("curriculum:\n  mode: curriculum\n  zeta: 0.7\nreward:\n  kind: following\n")
+    results = agg.load_results(res)
+    assert "probe" not in set(results.runs["sweep"]) and len(results.runs) == 3
     notes: list[str] = []
-    assert figures.curriculum_figure(agg.load_results(res), tmp_path / "figs", notes) == []
+    assert figures.curriculum_figure(results, tmp_path / "figs", notes) == []
     assert len(notes) == 1 and "it draws sweep curriculum_figure (python run.py -m +sweep=curriculum_figure)" in notes[0]
-    assert "ours in main_table" in notes[0], notes
+    assert "(ours in main_table)" in notes[0] and "edit_policy" not in notes[0], notes
 
 
 def test_analysis_reads_config_fields_and_flags_an_unreadable_config(tmp_path, results_tree):

@@ -49,7 +49,7 @@ RUN_COLUMNS = [
     "sweep", "exp", "env", "seed", "budget", "status", "test_success_rate", "total_steps", "test_episodes",
     "git_commit", "sigma_reached_1_step", "error", "later_failure", "run_dir",
     "reference", "reference_hash", "test_commit", "dirty", "before_history_fix", "fixed_pose", "selected_on_test", "before_start_fix",
-    "test_cases", "curriculum_mode", "zeta", "reward_kind", "test_held_rate", "lifted_once_only",
+    "test_cases", "curriculum_mode", "zeta", "reward_kind", "test_held_rate", "lifted_once_only", "algo_name",
 ]
 BROKEN = "broken"  # run status of a run with a broken file (failed runs: "failed"; good ones: "ok")
 # The columns a curve.csv must have to be read at all (every reader of a curve needs both; a budget probe's curve
@@ -58,7 +58,10 @@ CURVE_REQUIRED = ("step", "success_rate")
 CURVE_RATE_COLUMNS = ("success_rate", "contact_rate")  # fractions: a value outside 0..1 is a corrupt file
 # Columns read from the run's resolved config (config.yaml beside metrics.json, written since ad91da1):
 # the analysis groups by these, never by parsing a preset's name. Older runs have none (None / NaN).
-CONFIG_COLUMNS = {"curriculum_mode": "curriculum.mode", "zeta": "curriculum.zeta", "reward_kind": "reward.kind"}
+CONFIG_COLUMNS = {"curriculum_mode": "curriculum.mode", "zeta": "curriculum.zeta", "reward_kind": "reward.kind",
+                  "algo_name": "algo.name"}
+# Sub-folders of a results root that hold no table data (probes, diagnoses, benchmark lines): never read as runs.
+NOT_TABLE_DATA = ("diagnosis", "bench")
 # Episodes became independent of the previous one in the same env at this commit (issue 15.1).
 HISTORY_FIX_COMMIT = "460bee0"
 START_FIX_COMMIT = "e30277f"  # initial poses inside the robot are drawn again (docs/envs.md)
@@ -379,12 +382,14 @@ def tags_legend(tag_strings) -> str:
 
 
 def load_results(root: str | Path) -> Results:
-    """Read every run and selection file under `root` (sorted, so the order never depends on the file system)."""
+    """Read every run and selection file under `root` (sorted, so the order never depends on the file system),
+    except the NOT_TABLE_DATA sub-folders (diagnoses and benchmark lines are no table's data)."""
     root = Path(root)
     notes: list[str] = []
     if not root.is_dir():
         return Results(root=root, runs=pd.DataFrame(columns=RUN_COLUMNS), notes=[f"results directory {root} does not exist"])
-    run_dirs = sorted({p.parent for name in ("metrics.json", *FAILED_NAMES) for p in root.rglob(name)})
+    run_dirs = sorted({p.parent for name in ("metrics.json", *FAILED_NAMES) for p in root.rglob(name)
+                       if p.relative_to(root).parts[0] not in NOT_TABLE_DATA})
     records = [_run_record(d, root) for d in run_dirs]
     broken = [f"{root / r['run_dir'] / name}: {problem} (run counted as broken, not as data)"
               for r in records for name, problem in r.pop("broken", None) or []]
@@ -721,8 +726,10 @@ def sigma_reached_1(run: pd.Series | object, curve: pd.DataFrame | None) -> floa
 def curriculum_runs(ok: pd.DataFrame) -> pd.DataFrame:
     """Runs of the curriculum figure, chosen by their resolved config (config.yaml): the paper's
     trajectory-following reward, trained with the sigma/zeta curriculum or directly at sigma = 1, on the
-    figure's sugar envs. Runs without a config.yaml (before ad91da1) carry no such fields and are not chosen."""
-    return ok[ok["curriculum_mode"].isin(["curriculum", "direct"]) & (ok["reward_kind"] == "following")
+    figure's sugar envs, by PPO (an edit policy's config has a curriculum too, of another method). Runs without a
+    config.yaml (before ad91da1) carry no such fields and are not chosen."""
+    algo = ok["algo_name"].fillna("ppo") if "algo_name" in ok else "ppo"  # runs before algo.name existed: PPO
+    return ok[ok["curriculum_mode"].isin(["curriculum", "direct"]) & (ok["reward_kind"] == "following") & (algo == "ppo")
               & ok["env"].isin(paper.CURRICULUM_ENVS)]
 
 
