@@ -30,6 +30,7 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
+from adadex import interrupt
 from adadex.config import (
     COMPOSED,
     PREFLIGHT_ERROR,
@@ -212,6 +213,7 @@ def _sweep_failures() -> tuple[int, int]:
 def cli() -> int:
     """Run Hydra; bad input (before any job starts) becomes one line and exit code 2. A multirun exits 1
     when any job failed."""
+    interrupt.install()
     argv = _multirun_flag_first(sys.argv[1:])
     sys.argv = [sys.argv[0], *argv]
     args = _hydra_args(argv)

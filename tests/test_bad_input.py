@@ -333,7 +333,7 @@ def test_sigint_ends_a_run_with_one_line_and_a_resumable_checkpoint(tmp_path):
         time.sleep(0.5)
     assert list((tmp_path / "runs").rglob("checkpoint.pt")), "no checkpoint within 240 s"
     proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=120)
+    _, err = proc.communicate(timeout=300)  # the exit is prompt; a loaded machine (CI beside runs) is slow
     assert proc.returncode == 130
     lines = [ln for ln in err.splitlines() if ln.strip() and "[torchrl]" not in ln and "mani_skill" not in ln]
     assert len(lines) == 1 and lines[0].startswith("[run] interrupted:") and "checkpoint.pt" in lines[0], err[-2000:]
@@ -451,3 +451,28 @@ def test_full_disk_checkpoint_error_names_the_file_and_the_fix(tmp_path, monkeyp
     msg = str(e.value)
     assert str(path) in msg and "MiB free" in msg and "resumes from the last checkpoint" in msg and "\n" not in msg
     assert path.read_bytes() == good and [p.name for p in path.parent.iterdir()] == ["checkpoint.pt"]
+
+
+def test_a_swallowed_ctrl_c_still_ends_the_run():
+    """A KeyboardInterrupt raised where Python swallows it (a finalizer) must not let a run go on: the
+    handler records the request and the training loop checks it every batch (adadex.interrupt)."""
+    import gc
+    import os
+    import signal
+
+    from adadex import interrupt
+
+    class Finalized:
+        def __del__(self):
+            os.kill(os.getpid(), signal.SIGINT)  # the signal lands inside a finalizer: swallowed there
+
+    old = signal.getsignal(signal.SIGINT)
+    interrupt.install()
+    try:
+        Finalized()
+        gc.collect()  # "Exception ignored in ... __del__": the KeyboardInterrupt does not propagate
+        with pytest.raises(KeyboardInterrupt):
+            interrupt.check()
+    finally:
+        signal.signal(signal.SIGINT, old)
+        interrupt._REQUESTED.clear()

@@ -170,6 +170,6 @@ def test_a_run_says_its_step_budget_and_rounding(tmp_path):
     out = subprocess.run(cmd, cwd=root, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-2000:]
     lines = [ln for ln in out.stdout.splitlines() if ln.startswith("[run]")]
-    assert lines[0] == ("[run] budget smoke: 32 env steps, 1 batches of 32 "
-                        "(budget.total_steps 10 rounded up to whole batches)")
+    assert lines[0].startswith("[run] budget smoke: 32 env steps, 1 batches of 32 "
+                               "(budget.total_steps 10 rounded up to whole batches); time on this machine unknown")
     assert lines[-1].startswith("[run] ours/mustard_pose1/seed_0: test_success_rate=")

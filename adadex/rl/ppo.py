@@ -37,6 +37,7 @@ from torchrl.data.replay_buffers.samplers import SamplerWithoutReplacement
 from torchrl.envs import EnvBase
 from torchrl.objectives import ClipPPOLoss, ValueEstimators
 
+from adadex import interrupt
 from adadex.config import eval_episode_count, step_plan
 from adadex.curriculum import Curriculum
 from adadex.rl.checkpoint import CKPT_NAME, load_checkpoint, save_checkpoint, set_rng_state
@@ -440,6 +441,7 @@ class PPOTrainer:
             t_last = time.time()
             try:
                 while self.iteration < self.iterations:
+                    interrupt.check()  # a Ctrl-C whose KeyboardInterrupt landed where it was swallowed
                     data = next(batches)
                     t_col = time.time()
                     collect_s += t_col - t_last
