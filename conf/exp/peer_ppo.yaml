@@ -3,7 +3,9 @@
 # observations, CPU), with the settings of ManiSkill's own CPU PPO example (examples/baselines/ppo/ppo_cpu.py:
 # 16 envs x 200 steps = 3,200-sample batches, 8 epochs x 8 minibatches, gamma 0.8, lambda 0.9, target_kl 0.1,
 # log-std -0.5, 1.5M steps), so "our PPO is wrong" and "the grasp task is hard" can be told apart.
-# python run.py +exp=peer_ppo seed=<k>  (about 1.5-2 h on one core; docs/experiments.md, "Peer check")
+# python run.py +exp=peer_ppo seed=<k>  (PickCube-v1, 1.5M steps: about 2-3 h here; not run yet)
+# python run.py +exp=peer_ppo env=pushcube budget.total_steps=400000 seed=0  (PushCube-v1: ~55 min here; run,
+#   results/diagnosis/peer_check and docs/experiments.md, "Peer check")
 defaults:
   - override /env: pickcube
   - override /curriculum: fixed
