@@ -38,16 +38,37 @@ def test_manifest_paths_match_the_skills_sweep(trained):
     assert LIB.runs_dir == "runs" and LIB[0].checkpoint_path() == ROOT / "runs" / "skills" / "ours" / "bleach_bottom" / "seed_0"
 
 
+def _runs_recorded_for(trained: Path, dst: Path, horizon: int) -> Path:
+    """A copy of the smoke-trained runs whose checkpoints record `horizon` as their episode length (the plumbing
+    below needs the protocol's 80 steps; the smoke training ran 16)."""
+    import shutil
+
+    import torch
+
+    shutil.copytree(trained / "runs", dst, symlinks=True)
+    for ck in dst.rglob("checkpoint.pt"):
+        if ck.is_symlink():
+            continue
+        st = torch.load(ck, weights_only=False)
+        st["policy_spec"]["env"]["horizon"] = horizon
+        torch.save(st, ck)
+    return dst
+
+
 def test_protocol_policy_executor_cli(trained, tmp_path, skills_fakes):
-    out = subprocess.run([sys.executable, "-m", "adadex.skills", "protocol", "--backend", "offline", "--executor", "policy",
-                          "--trials", "1", "--runs-dir", str(trained / "runs"), "--out", str(tmp_path), "--no-images"],
-                         cwd=ROOT, capture_output=True, text=True, timeout=400)
+    cmd = [sys.executable, "-m", "adadex.skills", "protocol", "--backend", "offline", "--executor", "policy",
+           "--trials", "1", "--out", str(tmp_path), "--no-images"]
+    out = subprocess.run([*cmd, "--runs-dir", str(trained / "runs")], cwd=ROOT, capture_output=True, text=True, timeout=400)
+    err = [ln for ln in out.stderr.splitlines() if ln.startswith("error:")]  # 16-step policies in 80-step episodes
+    assert out.returncode == 2 and len(err) == 1 and "trained with horizon 16; asked for horizon 80" in err[0], out.stderr
+    runs = _runs_recorded_for(trained, tmp_path / "runs80", 80)
+    out = subprocess.run([*cmd, "--runs-dir", str(runs)], cwd=ROOT, capture_output=True, text=True, timeout=400)
     assert out.returncode == 0, out.stderr[-3000:]
     res = json.loads((tmp_path / "offline" / "selection.json").read_text())
     assert res["executor"] == "policy" and res["policies"] == "trained" and res["budget"] == "trials=1"
     assert set(res["checkpoints"]) == set(LIB.names)  # offline picks all three skills across T1..T5
     for name, c in res["checkpoints"].items():
-        assert c["checkpoint"] == str(trained / "runs" / "skills" / "ours" / name / "seed_0" / "checkpoint.pt")
+        assert c["checkpoint"] == str(runs / "skills" / "ours" / name / "seed_0" / "checkpoint.pt")
         assert c["train_task"] == name and c["global_step"] == 192
     for t in res["tasks"].values():
         assert t["trials"] == 1 and isinstance(t["success"], int) and isinstance(t["executed_success"], int)

@@ -266,6 +266,10 @@ class PolicyExecutor:
         if skill.name not in self._cache:
             self._cache[skill.name] = load_skill_policy(skill, device=self.device, root=self.root)
         policy = self._cache[skill.name]
+        try:  # its observation counts steps of its own episode length (progress = step / horizon)
+            getattr(policy, "check_trained_for", lambda *a: None)(skill.task, horizon)
+        except ValueError as e:
+            raise SkillError(f"skill {skill.name!r}: {e}") from None
 
         def step(t: int, o: Any) -> Any:
             x = torch.as_tensor(o, dtype=torch.float32).reshape(1, -1)
