@@ -12,8 +12,8 @@ from pathlib import Path
 PKG = Path(__file__).resolve().parents[1] / "adadex"
 
 # Stage of each top-level unit (docs/CONTRACTS.md): a module may import only from its own stage or an earlier one.
-BASE = ("geometry", "robot", "objects", "io", "optional", "provenance", "results", "run_logger", "data", "__init__",
-        "__main__")
+BASE = ("geometry", "robot", "objects", "io", "optional", "provenance", "results", "run_logger", "interrupt", "data",
+        "__init__", "__main__")
 STAGES = {**{b: 0 for b in BASE}, "demos": 1, "retarget": 2, "envs": 3, "rewards": 3, "curriculum": 3, "config": 4,
           "rl": 4, "train": 4, "skills": 5, "deploy": 5, "analysis": 6}
 # retarget's simulator-in-the-loop tools sit at the rl stage: they replay references in the env
