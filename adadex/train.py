@@ -385,7 +385,9 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None, variant: str | Non
         base["run_dir"] = repo_relative(run_dir)  # portable in committed results
         check_paths(cfg, run_dir)  # before any training: an unwritable folder is found now, not after
         try:  # one result per config, one writer per results folder, a killed write repaired
-            result_lock = claim_result_dir(out_dir, "config_hash", base["config_hash"], bool(cfg.get("overwrite", False)))
+            if out_dir is not None:
+                result_lock = claim_result_dir(out_dir, "config_hash", base["config_hash"],
+                                               bool(cfg.get("overwrite", False)))
         except (ValueError, ResultFolderBusy) as e:
             out_dir = None  # that folder is another run's: this one records nothing there
             raise ConfigError(str(e)) from None
