@@ -311,8 +311,15 @@ def load_skill_policy(skill: Skill, device: str = "cpu", root: str | os.PathLike
         raise SkillError(f"skill {skill.name!r}: cannot load checkpoint {path}: {msg}") from None
     if not hasattr(policy, "act"):
         raise SkillError(f"adadex.rl.load_policy returned {type(policy).__name__} without an act(obs) method")
+    check_skill_policy(skill, policy, horizon, reference_hash)
+    return policy
+
+
+def check_skill_policy(skill: Skill, policy: Policy, horizon: int | None = None,
+                       reference_hash: str | None = None) -> None:
+    """A one-line SkillError when `policy` was trained for another task than the skill's, or another episode
+    length / reference than the ones given (LoadedPolicy.check_trained_for; a policy without it passes)."""
     try:
         getattr(policy, "check_trained_for", lambda *a: None)(skill.task, horizon, reference_hash)
     except ValueError as e:
         raise SkillError(f"skill {skill.name!r}: {e}") from None
-    return policy

@@ -26,7 +26,7 @@ from adadex.envs.spec import HORIZON, SUCCESS_LIFT, EnvSpec
 from adadex.io import write_json_atomic
 from adadex.provenance import git_commit, machine
 from adadex.robot import ACTUATED_JOINTS, REFERENCE_JOINTS
-from adadex.skills.library import Skill, SkillError, SkillLibrary, load_skill_policy
+from adadex.skills.library import Skill, SkillError, SkillLibrary, check_skill_policy, load_skill_policy
 from adadex.skills.selectors import Selector
 
 CONTROL_FREQ = float(SPEC_CONTROL_FREQ)  # a float: the exported trajectories record 20.0
@@ -266,10 +266,7 @@ class PolicyExecutor:
         if skill.name not in self._cache:
             self._cache[skill.name] = load_skill_policy(skill, device=self.device, root=self.root)
         policy = self._cache[skill.name]
-        try:  # its observation counts steps of its own episode length (progress = step / horizon)
-            getattr(policy, "check_trained_for", lambda *a: None)(skill.task, horizon)
-        except ValueError as e:
-            raise SkillError(f"skill {skill.name!r}: {e}") from None
+        check_skill_policy(skill, policy, horizon)  # its observation counts steps of its own episode length
 
         def step(t: int, o: Any) -> Any:
             x = torch.as_tensor(o, dtype=torch.float32).reshape(1, -1)
