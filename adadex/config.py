@@ -70,18 +70,21 @@ class PPOConf:
     """PPO's settings. The update regime ([ours], docs/experiments.md "The update regime") is chosen for
     1-2 CPU sub-envs: 256-sample batches x 8 epochs x 8 minibatches of 32 moved the policy on noise (per
     update a median 79 % of the samples outside the clip range, KL 0.19, explained variance 0.07 on
-    mustard_pose1), so a batch is 2048 steps (budget.rollout_steps x sub-envs; TorchRL's MuJoCo PPO uses
-    2048, ManiSkill's CPU example 3200), 4 epochs x 4 minibatches of 512 (ManiSkill: 4 epochs, minibatches
-    of 400-3200), a KL stop at 0.1 (ManiSkill's target_kl), rewards scaled by 0.01 before GAE and the
-    critic, and the actor's and critic's gradients clipped apart."""
+    mustard_pose1). It is now ManiSkill's CPU PPO example's (examples/baselines/ppo/ppo_cpu.py): 3,200-sample
+    batches (budget.rollout_steps x sub-envs), 8 epochs x 8 minibatches of 400, gamma 0.8, lambda 0.9 and a
+    KL stop at 0.1; with it this trainer learns PushCube-v1 within 1.5-2x that script's steps (the peer
+    check), and `ours` from scratch followed its reference about twice as far as under the earlier
+    2048 x 4 x 4, gamma 0.99 update (test demo progress 0.254 vs 0.153 on mustard_pose1 at 400k steps,
+    0.265 vs 0.125 on cracker_pose2 at 300k). Rewards are scaled by 0.01 before GAE and the critic, and the
+    actor's and critic's gradients are clipped apart."""
 
     name: str = "ppo"
     lr: float = 3e-4
-    gamma: float = 0.99
-    lmbda: float = 0.95
+    gamma: float = 0.8  # [ours] ManiSkill's for short tasks (was 0.99): the reward is dense, 80-step episodes
+    lmbda: float = 0.9  # [ours] ManiSkill's (was 0.95)
     clip_epsilon: float = 0.2
-    epochs: int = 4  # [ours] (was 8 at 256-sample batches)
-    num_minibatches: int = 4  # [ours] (was 8)
+    epochs: int = 8  # [ours] ManiSkill's CPU example (4 at 2048-sample batches; 8 at 256 before that)
+    num_minibatches: int = 8  # [ours] minibatches of 400 at 3,200-sample batches (was 4 of 512)
     entropy_coef: float = 0.0
     critic_coef: float = 0.5
     max_grad_norm: float = 0.5

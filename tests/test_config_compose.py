@@ -81,7 +81,7 @@ def test_compose_sweep(hydra_ctx, sweep):
                               "skills_edit_policy": "skills"}.get(sweep, sweep)
     grid = {k: _expand(v) for k, v in params.items()}
     expected = {"main_table": 120, "ablation_table": 160, "curriculum_figure": 60, "skills": 15, "beyond": 12,
-                "beyond_envs": 6, "cpu_repro_budget": 3, "edit_policy": 24, "edit_policy_yaw": 24,
+                "beyond_envs": 6, "cpu_repro_budget": 3, "learning_check_v6": 9, "edit_policy": 24, "edit_policy_yaw": 24,
                 "skills_edit_policy": 3}[sweep]
     assert len(list(itertools.product(*grid.values()))) == expected
     # every (exp, env) cell composes and validates (seeds do not change composition)
@@ -93,6 +93,10 @@ def test_compose_sweep(hydra_ctx, sweep):
         assert all(e.startswith("ablation") for e in grid["+exp"])
     if sweep == "cpu_repro_budget":  # issue 17's probe: ours at the fixed pose, tested at every checkpoint
         assert (job.curriculum.mode, job.budget.total_steps, job.eval.sigma, job.eval.at_checkpoints) == ("fixed", 1_000_000, 0.0, True)
+    if sweep == "learning_check_v6":  # issue 29 item 7: ours from scratch at the fixed pose, <= 2M steps, the peer update
+        assert (job.curriculum.mode, job.budget.total_steps, job.budget.rollout_steps, job.eval.sigma,
+                job.eval.at_checkpoints, job.algo.gamma, job.algo.warmstart_episodes) == ("fixed", 2_000_000, 3200, 0.0,
+                                                                                         True, 0.8, 0)
 
 
 def test_validate_ranges(hydra_ctx):

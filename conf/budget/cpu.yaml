@@ -3,7 +3,7 @@
 budget:
   name: cpu
   total_steps: 240_000
-  rollout_steps: 2048  # one batch of the update regime (adadex.config.PPOConf)
+  rollout_steps: 3200  # one batch of the update regime (adadex.config.PPOConf)
   eval_episodes: 20
   checkpoint_every: 25_000
   log_every: 1

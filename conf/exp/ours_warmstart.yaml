@@ -20,10 +20,13 @@ algo:
   reward_scale: 0.02
   warmstart_bc_coef: 1.0
   # the update it was tuned and tested with (before the from-scratch regime of adadex.config.PPOConf):
-  # TanhNormal (the cloning regresses tanh of the mean), one gradient clip, 8 epochs x 8 minibatches
+  # TanhNormal (the cloning regresses tanh of the mean), one gradient clip, 8 epochs x 8 minibatches,
+  # gamma 0.99, lambda 0.95
   action_dist: tanh_normal
   grad_clip: joint
   epochs: 8
   num_minibatches: 8
+  gamma: 0.99
+  lmbda: 0.95
 
 exp_name: ours_warmstart
