@@ -65,6 +65,9 @@ class EnvConf:
     observe_reward_state: bool = True
 
 
+COLLECTORS = ("sync", "sync_torchrl", "async")
+
+
 @dataclass
 class PPOConf:
     """PPO's settings. The update regime ([ours], docs/experiments.md "The update regime") is chosen for
@@ -125,6 +128,9 @@ class PPOConf:
     warmstart_bc_decay: float = 1.0
     # sync: collect, then update (on-policy). A resume continues exactly as the uninterrupted run would
     # (CPU sim): every checkpoint is an episode boundary in every run (tests/test_rl_resume_exact.py).
+    # The batch is collected by a plain loop (adadex.rl.lean_collector) that gives TorchRL's Collector's
+    # batch bit for bit at a fraction of its per-step cost; sync_torchrl: TorchRL's Collector itself (the
+    # library path the loop is tested against; also what sync uses for a SerialEnv / ParallelEnv).
     # async: TorchRL's AsyncCollector steps the env in a worker process while the learner updates, so
     # each batch comes from the weights of one update earlier (PPO's ratio uses the stored behaviour
     # log-probs); its runs and resumes are not reproducible. Project choice, not the paper's.
@@ -401,8 +407,8 @@ def validate(cfg: DictConfig) -> None:
         sizes = list(a[key])
         if not sizes or any(int(h) < 1 for h in sizes):
             raise ConfigError(f"algo.{key} must be a non-empty list of layer sizes >= 1, got {sizes}")
-    if a.get("collector", "sync") not in ("sync", "async"):
-        raise ConfigError(f"algo.collector must be sync or async, got {a.collector!r}")
+    if a.get("collector", "sync") not in COLLECTORS:
+        raise ConfigError(f"algo.collector must be one of {', '.join(COLLECTORS)}, got {a.collector!r}")
     if a.epochs < 1 or a.num_minibatches < 1:
         raise ConfigError("algo.epochs and algo.num_minibatches must be >= 1")
     if cfg.env.nan_policy not in ("raise", "terminate"):

@@ -1,10 +1,14 @@
-"""Training throughput vs env-only throughput on the same env setup (budget=cpu settings, short).
+"""Training throughput vs env-only and physics-only throughput on the same env setup (budget=cpu settings).
 
-Prints one JSON line per collector (algo.collector sync / async): {"bench": "train", "collector", "ratio", ...}.
-`ratio` = steady-state training frames/s (first logged batch to last: leaves out the async worker's
-one-off start-up) over env-only frames/s (random actions through the same adapter, same process).
-    python benchmarks/bench_train.py [--steps 8192] [--collector sync async] [--env sugar_pose2] [--parallel] [--num-envs 2] [--sim cpu]
-        [--override algo.num_minibatches=4 ...]   (extra Hydra overrides; reported in "overrides")
+Prints one JSON line per collector (algo.collector sync / sync_torchrl / async): {"bench": "train",
+"collector", "ratio_physics", "ratio", ...}. Steady-state training frames/s (first logged batch to last:
+leaves out the async worker's one-off start-up) over
+- `physics_only_frames_per_s`: the same random actions through `agent.set_action` + bare `scene.step()`
+  sub-steps of the same env (as bench_env_step's physics loop): `ratio_physics` (issue 30's >= 0.4);
+- `env_only_frames_per_s`: random actions through the same TorchRL adapter: `ratio`.
+Both rates are measured before and after the training run in the same process and averaged.
+    python benchmarks/bench_train.py [--steps 12800] [--collector sync sync_torchrl async] [--env sugar_pose2]
+        [--parallel] [--num-envs 2] [--sim cpu] [--override algo.num_minibatches=4 ...]
 """
 
 from __future__ import annotations
@@ -23,8 +27,8 @@ sys.path.insert(0, str(ROOT))
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--steps", type=int, default=8192)
-    ap.add_argument("--collector", nargs="*", default=["sync", "async"], choices=["sync", "async"],
+    ap.add_argument("--steps", type=int, default=12800, help="training frames (4 batches of budget=cpu's 3,200)")
+    ap.add_argument("--collector", nargs="*", default=["sync", "sync_torchrl"], choices=["sync", "sync_torchrl", "async"],
                     help="algo.collector values to measure, one JSON line each")
     ap.add_argument("--env", default="sugar_pose2")
     ap.add_argument("--sim", default="cpu")
@@ -52,15 +56,33 @@ def main() -> None:
         print(json.dumps(_bench(args, [*overrides, f"algo.collector={collector}"])), flush=True)
 
 
-def _env_only_fps(env, steps: int, n: int) -> float:
+def _env_only_fps(env, steps: int, n: int) -> tuple[float, list]:
+    """Random actions through the TorchRL adapter; returns frames/s and the actions (for the physics loop)."""
     td = env.reset()
     frames = 0
+    actions = []
     t0 = time.time()
     while frames < steps:
         td["action"] = env.action_spec.rand()
+        actions.append(td["action"].clone())
         _, td = env.step_and_maybe_reset(td)
         frames += n
-    return frames / (time.time() - t0)
+    return frames / (time.time() - t0), actions
+
+
+def _physics_only_fps(env, actions: list, n: int) -> float | None:
+    """The same actions into the same controller, bare PhysX sub-steps (None: not an in-process adapter)."""
+    base = getattr(getattr(env, "_env", None), "unwrapped", None)
+    if base is None or not hasattr(base, "scene"):
+        return None
+    env.reset()
+    substeps = base.sim_freq // base.control_freq
+    t0 = time.time()
+    for a in actions:
+        base.agent.set_action(a)
+        for _ in range(substeps):
+            base.scene.step()
+    return len(actions) * n / (time.time() - t0)
 
 
 def _bench(args, overrides: list[str]) -> dict:
@@ -82,15 +104,20 @@ def _bench(args, overrides: list[str]) -> dict:
     make_env = build_env_factory(cfg, seed=0)  # the env run.py trains on (same kwargs)
     env = make_env()
     try:
-        env_before = _env_only_fps(env, args.steps // 2, n)  # env only: random actions, before and after the
+        # env only and physics only: random actions, before and after the run, so a drifting machine speed
+        # averages out
+        env_before, acts = _env_only_fps(env, args.steps // 4, n)
+        phys_before = _physics_only_fps(env, acts, n)
         with tempfile.TemporaryDirectory() as tmp:
             tr = build_trainer(cfg, env, tmp, device=device, env_factory=make_env)  # with the run's curriculum
             t1 = time.time()
             res = tr.train(None)
             wall = time.time() - t1
-        env_after = _env_only_fps(env, args.steps // 2, n)  # run, so a drifting machine speed averages out
+        env_after, acts = _env_only_fps(env, args.steps // 4, n)
+        phys_after = _physics_only_fps(env, acts, n)
     finally:
         env.close()
+    phys_fps = None if phys_before is None else 0.5 * (phys_before + phys_after)
     # steady state: from the first logged batch to the last (leaves out the async worker's start-up,
     # a one-off few seconds; the same formula for both collectors)
     env_fps = 0.5 * (env_before + env_after)
@@ -101,10 +128,13 @@ def _bench(args, overrides: list[str]) -> dict:
         "frames": res.total_steps, "frames_per_batch": tr.frames_per_batch,
         "frames_per_s": res.total_steps / wall, "collect_frames_per_s": res.env_frames_per_s,
         "env_only_frames_per_s": env_fps, "env_only_before_after": [env_before, env_after], "ratio_with_startup": (res.total_steps / wall) / env_fps,
+        "physics_only_frames_per_s": phys_fps, "physics_only_before_after": [phys_before, phys_after],
         "steady_frames_per_s": steady_fps, "ratio": steady_fps / env_fps,
+        "ratio_physics": None if phys_fps is None else steady_fps / phys_fps,
         "torch_threads": torch.get_num_threads(), "loadavg_1m": round(os.getloadavg()[0], 2),
         "epochs": int(cfg.algo.epochs), "num_minibatches": int(cfg.algo.num_minibatches),
         "collector": str(cfg.algo.collector), "overrides": list(args.override),
+        "rollout_steps": int(cfg.budget.rollout_steps), "cpus": os.cpu_count(),
     }
     return out
 

@@ -53,7 +53,7 @@ def test_env_follows_shared_sigma():
 
 def test_async_config_is_validated():
     validate(_cfg("algo.collector=async"))
-    with pytest.raises(ConfigError, match="sync or async"):
+    with pytest.raises(ConfigError, match="one of sync, sync_torchrl, async"):
         validate(_cfg("algo.collector=threads"))
     with pytest.raises(ConfigError, match="one sub-env"):
         validate(_cfg("algo.collector=async", "budget.num_envs=2"))

@@ -15,6 +15,8 @@ Two action distributions (`action_dist`):
 
 from __future__ import annotations
 
+import math
+
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule, TensorDictModuleBase
@@ -65,6 +67,7 @@ class _CriticNet(nn.Module):
 
 
 ACTION_DISTS = ("normal", "tanh_normal")
+_LOG_SQRT_2PI = math.log(math.sqrt(2 * math.pi))  # torch's Normal.log_prob constant
 
 
 def build_policy(
@@ -134,16 +137,28 @@ class FastCollectPolicy(TensorDictModuleBase):
             d.update(loc, scale)
         return d
 
-    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        if exploration_type() not in (ExplorationType.RANDOM, None):
-            return self.actor(tensordict)
-        loc, scale = self.net(tensordict.get("observation"))
+    def sample(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(loc, scale, action, log_prob) of one exploration step from the observation."""
+        loc, scale = self.net(obs)
         if self.dist_class is TanhNormal:
             action, log_prob = self._distribution(loc, scale).rsample_and_log_prob()
-        else:  # the Normal is cheap to build; same draw and log-prob as ProbabilisticActor's
+        elif self.dist_class is IndependentNormal and not self.dist_kwargs:
+            # IndependentNormal(loc, scale)'s rsample and log_prob written out (torch's Normal: one
+            # normal_() draw of loc's shape, loc + eps * scale; the log-density summed over the action):
+            # the same ops on the same RNG, without building the distribution and checking its arguments
+            eps = torch.empty(loc.shape, dtype=loc.dtype, device=loc.device).normal_()
+            action = loc + eps * scale
+            log_prob = (-((action - loc) ** 2) / (2 * scale ** 2) - scale.log() - _LOG_SQRT_2PI).sum(-1)
+        else:
             d = self.dist_class(loc, scale, **self.dist_kwargs)
             action = d.rsample()
             log_prob = d.log_prob(action)
+        return loc, scale, action, log_prob
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        if exploration_type() not in (ExplorationType.RANDOM, None):
+            return self.actor(tensordict)
+        loc, scale, action, log_prob = self.sample(tensordict.get("observation"))
         tensordict.set("loc", loc)
         tensordict.set("scale", scale)
         tensordict.set("action", action)

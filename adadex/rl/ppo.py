@@ -38,6 +38,7 @@ from torchrl.envs import EnvBase
 from torchrl.objectives import ClipPPOLoss, ValueEstimators
 
 from adadex import interrupt
+from adadex.rl import lean_collector
 from adadex.config import eval_episode_count, step_plan
 from adadex.curriculum import Curriculum
 from adadex.rl.checkpoint import CKPT_NAME, load_checkpoint, save_checkpoint, set_rng_state
@@ -409,6 +410,8 @@ class PPOTrainer:
         if not self._async:
             if self.global_step > 0:
                 self.env.set_seed(boundary_seed(int(self.cfg.seed), self.global_step))
+            if str(self.cfg.algo.get("collector", "sync")) == "sync" and lean_collector.supports(self.env):
+                return lean_collector.LeanCollector(self.env, policy, self.frames_per_batch)
             return Collector(self.env, policy, auto_register_policy_transforms=False, **kw)
         if self.env_factory is None:
             raise ValueError("algo.collector=async needs an env factory (PPOTrainer(env_factory=...); run.py passes one)")

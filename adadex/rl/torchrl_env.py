@@ -162,26 +162,10 @@ class ManiSkillTorchRLEnv(EnvBase):
 
     # ------------------------------------------------------------------ EnvBase API
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
-        src = getattr(self, "_pose_noise_source", None)
-        if src is not None and float(src) != self._followed_sigma:
-            self._followed_sigma = float(src)
-            self.set_pose_noise(self._followed_sigma)
         mask = None
         if tensordict is not None and "_reset" in tensordict.keys():
             mask = tensordict.get("_reset").reshape(self.num_envs).to(self.device)
-        seed = self._pending_seed
-        self._pending_seed = None
-        if mask is None or bool(mask.all()) or self.num_envs == 1:
-            obs, _ = self._env.reset(seed=seed) if seed is not None else self._env.reset()
-            mask = torch.ones(self.num_envs, dtype=torch.bool, device=self.device)
-        else:
-            idx = mask.nonzero().reshape(-1)
-            obs, _ = self._env.reset(options={"env_idx": idx})
-        obs = self._obs_tensor(obs)
-        self._init_episode_stats(mask)
-        if self.num_envs == 1:  # the env checks a single CPU sub-env's start (AdaDexGraspEnv.start_redraws)
-            self._ep["redraws"][:] = float(getattr(self._env.unwrapped, "start_redraws", 0))
-        self._last_obs = obs
+        obs = self.reset_tensors(mask)
         out = TensorDict(
             {
                 "observation": obs,
@@ -195,8 +179,47 @@ class ManiSkillTorchRLEnv(EnvBase):
         )
         return out
 
+    def reset_tensors(self, mask: torch.Tensor | None = None) -> torch.Tensor:
+        """Reset the sub-envs in `mask` (bool [B]; None: all) and return the observation [B, D]: `_reset`'s
+        maths without its TensorDict (the lean collector calls it; adadex.rl.lean_collector)."""
+        src = getattr(self, "_pose_noise_source", None)
+        if src is not None and float(src) != self._followed_sigma:
+            self._followed_sigma = float(src)
+            self.set_pose_noise(self._followed_sigma)
+        seed = self._pending_seed
+        self._pending_seed = None
+        if mask is None or bool(mask.all()) or self.num_envs == 1:
+            obs, _ = self._env.reset(seed=seed) if seed is not None else self._env.reset()
+            mask = torch.ones(self.num_envs, dtype=torch.bool, device=self.device)
+        else:
+            idx = mask.nonzero().reshape(-1)
+            obs, _ = self._env.reset(options={"env_idx": idx})
+        obs = self._obs_tensor(obs)
+        self._init_episode_stats(mask)
+        if self.num_envs == 1:  # the env checks a single CPU sub-env's start (AdaDexGraspEnv.start_redraws)
+            self._ep["redraws"][:] = float(getattr(self._env.unwrapped, "start_redraws", 0))
+        self._last_obs = obs
+        return obs
+
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        action = tensordict.get("action").to(self.device)
+        obs, reward, done, terminated, truncated, infos = self.step_tensors(tensordict.get("action"))
+        return TensorDict(
+            {
+                "observation": obs,
+                "reward": reward,
+                "done": done,
+                "terminated": terminated,
+                "truncated": truncated,
+                "info": TensorDict(infos, batch_size=self.batch_size, device=self.device),
+            },
+            batch_size=self.batch_size,
+            device=self.device,
+        )
+
+    def step_tensors(self, action: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        """One step: (observation [B, D], reward, done, terminated, truncated (each [B, 1]), info dict of
+        [B, ...] tensors): `_step`'s maths without its TensorDicts (the lean collector calls it)."""
+        action = action.to(self.device)
         obs, reward, terminated, truncated, info = self._env.step(action)
         B = self.num_envs
         obs = self._obs_tensor(obs)
@@ -228,18 +251,7 @@ class ManiSkillTorchRLEnv(EnvBase):
         if not torch.isfinite(obs).all():
             raise FloatingPointError("simulation produced NaN/inf observations")
         self._last_obs = obs
-        return TensorDict(
-            {
-                "observation": obs,
-                "reward": reward.reshape(B, 1),
-                "done": done.reshape(B, 1),
-                "terminated": terminated.reshape(B, 1),
-                "truncated": truncated.reshape(B, 1),
-                "info": TensorDict(infos, batch_size=self.batch_size, device=self.device),
-            },
-            batch_size=self.batch_size,
-            device=self.device,
-        )
+        return obs, reward.reshape(B, 1), done.reshape(B, 1), terminated.reshape(B, 1), truncated.reshape(B, 1), infos
 
     def _set_seed(self, seed: int | None) -> None:
         self._pending_seed = None if seed is None else int(seed)
