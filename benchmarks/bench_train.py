@@ -3,9 +3,10 @@
 Prints one JSON line per collector (algo.collector sync / sync_torchrl / async): {"bench": "train",
 "collector", "ratio_physics", "ratio", ...}. Steady-state training frames/s (first logged batch to last:
 leaves out the async worker's one-off start-up) over
-- `physics_only_frames_per_s`: the same random actions through `agent.set_action` + bare `scene.step()`
-  sub-steps of the same env (as bench_env_step's physics loop): `ratio_physics` (issue 30's >= 0.4);
-- `env_only_frames_per_s`: random actions through the same TorchRL adapter: `ratio`.
+- `physics_only_frames_per_s`: the untrained policy's actions (what the first batches collect) through
+  `agent.set_action` + bare `scene.step()` sub-steps of the same env (as bench_env_step's physics loop):
+  `ratio_physics` (issue 30's >= 0.4);
+- `env_only_frames_per_s`: the same actions through the same TorchRL adapter: `ratio`.
 Both rates are measured before and after the training run in the same process and averaged.
     python benchmarks/bench_train.py [--steps 12800] [--collector sync sync_torchrl async] [--env sugar_pose2]
         [--parallel] [--num-envs 2] [--sim cpu] [--override algo.num_minibatches=4 ...]
@@ -56,18 +57,28 @@ def main() -> None:
         print(json.dumps(_bench(args, [*overrides, f"algo.collector={collector}"])), flush=True)
 
 
-def _env_only_fps(env, steps: int, n: int) -> tuple[float, list]:
-    """Random actions through the TorchRL adapter; returns frames/s and the actions (for the physics loop)."""
+def _policy_actions(trainer, env, steps: int) -> list:
+    """Actions of the trainer's untrained policy (its mean plus its exploration noise, what the first batches
+    collect) sampled on the reset state; uniform actions over the whole bounds thrash the hand into contacts
+    and make the physics itself ~1.5x slower than what training steps."""
+    import torch
+
+    from adadex.rl.policy import FastCollectPolicy
+
+    policy = FastCollectPolicy(trainer.actor)
+    obs = env.reset().get("observation")
+    with torch.no_grad():
+        return [policy.sample(obs)[2].clone() for _ in range(steps)]
+
+
+def _env_only_fps(env, actions: list, n: int) -> float:
+    """The given actions through the TorchRL adapter (step_and_maybe_reset, as TorchRL's Collector steps it)."""
     td = env.reset()
-    frames = 0
-    actions = []
     t0 = time.time()
-    while frames < steps:
-        td["action"] = env.action_spec.rand()
-        actions.append(td["action"].clone())
+    for a in actions:
+        td["action"] = a
         _, td = env.step_and_maybe_reset(td)
-        frames += n
-    return frames / (time.time() - t0), actions
+    return len(actions) * n / (time.time() - t0)
 
 
 def _physics_only_fps(env, actions: list, n: int) -> float | None:
@@ -104,17 +115,17 @@ def _bench(args, overrides: list[str]) -> dict:
     make_env = build_env_factory(cfg, seed=0)  # the env run.py trains on (same kwargs)
     env = make_env()
     try:
-        # env only and physics only: random actions, before and after the run, so a drifting machine speed
-        # averages out
-        env_before, acts = _env_only_fps(env, args.steps // 4, n)
-        phys_before = _physics_only_fps(env, acts, n)
+        # env only and physics only: the untrained policy's actions, before and after the run, so a drifting
+        # machine speed averages out
         with tempfile.TemporaryDirectory() as tmp:
             tr = build_trainer(cfg, env, tmp, device=device, env_factory=make_env)  # with the run's curriculum
+            acts = _policy_actions(tr, env, args.steps // 4)
+            env_before, phys_before = _env_only_fps(env, acts, n), _physics_only_fps(env, acts, n)
+            seed_everything(0)
             t1 = time.time()
             res = tr.train(None)
             wall = time.time() - t1
-        env_after, acts = _env_only_fps(env, args.steps // 4, n)
-        phys_after = _physics_only_fps(env, acts, n)
+        env_after, phys_after = _env_only_fps(env, acts, n), _physics_only_fps(env, acts, n)
     finally:
         env.close()
     phys_fps = None if phys_before is None else 0.5 * (phys_before + phys_after)
@@ -124,7 +135,7 @@ def _bench(args, overrides: list[str]) -> dict:
     c0, c1 = res.curve[0], res.curve[-1]
     steady_fps = (c1["step"] - c0["step"]) / max(c1["wall_clock_s"] - c0["wall_clock_s"], 1e-9)
     out = {
-        "bench": "train", "env": args.env, "sim": sim_backend(cfg), "num_envs": n, "parallel": bool(cfg.sim.parallel),
+        "bench": "train", "actions": "untrained policy", "env": args.env, "sim": sim_backend(cfg), "num_envs": n, "parallel": bool(cfg.sim.parallel),
         "frames": res.total_steps, "frames_per_batch": tr.frames_per_batch,
         "frames_per_s": res.total_steps / wall, "collect_frames_per_s": res.env_frames_per_s,
         "env_only_frames_per_s": env_fps, "env_only_before_after": [env_before, env_after], "ratio_with_startup": (res.total_steps / wall) / env_fps,

@@ -199,3 +199,32 @@ def test_cuda_matches_cpu():
         assert total.device.type == dev
         outs.append(total.cpu())
     assert torch.allclose(outs[0], outs[1], atol=1e-5)
+
+
+def test_skipping_unmatchable_steps_changes_no_output():
+    """`TrajectoryFollowing` skips the rotation part when no frame's position part is under eps; every output
+    of every step equals the full computation's, bit for bit, on a run of near and far states (batch 1, 3)."""
+    from adadex.retarget import load_reference
+
+    ref = torch.as_tensor(np.asarray(load_reference("mustard_pose1").fingertip_rel_obj), dtype=torch.float32)
+    c = RewardConfig()
+    gen = torch.Generator().manual_seed(0)
+    for b in (1, 3):
+        fast = TrajectoryFollowing(ref, b, c.a1, c.a2, c.eta, c.b, c.eps)
+        full = TrajectoryFollowing(ref, b, c.a1, c.a2, c.eta, c.b, c.eps)
+        full._no_frame_can_match = lambda tips: False
+        skipped = paid = 0
+        for step in range(300):
+            if step % 60 == 0:
+                fast.reset(), full.reset()
+            k = min(ref.shape[0] - 1, step % 60 * 5)
+            noise = (0.0005, 0.002, 0.01, 0.05)[int(torch.randint(0, 4, (1,), generator=gen))]
+            tips = ref[k].expand(b, 5, 7) + noise * torch.randn(b, 5, 7, generator=gen)
+            skipped += fast._no_frame_can_match(tips)
+            out_fast, out_full = fast.compute(tips), full.compute(tips)
+            assert out_fast.keys() == out_full.keys()
+            for key in out_full:
+                torch.testing.assert_close(out_fast[key], out_full[key], rtol=0, atol=0, equal_nan=True, msg=key)
+            assert torch.equal(fast.best_k, full.best_k)
+            paid += bool((out_full["reward"] > 0).any())
+        assert 30 < skipped < 270 and paid > 5  # both paths ran, frames were matched and paid

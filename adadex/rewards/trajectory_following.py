@@ -44,10 +44,12 @@ class TrajectoryFollowing:
         self.a1, self.a2, self.eta, self.b, self.eps = a1, a2, eta, b, eps
         self.num_envs = num_envs
         self.best_k = torch.full((num_envs,), -1, dtype=torch.long, device=ref_tips.device)
+        self._ref_pos = ref_tips.unsqueeze(0)[..., :3].contiguous()  # [1,T,5,3] (a subtraction is exact either way)
 
     def to(self, device) -> TrajectoryFollowing:
         self.ref_tips = self.ref_tips.to(device)
         self.best_k = self.best_k.to(device)
+        self._ref_pos = self._ref_pos.to(device)
         return self
 
     def reset(self, env_idx=None) -> None:
@@ -60,9 +62,25 @@ class TrajectoryFollowing:
             return matched
         return self.best_k.clamp_min(0).to(self.ref_tips.dtype) / (self.num_frames - 1)
 
+    def _no_frame_can_match(self, tips: torch.Tensor) -> bool:
+        """True when no frame can match any sub-env: the position part of dist alone, sum_i a1 |pos_i - d_k,i|,
+        is >= eps for every frame. It is a lower bound of the computed dist (the same pos values; adding the
+        non-negative a2 x angle and summing in the same order can only keep or raise a float sum), so then
+        k_max = -1 everywhere and the ~30 quaternion operations over all T x 5 fingertip pairs are skipped.
+        With eps = 0.04 m over five fingertips most steps of a policy off its reference are such steps."""
+        if self.a1 < 0 or self.a2 < 0:
+            return False
+        pos = (tips.unsqueeze(1)[..., :3] - self._ref_pos).norm(dim=-1)  # trajectory_dist's pos [B,T,5]
+        return not bool(((self.a1 * pos).sum(dim=-1) < self.eps).any())
+
     def compute(self, tips: torch.Tensor) -> dict[str, torch.Tensor]:
         """tips [B,5,7] -> {"reward", "k_max", "best_k", "demo_progress", "dist_kmax", "advanced"}; updates best_k."""
         tips = tips.to(self.ref_tips.dtype)
+        if self._no_frame_can_match(tips):  # the outputs of the full computation below when nothing matches
+            no = torch.full((tips.shape[0],), -1, dtype=torch.long, device=tips.device)
+            zero = torch.zeros(tips.shape[0], dtype=tips.dtype, device=tips.device)
+            return {"reward": zero, "k_max": no, "best_k": self.best_k.clone(), "demo_progress": self.demo_progress(),
+                    "dist_kmax": torch.full_like(zero, float("nan")), "advanced": torch.zeros_like(no, dtype=torch.bool)}
         dist = trajectory_dist(tips, self.ref_tips, self.a1, self.a2)  # [B,T]
         frames = torch.arange(self.num_frames, device=dist.device).expand_as(dist)
         k_max = torch.where(dist < self.eps, frames, torch.full_like(frames, -1)).amax(dim=1)  # [B]
