@@ -7,10 +7,10 @@ BENCH ?=
 ARGS ?=
 PYTEST_WORKERS ?= 2
 
-.PHONY: setup test lint run tables bench bench-gpu demos references refine videos help
+.PHONY: setup test lint run tables matrix bench bench-gpu demos references refine videos help
 
 help:
-	@echo "make setup | test | lint | run | tables | bench [BENCH=name] | bench-gpu | demos | references | refine"
+	@echo "make setup | test | lint | run | tables | matrix [PLAN=1] | bench [BENCH=name] | bench-gpu | demos | references | refine"
 
 $(STAMP): pyproject.toml scripts/install_python_deps.sh
 	@bash scripts/install_python_deps.sh "$(VENV)"
@@ -38,6 +38,23 @@ run: setup
 
 tables: $(STAMP)
 	$(PY) -m adadex.analysis.tables --results results --out paper_tables/generated
+
+# `make matrix`: the cells (exp, env, seed) of the tables' sweeps whose result in results/ is missing or stale at
+# BUDGET, run JOBS at a time (python run.py ... per cell) for HOURS of wall clock; at the end of the time the running
+# cells get Ctrl-C and the next `make matrix` resumes them from their checkpoints (adadex.matrix). PLAN=1: print the
+# plan (every missing / stale cell, why, and the time from this machine's measured pace) and run nothing.
+# ENVS / EXPS / SEEDS narrow it (comma- or space-separated). HOURS=2 and JOBS=2 are the project's defaults.
+BUDGET ?= cpu
+HOURS ?= 2
+TABLES ?= main_table,ablation_table,curriculum_figure
+JOBS ?= 2
+ENVS ?=
+EXPS ?=
+SEEDS ?=
+PLAN ?=
+matrix: $(STAMP)
+	@$(PY) -m adadex.matrix --budget "$(BUDGET)" --hours "$(HOURS)" --tables "$(TABLES)" --jobs "$(JOBS)" \
+		--envs "$(ENVS)" --exps "$(EXPS)" --seeds "$(SEEDS)" $(if $(filter 1 yes true,$(PLAN)),--plan)
 
 bench: setup
 	@$(PY) benchmarks/run_all.py $(BENCH)

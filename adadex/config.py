@@ -617,16 +617,21 @@ def _hashed_container(cfg: DictConfig) -> dict:
     return {k: v for k, v in d.items() if k not in _HASH_EXCLUDE}
 
 
-def config_hash(cfg: DictConfig) -> str:
-    d = _hashed_container(cfg)
+def container_hash(d: dict) -> str:
+    """The config hash of a hashed container (_hashed_container)."""
     return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
-def run_key(cfg: DictConfig) -> str:
-    """Last path part of the default run_dir: `<budget.name>-<first 12 hex digits of config_hash>`."""
+def config_hash(cfg: DictConfig) -> str:
+    return container_hash(_hashed_container(cfg))
+
+
+def run_key(cfg: DictConfig, hash_: str | None = None) -> str:
+    """Last path part of the default run_dir: `<budget.name>-<first 12 hex digits of config_hash>` (`hash_`: the
+    config hash of `cfg` when the caller has it)."""
     name = str(OmegaConf.select(cfg, "budget.name", default="budget"))
     name = name if NAME_RE.fullmatch(name) and ".." not in name else "budget"
-    return f"{name}-{config_hash(cfg)[:12]}"
+    return f"{name}-{(hash_ or config_hash(cfg))[:12]}"
 
 
 def _run_key_resolver(*, _root_: DictConfig) -> str:

@@ -55,6 +55,12 @@ if TYPE_CHECKING:  # torch / torchrl load on first use
 
     from adadex.rl.ppo import PPOTrainer
 
+# The training code's version, recorded in every run's metrics.json as "training_version": bump it when a change
+# alters what a run learns or how it is tested without changing its config (its config hash): the env's physics or
+# reward code, the PPO update, the test protocol. `make matrix` (adadex.matrix) reruns the results of an older one;
+# results without the key are version 0. Project choice (the paper has no such stamp).
+TRAINING_VERSION = 1
+
 
 # ---------------------------------------------------------------------------------------------- pieces
 def build_env_factory(cfg: DictConfig, seed: int | None = None) -> Callable[[], EnvBase]:
@@ -363,6 +369,7 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None, variant: str | Non
         base = {
             "exp": cfg.exp_name, "env": cfg.env.name, "seed": int(cfg.seed), "budget": cfg.budget.name,
             "sweep": cfg.sweep_name, "git_commit": commit, "machine": machine(), "versions": versions(),
+            "training_version": TRAINING_VERSION,
         }
         if is_dirty(commit):
             base["allow_dirty"] = bool(cfg.get("allow_dirty", False))
