@@ -65,10 +65,12 @@ def _policy_actions(trainer, env, steps: int) -> list:
 
     from adadex.rl.policy import FastCollectPolicy
 
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
     policy = FastCollectPolicy(trainer.actor)
-    obs = env.reset().get("observation")
-    with torch.no_grad():
-        return [policy.sample(obs)[2].clone() for _ in range(steps)]
+    td = env.reset()
+    with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
+        return [policy(td.clone())["action"].clone() for _ in range(steps)]
 
 
 def _env_only_fps(env, actions: list, n: int) -> float:
