@@ -23,7 +23,7 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check adadex tests run.py benchmarks scripts
 
 test: setup lint
-	$(PY) -m pytest -q -n $(PYTEST_WORKERS) -m "not gpu" $(ARGS)
+	$(PY) -m pytest -q -n $(PYTEST_WORKERS) --dist worksteal --durations=15 -m "not gpu" $(ARGS)
 
 # `make run`: the recommended preset (ours_warmstart: the paper's reward, started from a clone of the refined
 # reference's replays) trained and tested at the fixed pose on mustard_pose1 (budget demo, 30k PPO steps),
