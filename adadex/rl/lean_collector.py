@@ -58,6 +58,7 @@ class LeanCollector:
         self._root_info = {k: torch.zeros(self.B, *s, device=self.device) for k, s in self._info_shapes.items()}
         self._traj_ids = torch.arange(self.B, device=self.device)
         self._next_traj = self.B
+        self._copy = self.device.type != "cpu"
 
     def __iter__(self) -> Iterator[TensorDict]:
         while True:
@@ -65,32 +66,33 @@ class LeanCollector:
 
     @torch.no_grad()
     def rollout(self) -> TensorDict:
+        """One batch. Each step's tensors are kept by reference and stacked once at the end, which costs far less
+        than writing ~40 slices per step: the CPU env hands out fresh tensors every step (its fetch buffer, the
+        reset observation, the episode statistics' clones; tests/test_rl_lean_collector.py would see any reuse).
+        On another device they are copied first (its batched fetch is not covered by that test here)."""
         B, T, dev = self.B, self.T, self.device
-        obs_dim = self._obs.shape[-1]
-        z = lambda *shape, dtype=torch.float32: torch.empty(B, T, *shape, dtype=dtype, device=dev)  # noqa: E731
-        act_dim = self.env.act_dim
-        obs, nobs = z(obs_dim), z(obs_dim)
-        loc, scale, action = z(act_dim), z(act_dim), z(act_dim)
-        log_prob = z()
-        reward = z(1)
-        done, terminated, truncated = (z(1, dtype=torch.bool) for _ in range(3))
-        traj_ids = z(dtype=torch.long)
-        info = {k: z(*s) for k, s in self._info_shapes.items()}
-        ninfo = {k: z(*s) for k, s in self._info_shapes.items()}
+        keys = list(self._info_shapes)
+        obs, loc, scale, action, log_prob, traj_ids = [], [], [], [], [], []
+        nobs, reward, done, terminated, truncated = [], [], [], [], []
+        info = {k: [] for k in keys}
+        ninfo = {k: [] for k in keys}
         cur = self._obs
         root_info = self._root_info
         with set_exploration_type(ExplorationType.RANDOM):
-            for t in range(T):
-                obs[:, t] = cur
-                for k, v in root_info.items():
-                    info[k][:, t] = v
-                traj_ids[:, t] = self._traj_ids
+            for _ in range(T):
+                obs.append(cur)
+                for k in keys:
+                    info[k].append(root_info[k])
+                traj_ids.append(self._traj_ids)
                 lo, sc, a, lp = self.policy.sample(cur)
-                loc[:, t], scale[:, t], action[:, t], log_prob[:, t] = lo, sc, a, lp
+                loc.append(lo), scale.append(sc), action.append(a), log_prob.append(lp)
                 o, r, d, te, tr, step_info = self.env.step_tensors(a)
-                nobs[:, t], reward[:, t], done[:, t], terminated[:, t], truncated[:, t] = o, r, d, te, tr
-                for k, v in step_info.items():
-                    ninfo[k][:, t] = v
+                if self._copy:
+                    o, r, d, te, tr = o.clone(), r.clone(), d.clone(), te.clone(), tr.clone()
+                    step_info = {k: v.clone() for k, v in step_info.items()}
+                nobs.append(o), reward.append(r), done.append(d), terminated.append(te), truncated.append(tr)
+                for k in keys:
+                    ninfo[k].append(step_info[k])
                 ended = d.reshape(B)
                 if bool(ended.any()):
                     reset_obs = self.env.reset_tensors(ended)
@@ -108,16 +110,21 @@ class LeanCollector:
                     root_info = step_info
         self._obs = cur.clone()
         self._root_info = {k: v.clone() for k, v in root_info.items()}
+
+        def st(xs: list[torch.Tensor]) -> torch.Tensor:
+            return torch.stack(xs, dim=1)  # [B, T, ...]
+
         no = torch.zeros(B, T, 1, dtype=torch.bool, device=dev)  # the root of a step is never a finished state
         bt = (B, T)
         return TensorDict({
-            "observation": obs, "loc": loc, "scale": scale, "action": action, self.policy.log_prob_key: log_prob,
+            "observation": st(obs), "loc": st(loc), "scale": st(scale), "action": st(action),
+            self.policy.log_prob_key: st(log_prob),
             "done": no, "terminated": no.clone(), "truncated": no.clone(),
-            "info": TensorDict(info, batch_size=bt, device=dev),
-            "collector": TensorDict({"traj_ids": traj_ids}, batch_size=bt, device=dev),
+            "info": TensorDict({k: st(v) for k, v in info.items()}, batch_size=bt, device=dev),
+            "collector": TensorDict({"traj_ids": st(traj_ids)}, batch_size=bt, device=dev),
             "next": TensorDict({
-                "observation": nobs, "reward": reward, "done": done, "terminated": terminated, "truncated": truncated,
-                "info": TensorDict(ninfo, batch_size=bt, device=dev),
+                "observation": st(nobs), "reward": st(reward), "done": st(done), "terminated": st(terminated),
+                "truncated": st(truncated), "info": TensorDict({k: st(v) for k, v in ninfo.items()}, batch_size=bt, device=dev),
             }, batch_size=bt, device=dev),
         }, batch_size=bt, device=dev)
 
