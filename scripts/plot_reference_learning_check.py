@@ -2,10 +2,10 @@
 against training steps, one panel row per env, beside the zero-action and uniform-random baselines
 (evaluated by the same protocol, adadex.rl.baselines) drawn as horizontal lines.
 
-    python scripts/plot_reference_learning_check.py [--results results/learning_check] [--out docs/figures/learning_check_v2.png]
-    python scripts/plot_reference_learning_check.py --results results/learning_check_v3 --out docs/figures/learning_check_v3.png --references "the shipped (version-3) references"
-    python scripts/plot_reference_learning_check.py --results results/warmstart_anchor --exp ours_warmstart \
-        --baselines results/learning_check_v3 --compare results/learning_check_v3:ours --out docs/figures/learning_check_warmstart.png
+    python scripts/plot_reference_learning_check.py [--results results/diagnosis/learning_check] [--out docs/figures/learning_check_v2.png]
+    python scripts/plot_reference_learning_check.py --results results/diagnosis/learning_check_v3 --out docs/figures/learning_check_v3.png --references "the shipped (version-3) references"
+    python scripts/plot_reference_learning_check.py --results results/diagnosis/warmstart_anchor --exp ours_warmstart \
+        --baselines results/diagnosis/learning_check_v3 --compare results/diagnosis/learning_check_v3:ours --out docs/figures/learning_check_warmstart.png
 
 Training curves are the trainer's logged batch statistics (curve.csv); the baselines are test numbers
 (deterministic policy, the run's test sigma), so the lines mark what standing still / flailing earns.
@@ -37,7 +37,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "figures" / "learning_check_v2.png")
     ap.add_argument("--baselines", type=Path, default=None, help="where the baseline_* runs are (default: --results)")
     ap.add_argument("--compare", nargs="*", default=[], metavar="DIR:EXP",
-                    help="also draw these runs (e.g. results/learning_check_v3:ours), on the same envs")
+                    help="also draw these runs (e.g. results/diagnosis/learning_check_v3:ours), on the same envs")
     args = ap.parse_args()
     base_dir = args.baselines or args.results
     series = [(args.results, args.exp)] + [(Path(c.rsplit(":", 1)[0]), c.rsplit(":", 1)[1]) for c in args.compare]

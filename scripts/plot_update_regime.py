@@ -3,7 +3,7 @@
 Panels: approximate KL of each update, the fraction of samples outside the clip range, the critic's explained
 variance, and the training episodes' demo progress, against env steps. One line per curve.csv given as
 LABEL=PATH (a run's results folder or a checkpoint curve from scripts/checkpoint_curve.py).
-    python scripts/plot_update_regime.py "2048 x 4 x 4=results/learning_check_v4/ours/mustard_pose1/seed_0" \\
+    python scripts/plot_update_regime.py "2048 x 4 x 4=results/diagnosis/learning_check_v4/ours/mustard_pose1/seed_0" \\
         "256 x 8 x 8=results/diagnosis/learning_check_v4_small/mustard_pose1_seed_0" --out docs/figures/x.png
 """
 
