@@ -33,7 +33,7 @@ RUN_EXP := +exp=ours_warmstart env=mustard_pose1 curriculum=fixed eval.sigma=0 b
 run: setup
 	$(PY) run.py $(RUN_EXP) results_dir=outputs/make_run/results overwrite=true $(ARGS)
 	$(PY) -m adadex.rl.baselines --policy zero $(RUN_EXP) results_dir=outputs/make_run/results $(ARGS)
-	$(PY) -m adadex.analysis.tables --results outputs/make_run/results --out outputs/make_run/tables --quick
+	$(PY) -m adadex.analysis.tables --results outputs/make_run/results --out outputs/make_run/tables --quick --all-runs
 	@$(PY) -m adadex.analysis.headline --results outputs/make_run/results --exp ours_warmstart --env mustard_pose1 --paper-exp ablation_full
 
 tables: $(STAMP)

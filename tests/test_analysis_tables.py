@@ -232,7 +232,7 @@ def test_quick_markdown_only(tmp_path, capsys, results_tree):
     res = tmp_path / "make_run"
     results_tree.write_run(res, "single", "ours", "sugar_pose2", 0, 0.5)
     out = tmp_path / "out"
-    assert tables.main(["--results", str(res), "--out", str(out), "--quick"]) == 0
+    assert tables.main(["--results", str(res), "--out", str(out), "--quick", "--all-runs"]) == 0  # make run: a trial folder
     printed = capsys.readouterr().out
     assert "sugar_pose2" in printed and "50.0 ± – (1)" in printed and "98.61" in printed
     assert {p.suffix for p in out.rglob("*") if p.is_file() and p.name != tables.MARKER} == {".md"}
@@ -440,3 +440,31 @@ def test_sigma_one_results_tested_before_the_start_fix_are_tagged(tmp_path, resu
     assert [bool(runs.loc[s, "before_start_fix"]) for s in cases] == [True, False, False, False]
     assert agg.run_tags(runs.loc[[0]]) == "o" and "o" not in agg.run_tags(runs.loc[[1, 2, 3]])
     assert "[o] tested at sigma > 0 before the start-clearance fix" in agg.tags_legend(["o"])
+
+
+def test_tables_read_only_the_declared_sweeps_and_budgets(tmp_path, capsys, results_tree):
+    """`make tables` reads the sweep folders and budgets of aggregate.TABLE_SOURCES only: a run in an undeclared
+    results sub-folder, and one at a budget its table does not declare, are skipped, each with its reason, on
+    the console and in the index; the declared run is read."""
+    res = tmp_path / "results"
+    results_tree.write_run(res, "main_table", "ours", "sugar_pose2", 0, 0.5)  # Table I at budget cpu: read
+    smoke = results_tree.write_run(res, "main_table", "ours", "sugar_pose2", 1, 0.9, budget="smoke")
+    results_tree.write_run(res, "free_probe", "ours", "sugar_pose2", 0, 0.7)
+    results_tree.write_run(res / "diagnosis", "learning_check", "ours", "sugar_pose2", 0, 0.7)
+    out = tmp_path / "out"
+    assert tables.main(["--results", str(res), "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    want = [f"{res.as_posix()}/free_probe: not a sweep folder any table or figure declares (aggregate.TABLE_SOURCES) "
+            "(1 run not read)",
+            f"{res.as_posix()}/diagnosis: diagnosis, read by no table (1 run not read)",
+            f"{smoke.as_posix()}: budget smoke, Table I declares cpu, paper"]
+    readme = (out / "README.md").read_text()
+    for line in want:
+        assert f"  {line}\n" in printed and f"- {line}\n" in readme
+    assert f"## {tables.SKIPPED_TITLE} (3)" in readme and "- Table I (table1_main" in readme
+    results = agg.load_results(res, sources=agg.TABLE_SOURCES)
+    assert list(results.runs["run_dir"]) == ["main_table/ours/sugar_pose2/seed_0"]
+    assert "50.0 ± – (1)" in (out / "table1_main.md").read_text() and "free_probe" not in (out / "summary.md").read_text()
+    assert set(agg.load_results(res).runs["sweep"]) == {"main_table", "free_probe"}  # a library caller: every run
+    assert tables.main(["--results", str(res), "--out", str(tmp_path / "all"), "--quick", "--all-runs"]) == 0
+    assert "free_probe" in (tmp_path / "all" / "summary.md").read_text()

@@ -62,6 +62,77 @@ CONFIG_COLUMNS = {"curriculum_mode": "curriculum.mode", "zeta": "curriculum.zeta
                   "algo_name": "algo.name"}
 # Sub-folders of a results root that hold no table data (probes, diagnoses, benchmark lines): never read as runs.
 NOT_TABLE_DATA = ("diagnosis", "bench")
+
+
+@dataclass(frozen=True)
+class Source:
+    """What one table or figure is built from: its sweep folders under the results root and the budgets it
+    shows (None: every budget it finds, each in its own block / column)."""
+
+    outputs: str  # the generated files it makes (paper_tables/generated/)
+    sweeps: tuple[str, ...]
+    budgets: tuple[str, ...] | None = None
+
+
+# The one mapping from each table / figure to what it reads (`make tables` reads nothing else; every other
+# folder and every run at a budget no entry of its folder declares is skipped, with its reason, in
+# Results.skipped). summary.*, claims.*, figures/curves_*, figures/following_vs_mapping_* and
+# figures/beyond_diagnosis_ours.png are built from every run these entries give (DERIVED_OUTPUTS).
+TABLE_SOURCES: dict[str, Source] = {
+    "Table I": Source("table1_main.md/.tex, figures/bars_ours_vs_paper_table1_main_*", ("main_table",), ("cpu", "paper")),
+    "Table II": Source("table2_ablation.md/.tex, figures/bars_ours_vs_paper_table2_ablation_*", ("ablation_table",),
+                       ("cpu", "paper")),
+    "curriculum figure": Source("figures/curriculum_*", ("curriculum_figure",), ("cpu", "paper")),
+    "Tables III and IV": Source("table3_skill_selection.*, table4_selection_success.* (selection.json files)", ("selection",)),
+    "budget probe": Source("figures/curves_cpu_repro_budget_* (issue 17; adadex.analysis.budget)", ("cpu_repro_budget",),
+                           ("cpu_1m",)),
+    "Beyond the paper": Source("beyond_paper.md, figures/beyond_curves.png", ("beyond",)),
+    "edit policy (issue 18)": Source("edit_policy.md, figures/edit_policy_curves.png",
+                                     ("beyond", "beyond_residual_baselines")),
+    "skill library": Source("figures/curves_skills_* (the policies Table IV executes)", ("skills",)),
+}
+DERIVED_OUTPUTS = ("summary.md/.csv, claims.md/.csv, figures/curves_*, figures/following_vs_mapping_*, "
+                   "figures/beyond_diagnosis_ours.png: every run the sources give")
+
+
+def sweep_folder(root: str | Path | None, sweep: str) -> str:
+    """`<root>/<sweep>/`: the folder a sweep's runs are looked for in (named by every skip message)."""
+    return f"{Path(root if root is not None else 'results').as_posix()}/{sweep}/"
+
+
+def source_lines(sources: dict[str, Source] | None = None) -> list[str]:
+    """One line per table / figure: what it reads (for the generated index)."""
+    sources = TABLE_SOURCES if sources is None else sources
+    out = []
+    for name, s in sources.items():
+        budgets = ", ".join(f"`{b}`" for b in s.budgets) if s.budgets else "every budget"
+        out.append(f"{name} ({s.outputs}): {', '.join(f'`{w}/`' for w in s.sweeps)}, {budgets}")
+    return out + [DERIVED_OUTPUTS]
+
+
+def _folder_reason(name: str) -> str:
+    """Why a results sub-folder that no source declares is not read."""
+    if name == "diagnosis":
+        return "diagnosis, read by no table"
+    if name == "bench":
+        return "benchmark lines, read by no table"
+    try:
+        from adadex.config import table_sweeps
+
+        declared = name in table_sweeps()
+    except Exception:  # noqa: BLE001 - no config tree: only the reason's wording changes
+        declared = False
+    if declared:
+        return "a declared sweep (conf/sweep) that no table or figure reads"
+    return "not a sweep folder any table or figure declares (aggregate.TABLE_SOURCES)"
+
+
+def _budget_reader(sources: dict[str, Source], folder: str, budget: str) -> str | None:
+    """None when some source reading `folder` shows `budget`, else why not ("Table I declares cpu, paper")."""
+    readers = [(name, s) for name, s in sources.items() if folder in s.sweeps]
+    if any(s.budgets is None or budget in s.budgets for _, s in readers):
+        return None
+    return "; ".join(f"{name} declares {', '.join(s.budgets or ())}" for name, s in readers)
 # Episodes became independent of the previous one in the same env at this commit (issue 15.1).
 HISTORY_FIX_COMMIT = "460bee0"
 START_FIX_COMMIT = "e30277f"  # initial poses inside the robot are drawn again (docs/envs.md)
@@ -95,6 +166,7 @@ class Results:
     selection_paths: dict[str, str] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
     broken: list[str] = field(default_factory=list)  # "<path>: <problem> (<what was done>)", one per broken file
+    skipped: list[str] = field(default_factory=list)  # "<folder or run>: <reason>", one per folder / run not read
 
     @property
     def ok(self) -> pd.DataFrame:
@@ -381,16 +453,48 @@ def tags_legend(tag_strings) -> str:
     return "tags: " + "; ".join(f"[{t}] {TAG_LEGEND[t]}" for t in used if t in TAG_LEGEND)
 
 
-def load_results(root: str | Path) -> Results:
-    """Read every run and selection file under `root` (sorted, so the order never depends on the file system),
-    except the NOT_TABLE_DATA sub-folders (diagnoses and benchmark lines are no table's data)."""
+def _run_dirs(folder: Path, root: Path) -> list[Path]:
+    return sorted({p.parent for name in ("metrics.json", *FAILED_NAMES) for p in folder.rglob(name)
+                   if p.relative_to(root).parts[0] not in NOT_TABLE_DATA})
+
+
+def load_results(root: str | Path, sources: dict[str, Source] | None = None) -> Results:
+    """Read the runs and selection files under `root` (sorted, so the order never depends on the file system).
+
+    sources=None: every run except the NOT_TABLE_DATA sub-folders (a trial's own results folder, a library
+    caller). With `sources` (`make tables`: TABLE_SOURCES): only the sub-folders some source declares, and in
+    each only the runs at a budget one of its sources declares (a run whose budget cannot be read is kept: it
+    counts as broken or failed, never silently dropped); every sub-folder and run left out is one line of
+    Results.skipped with its reason."""
     root = Path(root)
     notes: list[str] = []
+    skipped: list[str] = []
     if not root.is_dir():
         return Results(root=root, runs=pd.DataFrame(columns=RUN_COLUMNS), notes=[f"results directory {root} does not exist"])
-    run_dirs = sorted({p.parent for name in ("metrics.json", *FAILED_NAMES) for p in root.rglob(name)
-                       if p.relative_to(root).parts[0] not in NOT_TABLE_DATA})
+    if sources is None:
+        folders = [root]
+    else:
+        declared = {w for s in sources.values() for w in s.sweeps}
+        folders = []
+        for sub in sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith(".")):
+            if sub.name in declared:
+                folders.append(sub)
+                continue
+            n = len(_run_dirs(sub, root)) if sub.name not in NOT_TABLE_DATA else \
+                len({p.parent for name in ("metrics.json", *FAILED_NAMES) for p in sub.rglob(name)})
+            why = _folder_reason(sub.name) if n or sub.name in NOT_TABLE_DATA else "holds no runs (artifacts), read by no table"
+            skipped.append(f"{sub.as_posix()}: {why} ({n} run{'' if n == 1 else 's'} not read)")
+    run_dirs = sorted({d for f in folders for d in _run_dirs(f, root)})
     records = [_run_record(d, root) for d in run_dirs]
+    if sources is not None:
+        kept = []
+        for d, r in zip(run_dirs, records):
+            why = None if r["budget"] == "unknown" else _budget_reader(sources, r["run_dir"].split("/")[0], r["budget"])
+            if why:
+                skipped.append(f"{d.as_posix()}: budget {r['budget']}, {why}")
+            else:
+                kept.append((d, r))
+        run_dirs, records = [d for d, _ in kept], [r for _, r in kept]
     broken = [f"{root / r['run_dir'] / name}: {problem} (run counted as broken, not as data)"
               for r in records for name, problem in r.pop("broken", None) or []]
     for d in run_dirs:  # a curve is checked here, once, so every broken one is listed even if no figure asks for it
@@ -413,7 +517,7 @@ def load_results(root: str | Path) -> Results:
             runs.loc[i, "error"] = f"duplicate seed {r.seed} in its cell"
     selection: dict[str, dict] = {}
     selection_paths: dict[str, str] = {}
-    for p in sorted(root.rglob("selection.json")):
+    for p in sorted(p for f in folders for p in f.rglob("selection.json")):
         data, err = _read_json(p)
         rel = p.relative_to(root).as_posix()
         if err:
@@ -424,7 +528,8 @@ def load_results(root: str | Path) -> Results:
             notes.append(f"selection backend {backend!r} appears twice; using {selection_paths[backend]}, ignoring {rel}")
             continue
         selection[backend], selection_paths[backend] = data, rel
-    return Results(root=root, runs=runs, selection=selection, selection_paths=selection_paths, notes=notes, broken=broken)
+    return Results(root=root, runs=runs, selection=selection, selection_paths=selection_paths, notes=notes, broken=broken,
+                   skipped=skipped)
 
 
 # ------------------------------------------------------------------------------------------- aggregation

@@ -163,7 +163,9 @@ def table_md(runs: pd.DataFrame, results: agg.Results | None = None) -> str:
     """Markdown: caption, then per env and variant: seeds, median steps to first success / 80 %, test success
     mean +- std, test sigma and cases, reference version and provenance tags; then the commits per row."""
     if runs.empty:
-        return "_No runs in the beyond-the-paper sweep yet (`python run.py -m +sweep=beyond budget=search`)._\n"
+        where = agg.sweep_folder(results.root if results is not None else None, SWEEP)
+        return (f"_No runs in the beyond-the-paper sweep `{SWEEP}` ({where}) yet "
+                "(`python run.py -m +sweep=beyond budget=search`)._\n")
     head = ["env", "variant", "seeds", "steps used", "first success (median)", "80 % test (per seed)",
             "80 % train (median)", "test success", "test sigma", "test episodes (cases)", "reference", "tags"]
     lines = [caption(runs, results).rstrip("\n"), "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -235,7 +237,8 @@ def curves_figure(results: agg.Results, runs: pd.DataFrame, out: Path, name: str
 
 
 def diagnosis_figure(results: agg.Results, out: Path, name: str = "beyond_diagnosis_ours.png") -> Path | None:
-    """The paper's method at the CPU budget, every run of exp ours / ours_fixed in any sweep: training
+    """The paper's method at the CPU budget, every run of exp ours / ours_fixed in the sweeps read (`make tables`:
+    aggregate.TABLE_SOURCES; the learning checks under results/diagnosis/ are not read): training
     success, demo progress and contact rate vs steps (why it does not succeed within the budget)."""
     from adadex.analysis.figures import plt
 

@@ -171,8 +171,9 @@ def table_md(results: agg.Results, exp: str = EXP, paper_dir: Path | None = None
              "held-out = the first training step at which the deterministic policy lifted >= 8 of the 10 held-out "
              "poses; test = the final test on 20 poses never trained on, mean +- sd over seeds; zero / random edit = "
              "the shipped grasp moved with the object, and a uniform edit in the policy's box, on the same poses; "
-             "`ours` on this CPU = the best test of every run of the paper's method here (fixed pose or curriculum) "
-             "and the most steps any ran.", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+             "`ours` on this CPU = the best test of every run of the paper's method in the results read (fixed pose "
+             "or curriculum; `make tables` reads the table sweeps only, not the learning checks under "
+             "results/diagnosis/) and the most steps any ran.", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     means = {"test": [], "wide": [], "zero": [], "random": [], "paper": []}
     for env in paper.ENVS:
         g = runs[runs["env"] == env] if not runs.empty else runs
@@ -204,7 +205,8 @@ def table_md(results: agg.Results, exp: str = EXP, paper_dir: Path | None = None
                                     f"{m('zero')} / {m('random')}", "", "", m("paper", pct=False)]) + " |")
     acc = acceptance(runs, paper_avg) if not runs.empty else None
     if acc is None:
-        lines += ["", f"_No `{exp}` runs yet (`python run.py -m +sweep=edit_policy_yaw`)._"]
+        lines += ["", f"_No `{exp}` runs yet in sweep `{SWEEP}` ({agg.sweep_folder(results.root, SWEEP)}{exp}/; "
+                  "`python run.py -m +sweep=edit_policy_yaw`)._"]
     else:
         short = [f"{e} ({s})" for e, s in acc["seeds"].items() if s < ACCEPT_SEEDS]
         lines += ["", f"**Acceptance (issue 18): {acc['verdict']}.** Mean test over the {acc['envs_run']} envs run: "

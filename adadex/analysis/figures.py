@@ -106,8 +106,9 @@ def curriculum_figure(results: agg.Results, out: Path, notes: list[str]) -> Prod
     """Success rate and sigma vs steps per zeta and direct training; sugar_pose1 / sugar_pose2 panels."""
     cur = agg.curriculum_runs(results.ok)
     if cur.empty:
-        notes.append("curriculum figure skipped: no runs on sugar_pose1/sugar_pose2 whose config.yaml says the "
-                     "following reward with the curriculum or direct training")
+        notes.append(f"curriculum figure skipped: it draws sweep {paper.CURRICULUM_SWEEP} "
+                     f"({agg.sweep_folder(results.root, paper.CURRICULUM_SWEEP)}); no run read on sugar_pose1/sugar_pose2 "
+                     "has a config.yaml that says the following reward with the curriculum or direct training")
         return []
     # prefer the curriculum sweep; a zeta run in another sweep is a different protocol
     if (cur["sweep"] == paper.CURRICULUM_SWEEP).any():
@@ -133,7 +134,8 @@ def curriculum_figure(results: agg.Results, out: Path, notes: list[str]) -> Prod
                 data[(exp, env)] = pairs
                 max_step = max(max_step, max(float(c["step"].max()) for _, c in pairs))
         if not data:
-            notes.append(f"curriculum figure skipped for {sweep} (budget {budget}): runs have no curve.csv or events")
+            notes.append(f"curriculum figure skipped for sweep {sweep} ({agg.sweep_folder(results.root, sweep)}, budget "
+                         f"{budget}): runs have no curve.csv or events")
             continue
         scale, xlabel = _steps_scale(max_step)
         _style()
@@ -187,7 +189,8 @@ def curriculum_figure(results: agg.Results, out: Path, notes: list[str]) -> Prod
     if not produced:
         found = ", ".join(f"{e} in {w}" for e, w in sorted(set(zip(cur["exp"], cur["sweep"]))))
         notes.append(f"curriculum figure skipped: it draws sweep {paper.CURRICULUM_SWEEP} (python run.py -m "
-                     f"+sweep={paper.CURRICULUM_SWEEP}), which has no runs with curves; the other following-reward "
+                     f"+sweep={paper.CURRICULUM_SWEEP}), folder {agg.sweep_folder(results.root, paper.CURRICULUM_SWEEP)}, "
+                     "which has no runs with curves; the other following-reward "
                      f"curriculum runs found ({found}) are one run type per sweep, nothing to compare")
     return produced
 
@@ -214,7 +217,8 @@ def learning_curves(results: agg.Results, out: Path, notes: list[str]) -> Produc
             if tcs:  # eval.at_checkpoints: the deterministic test at every checkpoint, one marker per run and test
                 tests[(exp, env)] = tcs
         if not data:
-            notes.append(f"learning curves skipped for {sweep} (budget {budget}): no curve.csv or events")
+            notes.append(f"learning curves skipped for {sweep} ({agg.sweep_folder(results.root, sweep)}, budget {budget}): "
+                         "no curve.csv or events")
             continue
         scale, xlabel = _steps_scale(max_step)
         ncols = min(4, len(envs))
@@ -260,13 +264,14 @@ def learning_curves(results: agg.Results, out: Path, notes: list[str]) -> Produc
     return produced
 
 
-def bars_ours_vs_paper(cells: pd.DataFrame, out: Path, notes: list[str]) -> Produced:
+def bars_ours_vs_paper(cells: pd.DataFrame, out: Path, notes: list[str], root: Path | None = None) -> Produced:
     """For Tables I and II: 'ours' test success per env (mean +/- std over seeds) beside the paper's number."""
     produced: Produced = []
     for spec in paper.ENV_TABLES:
         sel = cells[(cells["sweep"] == spec.sweep) & (cells["exp"] == spec.ours_exp) & (cells["n"] > 0)]
         if sel.empty:
-            notes.append(f"bar chart for {spec.title} skipped: no '{spec.ours_exp}' runs in sweep {spec.sweep}")
+            notes.append(f"bar chart for {spec.title} skipped: no '{spec.ours_exp}' runs in sweep {spec.sweep} "
+                         f"({agg.sweep_folder(root, spec.sweep)})")
             continue
         ref = paper.env_table(spec)
         for (budget, reference), g in sel.groupby(["budget", "reference"], sort=True):
@@ -317,7 +322,8 @@ def following_vs_mapping(results: agg.Results, out: Path, notes: list[str]) -> P
         if t is not None:
             traces.append((r, t))
     if not traces:
-        notes.append("trajectory following vs mapping figure skipped: no episode_trace.csv next to any curve.csv")
+        read = ", ".join(agg.sweep_folder(results.root, w) for w in sorted(set(ok["sweep"]))) or "no sweep folder"
+        notes.append(f"trajectory following vs mapping figure skipped: no episode_trace.csv in any run read ({read})")
         return []
     produced: Produced = []
     envs = sorted({r["env"] for r, _ in traces}, key=lambda e: (e != "sugar_pose2", e))
@@ -360,6 +366,6 @@ def all_figures(results: agg.Results, cells: pd.DataFrame, out: Path, notes: lis
     produced: Produced = []
     produced += curriculum_figure(results, out, notes)
     produced += learning_curves(results, out, notes)
-    produced += bars_ours_vs_paper(cells, out, notes)
+    produced += bars_ours_vs_paper(cells, out, notes, results.root)
     produced += following_vs_mapping(results, out, notes)
     return produced

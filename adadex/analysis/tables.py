@@ -9,6 +9,12 @@ per (budget, reference) (`--strict-budget` refuses a mixed-budget cell instead).
 in brackets ([d,h,f,s], aggregate.TAG_LEGEND) are explained in its caption, which names the full commits
 (with -dirty). `--quick` prints the per-cell summary and writes Markdown only (no LaTeX, no figures).
 
+Only what the tables and figures declare is read: aggregate.TABLE_SOURCES (the one mapping: each table or
+figure, its sweep folders under --results and the budgets it shows). Every other sub-folder (diagnosis/,
+bench/, an undeclared probe) and every run at a budget its table does not declare is one line on the console
+and in the index's "Skipped" section, with its reason. `--all-runs` reads every run instead (a trial's own
+results folder: `make run`).
+
 The output folder is the tool's own and is replaced as one set: built in a temporary sibling folder, then
 swapped in by renames, so a failure or kill mid-run leaves the previous set whole (a killed run's leftovers
 are tidied at the next start). It must be new, empty, or carry the MARKER file (`.adadex-tables`, written in
@@ -49,6 +55,7 @@ MARKER_TEXT = ("This folder is written by `python -m adadex.analysis.tables` (`m
                "content as one set. This file marks it as the tool's own; any other non-empty folder is refused.\n")
 EXIT_REFUSED, EXIT_BROKEN = 2, 3
 BROKEN_TITLE = "Broken files (not used as data)"
+SKIPPED_TITLE = "Skipped (read by no table or figure)"
 
 
 @dataclass
@@ -358,9 +365,16 @@ def _run_counts(results: agg.Results) -> str:
     return f"({len(results.ok)} ok, {len(results.failed) - n_broken} failed" + (f", {n_broken} broken" if n_broken else "") + ")"
 
 
-def _readme(args_line: str, results: agg.Results, out: Output, figs: list[tuple[str, str, int]], issues: dict[str, list[str]]) -> str:
+def _readme(args_line: str, results: agg.Results, out: Output, figs: list[tuple[str, str, int]], issues: dict[str, list[str]],
+            sources: bool = True) -> str:
     runs = results.runs
     lines = [README_HEAD, "", f"Made by `{args_line}`; {README_TAIL}", ""]
+    if sources:
+        lines += ["Built from (aggregate.TABLE_SOURCES: each table or figure, the results sub-folders and budgets it "
+                  "reads; nothing else is read):"]
+        lines += [f"- {x}" for x in agg.source_lines()] + [""]
+    else:
+        lines += ["Built from every run under the results folder (--all-runs).", ""]
     if runs.empty:
         lines.append("Runs read: none.")
     else:
@@ -476,15 +490,21 @@ def _replace_set(out: Path, files: dict[str, str], draw) -> None:
 
 
 def build(results_dir: str | Path, out_dir: str | Path, quick: bool = False, strict_budget: bool = False,
-          paper_dir: Path | None = None, sweep_dirs: list[Path] | None = None, args_line: str | None = None) -> dict:
+          paper_dir: Path | None = None, sweep_dirs: list[Path] | None = None, args_line: str | None = None,
+          all_runs: bool = False) -> dict:
     """Read results, replace the output set of `out_dir` as a whole (OutputRefused for a folder that is not the
-    tool's); returns a dict (files, summary frame, issues, broken files) for callers and tests."""
+    tool's); returns a dict (files, summary frame, issues, broken files) for callers and tests.
+
+    Only what the tables and figures declare is read (aggregate.TABLE_SOURCES: sweep folders and budgets);
+    every folder and run left out is listed (issues[SKIPPED_TITLE]). all_runs: every run under `results_dir`
+    (a trial's own results folder, `make run`), as before the sources existed."""
     out_dir = Path(out_dir)
     recover(out_dir)
     check_out(out_dir)
-    results = agg.load_results(results_dir)
+    results = agg.load_results(results_dir, sources=None if all_runs else agg.TABLE_SOURCES)
     cells = agg.aggregate(results, strict_budget=strict_budget)
     issues = {
+        SKIPPED_TITLE: list(results.skipped),
         "Failed runs": agg.failed_report(results),
         BROKEN_TITLE: list(results.broken),
         "Missing cells and seeds": agg.missing_report(results, sweep_dirs),
@@ -543,7 +563,7 @@ def build(results_dir: str | Path, out_dir: str | Path, quick: bool = False, str
                                    len(policy_runs))):
                 if path is not None:
                     figs.append((path.relative_to(folder).as_posix(), what, n))
-        out.files["README.md"] = _readme(args_line, results, out, figs, issues)
+        out.files["README.md"] = _readme(args_line, results, out, figs, issues, sources=not all_runs)
 
     _replace_set(out_dir, out.files, draw)
     return {"results": results, "cells": cells, "summary": summ, "claims": claim_lines, "issues": issues,
@@ -556,13 +576,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default="paper_tables/generated", help="output folder (default: paper_tables/generated)")
     ap.add_argument("--quick", action="store_true", help="print the per-cell table and write Markdown only")
     ap.add_argument("--strict-budget", action="store_true", help="refuse a cell with several budgets instead of splitting it")
+    ap.add_argument("--all-runs", action="store_true",
+                    help="read every run under --results (a trial's own folder, e.g. make run), not only the sweep "
+                         "folders and budgets the tables declare (aggregate.TABLE_SOURCES)")
     a = ap.parse_args(argv)
     line = "python -m adadex.analysis.tables " + " ".join(argv if argv is not None else sys.argv[1:])
     if not Path(a.results).is_dir():  # a mistyped path must not replace the generated tables by paper-only ones
         print(f"error: --results {a.results}: no such folder (nothing written)", file=sys.stderr)
         return EXIT_REFUSED
     try:
-        res = build(a.results, a.out, quick=a.quick, strict_budget=a.strict_budget, args_line=line.strip())
+        res = build(a.results, a.out, quick=a.quick, strict_budget=a.strict_budget, args_line=line.strip(),
+                    all_runs=a.all_runs)
     except (agg.MixedBudgetError, OutputRefused) as e:
         print(f"error: {e}", file=sys.stderr)
         return EXIT_REFUSED
@@ -581,9 +605,10 @@ def main(argv: list[str] | None = None) -> int:
     for title, items in issues.items():
         if items and title != BROKEN_TITLE:  # broken files go to stderr, all of them
             print(f"{title}: {len(items)}")
-            for x in items[:20]:
+            show = items if title == SKIPPED_TITLE else items[:20]  # every skipped folder / run, one line each
+            for x in show:
                 print(f"  {x}")
-            if len(items) > 20:
+            if len(items) > len(show):
                 print(f"  ... {len(items) - 20} more in {Path(a.out) / 'README.md'}")
     print(f"wrote {len(res['files'])} files to {a.out} (index: {Path(a.out) / 'README.md'})")
     for x in res["broken"]:  # every one, on stderr, after the writing: the exit code says the tables lack them
