@@ -626,12 +626,21 @@ def config_hash(cfg: DictConfig) -> str:
     return container_hash(_hashed_container(cfg))
 
 
+# The training code's version, recorded in every run's metrics.json as "training_version": bump it when a change
+# alters what a run learns or how it is tested without changing its config (its config hash): the env's physics or
+# reward code, the PPO update, the test protocol. `make matrix` (adadex.matrix) reruns the results of an older one;
+# results without the key are version 0. From version 2 on it is part of the run folder's name too, so a checkpoint
+# of an older version is not resumed by newer code. Project choice (the paper has no such stamp).
+TRAINING_VERSION = 1
+
+
 def run_key(cfg: DictConfig, hash_: str | None = None) -> str:
-    """Last path part of the default run_dir: `<budget.name>-<first 12 hex digits of config_hash>` (`hash_`: the
-    config hash of `cfg` when the caller has it)."""
+    """Last path part of the default run_dir: `<budget.name>-<first 12 hex digits of config_hash>`, plus `-t<N>`
+    from TRAINING_VERSION 2 on (`hash_`: the config hash of `cfg` when the caller has it)."""
     name = str(OmegaConf.select(cfg, "budget.name", default="budget"))
     name = name if NAME_RE.fullmatch(name) and ".." not in name else "budget"
-    return f"{name}-{(hash_ or config_hash(cfg))[:12]}"
+    version = f"-t{TRAINING_VERSION}" if TRAINING_VERSION > 1 else ""
+    return f"{name}-{(hash_ or config_hash(cfg))[:12]}{version}"
 
 
 def _run_key_resolver(*, _root_: DictConfig) -> str:

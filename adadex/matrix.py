@@ -14,7 +14,7 @@ the tables would use, made under something else than what the cell runs now:
     keys that differ named from the config.yaml beside it;
   - another robot reference: its reference content hash (a result without one: the version-1 reference of its
     task, as the tables read it) or retarget version differs from the file the cell's env loads now;
-  - another training code: its `training_version` (adadex.train.TRAINING_VERSION; absent: 0) differs.
+  - another training code: its `training_version` (adadex.config.TRAINING_VERSION; absent: 0) differs.
 The git commit is not compared: most commits do not change what a run learns (TRAINING_VERSION says when one does).
 
 Running (without --plan): refused on a dirty tree when the results can be committed (the runs need provenance,
@@ -414,7 +414,7 @@ def _classify(c: Cell, container: dict, ref: dict, task: str, rec: dict | None, 
               uncommitted: set[str]) -> None:
     """Set c.state / reasons (present, missing, stale) from the tables' record of its folder `rec`, and how it
     starts (resume from a checkpoint of its config, or over; overwrite a stale result)."""
-    from adadex.train import TRAINING_VERSION
+    from adadex.config import TRAINING_VERSION
 
     held_hash = None
     if rec is None:

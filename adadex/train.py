@@ -34,6 +34,7 @@ from typing import TYPE_CHECKING, Any
 from omegaconf import DictConfig, OmegaConf
 
 from adadex.config import (
+    TRAINING_VERSION,
     ConfigError,
     StepPlan,
     check_paths,
@@ -55,11 +56,6 @@ if TYPE_CHECKING:  # torch / torchrl load on first use
 
     from adadex.rl.ppo import PPOTrainer
 
-# The training code's version, recorded in every run's metrics.json as "training_version": bump it when a change
-# alters what a run learns or how it is tested without changing its config (its config hash): the env's physics or
-# reward code, the PPO update, the test protocol. `make matrix` (adadex.matrix) reruns the results of an older one;
-# results without the key are version 0. Project choice (the paper has no such stamp).
-TRAINING_VERSION = 1
 
 
 # ---------------------------------------------------------------------------------------------- pieces

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from adadex import matrix
-from adadex.train import TRAINING_VERSION
+from adadex.config import TRAINING_VERSION
 
 ROOT = Path(__file__).resolve().parents[1]
 ENVS = "mustard_pose1,sugar_pose2"
@@ -228,3 +228,15 @@ def test_a_cell_whose_estimate_does_not_fit_waits_for_the_next_sitting(tmp_path)
     text = out.getvalue()
     assert rc == 0 and "started main_table/ours/env1/seed_0" in text and "started main_table/ours/env0" not in text, text
     assert "1 finished, 0 failed, 0 stopped by the clock (they resume next time), 1 not started" in text
+
+
+def test_a_new_training_version_gets_its_own_run_folder(hydra_ctx, monkeypatch):
+    """From TRAINING_VERSION 2 on a checkpoint of an older version is not resumed: the run folder names it."""
+    from hydra import compose
+
+    import adadex.config as config
+
+    cfg = compose("config", overrides=["+exp=ours", "env=mustard_pose1", "budget=smoke"])
+    assert config.run_key(cfg) == f"smoke-{config.config_hash(cfg)[:12]}"  # version 1: the folders runs have today
+    monkeypatch.setattr(config, "TRAINING_VERSION", 2)
+    assert config.run_key(cfg) == f"smoke-{config.config_hash(cfg)[:12]}-t2"
