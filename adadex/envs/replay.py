@@ -24,6 +24,8 @@ class ReplayResult:
     success: bool  # lifted >= the env's success height at some step
     max_lift: float  # m
     pregrasp_tip_err: float  # mean fingertip distance (m, object frame) to the reference's pre-grasp frame
+    # full_horizon replays only: still >= the success height at the horizon's last step (held to the end)
+    held: bool | None = None
 
 
 @dataclass
@@ -62,10 +64,12 @@ def replay_delta(env, target13: np.ndarray) -> np.ndarray:
 
 
 def replay_trace(env, reference, horizon: int, lead: int | None = None, on_step=None, action_noise: float = 0.0,
-                 rng: np.random.Generator | None = None) -> ReplayTrace:
+                 rng: np.random.Generator | None = None, full_horizon: bool = False) -> ReplayTrace:
     """Step `env` (already reset, one sub-env) toward the reference's actuated joints: at step t the target
     is the frame scheduled `lead` steps later (default pd_lead_steps), the delta clipped to the action
-    bounds. Stops at the first termination (the env ends an episode at success). `on_step(t, info, done)`
+    bounds. Stops at the first termination (the env ends an episode at success), or with `full_horizon` only
+    at a failure or the horizon (the last frame's target is held: does the grasp keep the object up to the
+    end?). `on_step(t, info, done)`
     is called after each step (e.g. to render a frame). `action_noise` > 0 adds Gaussian noise of that
     many action bounds (std) to every command before clipping (`rng`, default seeded 0): how much does a
     grasp survive an imperfect follower?"""
@@ -91,7 +95,7 @@ def replay_trace(env, reference, horizon: int, lead: int | None = None, on_step=
         rows["lift"].append(float(info["obj_lift"][0]))
         rows["success"].append(bool(info["success"][0]))
         rows["delta"].append(raw)
-        done = bool(term[0]) or bool(trunc[0])
+        done = bool(trunc[0]) or (bool(info["fail"][0]) if full_horizon else bool(term[0]))
         if on_step is not None:
             on_step(t, info, done)
         if done:
@@ -103,16 +107,27 @@ def replay_trace(env, reference, horizon: int, lead: int | None = None, on_step=
     )
 
 
-def replay_reference(env, reference, horizon: int, lead: int | None = None) -> ReplayResult:
-    """Open-loop replay (replay_trace): success, max lift and the mean fingertip error at the pre-grasp frame."""
-    tr = replay_trace(env, reference, horizon, lead)
+def replay_reference(env, reference, horizon: int, lead: int | None = None, full_horizon: bool = False) -> ReplayResult:
+    """Open-loop replay (replay_trace): success, max lift and the mean fingertip error at the pre-grasp frame.
+    With `full_horizon` the replay runs on past a success to the horizon and `held` says whether the object is
+    still up at the last step; success, max lift and the tip error are those of the steps up to the first
+    success, as without it."""
+    tr = replay_trace(env, reference, horizon, lead, full_horizon=full_horizon)
+    held = None
+    if full_horizon:
+        held = bool(tr.success.size == horizon and tr.success[-1])
+        first = np.nonzero(tr.success)[0]
+        if first.size:  # the replay as a stop-at-success one would have run it
+            n = int(first[0]) + 1
+            tr = ReplayTrace(tr.frames[:n], tr.tips[:n], tr.contacts[:n], tr.lift[:n], tr.success[:n],
+                             tr.commanded_delta[:n], tr.lead)
     pre = reference.pregrasp_index
     tip_err = float("nan")
     at = np.nonzero(tr.frames >= pre)[0]
     if at.size:
         d = tr.tips[at[0], :, :3] - reference.fingertip_rel_obj[pre, :, :3]
         tip_err = float(np.linalg.norm(d, axis=-1).mean())
-    return ReplayResult(bool(tr.success.any()), tr.max_lift, tip_err)
+    return ReplayResult(bool(tr.success.any()), tr.max_lift, tip_err, held)
 
 
 def record_replay(task: str, out_dir: str | Path, sigma: float = 0.0, seed: int = 0, horizon: int = HORIZON) -> Path:

@@ -144,14 +144,14 @@ def run_edit_baseline(cfg, policy: str) -> dict:
             a = torch.zeros(dim) if policy == "zero" else torch.rand(dim, generator=gen) * 2 - 1
             return {"action": a}
 
-        t = evaluate_policy(env, actor, n, sigma, final_test_seed(seed))
+        t = evaluate_policy(env, actor, n, sigma, final_test_seed(seed), full_horizon=True)
         ref, redraws = sim.unwrapped.reference, sim.unwrapped.start_redraws_total
     finally:
         sim.close()
     return write_baseline(cfg, policy, t0, ref, {"step": 0, "success_rate": t.success_rate, "sigma": sigma}, {
-        "test_success_rate": t.success_rate, "test_max_lift": t.max_lift, "test_episodes": t.episodes,
-        "test_sigma": sigma, "test_cases": 1 if sigma == 0.0 else t.episodes, "test_steps": t.steps,
-        "test_start_redraws": int(redraws), "algo": "edit_policy_baseline", "object_centric": True,
+        "test_success_rate": t.success_rate, "test_held_rate": t.held_rate, "test_max_lift": t.max_lift,
+        "test_episodes": t.episodes, "test_sigma": sigma, "test_cases": 1 if sigma == 0.0 else t.episodes,
+        "test_steps": t.steps, "test_start_redraws": int(redraws), "algo": "edit_policy_baseline", "object_centric": True,
         "evaluation_steps": t.steps})
 
 

@@ -119,6 +119,8 @@ class EditDecisionEnv(EnvBase):
         self.sigma = 0.0  # pose noise of the next resets
         self.reset_sigma = 0.0  # the noise the last reset used (a checkpoint keeps it: see `first_reset_sigma`)
         self.first_reset_sigma: float | None = None  # used once by the next reset (a resumed run's pending episode)
+        self.full_horizon = False  # tests: replay past a success to the horizon (held to the end?)
+        self.last_held: bool | None = None  # the last decision's held flag (full_horizon only)
 
     def set_pose_noise(self, sigma: float) -> None:
         self.sigma = float(sigma)
@@ -156,7 +158,8 @@ class EditDecisionEnv(EnvBase):
 
         dxy, yaw = self._shift
         ref = edit_and_move(self.reference, self.edit_of(action), dxy, yaw)
-        res = replay_reference(self.sim, ref, self.horizon, lead=self.lead)
+        res = replay_reference(self.sim, ref, self.horizon, lead=self.lead, full_horizon=self.full_horizon)
+        self.last_held = res.held
         steps = int(self.sim.unwrapped.elapsed_steps.reshape(-1)[0])
         depth = table_depth(ref)
         c = self.conf
@@ -184,12 +187,15 @@ class PolicyTest:
     max_lift: float
     episodes: int
     steps: int
+    held_rate: float | None = None  # full_horizon tests: still lifted at the horizon's last step
 
 
-def evaluate_policy(env: EditDecisionEnv, actor, episodes: int, sigma: float, seed0: int) -> PolicyTest:
+def evaluate_policy(env: EditDecisionEnv, actor, episodes: int, sigma: float, seed0: int,
+                    full_horizon: bool = False) -> PolicyTest:
     """The deterministic policy on `episodes` fresh poses (reset seeds seed0 + i) at `sigma` (an env kept for
     tests: its noise stays at `sigma`; its seeds are restored afterwards). `actor`: the TorchRL actor or an
-    EditRule (its numpy copy, as exported)."""
+    EditRule (its numpy copy, as exported). `full_horizon`: each replay runs on past its success to the horizon
+    and the held rate is measured (the final tests); success and max lift are as without it, steps grow."""
     from adadex.retarget.edit import EditRule
 
     if isinstance(actor, EditRule):
@@ -199,10 +205,10 @@ def evaluate_policy(env: EditDecisionEnv, actor, episodes: int, sigma: float, se
             dxy, yaw = env._shift
             return {"action": torch.as_tensor(rule.action(dxy, yaw), dtype=torch.float32)}
 
-    keep = (env.seed0, env.next_index)
-    env.seed0, env.next_index = int(seed0), 0
+    keep = (env.seed0, env.next_index, env.full_horizon)
+    env.seed0, env.next_index, env.full_horizon = int(seed0), 0, bool(full_horizon)
     env.set_pose_noise(sigma)
-    succ, lifts, steps = [], [], 0
+    succ, lifts, held, steps = [], [], [], 0
     try:
         with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
             for _ in range(int(episodes)):
@@ -210,11 +216,12 @@ def evaluate_policy(env: EditDecisionEnv, actor, episodes: int, sigma: float, se
                 _, s, lift, n, _ = env.decide(td["action"])
                 succ.append(s)
                 lifts.append(lift)
+                held.append(env.last_held)
                 steps += n
     finally:
-        env.seed0, env.next_index = keep
+        env.seed0, env.next_index, env.full_horizon = keep
     return PolicyTest(float(np.mean(succ)) if succ else float("nan"), float(np.mean(lifts)) if lifts else float("nan"),
-                      len(succ), steps)
+                      len(succ), steps, float(np.mean(held)) if full_horizon and held else None)
 
 
 class EditPolicyTrainer:
@@ -402,7 +409,7 @@ def run_edit_policy(cfg: DictConfig, run_dir: Path, env_kwargs: dict | None = No
         t1 = time.time()
         sigma = float(cfg.eval.sigma)
         redraws0 = test_sim.unwrapped.start_redraws_total
-        test = evaluate_policy(test_env, tr.actor, eval_episode_count(cfg), sigma, final_test_seed(seed))
+        test = evaluate_policy(test_env, tr.actor, eval_episode_count(cfg), sigma, final_test_seed(seed), full_horizon=True)
         test_redraws = test_sim.unwrapped.start_redraws_total - redraws0  # initial poses drawn again (docs/envs.md)
         wide: dict[str, Any] = {}
         if conf.wide_test_scale > 0:
@@ -411,19 +418,19 @@ def run_edit_policy(cfg: DictConfig, run_dir: Path, env_kwargs: dict | None = No
             wsim = search_env(wspec, seed)
             try:
                 wenv = EditDecisionEnv(wsim, ref, conf, horizon, final_test_seed(seed), lead, (env.p_max, env.yaw_max))
-                w = evaluate_policy(wenv, tr.actor,
-                                eval_episode_count(cfg), sigma, final_test_seed(seed))
+                w = evaluate_policy(wenv, tr.actor, eval_episode_count(cfg), sigma, final_test_seed(seed), full_horizon=True)
                 wide_redraws = wsim.unwrapped.start_redraws_total
             finally:
                 wsim.close()
-            wide = {"test_wide_success_rate": w.success_rate, "test_wide_max_lift": w.max_lift,
+            wide = {"test_wide_success_rate": w.success_rate, "test_wide_held_rate": w.held_rate, "test_wide_max_lift": w.max_lift,
                     "test_wide_episodes": w.episodes, "test_wide_scale": s, "test_wide_start_redraws": int(wide_redraws),
                     "test_wide_pos_noise_max": wspec.pos_noise_max, "test_wide_yaw_noise_max_deg": wspec.yaw_noise_max_deg}
         eval_s = time.time() - t1
         rows = tr.rows
         metrics = {
             "status": "ok", "total_steps": tr.step, "train_steps": tr.step, "decisions": int(sum(r["episodes"] for r in rows)),
-            "test_success_rate": test.success_rate, "test_max_lift": test.max_lift, "test_episodes": test.episodes,
+            "test_success_rate": test.success_rate, "test_held_rate": test.held_rate, "test_max_lift": test.max_lift,
+            "test_episodes": test.episodes,
             "test_sigma": sigma, "test_cases": 1 if sigma == 0.0 else test.episodes, "test_steps": test.steps,
             "test_start_redraws": int(test_redraws), **wide,
             "success_at_end": rows[-1]["success_rate"] if rows else None,
@@ -482,11 +489,11 @@ def retest(result_dir: str | Path, why: str, episodes: int | None = None) -> dic
                 raise ValueError(f"{result_dir}: its rule was trained on reference {rule.reference_hash}, the env has "
                                  f"{sim.unwrapped.reference.content_hash()}")
             env = EditDecisionEnv(sim, sim.unwrapped.reference, conf, horizon, final_test_seed(seed), lead, feature_range)
-            t = evaluate_policy(env, rule, n, sigma, final_test_seed(seed))
+            t = evaluate_policy(env, rule, n, sigma, final_test_seed(seed), full_horizon=True)
             redraws = sim.unwrapped.start_redraws_total
         finally:
             sim.close()
-        new.update({f"{prefix}_success_rate": t.success_rate, f"{prefix}_max_lift": t.max_lift,
+        new.update({f"{prefix}_success_rate": t.success_rate, f"{prefix}_held_rate": t.held_rate, f"{prefix}_max_lift": t.max_lift,
                     f"{prefix}_episodes": t.episodes, f"{prefix}_start_redraws": int(redraws)})
         if prefix == "test":
             new["test_steps"] = t.steps
