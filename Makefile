@@ -25,16 +25,18 @@ lint: $(STAMP)
 test: setup lint
 	$(PY) -m pytest -q -n $(PYTEST_WORKERS) --dist worksteal --durations=15 -m "not gpu" $(ARGS)
 
-# `make run`: the recommended preset (ours_warmstart: the paper's reward, started from a clone of the refined
-# reference's replays) trained and tested at the fixed pose on mustard_pose1 (budget demo, 30k PPO steps),
-# beside the zero-action baseline and the paper's fixed-pose number (Table II, its method = ablation_full).
-# It writes only git-ignored output (outputs/make_run/), so it never dirties the tree.
-RUN_EXP := +exp=ours_warmstart env=mustard_pose1 curriculum=fixed eval.sigma=0 budget=demo
+# `make run`: what grasps at random poses, in a few minutes: the grasp-yaw edit policy (beyond the paper:
+# one edit of the reference per episode, chosen from the object's pose; docs/beyond_paper.md) trained on
+# mustard_pose1 (budget edit_policy_demo, 24k simulated steps) and tested at sigma = 1 on 20 fresh poses, held to the
+# end of the episode, beside the zero-edit baseline (the reference moved with the object, unedited) and the
+# paper's Table I number for its method on that env. resume=false: a second `make run` starts fresh. It writes
+# only git-ignored output (outputs/make_run/), so it never dirties the tree.
+RUN_EXP := +exp=edit_policy_yaw env=mustard_pose1 budget=edit_policy_demo runs_dir=outputs/make_run/runs
 run: setup
-	$(PY) run.py $(RUN_EXP) results_dir=outputs/make_run/results overwrite=true $(ARGS)
+	$(PY) run.py $(RUN_EXP) results_dir=outputs/make_run/results overwrite=true resume=false $(ARGS)
 	$(PY) -m adadex.rl.baselines --policy zero $(RUN_EXP) results_dir=outputs/make_run/results $(ARGS)
 	$(PY) -m adadex.analysis.tables --results outputs/make_run/results --out outputs/make_run/tables --quick --all-runs
-	@$(PY) -m adadex.analysis.headline --results outputs/make_run/results --exp ours_warmstart --env mustard_pose1 --paper-exp ablation_full
+	@$(PY) -m adadex.analysis.headline --results outputs/make_run/results --exp edit_policy_yaw --env mustard_pose1 --paper-exp ours
 
 tables: $(STAMP)
 	$(PY) -m adadex.analysis.tables --results results --out paper_tables/generated

@@ -97,6 +97,15 @@ def test_headline_prints_the_run_the_baseline_and_the_paper(tmp_path):
     assert "held 25 %, lifted at some step 50 %" in headline(tmp_path, "ours", "cracker_pose2")
     # a paper row asked for by name that the paper does not have: one line, exit 2
     assert main(["--results", str(tmp_path), "--exp", "ours", "--env", "sugar_pose2", "--paper-exp", "nonsense"]) == 2
+    # an edit policy (`make run`): no demo progress or contact rate, its wide test, the zero-edit baseline
+    _write(tmp_path / "single" / "edit_policy_yaw" / "mustard_pose1" / "seed_0", total_steps=25_000, test_sigma=1.0,
+           test_success_rate=1.0, test_held_rate=0.95, test_wide_held_rate=0.75, test_wide_scale=1.5)
+    _write(tmp_path / "single" / "baseline_zero" / "mustard_pose1" / "seed_0", total_steps=0, test_sigma=1.0,
+           test_success_rate=0.7, test_held_rate=0.65, algo="edit_policy_baseline")
+    lines = headline(tmp_path, "edit_policy_yaw", "mustard_pose1", paper_exp="ours").splitlines()
+    assert lines[0].endswith("held 95 %, lifted at some step 100 %") and "held 75 %" in lines[1] and "1.5 x" in lines[1]
+    assert lines[2].startswith("  zero-edit baseline") and lines[2].endswith("held 65 %, lifted at some step 70 %")
+    assert "61.45 %" in lines[3]
 
 
 def test_make_run_prints_the_headline_beside_the_zero_baseline():

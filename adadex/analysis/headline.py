@@ -53,17 +53,25 @@ def headline(results: Path, exp: str, env: str, paper_exp: str | None = None) ->
         if m is None:
             return "n/a"
         held = m.get("test_held_rate")
-        held = f"held {100 * held:.0f} %, " if isinstance(held, (int, float)) else ""
-        return (f"{held}lifted at some step {100 * m['test_success_rate']:.0f} %, demo progress "
-                f"{m['test_demo_progress']:.3f}, contact rate {m['test_contact_rate']:.3f}")
+        parts = [f"held {100 * held:.0f} %"] if isinstance(held, (int, float)) else []
+        parts.append(f"lifted at some step {100 * m['test_success_rate']:.0f} %")
+        for key, name in (("test_demo_progress", "demo progress"), ("test_contact_rate", "contact rate")):
+            if isinstance(m.get(key), (int, float)):  # PPO tests; an edit policy's open-loop test has neither
+                parts.append(f"{name} {m[key]:.3f}")
+        return ", ".join(parts)
 
     steps = run["total_steps"]
     cases = run.get("test_cases", run["test_episodes"])
     tested = (f"{run['test_episodes']} episodes" if cases == run["test_episodes"] else
               f"{run['test_episodes']} episodes of {cases} deterministic case{'s' if cases != 1 else ''}")
+    wide = run.get("test_wide_held_rate")
+    wide = (f"\n  at {run['test_wide_scale']:g} x the pose range ({run['test_episodes']} more poses): held {100 * wide:.0f} %"
+            if isinstance(wide, (int, float)) else "")
+    zero_name = ("zero-edit baseline (the reference moved with the object, unedited)"
+                 if zero is not None and zero.get("algo") == "edit_policy_baseline" else "zero-action baseline")
     return (f"{exp} on {env} ({run['budget']}: {steps:,} steps, tested at sigma {run.get('eval_sigma', '?')} over "
-            f"{tested}): {fmt(run)}\n"
-            f"  zero-action baseline, same protocol: {fmt(zero)}\n"
+            f"{tested}): {fmt(run)}{wide}\n"
+            f"  {zero_name}, same protocol: {fmt(zero)}\n"
             f"  paper ({paper_exp}, {env}, 200M steps on a GPU): "
             + (f"{paper:.2f} % success" if paper is not None else "no number for this cell"))
 
