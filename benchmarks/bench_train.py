@@ -62,10 +62,9 @@ def _policy_actions(trainer, env, steps: int) -> list:
     collect) sampled on the reset state; uniform actions over the whole bounds thrash the hand into contacts
     and make the physics itself ~1.5x slower than what training steps."""
     import torch
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
 
     from adadex.rl.policy import FastCollectPolicy
-
-    from torchrl.envs.utils import ExplorationType, set_exploration_type
 
     policy = FastCollectPolicy(trainer.actor)
     td = env.reset()
