@@ -90,23 +90,23 @@ def test_sweep_reduced_grid_and_failed_job_does_not_stop_others(tmp_path):
 
 
 def test_make_run_after_another_run_of_the_experiment(tmp_path):
-    """Issue 15 item 3: a smoke run of make run's experiment into another results_dir, then the
-    Makefile's `make run` command (read from `make -n run`, smoke-sized through ARGS) with the same
-    runs_dir: no ResumeError, two run dirs; the same command again resumes its own checkpoint exactly."""
+    """Issue 15 item 3 and issue 34 item 6: a smoke run of make run's experiment into another results_dir, then the
+    Makefile's `make run` command (read from `make -n run`, smoke-sized through ARGS) with the same runs_dir: no
+    ResumeError, two run dirs; the same command again starts fresh (resume=false) and gives the same result."""
     runs, elsewhere, make_res = tmp_path / "runs", tmp_path / "elsewhere", tmp_path / "make_run"
-    smoke_sized = [f"runs_dir={runs}", f"results_dir={make_res}", "logger=none", "budget.total_steps=64",
-                   "budget.rollout_steps=32", "budget.eval_episodes=1", "budget.checkpoint_every=32", "env.horizon=16",
-                   "algo.epochs=1", "algo.num_minibatches=2", "algo.actor_hidden=[32,32]", "algo.critic_hidden=[32,32]",
-                   "algo.warmstart_episodes=2", "algo.warmstart_epochs=2", "sim=cpu", "sim.num_envs=1"]
+    smoke_sized = [f"runs_dir={runs}", f"results_dir={make_res}", "logger=none", "budget.total_steps=400",
+                   "edit_policy.decisions_per_batch=4", "edit_policy.minibatch_size=2", "edit_policy.epochs=1",
+                   "edit_policy.test_every=1", "edit_policy.test_episodes=1", "eval.episodes=1",
+                   "edit_policy.wide_test_scale=0"]
     dry = subprocess.run(["make", "-n", "run", f"PY={sys.executable}", f"ARGS={' '.join(smoke_sized)}"], cwd=ROOT,
                          capture_output=True, text=True, timeout=60)
     line = next(ln for ln in dry.stdout.splitlines() if " run.py " in ln)
-    assert "budget=demo" in line and line.split()[0] == sys.executable
+    assert "budget=edit_policy_demo" in line and "resume=false" in line and line.split()[0] == sys.executable
     cmd = line.split()  # no quoting in the recipe or in ARGS above
     exp = next(t for t in cmd if t.startswith("+exp=")).split("=", 1)[1]
     env = next(t for t in cmd if t.startswith("env=")).split("=", 1)[1]
     # first the same experiment at another budget into another results_dir, with the same runs_dir
-    other = [t.replace("budget=demo", "budget=smoke") for t in cmd if not t.startswith("results_dir=")]
+    other = [t.replace("budget=edit_policy_demo", "budget=smoke") for t in cmd if not t.startswith("results_dir=")]
     r = subprocess.run([*other, f"results_dir={elsewhere}"], cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
     r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
@@ -114,20 +114,17 @@ def test_make_run_after_another_run_of_the_experiment(tmp_path):
     assert "ResumeError" not in r.stderr
     first = json.loads((elsewhere / "single" / exp / env / "seed_0" / "metrics.json").read_text())
     made = json.loads((make_res / "single" / exp / env / "seed_0" / "metrics.json").read_text())
-    assert first["budget"] == "smoke" and made["budget"] == "demo" and made["status"] == "ok"
+    assert first["budget"] == "smoke" and made["budget"] == "edit_policy_demo" and made["status"] == "ok"
     assert first["run_dir"] != made["run_dir"] and Path(made["run_dir"]).parent == Path(first["run_dir"]).parent
-    assert Path(made["run_dir"]).name.startswith("demo-") and made["resumed_from"] is None
-    seed_dir = runs / "single" / exp / env / "seed_0"  # links to the last completed run
-    assert (seed_dir / "checkpoint.pt").resolve() == (Path(made["run_dir"]) / "checkpoint.pt").resolve()
-    # the same command again: its own checkpoint, resumed at its end (nothing left to train); the warm
-    # start is in the checkpoint, not run again
+    assert Path(made["run_dir"]).name.startswith("edit_policy_demo-") and made["resumed_from"] is None
+    assert isinstance(made["test_held_rate"], float)  # held to the end of the episode, beside lifted once
+    # the same command again: a fresh run (resume=false), the same result
     r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
     again = json.loads((make_res / "single" / exp / env / "seed_0" / "metrics.json").read_text())
-    warm = made.get("warmstart_steps", 0)
-    assert again["run_dir"] == made["run_dir"] and again["resumed_from"] == made["total_steps"] - warm == 64
-    assert again["total_steps"] == made["total_steps"] and again.get("warmstart") == made.get("warmstart")
-    assert again["config_hash"] == made["config_hash"]
+    assert again["run_dir"] == made["run_dir"] and again["resumed_from"] is None
+    for key in ("total_steps", "config_hash", "test_success_rate", "test_held_rate", "test_max_lift"):
+        assert again[key] == made[key], key
 
 
 def test_failed_run_keeps_good_result_and_resume(tmp_path):
