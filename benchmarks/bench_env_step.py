@@ -31,6 +31,20 @@ def _reference(task: str):
         return fk_reference(task, task.split("_")[0]), "synthetic_fk"
 
 
+def physics_only_seconds(base, actions) -> float:
+    """The actions into the controller (`agent.set_action`) and bare PhysX sub-steps of the unwrapped env `base`,
+    nothing else of an env step: the yardstick of this bench and of bench_train's `ratio_physics`."""
+    substeps = base.sim_freq // base.control_freq
+    t0 = time.perf_counter()
+    for a in actions:
+        base.agent.set_action(a)
+        for _ in range(substeps):
+            base.scene.step()
+    if base.gpu_sim_enabled:
+        torch.cuda.synchronize()
+    return time.perf_counter() - t0
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--task", default="sugar_pose2")
@@ -63,14 +77,7 @@ def main() -> None:
 
     def run_physics() -> float:  # the same actions into the same controller, bare PhysX sub-steps
         env.reset(seed=0)
-        t0 = time.perf_counter()
-        for a in acts:
-            u.agent.set_action(a)
-            for _ in range(substeps):
-                u.scene.step()
-        if u.gpu_sim_enabled:
-            torch.cuda.synchronize()
-        return time.perf_counter() - t0
+        return physics_only_seconds(u, acts)
 
     # Alternating rounds, best of each (the CPU is shared: the minimum is the least disturbed run).
     t_env, t_phys = float("inf"), float("inf")

@@ -84,17 +84,13 @@ def _env_only_fps(env, actions: list, n: int) -> float:
 
 def _physics_only_fps(env, actions: list, n: int) -> float | None:
     """The same actions into the same controller, bare PhysX sub-steps (None: not an in-process adapter)."""
+    from bench_env_step import physics_only_seconds
+
     base = getattr(getattr(env, "_env", None), "unwrapped", None)
     if base is None or not hasattr(base, "scene"):
         return None
     env.reset()
-    substeps = base.sim_freq // base.control_freq
-    t0 = time.time()
-    for a in actions:
-        base.agent.set_action(a)
-        for _ in range(substeps):
-            base.scene.step()
-    return len(actions) * n / (time.time() - t0)
+    return len(actions) * n / physics_only_seconds(base, actions)
 
 
 def _bench(args, overrides: list[str]) -> dict:

@@ -138,7 +138,7 @@ def test_residual_env_replays_the_edit_policy_at_zero_action(hydra_ctx, tmp_path
         dec = EditDecisionEnv(sim, ref, conf, 80, seed)
         dec.set_pose_noise(1.0)
         dec.reset()
-        _, success, lift, _, _ = dec.decide(np.zeros(5))
+        _, success, lift, _, _, _ = dec.decide(np.zeros(5))
     finally:
         sim.close()
     res = EnvSpec(ENV, kwargs={"action_mode": "residual", "object_centric": True, "residual_lead": "auto",

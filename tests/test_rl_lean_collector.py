@@ -47,6 +47,17 @@ def _collect(env, policy, frames: int, batches: int, lean: bool, seed: int) -> t
     return out, torch.get_rng_state()
 
 
+def _collectors_agree(env, policy, frames: int, batches: int, seed: int) -> list[TensorDict]:
+    """The Collector's and the lean loop's batches from the same seed: equal leaf by leaf, the same RNG state
+    after; returns the Collector's batches."""
+    ref, rng_ref = _collect(env, policy, frames, batches, lean=False, seed=seed)
+    got, rng_got = _collect(env, policy, frames, batches, lean=True, seed=seed)
+    for r, g in zip(ref, got):
+        _assert_same(r, g)
+    assert torch.equal(rng_ref, rng_got)
+    return ref
+
+
 @pytest.fixture(scope="module")
 def smoke_cfg(hydra_ctx):
     return compose("config", overrides=["+exp=ours", "env=sugar_pose2", "budget=smoke"])
@@ -64,11 +75,7 @@ def test_lean_batches_equal_the_collectors_on_the_grasp_env(smoke_cfg):
         norm.update(torch.randn(64, norm.mean.numel()))
         policy = FastCollectPolicy(actor)
         # 40-frame batches of 16-step episodes: episodes end inside a batch and run across batch ends
-        ref, rng_ref = _collect(env, policy, 40, 2, lean=False, seed=3)
-        got, rng_got = _collect(env, policy, 40, 2, lean=True, seed=3)
-        for r, g in zip(ref, got):
-            _assert_same(r, g)
-        assert torch.equal(rng_ref, rng_got)
+        ref = _collectors_agree(env, policy, 40, 2, seed=3)
         assert int(ref[1]["next", "done"].sum()) >= 2 and float(ref[0]["info", "ep_len"].abs().sum()) > 0
     finally:
         env.close()
@@ -152,11 +159,7 @@ def test_partial_resets_of_two_sub_envs_equal_the_collectors():
     torch.manual_seed(0)
     actor, _, _ = build_policy(3, env.action_spec, [8], [8], init_log_std=-0.5, action_dist="normal")
     policy = FastCollectPolicy(actor)
-    ref, rng_ref = _collect(env, policy, 14, 3, lean=False, seed=5)
-    got, rng_got = _collect(env, policy, 14, 3, lean=True, seed=5)
-    for r, g in zip(ref, got):
-        _assert_same(r, g)
-    assert torch.equal(rng_ref, rng_got)
+    ref = _collectors_agree(env, policy, 14, 3, seed=5)
     done = torch.cat([r["next", "done"] for r in ref], 1).squeeze(-1)
     assert not torch.equal(done[0], done[1]) and int(done.sum()) >= 4  # the sub-envs reset at different steps
 

@@ -119,8 +119,6 @@ class EditDecisionEnv(EnvBase):
         self.sigma = 0.0  # pose noise of the next resets
         self.reset_sigma = 0.0  # the noise the last reset used (a checkpoint keeps it: see `first_reset_sigma`)
         self.first_reset_sigma: float | None = None  # used once by the next reset (a resumed run's pending episode)
-        self.full_horizon = False  # tests: replay past a success to the horizon (held to the end?)
-        self.last_held: bool | None = None  # the last decision's held flag (full_horizon only)
 
     def set_pose_noise(self, sigma: float) -> None:
         self.sigma = float(sigma)
@@ -151,25 +149,26 @@ class EditDecisionEnv(EnvBase):
         return TensorDict({"observation": self._obs.clone(), **self._zeros(), "done": torch.zeros(1, dtype=torch.bool),
                            "terminated": torch.zeros(1, dtype=torch.bool)}, batch_size=[])
 
-    def decide(self, action) -> tuple[float, bool, float, int, float]:
-        """Apply `action` to the episode just reset: (reward, success, max lift, simulated steps, table depth)."""
+    def decide(self, action, full_horizon: bool = False) -> tuple[float, bool, float, int, float, bool | None]:
+        """Apply `action` to the episode just reset: (reward, success, max lift, simulated steps, table depth,
+        held). `full_horizon` (tests): the replay runs on past its success to the horizon and `held` says whether
+        the object is still up at the last step (None otherwise)."""
         from adadex.envs.replay import replay_reference
         from adadex.retarget.edit import edit_and_move
 
         dxy, yaw = self._shift
         ref = edit_and_move(self.reference, self.edit_of(action), dxy, yaw)
-        res = replay_reference(self.sim, ref, self.horizon, lead=self.lead, full_horizon=self.full_horizon)
-        self.last_held = res.held
+        res = replay_reference(self.sim, ref, self.horizon, lead=self.lead, full_horizon=full_horizon)
         steps = int(self.sim.unwrapped.elapsed_steps.reshape(-1)[0])
         depth = table_depth(ref)
         c = self.conf
         reward = 1.0 if res.success else (c.lift_credit * min(res.max_lift / self.success_lift, 1.0)
                                           if res.max_lift >= c.lift_floor else 0.0)
         reward -= c.collision_coef * min(depth / c.collision_depth, 1.0) if c.collision_depth > 0 else 0.0
-        return reward, bool(res.success), float(res.max_lift), steps, depth
+        return reward, bool(res.success), float(res.max_lift), steps, depth, res.held
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        reward, success, lift, steps, depth = self.decide(tensordict.get("action"))
+        reward, success, lift, steps, depth, _ = self.decide(tensordict.get("action"))
         done = torch.ones(1, dtype=torch.bool)
         return TensorDict({"observation": self._obs.clone(), "reward": torch.tensor([reward], dtype=torch.float32),
                            "success": torch.tensor([float(success)]), "max_lift": torch.tensor([lift]),
@@ -205,21 +204,21 @@ def evaluate_policy(env: EditDecisionEnv, actor, episodes: int, sigma: float, se
             dxy, yaw = env._shift
             return {"action": torch.as_tensor(rule.action(dxy, yaw), dtype=torch.float32)}
 
-    keep = (env.seed0, env.next_index, env.full_horizon)
-    env.seed0, env.next_index, env.full_horizon = int(seed0), 0, bool(full_horizon)
+    keep = (env.seed0, env.next_index)
+    env.seed0, env.next_index = int(seed0), 0
     env.set_pose_noise(sigma)
     succ, lifts, held, steps = [], [], [], 0
     try:
         with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
             for _ in range(int(episodes)):
                 td = actor(env.reset())
-                _, s, lift, n, _ = env.decide(td["action"])
+                _, s, lift, n, _, h = env.decide(td["action"], full_horizon=full_horizon)
                 succ.append(s)
                 lifts.append(lift)
-                held.append(env.last_held)
+                held.append(h)
                 steps += n
     finally:
-        env.seed0, env.next_index, env.full_horizon = keep
+        env.seed0, env.next_index = keep
     return PolicyTest(float(np.mean(succ)) if succ else float("nan"), float(np.mean(lifts)) if lifts else float("nan"),
                       len(succ), steps, float(np.mean(held)) if full_horizon and held else None)
 

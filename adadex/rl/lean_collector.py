@@ -1,11 +1,11 @@
-"""The batch of TorchRL's `Collector`, collected by a plain loop (`algo.collector=lean`, the default).
+"""The batch of TorchRL's `Collector`, collected by a plain loop (`algo.collector=sync`, the default).
 
 TorchRL's Collector steps the env through `EnvBase.step_and_maybe_reset`: a TensorDict for the step, one for
 its "next", `step_mdp`, the carrier's update and a per-step clone of about 40 leaves, then one stack per
 batch. On one CPU sub-env that bookkeeping cost about as much as the physics (docs/performance.md, issue 30).
 This loop calls the adapter's tensor-level step (`ManiSkillTorchRLEnv.step_tensors` / `reset_tensors`, the
-same maths `_step` / `_reset` wrap) and the policy's `FastCollectPolicy.sample`, writes every value into
-tensors of the whole batch, and builds one TensorDict at the end with the Collector's layout: batch
+same maths `_step` / `_reset` wrap) and the policy's `FastCollectPolicy.sample`, stacks each value over the
+batch's steps once, and builds one TensorDict at the end with the Collector's layout: batch
 [sub-envs, steps]; the root holds the step's observation, the policy's outputs, the previous step's "next"
 info (zeros after a reset), done / terminated / truncated (false: a finished episode was reset) and
 ("collector", "traj_ids"); "next" the env's outputs. Same RNG draws in the same order, so the batch is the
