@@ -210,14 +210,14 @@ class EditSearchConf:
     # validation set; at sigma = 0 both are the same single fixed-pose case. Project choice.
     select: str = "last"
     # control steps by which the open-loop replay commands the reference ahead of the PD drives' lag
-    # (adadex.envs.replay.replay_trace): null = pd_lead_steps (2 at 20 Hz; the replay's default since
-    # commit 9960693); 0 = the replay every search before that commit used (retest passes 0 for them).
+    # (adadex.envs.replay.replay_trace): null = pd_lead_steps (2 at 20 Hz, the replay's default); 0 = no lead,
+    # the replay of searches recorded without replay_lead (retest passes 0 for them; docs/history.md).
     replay_lead: int | None = None
 
 
 @dataclass
 class EditPolicyConf:
-    """A pose-conditioned edit policy (algo=edit_policy, issue 18; adadex.rl.edit_policy): one decision per
+    """A pose-conditioned edit policy (algo=edit_policy, beyond the paper; adadex.rl.edit_policy): one decision per
     episode, PPO on a one-step MDP. Every value is the project's choice (docs/beyond_paper.md)."""
 
     decisions_per_batch: int = 32  # episodes (one decision each) per PPO iteration
@@ -230,9 +230,8 @@ class EditPolicyConf:
     # the edit = init_mean + action * half_range (action in [-1, 1]^5, EDIT_PARAMS order): a box around the
     # shipped reference's own grasp (zero edit) for the refined references
     init_mean: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0, 0.0, 0.0])
-    # The first run (mustard_pose1, 500k steps) ended with four of its five parameters at 64-99 % of this box's edge;
-    # twice the box (0.06 / 0.06 / 0.06 / 0.8 / 0.10) trained worse, though (training success 0.4-0.7 at 190-258k
-    # steps against 0.7-0.85 here; stopped at 258k, 708eaf6): the exploration noise scales with the box
+    # the box's half widths; not wider, because PPO's exploration noise scales with the box (a box twice as wide
+    # trained worse: docs/history.md)
     half_range: list[float] = field(default_factory=lambda: [0.03, 0.03, 0.03, 0.4, 0.05])  # m, m, m, rad, m
     # rad: > 0 adds a sixth action, grasp_yaw (the hand trajectory turned about the object's vertical axis) in
     # [-range, +range] around 0; 0 = the five EDIT_PARAMS only (every edit-policy result before it)

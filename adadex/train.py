@@ -312,7 +312,7 @@ def run_edit_search(job: Job) -> Outcome:
 
 
 def run_edit_policy(job: Job) -> Outcome:
-    """algo=edit_policy (beyond the paper, issue 18): PPO on a one-step MDP whose action is a reference edit,
+    """algo=edit_policy (beyond the paper): PPO on a one-step MDP whose action is a reference edit,
     conditioned on the object's initial pose (adadex.rl.edit_policy; settings in the `edit_policy` node)."""
     from adadex.retarget.edit import EDIT_RULE_NAME
     from adadex.rl.edit_policy import run_edit_policy as train_policy

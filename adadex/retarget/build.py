@@ -33,7 +33,7 @@ pin = optional_import("pinocchio", "building robot references (retargeting)", "p
 # 1: per-frame retargeting from the human wrist, reference at the demo's frames, spread over the episode.
 # 2: per-demo wrist offset, resampled to out_fps, played in real time (provenance "schedule": "realtime").
 # 3: as 2, the fingertip poses from the unsqueezed closure (the squeeze only in the joint targets).
-# Versions 2 and 3 are the "version 2" references of docs/retargeting.md (issue 14); 2 was never used for results.
+# Versions 2 and 3 are the "version 2" references of docs/retargeting.md; 2 was never used for results.
 RETARGET_VERSION = 3
 
 DATA_DIR = Path(__file__).resolve().parents[1] / "data"

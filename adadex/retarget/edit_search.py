@@ -16,10 +16,10 @@ step that influences the reported result; `train_steps` and `heldout_steps` give
 test's own episodes are the measurement and are never counted (`test_steps`).
 
 Fixed pose (sigma = 0): on the CPU backend every episode of one edit is the same deterministic episode
-(issue 15.1), so a test at sigma 0 is one case whatever its episode count: `test_cases` = 1 and
-`test_distinct_outcomes` says how many different (success, lift, length) outcomes its episodes gave
-(1 = deterministic, as expected). With `select=best_heldout` at sigma 0 the held-out case is the test
-case itself (`selected_on_test_case`).
+(an episode does not depend on the one before it), so a test at sigma 0 is one case whatever its episode
+count: `test_cases` = 1 and `test_distinct_outcomes` says how many different (success, lift, length)
+outcomes its episodes gave (1 = deterministic, as expected). With `select=best_heldout` at sigma 0 the
+held-out case is the test case itself (`selected_on_test_case`).
 
 `python -m adadex.retarget.edit_search retest DIR ...` re-runs a finished search's final test (and, with
 --heldout, its per-generation held-out tests) with the reference it was made with (--reference).
@@ -466,7 +466,7 @@ def retest(result_dir: Path, episodes: int | None = None, reference: str | None 
     horizon, freq = int(m.get("horizon", HORIZON)), int(m.get("control_freq", CONTROL_FREQ))
     ref_path, ref_hash = retest_reference(m, reference)
     select = str(m.get("select", "last"))
-    # the replay the search used: results made before commit 9960693 have no replay_lead and replayed with none
+    # the replay the search used: a result without replay_lead replayed with no lead (docs/history.md)
     lead = int(m.get("replay_lead", 0))
     edit = ReferenceEdit(**m["edit"])
     env = search_env(EnvSpec(task, horizon=horizon, control_freq=freq, reference=ref_path), seed)

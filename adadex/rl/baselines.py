@@ -1,6 +1,6 @@
 """Zero-action and uniform-random baselines, evaluated by the very protocol and env a trained policy gets.
 
-Every learning result stands beside these two (issue 14): a zero-action policy shows what the env's
+Every learning result stands beside these two: a zero-action policy shows what the env's
 start state alone earns (the robot starts on the reference's first frame, within eps of its first
 frames), a uniform-random one what undirected motion earns. Both run through `adadex.rl.evaluate` on
 the env that `run.py` would build for the same overrides, and write the same result contract

@@ -1,4 +1,4 @@
-"""A pose-conditioned edit policy (issue 18, beyond the paper): one reference edit per episode, chosen from the
+"""A pose-conditioned edit policy (beyond the paper): one reference edit per episode, chosen from the
 object's initial pose, trained with PPO on a one-step MDP (the DemoGrasp idea, arXiv 2509.22149, on this
 suite's references).
 

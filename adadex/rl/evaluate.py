@@ -8,9 +8,10 @@ test_start_redraws: the test's initial poses drawn again because the object woul
 robot (docs/envs.md; a table tags a sigma > 0 test without this field by its commit).
 
 At sigma = 0 (the paper's fixed-pose protocol) every episode starts from the same state, and on the CPU
-backend with deterministic actions it is the same episode (issue 15.1): `test_cases` = 1 (distinct initial
-object poses; else the episode count) and `test_distinct_outcomes` counts the different (success,
-return, length) outcomes seen, so a table can say "one deterministic case" instead of "n episodes".
+backend with deterministic actions it is the same episode (an episode does not depend on the one before
+it): `test_cases` = 1 (distinct initial object poses; else the episode count) and `test_distinct_outcomes`
+counts the different (success, return, length) outcomes seen, so a table can say "one deterministic case"
+instead of "n episodes".
 """
 
 from __future__ import annotations

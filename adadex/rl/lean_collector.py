@@ -2,7 +2,7 @@
 
 TorchRL's Collector steps the env through `EnvBase.step_and_maybe_reset`: a TensorDict for the step, one for
 its "next", `step_mdp`, the carrier's update and a per-step clone of about 40 leaves, then one stack per
-batch. On one CPU sub-env that bookkeeping cost about as much as the physics (docs/performance.md, issue 30).
+batch. On one CPU sub-env that bookkeeping cost about as much as the physics (docs/performance.md, "Round 5").
 This loop calls the adapter's tensor-level step (`ManiSkillTorchRLEnv.step_tensors` / `reset_tensors`, the
 same maths `_step` / `_reset` wrap) and the policy's `FastCollectPolicy.sample`, stacks each value over the
 batch's steps once, and builds one TensorDict at the end with the Collector's layout: batch

@@ -3,7 +3,7 @@
 Step accounting: frames_per_batch F = rollout_steps * num_envs, iterations = ceil(total_steps / F),
 so a run always ends at total_steps = iterations * F, also after any number of resumes.
 
-GAE (TorchRL issue 2462): ClipPPOLoss builds its own default value estimator (gamma=0.99,
+GAE (TorchRL, pytorch/rl#2462): ClipPPOLoss builds its own default value estimator (gamma=0.99,
 lmbda=0.95) when the batch has no "advantage". We call `loss.make_value_estimator(GAE, gamma, lmbda)`
 with our values and compute advantages with `loss.value_estimator` before the epochs, so exactly
 one estimator with our gamma / lambda is used.
@@ -12,7 +12,7 @@ Exact resume (sync collector, CPU sim): every checkpoint is an episode boundary,
 run as in a resumed one. Right after a checkpoint the collector is rebuilt and every sub-env starts a
 new episode from reset seed `boundary_seed(seed, global_step)`; a resumed run does the same after
 restoring model, optimiser, normaliser, curriculum, RNG states, step counters and the curve. Episodes do
-not depend on what ran before them in an env (issue 15.1), so the resumed run continues bit for bit as
+not depend on what ran before them in an env, so the resumed run continues bit for bit as
 the uninterrupted one (tests/test_rl_resume_exact.py). The episodes in flight at a checkpoint are cut
 there (their last step is bootstrapped from the critic like any truncation). algo.collector=async is
 not exact (docs/performance.md).

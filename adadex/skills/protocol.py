@@ -282,10 +282,10 @@ class PolicyExecutor:
 
 
 class EditRuleExecutor:
-    """The skill's trained edit policy (algo=edit_policy, issue 18): its EditRule (edit_rule.npz beside the run's
-    metrics.json, at the manifest's checkpoint sub-path of `results_root`) picks an edit from the object's pose, the
-    skill's reference is edited and moved with the object (adadex.retarget.edit.edit_and_move) and replayed open
-    loop, as in training (PD-lag lead, deltas clipped to the action bounds)."""
+    """The skill's trained edit policy (algo=edit_policy, beyond the paper): its EditRule (edit_rule.npz beside the
+    run's metrics.json, at the manifest's checkpoint sub-path of `results_root`) picks an edit from the object's
+    pose, the skill's reference is edited and moved with the object (adadex.retarget.edit.edit_and_move) and
+    replayed open loop, as in training (PD-lag lead, deltas clipped to the action bounds)."""
 
     label = "edit-policy"
     kind = "edit_policy"

@@ -1,5 +1,5 @@
 # @package _global_
-# Issue 17's budget probe: 1M env steps (about 2-3.5 hours per run on the 2-core VM, two at once). With
+# The CPU budget probe's budget: 1M env steps (about 2-3.5 hours per run on the 2-core VM, two at once). With
 # eval.at_checkpoints=true a checkpoint every 25k steps gives the fixed-pose test curve from which the
 # smallest of {250k, 500k, 1M} that passes is read (conf/sweep/cpu_repro_budget.yaml).
 budget:

@@ -1,7 +1,7 @@
 # @package _global_
-# Beyond the paper (issue 18): the edit policy's budget, 500k simulated steps per env and seed (1/400 of the
-# paper's 200M; the issue allows up to 2M). About 6,500 decisions; ~1.3 h per run on one core of the
-# project's 2-core VM at ~105 simulated steps/s with another job beside it. Project choice.
+# Beyond the paper: the edit policy's budget, 500k simulated steps per env and seed (1/400 of the
+# paper's 200M; at most 2M for the edit policy, docs/edit_policy_plan.md). About 6,500 decisions; ~1.3 h
+# per run on one core of the project's 2-core VM at ~105 simulated steps/s with another job beside it. Project choice.
 budget:
   name: edit_policy
   total_steps: 500_000

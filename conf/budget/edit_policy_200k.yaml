@@ -1,5 +1,5 @@
 # @package _global_
-# Beyond the paper (issue 18): a shorter edit-policy budget, 200k simulated steps per run (~20 min on one core of
+# Beyond the paper: a shorter edit-policy budget, 200k simulated steps per run (~20 min on one core of
 # the project's 2-core VM beside another job), for the skill library's three bleach skills (Table IV). Project choice.
 budget:
   name: edit_policy_200k

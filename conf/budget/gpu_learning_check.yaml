@@ -1,5 +1,5 @@
 # @package _global_
-# Issue 30 item 6: the learning check of `ours` (fixed pose) on the GPU sim, in the few minutes a lent device
+# The GPU learning check: the learning check of `ours` (fixed pose) on the GPU sim, in the few minutes a lent device
 # gives (`make bench-gpu`, benchmarks/bench_gpu.py part "learning_check"). With sim.num_envs=1024 a batch is one
 # 80-step episode of every sub-env (81,920 samples); the update is the CPU regime of adadex.config.PPOConf scaled
 # to the batch: the same gamma 0.8 / lambda 0.9 / target_kl, 8 epochs x 8 minibatches (of 10,240 here). The bench

@@ -1,5 +1,5 @@
 # @package _global_
-# The learning check of the paper's method from scratch (issue 29 item 7; docs/experiments.md, "Learning
+# The learning check of the paper's method from scratch (docs/experiments.md, "Learning
 # check"): one CPU sub-env, 3,200-step batches (the update regime of adadex.config.PPOConf), a test of the
 # deterministic and the sampling policy at every 50k checkpoint (steps counted apart). 2M steps, the check's
 # ceiling: about 4-5 h per run with two runs at once on 2 cores [ours]; resumable (a cut run continues from

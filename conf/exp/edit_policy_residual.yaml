@@ -1,5 +1,5 @@
 # @package _global_
-# Beyond the paper (issue 18, closed loop): PPO on residual actions around the edit policy's reference. At each
+# Beyond the paper (closed loop): PPO on residual actions around the edit policy's reference. At each
 # reset the env applies the trained edit policy's edit for the object's pose and moves the reference with the
 # object (env.kwargs.edit_rule: the edit policy's edit_rule.npz); a zero action replays it exactly as the edit
 # policy's episodes did (residual_lead = the PD-lag lead), so PPO only corrects it in closed loop. The success

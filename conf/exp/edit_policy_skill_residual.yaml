@@ -1,5 +1,5 @@
 # @package _global_
-# Beyond the paper (issue 18, closed loop on the lying bottle): edit_policy_residual on top of a Table IV skill's
+# Beyond the paper (closed loop on the lying bottle): edit_policy_residual on top of a Table IV skill's
 # edit policy (+sweep=skills_edit_policy: results/skills/edit_policy/<skill>/seed_<k>/), e.g. env=bleach_lying.
 # The skill's training steps count toward this variant's budget (pretrain_steps). Run it in the beyond sweep:
 #   python run.py +exp=edit_policy_skill_residual env=bleach_lying seed=0 sweep_name=beyond budget=residual

@@ -1,5 +1,5 @@
 # @package _global_
-# Beyond the paper (issue 18): the edit policy with a sixth action, grasp_yaw: the whole hand trajectory turned
+# Beyond the paper: the edit policy with a sixth action, grasp_yaw: the whole hand trajectory turned
 # about the object's vertical axis (+-30 deg), so the grasp can be taken from another side of the object than
 # the object-centric move gives (on mustard_pose1 at sigma = 1, not turning the grasp with the object's yaw
 # lifted 22 of 30 poses where turning it fully lifted 18; adadex.retarget.edit.ReferenceEdit.grasp_yaw).

@@ -1,5 +1,5 @@
 # @package _global_
-# Beyond the paper (issue 18, closed loop): edit_policy_residual on top of the grasp-yaw edit policy
+# Beyond the paper (closed loop): edit_policy_residual on top of the grasp-yaw edit policy
 # (+exp=edit_policy_yaw of the same env and seed): PPO on small residual actions around the edited reference,
 # success reward; the edit policy's training steps count toward this variant's budget (pretrain_steps).
 defaults:

@@ -1,5 +1,5 @@
 # @package _global_
-# Peer check of the PPO stack (issue 29 item 6): this project's trainer on ManiSkill's PickCube-v1 (state
+# Peer check of the PPO stack: this project's trainer on ManiSkill's PickCube-v1 (state
 # observations, CPU), with the settings of ManiSkill's own CPU PPO example (examples/baselines/ppo/ppo_cpu.py:
 # 16 envs x 200 steps = 3,200-sample batches, 8 epochs x 8 minibatches, gamma 0.8, lambda 0.9, target_kl 0.1,
 # log-std -0.5, 1.5M steps), so "our PPO is wrong" and "the grasp task is hard" can be told apart.

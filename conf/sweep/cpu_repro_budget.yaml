@@ -1,5 +1,5 @@
 # @package _global_
-# Issue 17's budget probe: the paper's method (ours) at the fixed pose on the three learning-check envs for
+# The CPU budget probe: the paper's method (ours) at the fixed pose on the three learning-check envs for
 # 1M steps, tested (fixed pose, 2 episodes of the one case) at every 25k-step checkpoint. budget=cpu_repro is
 # the smallest of 250k / 500k / 1M at which >= 2 of the 3 envs reach >= 50 % test success (results/cpu_repro_budget).
 #   python run.py -m +sweep=cpu_repro_budget hydra/launcher=local_parallel

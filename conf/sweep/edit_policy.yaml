@@ -1,5 +1,5 @@
 # @package _global_
-# Beyond the paper (issue 18): the pose-conditioned edit policy on all 8 Table I envs x 3 seeds at sigma = 1
+# Beyond the paper: the pose-conditioned edit policy on all 8 Table I envs x 3 seeds at sigma = 1
 # (results go to sweep "beyond", beside the edit search). ~1.3 h per run on one core: two at once, resumable.
 #   python run.py -m +sweep=edit_policy
 defaults:

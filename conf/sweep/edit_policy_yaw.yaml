@@ -1,5 +1,5 @@
 # @package _global_
-# Beyond the paper (issue 18): the edit policy with grasp yaw (+exp=edit_policy_yaw) on all 8 Table I envs x 3 seeds
+# Beyond the paper: the edit policy with grasp yaw (+exp=edit_policy_yaw) on all 8 Table I envs x 3 seeds
 # at sigma = 1, 200k steps each (results to sweep "beyond"). ~20-25 min per run on one core of the 2-core VM with
 # another job beside it: two at once, resumable.
 #   python run.py -m +sweep=edit_policy_yaw

@@ -1,6 +1,6 @@
 # @package _global_
-# Skill library with the edit policy (issue 18; Table IV's "best variant" when ours does not reach 50 % at the CPU
-# budget): the three bleach skills, seed 0, budget edit_policy_200k. Execute the selections with
+# Skill library with the edit policy (beyond the paper; Table IV's "best variant" when ours does not reach
+# 50 % at the CPU budget): the three bleach skills, seed 0, budget edit_policy_200k. Execute the selections with
 #   python -m adadex.skills protocol --backend offline --executor edit_policy --manifest adadex/skills/skills_edit_policy.yaml
 #   python run.py -m +sweep=skills_edit_policy
 defaults:
