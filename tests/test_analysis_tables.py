@@ -269,7 +269,8 @@ def test_beyond_table_charges_pretrain_steps(tmp_path, results_tree):
     assert runs.loc["ours_fixed", "steps_to_80_test"] == "-"
     md = beyond.table_md(runs.reset_index())
     assert "edit search (CEM), object-centric" in md and "85 %" in md
-    assert beyond.curves_figure(agg.load_results(res), runs.reset_index(), tmp_path / "fig").is_file()
+    (path,) = beyond.curves_figure(agg.load_results(res), runs.reset_index(), tmp_path / "fig")  # one reference: one figure
+    assert path.name == "beyond_curves.png" and path.is_file()
 
 
 def test_missing_report_lists_only_defined_cells(tmp_path, results_tree):

@@ -277,7 +277,7 @@ def test_a_truncated_curve_is_listed_and_never_drawn(tmp_path, results_tree, cap
     assert err == [f"broken: {d / 'curve.csv'}: {problem} (not drawn; the run's metrics are used)"]
     assert agg.load_curve(d) is None
     assert not list((out / "figures").glob("curves_*.png"))  # the learning-curve figure had only this curve
-    assert "learning curves skipped for main_table" in (out / "README.md").read_text()
+    assert "figure figures/curves_main_table_cpu.png (learning curves, sweep main_table" in (out / "README.md").read_text()
     assert "50.0 ± – (1)" in (out / "table1_main.md").read_text()  # its metrics.json is whole: still a value
 
 

@@ -86,7 +86,7 @@ TABLE_SOURCES: dict[str, Source] = {
     "Tables III and IV": Source("table3_skill_selection.*, table4_selection_success.* (selection.json files)", ("selection",)),
     "budget probe": Source("figures/curves_cpu_repro_budget_* (issue 17; adadex.analysis.budget)", ("cpu_repro_budget",),
                            ("cpu_1m",)),
-    "Beyond the paper": Source("beyond_paper.md, figures/beyond_curves.png", ("beyond",)),
+    "Beyond the paper": Source("beyond_paper.md, figures/beyond_curves*.png", ("beyond",)),
     "edit policy (issue 18)": Source("edit_policy.md, figures/edit_policy_curves.png",
                                      ("beyond", "beyond_residual_baselines")),
     "skill library": Source("figures/curves_skills_* (the policies Table IV executes)", ("skills",)),

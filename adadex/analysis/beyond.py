@@ -105,15 +105,11 @@ def run_table(results: agg.Results, sweep: str = SWEEP) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def _save(fig, out: Path, name: str, rect: tuple[float, float, float, float] | None = None) -> Path:
-    """Deterministic PNG (the figures module's DPI / metadata) at out/name; `rect` leaves room for a figure legend."""
-    from adadex.analysis.figures import DPI, SAVE_METADATA, plt
+def _save(fig, out: Path, name: str) -> Path:
+    """out/name through the figures module's check and deterministic save (figures.FigureProblem if unreadable)."""
+    from adadex.analysis.figures import save_checked
 
-    fig.tight_layout(rect=rect)
-    out.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out / name, dpi=DPI, metadata=SAVE_METADATA)
-    plt.close(fig)
-    return out / name
+    return save_checked(fig, out / name)
 
 
 def _order(exps) -> list[str]:
@@ -195,73 +191,110 @@ def table_md(runs: pd.DataFrame, results: agg.Results | None = None) -> str:
     return "\n".join(lines) + "\n" + (provenance_md(runs) if "git_commit" in runs.columns else "")
 
 
-def curves_figure(results: agg.Results, runs: pd.DataFrame, out: Path, name: str = "beyond_curves.png") -> Path | None:
-    """Success vs environment steps (log scale), one panel per env: training success of every variant (mean over seeds,
-    seeds thin) and the edit search's held-out test success (dashed)."""
-    from adadex.analysis.figures import plt
+BASELINE_EXPS = ("baseline_zero", "baseline_random")  # they train nothing: drawn as the level of their test
+
+
+def curves_figure(results: agg.Results, runs: pd.DataFrame, out: Path, name: str = "beyond_curves.png",
+                  skipped: list[str] | None = None) -> list[Path]:
+    """Success vs environment steps (log scale), one panel per env and one figure per reference version: training
+    success of every variant (one thin line per seed), the edit search's held-out test (dashed), the baselines' test
+    as levels (dash-dot). A figure that cannot be read goes to `skipped` (figures.FigureProblem)."""
+    from adadex.analysis.figures import FigureProblem, _figure_legend, _steps_text, plt
 
     if runs.empty:
-        return None
-    envs = sorted(runs["env"].unique())
-    ncols = min(4, len(envs))
-    nrows = -(-len(envs) // ncols)
-    fig, axes = plt.subplots(nrows, ncols, figsize=(6.4 * ncols, 4.4 * nrows), squeeze=False)
-    for ax in axes.flat[len(envs):]:
-        ax.set_visible(False)
-    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+        return []
+    from matplotlib.ticker import FuncFormatter, NullFormatter
+
     ok = results.ok
-    for ax, env in zip(axes.flat, envs):
-        sub = ok[(ok["sweep"] == SWEEP) & (ok["env"] == env)]
-        for i, exp in enumerate(_order(sub["exp"].unique())):
-            c = colors[i % len(colors)]
-            for j, r in enumerate(sub[sub["exp"] == exp].itertuples()):
-                run_dir = results.root / r.run_dir
-                curve = agg.load_curve(run_dir)
-                if curve is None:
+    paths = []
+    refs = sorted(runs["reference"].astype(str).unique())
+    for ref in refs:
+        rr = runs[runs["reference"].astype(str) == ref]
+        exps = _order(rr["exp"].unique())
+        cmap = plt.get_cmap("tab10" if len(exps) <= 10 else "tab20")  # tab20's pairs of one hue read as one variant
+        colors = {e: cmap(i % cmap.N) for i, e in enumerate(exps)}
+        envs = sorted(rr["env"].unique())
+        ncols = min(4, len(envs))
+        nrows = -(-len(envs) // ncols)
+        fig, axes = plt.subplots(nrows, ncols, figsize=(5.2 * ncols, 3.6 * nrows + 2.2), squeeze=False, sharex=True,
+                                 layout="constrained")
+        for ax in axes.flat[len(envs):]:
+            ax.set_visible(False)
+        for ax, env in zip(axes.flat, envs):
+            sub = ok[(ok["sweep"] == SWEEP) & (ok["env"] == env) & (ok["reference"].astype(str) == ref)]
+            for exp in _order(sub["exp"].unique()):
+                c, lab = colors[exp], LABELS.get(exp, exp)
+                rows = rr[(rr["exp"] == exp) & (rr["env"] == env)]
+                if exp in BASELINE_EXPS:
+                    ax.axhline(float(rows["test_success_rate"].mean()), color=c, ls="-.", lw=1.0, label=lab + " (test)")
                     continue
-                pre = float(runs[(runs["exp"] == exp) & (runs["env"] == env) & (runs["seed"] == r.seed)]["pretrain_steps"].iloc[0])
-                x = (curve["step"] + pre) / 1e3
-                y = pd.to_numeric(curve["success_rate"], errors="coerce").rolling(3, min_periods=1).mean()
-                ax.plot(x, y, color=c, lw=1.0, alpha=0.8, label=LABELS.get(exp, exp) + " (train)" if j == 0 else None)
-                if "test_success_rate" in curve.columns:
-                    ax.plot(x, pd.to_numeric(curve["test_success_rate"], errors="coerce"), color=c, lw=0.8, ls="--",
-                            alpha=0.7, label=LABELS.get(exp, exp) + " (held-out test)" if j == 0 else None)
-        ax.set_title(env)
-        ax.set_xscale("log")  # the searches succeed within thousands of steps, the paper's method runs 240k
-        ax.set_xlabel("environment steps (thousands, log scale; every simulated control step)")
-        ax.set_ylabel("success rate")
-        ax.set_ylim(-0.03, 1.03)
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=6.5, loc="center right")
-    return _save(fig, out, name)
+                for j, r in enumerate(sub[sub["exp"] == exp].itertuples()):
+                    curve = agg.load_curve(results.root / r.run_dir)
+                    if curve is None:
+                        continue
+                    pre = float(rows[rows["seed"] == r.seed]["pretrain_steps"].iloc[0])
+                    x = (curve["step"] + pre) / 1e3
+                    y = pd.to_numeric(curve["success_rate"], errors="coerce").rolling(3, min_periods=1).mean()
+                    ax.plot(x, y, color=c, lw=1.0, alpha=0.8, label=lab + " (train)" if j == 0 else None)
+                    if "test_success_rate" in curve.columns:
+                        ax.plot(x, pd.to_numeric(curve["test_success_rate"], errors="coerce"), color=c, lw=0.8, ls="--",
+                                alpha=0.7, label=lab + " (held-out test)" if j == 0 else None)
+            ax.set_title(env)
+            ax.set_xscale("log")  # the searches succeed within thousands of steps, the paper's method runs 240k
+            ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))  # 1, 10, 100: no 3x10^1 minor labels
+            ax.xaxis.set_minor_formatter(NullFormatter())
+            ax.tick_params(labelbottom=True)  # every panel keeps its step labels (sharex hides all but the last row's)
+            ax.set_xlabel("env steps (thousands, log scale)")
+            ax.set_ylabel("success rate")
+            ax.set_ylim(-0.03, 1.03)
+            ax.grid(alpha=0.3)
+        _figure_legend(fig, axes, ncol=2)
+        fig.suptitle(f"Beyond the paper: success vs steps, new variants beside ours (sweep {SWEEP}, reference {ref}; "
+                     f"{_steps_text(rr)}, every simulated control step counted)", fontsize=11)
+        fname = name if len(refs) == 1 else name.replace(".png", f"_{ref}.png")
+        try:
+            paths.append(_save(fig, out, fname))
+        except FigureProblem as e:
+            if skipped is None:
+                raise
+            skipped.append(f"figure figures/{e} (not drawn: unreadable)")
+    return paths
 
 
 def diagnosis_figure(results: agg.Results, out: Path, name: str = "beyond_diagnosis_ours.png") -> Path | None:
-    """The paper's method at the CPU budget, every run of exp ours / ours_fixed in the sweeps read (`make tables`:
-    aggregate.TABLE_SOURCES; the learning checks under results/diagnosis/ are not read): training
-    success, demo progress and contact rate vs steps (why it does not succeed within the budget)."""
-    from adadex.analysis.figures import plt
+    """The paper's method at the CPU budgets, every run of exp ours / ours_fixed in the sweeps read (`make tables`:
+    aggregate.TABLE_SOURCES; the learning checks under results/diagnosis/ are not read): training success, demo
+    progress and contact rate vs steps, one row per (sweep, budget, reference) (why it does not succeed)."""
+    from adadex.analysis.figures import _steps_text, plt
 
     ok = results.ok
     sel = ok[ok["exp"].isin(["ours", "ours_fixed"])]
-    if sel.empty:
+    groups = []
+    for key, g in sel.groupby(["sweep", "budget", "reference"], sort=True):
+        curves = [(r, agg.load_curve(results.root / r.run_dir)) for r in g.itertuples()]
+        curves = [(r, c) for r, c in curves if c is not None]
+        if curves:
+            groups.append((key, g, curves))
+    if not groups:
         return None
-    fig, axes = plt.subplots(1, 3, figsize=(13, 3.4))
-    for r in sel.itertuples():
-        curve = agg.load_curve(results.root / r.run_dir)
-        if curve is None:
-            continue
-        label = f"{r.exp} {r.env} seed {r.seed} ({r.sweep}, {r.budget})"
-        for ax, col in zip(axes, ("success_rate", "demo_progress", "contact_rate")):
-            if col in curve.columns:
-                y = pd.to_numeric(curve[col], errors="coerce").rolling(10, min_periods=1).mean()
-                ax.plot(curve["step"] / 1e3, y, lw=1.0, label=label)
-    for ax, title in zip(axes, ("training success rate", "demo progress (best k / T)", "contact rate (thumb + 2 fingers)")):
-        ax.set_title(title)
-        ax.set_xlabel("environment steps (thousands)")
-        ax.grid(alpha=0.3)
-    axes[0].set_ylim(-0.03, 1.03)
-    axes[-1].legend(fontsize=6.5)
+    fig, axes = plt.subplots(len(groups), 3, figsize=(15, 2.9 * len(groups) + 0.8), squeeze=False, layout="constrained")
+    cols = (("success_rate", "training success rate"), ("demo_progress", "demo progress (best k / T)"),
+            ("contact_rate", "contact rate (thumb + 2 fingers)"))
+    for row, ((sweep, budget, ref), g, curves) in zip(axes, groups):
+        for r, curve in curves:
+            label = f"{r.exp} {r.env} seed {r.seed}"
+            for ax, (col, _) in zip(row, cols):
+                if col in curve.columns:
+                    y = pd.to_numeric(curve[col], errors="coerce").rolling(10, min_periods=1).mean()
+                    ax.plot(curve["step"] / 1e3, y, lw=1.0, label=label)
+        for ax, (_, title) in zip(row, cols):
+            ax.set_title(f"{title}\n{sweep}, {budget} ({_steps_text(g)}), ref {ref}", fontsize=8)
+            ax.set_xlabel("env steps (thousands)")
+            ax.grid(alpha=0.3)
+        row[0].set_ylim(-0.03, 1.03)
+        row[-1].legend(fontsize=6.5, loc="upper left", bbox_to_anchor=(1.02, 1.0))
+    fig.suptitle(f"Diagnosis: the paper's method (ours, from scratch) at the CPU budgets ({_steps_text(sel)}), one row per "
+                 "sweep, budget and reference; rolling mean of 10 logged batches", fontsize=10)
     return _save(fig, out, name)
 
 
@@ -278,7 +311,7 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     md = table_md(runs, results)
     (out / "beyond_paper.md").write_text(md, encoding="utf-8")
-    figs = [curves_figure(results, runs, out / "figures"), diagnosis_figure(results, out / "figures")]
+    figs = [*curves_figure(results, runs, out / "figures"), diagnosis_figure(results, out / "figures")]
     print(md)
     for fig in figs:
         if fig is not None:

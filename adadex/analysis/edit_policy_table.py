@@ -225,14 +225,14 @@ def figure(results: agg.Results, out: Path, exp: str = EXP, name: str = "edit_po
            paper_dir: Path | None = None) -> Path | None:
     """Per env: the edit policy's training success (mean over seeds, band = min..max) and held-out test, the CEM
     search's held-out test, `ours` on this CPU, and as levels the paper's `ours`, the zero and the random edit."""
-    from adadex.analysis.figures import plt
+    from adadex.analysis.figures import _figure_legend, _steps_text, plt
 
     runs = policy_runs(results, exp)
     if runs.empty:
         return None
     t1 = paper.env_table(paper.TABLE1, paper_dir)
     ok = results.ok
-    fig, axes = plt.subplots(2, 4, figsize=(18, 7.6), squeeze=False, sharey=True)
+    fig, axes = plt.subplots(2, 4, figsize=(18, 8.0), squeeze=False, sharey=True, layout="constrained")
     for ax, env in zip(axes.flat, paper.ENVS):
         g = runs[runs["env"] == env]
         curves = [(r, agg.load_curve(results.root / r.run_dir)) for r in g.itertuples()]
@@ -283,14 +283,10 @@ def figure(results: agg.Results, out: Path, exp: str = EXP, name: str = "edit_po
         ax.grid(alpha=0.3)
     for ax in axes[:, 0]:
         ax.set_ylabel("success rate")
-    handles = {}
-    for ax in axes.flat:
-        for h, lab in zip(*ax.get_legend_handles_labels()):
-            handles.setdefault(lab, h)
-    fig.legend(handles.values(), handles.keys(), loc="lower center", ncol=3, fontsize=8, frameon=False)
-    fig.suptitle(f"Issue 18: the edit policy `{exp}` at sigma = 1 beside the CEM search, the paper's method on this CPU "
-                 "and the paper's number", fontsize=11)
-    return _save(fig, out, name, rect=(0, 0.1, 1, 0.96))
+    _figure_legend(fig, axes, ncol=3)
+    fig.suptitle(f"Beyond the paper: the edit policy `{exp}` at sigma = 1 ({_steps_text(runs)}) beside the CEM search, the "
+                 "paper's method on this CPU and the paper's number", fontsize=11)
+    return _save(fig, out, name)
 
 
 def main(argv: list[str] | None = None) -> int:

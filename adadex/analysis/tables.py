@@ -56,6 +56,7 @@ MARKER_TEXT = ("This folder is written by `python -m adadex.analysis.tables` (`m
 EXIT_REFUSED, EXIT_BROKEN = 2, 3
 BROKEN_TITLE = "Broken files (not used as data)"
 SKIPPED_TITLE = "Skipped (read by no table or figure)"
+SKIPPED_FIGURES_TITLE = "Figures not drawn (each with its reason)"
 
 
 @dataclass
@@ -510,6 +511,8 @@ def build(results_dir: str | Path, out_dir: str | Path, quick: bool = False, str
         "Missing cells and seeds": agg.missing_report(results, sweep_dirs),
         "Notes": agg.check_budgets(results.runs) + list(results.notes),
     }
+    if not quick:  # --quick draws no figure
+        issues[SKIPPED_FIGURES_TITLE] = []
     out = Output()
     for spec in paper.ENV_TABLES:
         md, tex, n = env_table(spec, cells, paper_dir)
@@ -543,26 +546,40 @@ def build(results_dir: str | Path, out_dir: str | Path, quick: bool = False, str
             len(beyond_runs))
     policy_runs = edit_policy_table.policy_runs(results)
     out.add("edit_policy.md", edit_policy_table.table_md(results, paper_dir=paper_dir),
-            f"Issue 18: the edit policy `{edit_policy_table.EXP}` per env at sigma = 1, beside its baselines and the paper",
+            f"Beyond the paper: the edit policy `{edit_policy_table.EXP}` per env at sigma = 1, beside its baselines and the paper",
             len(policy_runs))
     figs: list[tuple[str, str, int]] = []
     args_line = args_line or f"python -m adadex.analysis.tables --results {results_dir} --out {out_dir}" + (" --quick" if quick else "")
 
     def draw(folder: Path) -> None:
-        """The figures, saved into the new set's folder; then the README that indexes them."""
+        """The figures, saved into the new set's folder; then the README that indexes them and lists those skipped."""
         if not quick:
             from adadex.analysis import figures
 
-            figs.extend(figures.all_figures(results, cells, folder, issues["Notes"]))
-            for path, what, n in ((beyond.curves_figure(results, beyond_runs, folder / figures.FIG_DIR),
-                                   "Beyond the paper: success vs steps, new variants beside ours", len(beyond_runs)),
-                                  (beyond.diagnosis_figure(results, folder / figures.FIG_DIR),
-                                   "Diagnosis: ours at the CPU budget (success, demo progress, contact rate)", len(beyond_runs)),
-                                  (edit_policy_table.figure(results, folder / figures.FIG_DIR, paper_dir=paper_dir),
-                                   "Issue 18: the edit policy's success vs steps beside the CEM search, ours and the paper",
-                                   len(policy_runs))):
-                if path is not None:
-                    figs.append((path.relative_to(folder).as_posix(), what, n))
+            skipped = issues[SKIPPED_FIGURES_TITLE]
+            figs.extend(figures.all_figures(results, cells, folder, skipped))
+            fig_dir = folder / figures.FIG_DIR
+            what = "Beyond the paper: success vs steps, new variants beside ours"
+            figs.extend((p.relative_to(folder).as_posix(), f"{what} (reference {p.stem.rsplit('_', 1)[-1]})"
+                         if p.stem != "beyond_curves" else what, len(beyond_runs))
+                        for p in beyond.curves_figure(results, beyond_runs, fig_dir, skipped=skipped))
+            if beyond_runs.empty:
+                skipped.append("figures/beyond_curves*.png not drawn: no ok run in sweep beyond")
+            for fname, desc, n, make in (
+                    ("beyond_diagnosis_ours.png", "Diagnosis: ours at the CPU budgets (success, demo progress, contact rate)",
+                     len(beyond_runs), lambda: beyond.diagnosis_figure(results, fig_dir)),
+                    ("edit_policy_curves.png", "Beyond the paper: the edit policy's success vs steps beside the CEM search, "
+                     "ours and the paper", len(policy_runs),
+                     lambda: edit_policy_table.figure(results, fig_dir, paper_dir=paper_dir))):
+                try:
+                    path = make()
+                except figures.FigureProblem as e:
+                    skipped.append(f"figure {figures.FIG_DIR}/{e} (not drawn: unreadable)")
+                    continue
+                if path is None:
+                    skipped.append(f"figures/{fname} not drawn: no run it draws was read")
+                else:
+                    figs.append((path.relative_to(folder).as_posix(), desc, n))
         out.files["README.md"] = _readme(args_line, results, out, figs, issues, sources=not all_runs)
 
     _replace_set(out_dir, out.files, draw)
