@@ -50,7 +50,7 @@ def test_rows_mean_and_incomplete_acceptance(tmp_path, results_tree):
     assert "- / -" in sugar  # the baseline of another variant is not shown
     assert "not run" in next(line for line in md.splitlines() if line.startswith("| bleach_pose2 |"))
     assert "**mean over the 2 envs run**" in md and "**75.0 %**" in md
-    assert "**Acceptance (issue 18): incomplete.**" in md and "sugar_pose1 (1)" in md
+    assert "**Acceptance (the edit policy's goal): incomplete.**" in md and "sugar_pose1 (1)" in md
     assert ept.figure(results, tmp_path / "fig").is_file()
 
 

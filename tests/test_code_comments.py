@@ -14,8 +14,8 @@ SCANNED = ("adadex", "conf")
 SUFFIXES = (".py", ".yaml", ".md")
 ISSUE = re.compile(r"(?i)\bissues? #?[0-9]")
 
-# being cleaned in the same change; remove when done
-PENDING = ("adadex/analysis/",)
+# paths not scanned (none)
+PENDING: tuple[str, ...] = ()
 
 # Hits inside string literals that are output (written into results files), not comments: changing them
 # would change what the code records. Each entry is (file, the exact stripped line); an entry that no
@@ -58,5 +58,7 @@ def test_scan_sees_a_planted_hit(tmp_path):
     (tmp_path / "conf" / "c.yaml").write_text("# see issues 3 and 4\na: 1\n")
     (tmp_path / "adadex" / "analysis").mkdir()
     (tmp_path / "adadex" / "analysis" / "p.py").write_text("# issue 9\n")
+    (tmp_path / "adadex" / "analysis" / "p.txt").write_text("issue 9: not a scanned suffix\n")
     (tmp_path / "adadex" / "sub" / "ok.md").write_text("no tissue 5 here; an issue without a number\n")
-    assert [(rel, n) for rel, n, _ in issue_hits(tmp_path)] == [("adadex/sub/m.py", 1), ("conf/c.yaml", 1)]
+    assert [(rel, n) for rel, n, _ in issue_hits(tmp_path)] == [("adadex/analysis/p.py", 1), ("adadex/sub/m.py", 1),
+                                                                 ("conf/c.yaml", 1)]

@@ -56,7 +56,7 @@ BROKEN = "broken"  # run status of a run with a broken file (failed runs: "faile
 # has only these); the other contract columns (CURVE_COLUMNS) are drawn where present.
 CURVE_REQUIRED = ("step", "success_rate")
 CURVE_RATE_COLUMNS = ("success_rate", "contact_rate")  # fractions: a value outside 0..1 is a corrupt file
-# Columns read from the run's resolved config (config.yaml beside metrics.json, written since ad91da1):
+# Columns read from the run's resolved config (config.yaml beside metrics.json; older runs have none):
 # the analysis groups by these, never by parsing a preset's name. Older runs have none (None / NaN).
 CONFIG_COLUMNS = {"curriculum_mode": "curriculum.mode", "zeta": "curriculum.zeta", "reward_kind": "reward.kind",
                   "algo_name": "algo.name"}
@@ -84,10 +84,10 @@ TABLE_SOURCES: dict[str, Source] = {
                        ("cpu", "paper")),
     "curriculum figure": Source("figures/curriculum_*", ("curriculum_figure",), ("cpu", "paper")),
     "Tables III and IV": Source("table3_skill_selection.*, table4_selection_success.* (selection.json files)", ("selection",)),
-    "budget probe": Source("figures/curves_cpu_repro_budget_* (issue 17; adadex.analysis.budget)", ("cpu_repro_budget",),
+    "budget probe": Source("figures/curves_cpu_repro_budget_* (adadex.analysis.budget)", ("cpu_repro_budget",),
                            ("cpu_1m",)),
     "Beyond the paper": Source("beyond_paper.md, figures/beyond_curves*.png", ("beyond",)),
-    "edit policy (issue 18)": Source("edit_policy.md, figures/edit_policy_curves.png",
+    "edit policy": Source("edit_policy.md, figures/edit_policy_curves.png",
                                      ("beyond", "beyond_residual_baselines")),
     "skill library": Source("figures/curves_skills_* (the policies Table IV executes)", ("skills",)),
 }
@@ -133,7 +133,7 @@ def _budget_reader(sources: dict[str, Source], folder: str, budget: str) -> str 
     if any(s.budgets is None or budget in s.budgets for _, s in readers):
         return None
     return "; ".join(f"{name} declares {', '.join(s.budgets or ())}" for name, s in readers)
-# Episodes became independent of the previous one in the same env at this commit (issue 15.1).
+# Episodes became independent of the previous one in the same env at this commit (docs/history.md).
 HISTORY_FIX_COMMIT = "460bee0"
 START_FIX_COMMIT = "e30277f"  # initial poses inside the robot are drawn again (docs/envs.md)
 TAG_LEGEND = {
@@ -832,7 +832,7 @@ def curriculum_runs(ok: pd.DataFrame) -> pd.DataFrame:
     """Runs of the curriculum figure, chosen by their resolved config (config.yaml): the paper's
     trajectory-following reward, trained with the sigma/zeta curriculum or directly at sigma = 1, on the
     figure's sugar envs, by PPO (an edit policy's config has a curriculum too, of another method). Runs without a
-    config.yaml (before ad91da1) carry no such fields and are not chosen."""
+    config.yaml (older runs) carry no such fields and are not chosen."""
     algo = ok["algo_name"].fillna("ppo") if "algo_name" in ok else "ppo"  # runs before algo.name existed: PPO
     return ok[ok["curriculum_mode"].isin(["curriculum", "direct"]) & (ok["reward_kind"] == "following") & (algo == "ppo")
               & ok["env"].isin(paper.CURRICULUM_ENVS)]

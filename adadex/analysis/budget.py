@@ -1,4 +1,4 @@
-"""Issue 17's budget decision, read from the budget probe's results (`+sweep=cpu_repro_budget`).
+"""The CPU budget decision, read from the budget probe's results (`+sweep=cpu_repro_budget`).
 
 `budget=cpu_repro` is the smallest candidate step count at which the paper's method reaches the pass rate of
 fixed-pose test success on enough of the learning-check envs. Each probe run trains once to the largest
@@ -122,7 +122,7 @@ def read_partial(runs: Path, exp: str = "ours", finished: list[EnvProbe] | None 
 
 
 def decide(probes: list[EnvProbe], expected_envs: list[str] | None = None) -> Decision:
-    """Issue 17's rule: the smallest candidate with >= ENVS_NEEDED envs at >= PASS_RATE; none by the largest:
+    """The rule: the smallest candidate with >= ENVS_NEEDED envs at >= PASS_RATE; none by the largest:
     FALLBACK, said so; no training success on any env by the largest: blocked (budget None). With
     `expected_envs` (the probe sweep's envs), a run not finished yet keeps the fallback and the block undecided,
     unless every candidate is already ruled out (too few envs can still pass at it) and a training success

@@ -1,4 +1,4 @@
-"""The paper's claims, checked from committed results (issue 17): `make tables` writes claims.md and claims.csv.
+"""The paper's claims, checked from committed results: `make tables` writes claims.md and claims.csv.
 
 Each claim is one line per (budget, robot reference) group of runs that can test it, computed from the runs'
 metrics.json / curve.csv / selection.json; never typed. Columns: `claim`, `paper_evidence` (from the paper's

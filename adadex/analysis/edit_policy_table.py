@@ -1,4 +1,4 @@
-"""Issue 18's table and figure: the edit policy per env at sigma = 1, beside what it is measured against.
+"""The edit policy's table and figure: the edit policy per env at sigma = 1, beside what it is measured against.
 
 Per env: the edit policy's seeds (steps, first training success, first step whose held-out test reached 80 %,
 final test at sigma = 1 and at 1.5x the range), the zero and the random edit on the same test poses, the CEM edit
@@ -26,8 +26,8 @@ CEM_EXP = "demo_edit_oc"
 OURS_EXPS = ("ours", "ours_fixed")
 # the closed-loop variants: on top of EXP (the 8 envs), and on top of a Table IV skill's edit policy (the lying bottle)
 RESIDUAL_EXPS = ("edit_policy_yaw_residual", "edit_policy_skill_residual")
-ACCEPT_SEEDS = 3  # issue 18: 3 seeds per env
-ACCEPT_MAX_STEPS = 2_000_000  # issue 18: <= 1/100 of the paper's 200M steps per env
+ACCEPT_SEEDS = 3  # the goal set for the edit policy: 3 seeds per env
+ACCEPT_MAX_STEPS = 2_000_000  # and <= 1/100 of the paper's 200M steps per env
 
 
 def _metrics(results: agg.Results, row) -> dict:
@@ -117,7 +117,7 @@ def env_mean_ci(per_env: list[np.ndarray], draws: int = claims.BOOTSTRAP, seed: 
 
 
 def acceptance(runs: pd.DataFrame, paper_avg: float, envs=paper.ENVS) -> dict:
-    """Issue 18's check: every env with >= ACCEPT_SEEDS seeds, each run <= ACCEPT_MAX_STEPS, mean over the 8 envs'
+    """The goal's check: every env with >= ACCEPT_SEEDS seeds, each run <= ACCEPT_MAX_STEPS, mean over the 8 envs'
     means >= the paper's average. Reports what is missing rather than a partial mean as the verdict."""
     per_env = {e: runs[runs["env"] == e] for e in envs}
     seeds = {e: len(g) for e, g in per_env.items()}
@@ -165,7 +165,7 @@ def table_md(results: agg.Results, exp: str = EXP, paper_dir: Path | None = None
     head = ["env", "seeds", "steps (max)", "first success (median)", "80 % held-out from (per seed)",
             "test at sigma = 1", "at 1.5x the range", "zero / random edit", "CEM search (object-centric)",
             "`ours` on this CPU", "paper's `ours` (200M)"]
-    lines = [f"**Issue 18: the edit policy `{exp}` at sigma = 1** (sweep `{SWEEP}`, results/{SWEEP}/{exp}/; the "
+    lines = [f"**Beyond the paper: the edit policy `{exp}` at sigma = 1** (sweep `{SWEEP}`, results/{SWEEP}/{exp}/; the "
              "project's 2-core CPU VM). steps = every simulated control step of training (the periodic held-out tests "
              "only watch and are not counted); first success = the training step of the first lifted episode; 80 % "
              "held-out = the first training step at which the deterministic policy lifted >= 8 of the 10 held-out "
@@ -209,7 +209,7 @@ def table_md(results: agg.Results, exp: str = EXP, paper_dir: Path | None = None
                   "`python run.py -m +sweep=edit_policy_yaw`)._"]
     else:
         short = [f"{e} ({s})" for e, s in acc["seeds"].items() if s < ACCEPT_SEEDS]
-        lines += ["", f"**Acceptance (issue 18): {acc['verdict']}.** Mean test over the {acc['envs_run']} envs run: "
+        lines += ["", f"**Acceptance (the edit policy's goal): {acc['verdict']}.** Mean test over the {acc['envs_run']} envs run: "
                   f"{acc['mean_pct']:.1f} % ({int(claims.CI * 100)} % bootstrap over seeds within each env: "
                   f"{acc['ci_pct'][0]:.1f}-{acc['ci_pct'][1]:.1f} %), against the paper's Table I average of `ours`, {acc['paper_avg']:.2f} % "
                   f"(8 envs, 200M steps each). Needs all 8 envs with >= {ACCEPT_SEEDS} seeds, each <= "
