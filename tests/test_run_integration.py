@@ -288,3 +288,34 @@ def test_edit_search_then_residual_ppo(tmp_path, capsys):
     # without the search's artifact the residual preset is refused in one line naming the missing file
     r = _run(["+exp=residual_edit_oc", "env=mustard_pose1"], tmp_path)
     assert r.returncode == 2 and "run the edit search first" in r.stderr and "edited_reference.npz" in r.stderr
+
+
+def _git(cwd: Path, *args: str) -> str:
+    env = {**os.environ, "GIT_AUTHOR_NAME": "t", "GIT_AUTHOR_EMAIL": "t@t", "GIT_COMMITTER_NAME": "t",
+           "GIT_COMMITTER_EMAIL": "t@t"}
+    return subprocess.run(["git", *args], cwd=cwd, check=True, capture_output=True, text=True, env=env).stdout
+
+
+def test_a_trial_run_then_tables_leave_the_checkout_clean(tmp_path):
+    """The README's single-run line with its defaults (no results_dir=, no runs_dir=), in a checkout of this working
+    tree whose tables are committed: the run writes only git-ignored folders, and the tables it is followed by read
+    the same runs as before it (`git status` stays empty). The tables are the Markdown set (--quick), whose reading
+    of results/ is the full set's."""
+    repo = tmp_path / "repo"
+    for rel in _git(ROOT, "ls-files", "-z").split("\0"):
+        src = ROOT / rel
+        if rel and src.is_file():  # the working tree's content, so this tests the code as it is now
+            (repo / rel).parent.mkdir(parents=True, exist_ok=True)
+            (repo / rel).write_bytes(src.read_bytes())
+    tables = [sys.executable, "-m", "adadex.analysis.tables", "--results", "results", "--out", "paper_tables/generated",
+              "--quick"]
+    subprocess.run(tables, cwd=repo, check=True, capture_output=True, timeout=300)
+    _git(repo, "init", "-q")
+    _git(repo, "add", "-A")
+    _git(repo, "commit", "-qm", "before the trial run")
+    r = subprocess.run([sys.executable, "run.py", "+exp=ablation_no_contact", "env=mustard_pose1", "budget=smoke",
+                        "logger=none"], cwd=repo, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert list((repo / "outputs" / "results").rglob("metrics.json")), "the trial run wrote no result"
+    subprocess.run(tables, cwd=repo, check=True, capture_output=True, timeout=300)
+    assert _git(repo, "status", "--porcelain", "--untracked-files=all") == ""
