@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from adadex.analysis import aggregate as agg
 from adadex.analysis import paper, tables
 
 ENVS = list(paper.ENVS)
@@ -26,9 +27,11 @@ FIXTURE_CONFIG = {
 
 def write_run(root: Path, sweep: str, exp: str, env: str, seed: int, sr: float, budget: str = "cpu",
               steps: int = 200_000, curve: bool = True, trace: bool = False, status: str | None = None,
-              zeta: float | None = None, rng: np.random.Generator | None = None, held: float | None | str = "sr") -> Path:
+              zeta: float | None = None, rng: np.random.Generator | None = None, held: float | None | str = "sr",
+              current: bool = True) -> Path:
     """One fixture run; `held` is its test_held_rate (default: the same as `sr`; None: not measured, as before
-    the held rate existed)."""
+    the held rate existed). `current`: made as a run is today (the env's shipped reference, episodes independent
+    of the one before); False: an old run without those records (version-1 reference, before the history fix)."""
     d = root / sweep / exp / env / f"seed_{seed}"
     d.mkdir(parents=True, exist_ok=True)
     rng = rng or np.random.default_rng(seed)
@@ -36,6 +39,9 @@ def write_run(root: Path, sweep: str, exp: str, env: str, seed: int, sr: float, 
              wall_clock_s=12.5, git_commit="abc1234def", machine="fixture", versions={"torch": "x"}, config_hash="h", sweep=sweep)
     if held is not None:
         m["test_held_rate"] = sr if held == "sr" else held
+    if current:
+        now = {v: h for h, v in agg._shipped(env).items()}.get(agg.current_reference_label(env))
+        m.update(history_independent_episodes=True, **({"reference_hash": now} if now else {}))
     if status:
         m["status"] = status
         m["error"] = "NaN in simulation"

@@ -256,11 +256,12 @@ def test_beyond_table_charges_pretrain_steps(tmp_path, results_tree):
     (d / "metrics.json").write_text(json.dumps(dict(base, exp="demo_edit_oc", budget="search", total_steps=12000,
                                                     test_success_rate=0.85, first_success_step=1500,
                                                     steps_to_test_80=8000, eval_sigma=1.0, algo="edit_search")))
-    d2 = results_tree.write_run(res, "beyond", "residual_edit_oc", "mustard_pose1", 0, 0.9, budget="residual", steps=6000)
+    d2 = results_tree.write_run(res, "beyond", "residual_edit_oc", "mustard_pose1", 0, 0.9, budget="residual", steps=6000,
+                                current=False)  # the version-1 reference, as the search it builds on
     m = json.loads((d2 / "metrics.json").read_text())
     m.update(pretrain_steps=12000, pretrain_first_success_step=1500, test_sigma=1.0)
     (d2 / "metrics.json").write_text(json.dumps(m))
-    results_tree.write_run(res, "beyond", "ours_fixed", "mustard_pose1", 0, 0.0, steps=5000)
+    results_tree.write_run(res, "beyond", "ours_fixed", "mustard_pose1", 0, 0.0, steps=5000, current=False)
     runs = beyond.run_table(agg.load_results(res)).set_index("exp")
     assert runs.loc["demo_edit_oc", "first_success_step"] == 1500
     assert runs.loc["demo_edit_oc", "steps_to_80_test"] == "8.0k" and runs.loc["demo_edit_oc", "steps_to_80_train"] == 12000
@@ -291,8 +292,8 @@ def test_missing_report_lists_only_defined_cells(tmp_path, results_tree):
 def test_reference_versions_and_full_commits_in_captions(tmp_path, results_tree):
     res = tmp_path / "results"
     v1 = json.loads((paper.REPO_ROOT / "adadex" / "data" / "reference_versions_v1.json").read_text())["references"]
-    d0 = results_tree.write_run(res, "main_table", "ours", "sugar_pose2", 0, 0.5, curve=False)
-    d1 = results_tree.write_run(res, "main_table", "ours", "sugar_pose2", 1, 0.7, curve=False)
+    d0 = results_tree.write_run(res, "main_table", "ours", "sugar_pose2", 0, 0.5, curve=False, current=False)
+    d1 = results_tree.write_run(res, "main_table", "ours", "sugar_pose2", 1, 0.7, curve=False, current=False)
     m = json.loads((d1 / "metrics.json").read_text())
     m.update(reference_hash="feedfacefeedface", git_commit="a" * 40 + "-dirty", eval_sigma=0.0)
     (d1 / "metrics.json").write_text(json.dumps(m))
@@ -348,7 +349,7 @@ def test_beyond_table_has_a_caption_and_commits(tmp_path, results_tree):
     from adadex.analysis import beyond
 
     res = tmp_path / "results"
-    results_tree.write_run(res, "beyond", "ours_fixed", "mustard_pose1", 0, 0.0, steps=5000)
+    results_tree.write_run(res, "beyond", "ours_fixed", "mustard_pose1", 0, 0.0, steps=5000, current=False)
     results = agg.load_results(res)
     md = beyond.table_md(beyond.run_table(results), results)
     assert md.startswith("**Beyond the paper: steps and final test per variant**")
@@ -469,3 +470,24 @@ def test_tables_read_only_the_declared_sweeps_and_budgets(tmp_path, capsys, resu
     assert set(agg.load_results(res).runs["sweep"]) == {"main_table", "free_probe"}  # a library caller: every run
     assert tables.main(["--results", str(res), "--out", str(tmp_path / "all"), "--quick", "--all-runs"]) == 0
     assert "free_probe" in (tmp_path / "all" / "summary.md").read_text()
+
+
+def test_paper_tables_take_only_like_with_like(tmp_path, results_tree):
+    """Tables I, II and the curriculum figure read runs on today's shipped reference, from a clean tree, tested
+    after the fixes; an older run stays in results/ and is listed as skipped with what makes it history. Other
+    tables (beyond the paper) keep reading their older runs, each in a cell of its own reference."""
+    res = tmp_path / "results"
+    results_tree.write_run(res, "main_table", "ours", "sugar_pose2", 0, 0.5)
+    old = results_tree.write_run(res, "main_table", "ours", "sugar_pose2", 1, 0.9, current=False)
+    dirty = results_tree.write_run(res, "main_table", "ours", "sugar_pose2", 2, 0.9)
+    m = json.loads((dirty / "metrics.json").read_text())
+    (dirty / "metrics.json").write_text(json.dumps({**m, "git_commit": "b" * 40 + "-dirty"}))
+    results_tree.write_run(res, "beyond", "ours_fixed", "sugar_pose2", 0, 0.0, current=False)
+    results = agg.load_results(res, sources=agg.TABLE_SOURCES)
+    cells = agg.aggregate(results).set_index(["sweep", "exp"])
+    assert cells.loc[("main_table", "ours"), "n"] == 1 and cells.loc[("main_table", "ours"), "reference"] == "v3"
+    assert cells.loc[("beyond", "ours_fixed"), "reference"] == "v1"
+    history = [s for s in results.skipped if "history, not like with like" in s]
+    assert len(history) == 2
+    assert any(s.startswith(f"{old.as_posix()}: reference v1 (the shipped one is v3), tested before the history") for s in history)
+    assert any(s.startswith(f"{dirty.as_posix()}: a dirty tree:") for s in history)

@@ -72,6 +72,9 @@ class Source:
     outputs: str  # the generated files it makes (paper_tables/generated/)
     sweeps: tuple[str, ...]
     budgets: tuple[str, ...] | None = None
+    # only like with like: runs on today's shipped reference, from a clean tree, tested after the history and
+    # start fixes; the others stay in results/ as history and are listed as skipped, never mixed into a cell [ours]
+    current_only: bool = False
 
 
 # The one mapping from each table / figure to what it reads (`make tables` reads nothing else; every other
@@ -79,10 +82,11 @@ class Source:
 # Results.skipped). summary.*, claims.*, figures/curves_*, figures/following_vs_mapping_* and
 # figures/beyond_diagnosis_ours.png are built from every run these entries give (DERIVED_OUTPUTS).
 TABLE_SOURCES: dict[str, Source] = {
-    "Table I": Source("table1_main.md/.tex, figures/bars_ours_vs_paper_table1_main_*", ("main_table",), ("cpu", "paper")),
+    "Table I": Source("table1_main.md/.tex, figures/bars_ours_vs_paper_table1_main_*", ("main_table",), ("cpu", "paper"),
+                      current_only=True),
     "Table II": Source("table2_ablation.md/.tex, figures/bars_ours_vs_paper_table2_ablation_*", ("ablation_table",),
-                       ("cpu", "paper")),
-    "curriculum figure": Source("figures/curriculum_*", ("curriculum_figure",), ("cpu", "paper")),
+                       ("cpu", "paper"), current_only=True),
+    "curriculum figure": Source("figures/curriculum_*", ("curriculum_figure",), ("cpu", "paper"), current_only=True),
     "Tables III and IV": Source("table3_skill_selection.*, table4_selection_success.* (selection.json files)", ("selection",)),
     "budget probe": Source("figures/curves_cpu_repro_budget_* (adadex.analysis.budget)", ("cpu_repro_budget",),
                            ("cpu_1m",)),
@@ -125,6 +129,31 @@ def _folder_reason(name: str) -> str:
     if declared:
         return "a declared sweep (conf/sweep) that no table or figure reads"
     return "not a sweep folder any table or figure declares (aggregate.TABLE_SOURCES)"
+
+
+def current_reference_label(task: str) -> str | None:
+    """The version label of the reference a run of `task` uses today (the refined file where one is shipped,
+    else the kinematic one: retarget.build.load_reference); None for a task without a shipped reference."""
+    labels = set(_shipped(str(task)).values())
+    refined = [v for v in labels if v in REFINED_LABELS.values() or v.startswith("refined-")]
+    return (refined or sorted(labels) or [None])[0]
+
+
+def _not_current(sources: dict[str, Source], folder: str, rec: dict) -> str | None:
+    """Why a run of a folder whose tables take only like with like (Source.current_only) is history, or None."""
+    if not any(s.current_only and folder in s.sweeps for s in sources.values()):
+        return None
+    why = []
+    now = current_reference_label(rec.get("env"))
+    if now is not None and rec.get("reference") != now:
+        why.append(f"reference {rec.get('reference')} (the shipped one is {now})")
+    if rec.get("dirty"):
+        why.append("a dirty tree")
+    if rec.get("before_history_fix"):
+        why.append("tested before the history-independence fix")
+    if rec.get("before_start_fix"):
+        why.append("tested before the start-clearance fix")
+    return ", ".join(why) or None
 
 
 def _budget_reader(sources: dict[str, Source], folder: str, budget: str) -> str | None:
@@ -489,9 +518,14 @@ def load_results(root: str | Path, sources: dict[str, Source] | None = None) -> 
     if sources is not None:
         kept = []
         for d, r in zip(run_dirs, records):
-            why = None if r["budget"] == "unknown" else _budget_reader(sources, r["run_dir"].split("/")[0], r["budget"])
+            folder = r["run_dir"].split("/")[0]
+            why = None if r["budget"] == "unknown" else _budget_reader(sources, folder, r["budget"])
+            old = None if why or r.get("status") != "ok" else _not_current(sources, folder, r)
             if why:
                 skipped.append(f"{d.as_posix()}: budget {r['budget']}, {why}")
+            elif old:
+                skipped.append(f"{d.as_posix()}: {old}: history, not like with like with today's runs (the paper's "
+                               "tables take only runs on the shipped reference, from a clean tree, after the fixes)")
             else:
                 kept.append((d, r))
         run_dirs, records = [d for d, _ in kept], [r for _, r in kept]
