@@ -5,6 +5,7 @@ defaults:
   - env: sugar_pose2
   - reward: following
   - curriculum: curriculum
+  - protocol: curriculum  # fixed | curriculum | direct: the curriculum mode with its test range (conf/protocol/)
   - algo: ppo
   - sim: auto
   - budget: cpu

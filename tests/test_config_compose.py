@@ -152,3 +152,47 @@ def test_trial_runs_default_to_git_ignored_outputs(hydra_ctx):
         ignored = subprocess.run(["git", "check-ignore", "-q", "--no-index", "outputs/results/single/ours/e/seed_0/metrics.json"],
                                  cwd=REPO_ROOT)
         assert ignored.returncode == 0
+
+
+@pytest.mark.parametrize("protocol, mode, sigma", [("fixed", "fixed", 0.0), ("curriculum", "curriculum", 1.0),
+                                                   ("direct", "direct", 1.0)])
+def test_a_protocol_is_the_curriculum_mode_with_its_test_range(hydra_ctx, protocol, mode, sigma):
+    for ov in ([f"protocol={protocol}"], ["+exp=ours", f"protocol={protocol}"]):
+        cfg = compose("config", overrides=ov)
+        assert (cfg.curriculum.mode, cfg.eval.sigma) == (mode, sigma)
+
+
+def _preset_base(exp: str) -> tuple[object, dict]:
+    """What preset `exp` builds on (its parent preset and group choices, without its own body) and its body."""
+    import yaml
+
+    body = yaml.safe_load((CONF / "exp" / f"{exp}.yaml").read_text()) or {}
+    overrides = []
+    for d in body.pop("defaults", []):
+        if isinstance(d, str):
+            overrides.append(f"+exp={d}")
+        else:
+            ((k, v),) = d.items()
+            overrides.append(f"{k.removeprefix('override /')}={v}")
+    return compose("config", overrides=overrides), body
+
+
+def _leaves(d: dict, prefix: str = ""):
+    for k, v in d.items():
+        if isinstance(v, dict) and v:
+            yield from _leaves(v, f"{prefix}{k}.")
+        else:
+            yield f"{prefix}{k}", v
+
+
+@pytest.mark.parametrize("exp", EXPS)
+def test_a_preset_restates_nothing_that_is_its_default(hydra_ctx, exp):
+    """Every key a preset sets differs from what it builds on (the defaults, its parent preset, its group
+    choices): presets compose (protocol=fixed / curriculum / direct) instead of repeating a pair of keys."""
+    base, body = _preset_base(exp)
+    body.pop("exp_name")
+    raw = OmegaConf.to_container(base, resolve=False)
+    same = [k for k, v in _leaves(body) if OmegaConf.select(OmegaConf.create(raw), k, default="<unset>") == v]
+    assert not same, f"conf/exp/{exp}.yaml restates defaults: {same}"
+    text = (CONF / "exp" / f"{exp}.yaml").read_text()
+    assert "override /curriculum:" not in text or exp == "peer_ppo", "pick a protocol (fixed | curriculum | direct)"

@@ -1,9 +1,6 @@
 # @package _global_
 # Table II reference row: full reward, fixed initial pose (train and test at sigma = 0).
 defaults:
-  - override /reward: following
-  - override /curriculum: fixed
+  - override /protocol: fixed
 
 exp_name: ablation_full
-eval:
-  sigma: 0.0

@@ -1,11 +1,8 @@
 # @package _global_
 # Table II: no contact term (height paid without the contact gate), fixed initial pose.
 defaults:
-  - override /reward: following
-  - override /curriculum: fixed
+  - override /protocol: fixed
 
 exp_name: ablation_no_contact
 reward:
   use_contact: false
-eval:
-  sigma: 0.0

@@ -1,11 +1,8 @@
 # @package _global_
 # Table II: no height term (success bonus kept), fixed initial pose.
 defaults:
-  - override /reward: following
-  - override /curriculum: fixed
+  - override /protocol: fixed
 
 exp_name: ablation_no_height
 reward:
   use_height: false
-eval:
-  sigma: 0.0

@@ -3,10 +3,8 @@
 # CEM on the binary success of open-loop replays, at the fixed initial pose; tested at sigma = 0.
 defaults:
   - override /algo: edit_search
-  - override /curriculum: fixed
+  - override /protocol: fixed
 
 exp_name: demo_edit
 search:
   object_centric: false
-eval:
-  sigma: 0.0

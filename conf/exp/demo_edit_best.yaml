@@ -6,11 +6,9 @@
 # selection picks on the test case itself (tables tag it [s]); at sigma > 0 the seeds are disjoint.
 defaults:
   - override /algo: edit_search
-  - override /curriculum: fixed
+  - override /protocol: fixed
 
 exp_name: demo_edit_best
 search:
   object_centric: false
   select: best_heldout
-eval:
-  sigma: 0.0

@@ -1,7 +1,6 @@
 # @package _global_
 # Direct training (curriculum figure): ours' reward, sigma = 1 from the start.
 defaults:
-  - override /reward: following
-  - override /curriculum: direct
+  - override /protocol: direct
 
 exp_name: direct

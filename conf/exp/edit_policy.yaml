@@ -4,8 +4,6 @@
 # sigma = 1 (the paper's protocol) and at 1.5x the pose range (edit_policy.wide_test_scale).
 defaults:
   - override /algo: edit_policy
-  - override /curriculum: direct
+  - override /protocol: direct
 
 exp_name: edit_policy
-eval:
-  sigma: 1.0

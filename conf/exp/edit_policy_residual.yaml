@@ -6,7 +6,7 @@
 # reward and the gentle update of residual_edit_oc_lowlr. Needs the edit_policy run of the same env and seed; its
 # training steps are recorded as pretrain_steps and count toward this variant's budget. Tested at sigma = 1.
 defaults:
-  - override /curriculum: direct
+  - override /protocol: direct
 
 exp_name: edit_policy_residual
 env:
@@ -20,5 +20,3 @@ algo:
   lr: 5.0e-5
   epochs: 4
 sparse_reward: true
-eval:
-  sigma: 1.0

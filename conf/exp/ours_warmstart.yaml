@@ -6,13 +6,9 @@
 # learning rate, a KL stop and scaled rewards (without them PPO undid the cloned grasp within 3 updates),
 # and the cloning loss kept as an anchor (DAPG-style; without it the grasp decayed to 0 % within 40k steps
 # on mustard_pose1).
-defaults:
-  - override /reward: following
-  - override /curriculum: curriculum
 
 algo:
   warmstart_episodes: 20
-  warmstart_noise: 0.2
   warmstart_epochs: 100
   init_log_std: -1.6
   lr: 3.0e-5
@@ -20,12 +16,10 @@ algo:
   reward_scale: 0.02
   warmstart_bc_coef: 1.0
   # the update it was tuned and tested with (before the from-scratch regime of adadex.config.PPOConf):
-  # TanhNormal (the cloning regresses tanh of the mean), one gradient clip, 8 epochs x 8 minibatches,
-  # gamma 0.99, lambda 0.95
+  # TanhNormal (the cloning regresses tanh of the mean), one gradient clip, gamma 0.99, lambda 0.95
+  # (its 8 epochs x 8 minibatches and warmstart_noise 0.2 are the defaults)
   action_dist: tanh_normal
   grad_clip: joint
-  epochs: 8
-  num_minibatches: 8
   gamma: 0.99
   lmbda: 0.95
 

@@ -8,16 +8,11 @@
 #   results/diagnosis/peer_check and docs/experiments.md, "Peer check")
 defaults:
   - override /env: pickcube
-  - override /curriculum: fixed
+  - override /curriculum: fixed  # the fixed task pose; its own test (not the grasp protocol)
   - override /budget: peer_check
 
 exp_name: peer_ppo
-algo:
-  gamma: 0.8
-  lmbda: 0.9
-  epochs: 8
-  num_minibatches: 8
+algo:  # the rest of that update (gamma, lambda, epochs, minibatches, target_kl) is PPOConf's default
   reward_scale: 1.0
   init_log_std: -0.5
-  target_kl: 0.1
 # eval.sigma stays at its default: a built-in ManiSkill task draws its own initial poses (no pose-noise knob)

@@ -7,7 +7,7 @@
 # Trained and tested at sigma = 1. Needs the demo_edit_oc run of the same env and seed (its edited_reference.npz; its steps are
 # recorded as pretrain_steps and count toward this variant's budget).
 defaults:
-  - override /curriculum: direct
+  - override /protocol: direct
 
 exp_name: residual_edit_oc
 env:
@@ -20,5 +20,3 @@ env:
 algo:
   init_log_std: -1.5  # project choice: exploration noise small next to the residual's range
 sparse_reward: true
-eval:
-  sigma: 1.0

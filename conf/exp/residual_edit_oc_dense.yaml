@@ -5,8 +5,7 @@
 # corrects it in closed loop. Trained and tested at sigma = 1. Needs the demo_edit_oc run of the same
 # env and seed (its steps are recorded as pretrain_steps and count toward this variant's budget).
 defaults:
-  - override /reward: following
-  - override /curriculum: direct
+  - override /protocol: direct
 
 exp_name: residual_edit_oc_dense
 env:
@@ -18,5 +17,3 @@ env:
     object_centric: true
 algo:
   init_log_std: -1.5  # project choice: exploration noise small next to the residual's range
-eval:
-  sigma: 1.0

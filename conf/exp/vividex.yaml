@@ -2,6 +2,6 @@
 # ViViDex baseline (Table I): trajectory-mapping reward, trained directly on randomised poses (sigma = 1).
 defaults:
   - override /reward: mapping
-  - override /curriculum: direct
+  - override /protocol: direct
 
 exp_name: vividex

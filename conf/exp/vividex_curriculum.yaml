@@ -2,6 +2,5 @@
 # ViViDex + our curriculum (Table I).
 defaults:
   - override /reward: mapping
-  - override /curriculum: curriculum
 
 exp_name: vividex_curriculum

@@ -1,8 +1,5 @@
 # @package _global_
 # Curriculum figure: ours with zeta = 0.7 (grid adadex.curriculum.ZETA_GRID).
-defaults:
-  - override /reward: following
-  - override /curriculum: curriculum
 
 exp_name: zeta_0.7
 curriculum:
