@@ -1,7 +1,7 @@
 """Hydra entry point: one run = train (PPO) + evaluate (test protocol) + write results.
 
 The run itself is `adadex.train.train(cfg)` (the library entry point); this file composes the config
-(Hydra, the pre-flight callback adadex.config.ComposedCallback), condenses Hydra's compose errors to one
+(Hydra, the pre-flight callback adadex.preflight.ComposedCallback), condenses Hydra's compose errors to one
 line, passes each job its Hydra job folder and result variant, and turns failures into exit codes.
 
     python run.py +exp=ours env=sugar_pose2 seed=0
@@ -14,7 +14,7 @@ failed.json) and exits 1; inside a multirun the other jobs go on and the multiru
 failed, whatever the launcher (basic, joblib, submitit).
 
 Checkpoints go to Hydra's job folder: by default runs_dir/<sweep>/<exp>/<env>/seed_<k>/<budget>-<config hash>
-(adadex.config.run_key), so runs of different configs never share a checkpoint; the seed folder links
+(adadex.run_identity.run_key), so runs of different configs never share a checkpoint; the seed folder links
 checkpoint.pt, config.yaml and `latest` to the last completed run.
 """
 
@@ -31,14 +31,13 @@ import hydra
 from omegaconf import DictConfig, OmegaConf
 
 from adadex import interrupt
-from adadex.config import (
+from adadex.config import ConfigError, register_configs
+from adadex.preflight import (
     COMPOSED,
     PREFLIGHT_ERROR,
     SWEPT_KEYS_ENV,
-    ConfigError,
     check_overrides,
     parse_overrides,
-    register_configs,
     result_variant,
     swept_keys,
 )

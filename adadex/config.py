@@ -1,39 +1,43 @@
-"""Structured-config schemas for `run.py` (registered in Hydra's ConfigStore) and range checks.
+"""Structured-config schemas for `run.py` (registered in Hydra's ConfigStore), their checks and the values derived
+from a composed config (sub-env count, step plan, env spec, reward and curriculum configs).
 
-The reward and curriculum groups reuse the owning modules' dataclasses (`RewardConfig`,
-`CurriculumConfig`) as schemas, so their fields are mirrored in Hydra by construction.
-Unknown keys and wrong types fail at compose time (OmegaConf struct + typed fields);
-`validate(cfg)` adds range checks and returns one-line messages; `check_overrides` refuses command-line
-overrides that composition would accept silently (deletions with `~`, non-name group options);
-`preflight` is everything a run checks before it starts (run.py calls it from a Hydra callback).
-
-Run directories (checkpoints, TensorBoard, Hydra's logs) are keyed by the config: the default
-`run_dir` ends in `<budget.name>-<config hash>` (resolver `adadex_run_key`), so runs with different
-configs never share a checkpoint and a rerun of the same config resumes exactly where it stopped.
+The reward and curriculum groups reuse the owning modules' dataclasses (`RewardConfig`, `CurriculumConfig`) as
+schemas, so their fields are mirrored in Hydra by construction. Unknown keys and wrong types fail at compose time
+(OmegaConf struct + typed fields); each node's dataclass checks its own ranges in `__post_init__` (SELF_CHECKED),
+and `validate(cfg)` adds the checks that span nodes, each a one-line ConfigError. The run's identity (config hash,
+run folder key, training version) is adadex.run_identity; the command-line and pre-flight checks run.py makes
+are adadex.preflight.
 """
 
 from __future__ import annotations
 
-import functools
-import hashlib
-import json
-import os
-import re
 from dataclasses import dataclass, field, fields, is_dataclass
 from pathlib import Path
 from typing import Any
 
-from omegaconf import MISSING, DictConfig, ListConfig, OmegaConf
+from omegaconf import MISSING, DictConfig, OmegaConf
 
 from adadex.curriculum import CurriculumConfig
 from adadex.envs.spec import CONTROL_FREQ, HORIZON, EnvSpec
 from adadex.rewards.config import RewardConfig
+from adadex.run_identity import NAME_RE  # also registers the adadex_* resolvers the schema's defaults use
 
 ALGOS = ("ppo", "edit_search", "edit_policy")
 
 
 class ConfigError(ValueError):
     """A config value is out of range or inconsistent (one-line message)."""
+
+
+def _require(ok: bool, message: str) -> None:
+    """A config dataclass's own check: ConfigError(message) unless `ok`."""
+    if not ok:
+        raise ConfigError(message)
+
+
+def _set(value: Any) -> bool:
+    """False for a mandatory value not given yet (MISSING, as in the schema's own defaults)."""
+    return value is not None and value != MISSING
 
 
 @dataclass
@@ -64,8 +68,15 @@ class EnvConf:
     # is Markov in it (ViViDex's mapping reward keeps no state but the step, which `progress` observes)
     observe_reward_state: bool = True
 
+    def __post_init__(self) -> None:
+        _require(self.nan_policy in ("raise", "terminate"), f"env.nan_policy must be 'raise' or 'terminate', got {self.nan_policy!r}")
+        _require(self.horizon >= 1, f"env.horizon must be >= 1, got {self.horizon}")
+        _require(self.control_freq >= 1, f"env.control_freq must be >= 1 Hz, got {self.control_freq}")
+
 
 COLLECTORS = ("sync", "sync_torchrl", "async")
+# The nodes whose dataclass checks its own values (validate builds each with OmegaConf.to_object).
+SELF_CHECKED = ("env", "algo", "sim", "budget", "eval", "search", "edit_policy")
 
 
 @dataclass
@@ -136,6 +147,26 @@ class PPOConf:
     # log-probs); its runs and resumes are not reproducible. Project choice, not the paper's.
     collector: str = "sync"
 
+    def __post_init__(self) -> None:
+        _require(0.0 < self.gamma <= 1.0, f"algo.gamma must be in (0, 1], got {self.gamma}")
+        _require(0.0 <= self.lmbda <= 1.0, f"algo.lmbda must be in [0, 1], got {self.lmbda}")
+        _require(0.0 < self.clip_epsilon < 1.0, f"algo.clip_epsilon must be in (0, 1), got {self.clip_epsilon}")
+        _require(0 < self.lr < float("inf"), f"algo.lr must be > 0, got {self.lr}")
+        _require(0 < self.max_grad_norm < float("inf"), f"algo.max_grad_norm must be > 0, got {self.max_grad_norm}")
+        _require(self.grad_clip in ("separate", "joint"), f"algo.grad_clip must be 'separate' or 'joint', got {self.grad_clip!r}")
+        _require(self.action_dist in ("normal", "tanh_normal"),
+                 f"algo.action_dist must be 'normal' or 'tanh_normal', got {self.action_dist!r}")
+        _require(0 <= self.entropy_coef < float("inf"), f"algo.entropy_coef must be >= 0 (0: no entropy bonus), got {self.entropy_coef}")
+        _require(0 <= self.critic_coef < float("inf"), f"algo.critic_coef must be >= 0, got {self.critic_coef}")
+        _require(-20.0 <= self.init_log_std <= 5.0, f"algo.init_log_std must be in [-20, 5], got {self.init_log_std}")
+        _require(self.samples_mc_entropy >= 1, f"algo.samples_mc_entropy must be >= 1, got {self.samples_mc_entropy}")
+        for key in ("actor_hidden", "critic_hidden"):
+            sizes = list(getattr(self, key))
+            _require(bool(sizes) and all(int(h) >= 1 for h in sizes),
+                     f"algo.{key} must be a non-empty list of layer sizes >= 1, got {sizes}")
+        _require(self.collector in COLLECTORS, f"algo.collector must be one of {', '.join(COLLECTORS)}, got {self.collector!r}")
+        _require(self.epochs >= 1 and self.num_minibatches >= 1, "algo.epochs and algo.num_minibatches must be >= 1")
+
 
 @dataclass
 class SimConf:
@@ -144,6 +175,11 @@ class SimConf:
     num_envs: int | None = None  # sub-envs (CPU: worker processes; GPU: one batched sim); None: 1 (cpu) / 4096 (gpu)
     parallel: bool = False  # CPU: ParallelEnv worker processes (True) or in-process SerialEnv (False)
     device: str = "auto"  # policy / learner device (auto: the sim's device)
+
+    def __post_init__(self) -> None:
+        _require(self.backend in ("auto", "cpu", "physx_cpu", "physx_cuda", "gpu", "cuda"),
+                 f"sim.backend must be cpu or physx_cuda, got {self.backend!r}")
+        _require(self.num_envs is None or self.num_envs >= 1, f"sim.num_envs must be >= 1 (or null), got {self.num_envs}")
 
 
 @dataclass
@@ -157,6 +193,14 @@ class BudgetConf:
     eval_episodes: int = 20  # test episodes (the test uses the training env)
     checkpoint_every: int = 50_000  # env steps between checkpoints (and one at the end)
     log_every: int = 1  # iterations between TensorBoard / curve rows
+
+    def __post_init__(self) -> None:
+        _require(not _set(self.total_steps) or self.total_steps >= 1, f"budget.total_steps must be >= 1, got {self.total_steps}")
+        _require(self.rollout_steps >= 1, f"budget.rollout_steps must be >= 1, got {self.rollout_steps}")
+        _require(self.eval_episodes >= 1, f"budget.eval_episodes must be >= 1, got {self.eval_episodes}")
+        _require(self.log_every >= 1, f"budget.log_every must be >= 1, got {self.log_every}")
+        _require(self.num_envs is None or self.num_envs >= 1, f"budget.num_envs must be >= 1 (or null), got {self.num_envs}")
+        _require(self.checkpoint_every >= 1, f"budget.checkpoint_every must be >= 1, got {self.checkpoint_every}")
 
 
 @dataclass
@@ -172,6 +216,13 @@ class EvalConf:
     # each checkpoint test also runs the sampling policy on the same poses (curve keys stochastic_*): a
     # policy whose samples grasp while its mean does not shows up here
     stochastic_at_checkpoints: bool = True
+
+    def __post_init__(self) -> None:
+        _require(0.0 <= self.sigma <= 1.0, f"eval.sigma must be in [0, 1], got {self.sigma}")
+        _require(self.episodes is None or self.episodes >= 1,
+                 f"eval.episodes must be >= 1 (or null: budget.eval_episodes), got {self.episodes}")
+        _require(self.checkpoint_episodes is None or self.checkpoint_episodes >= 1,
+                 f"eval.checkpoint_episodes must be >= 1 (or null: the final test's count), got {self.checkpoint_episodes}")
 
 
 @dataclass
@@ -214,6 +265,16 @@ class EditSearchConf:
     # the replay of searches recorded without replay_lead (retest passes 0 for them; docs/history.md).
     replay_lead: int | None = None
 
+    def __post_init__(self) -> None:
+        _require(1 <= self.elites <= self.population,
+                 f"search.elites must be in [1, search.population], got {self.elites} / {self.population}")
+        _require(self.episodes_per_candidate >= 1, f"search.episodes_per_candidate must be >= 1, got {self.episodes_per_candidate}")
+        _require(self.select in ("last", "best_heldout"), f"search.select must be last or best_heldout, got {self.select!r}")
+        n, names = len(EDIT_PARAMS), ", ".join(EDIT_PARAMS)
+        _require(len(self.init_mean) == n, f"search.init_mean must be {n} values ({names})")
+        _require(len(self.lower) == n and len(self.upper) == n and all(h > lo for lo, h in zip(self.lower, self.upper)),
+                 f"search.lower / search.upper must be {n} values ({names}) with upper > lower")
+
 
 @dataclass
 class EditPolicyConf:
@@ -245,6 +306,14 @@ class EditPolicyConf:
     wide_test_scale: float = 1.5  # a last test at this multiple of the pose-noise range (0: none)
     ramp: int = 8  # ReferenceEdit.ramp (frames)
     replay_lead: int | None = None  # as search.replay_lead (null: pd_lead_steps)
+
+    def __post_init__(self) -> None:
+        _require(self.grasp_yaw_range >= 0, f"edit_policy.grasp_yaw_range must be >= 0 (rad), got {self.grasp_yaw_range}")
+        n, names = len(EDIT_PARAMS), ", ".join(EDIT_PARAMS)
+        _require(len(self.init_mean) == n and len(self.half_range) == n and all(h > 0 for h in self.half_range),
+                 f"edit_policy.init_mean / half_range must be {n} values ({names}), half_range > 0")
+        for key in ("decisions_per_batch", "epochs", "minibatch_size", "test_every", "test_episodes"):
+            _require(int(getattr(self, key)) >= 1, f"edit_policy.{key} must be >= 1, got {getattr(self, key)}")
 
 
 @dataclass
@@ -308,8 +377,6 @@ def _known_tasks() -> tuple[str, ...] | None:
             return None
 
 
-# Names that become path components of results_dir / runs_dir: a plain name, never a path.
-NAME_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]*")
 
 
 def _check_name(key: str, value: Any) -> None:
@@ -351,104 +418,25 @@ def validate(cfg: DictConfig) -> None:
         curriculum_config(cfg)
     except (TypeError, ValueError) as e:
         raise ConfigError(str(e).splitlines()[0].replace("CurriculumConfig.", "curriculum.")) from None
+    for node in SELF_CHECKED:  # each node's dataclass checks its own values (__post_init__)
+        OmegaConf.to_object(cfg[node])
     a = cfg.algo
     if a.name not in ALGOS:
         raise ConfigError(f"algo.name must be one of {ALGOS}, got {a.name!r}")
-    if a.name == "edit_search":
-        sc = cfg.search
-        if not 1 <= sc.elites <= sc.population:
-            raise ConfigError(f"search.elites must be in [1, search.population], got {sc.elites} / {sc.population}")
-        if sc.episodes_per_candidate < 1:
-            raise ConfigError(f"search.episodes_per_candidate must be >= 1, got {sc.episodes_per_candidate}")
-        if sc.replay_lead is not None and not 0 <= sc.replay_lead < cfg.env.horizon:
-            raise ConfigError(f"search.replay_lead must be null or in [0, env.horizon), got {sc.replay_lead}")
-        if sc.select not in ("last", "best_heldout"):
-            raise ConfigError(f"search.select must be last or best_heldout, got {sc.select!r}")
-        if len(sc.init_mean) != len(EDIT_PARAMS):
-            raise ConfigError(f"search.init_mean must be {len(EDIT_PARAMS)} values ({', '.join(EDIT_PARAMS)})")
-        if len(sc.lower) != len(EDIT_PARAMS) or len(sc.upper) != len(EDIT_PARAMS) or any(h <= lo for lo, h in zip(sc.lower, sc.upper)):
-            raise ConfigError(f"search.lower / search.upper must be {len(EDIT_PARAMS)} values ({', '.join(EDIT_PARAMS)}) with upper > lower")
-    if a.name == "edit_policy":
-        ep = cfg.edit_policy
-        if not ep.grasp_yaw_range >= 0:
-            raise ConfigError(f"edit_policy.grasp_yaw_range must be >= 0 (rad), got {ep.grasp_yaw_range}")
-        if len(ep.init_mean) != len(EDIT_PARAMS) or len(ep.half_range) != len(EDIT_PARAMS) or any(h <= 0 for h in ep.half_range):
-            raise ConfigError(f"edit_policy.init_mean / half_range must be {len(EDIT_PARAMS)} values ({', '.join(EDIT_PARAMS)}), "
-                              "half_range > 0")
-        for key in ("decisions_per_batch", "epochs", "minibatch_size", "test_every", "test_episodes"):
-            if int(ep[key]) < 1:
-                raise ConfigError(f"edit_policy.{key} must be >= 1, got {ep[key]}")
-        if ep.replay_lead is not None and not 0 <= ep.replay_lead < cfg.env.horizon:
-            raise ConfigError(f"edit_policy.replay_lead must be null or in [0, env.horizon), got {ep.replay_lead}")
-    if not 0.0 < a.gamma <= 1.0:
-        raise ConfigError(f"algo.gamma must be in (0, 1], got {a.gamma}")
-    if not 0.0 <= a.lmbda <= 1.0:
-        raise ConfigError(f"algo.lmbda must be in [0, 1], got {a.lmbda}")
-    if not 0.0 < a.clip_epsilon < 1.0:
-        raise ConfigError(f"algo.clip_epsilon must be in (0, 1), got {a.clip_epsilon}")
-    if not 0 < a.lr < float("inf"):
-        raise ConfigError(f"algo.lr must be > 0, got {a.lr}")
-    if not 0 < a.max_grad_norm < float("inf"):
-        raise ConfigError(f"algo.max_grad_norm must be > 0, got {a.max_grad_norm}")
-    if a.get("grad_clip", "joint") not in ("separate", "joint"):
-        raise ConfigError(f"algo.grad_clip must be 'separate' or 'joint', got {a.grad_clip!r}")
-    if a.get("action_dist", "tanh_normal") not in ("normal", "tanh_normal"):
-        raise ConfigError(f"algo.action_dist must be 'normal' or 'tanh_normal', got {a.action_dist!r}")
-    if not 0 <= a.entropy_coef < float("inf"):
-        raise ConfigError(f"algo.entropy_coef must be >= 0 (0: no entropy bonus), got {a.entropy_coef}")
-    if not 0 <= a.critic_coef < float("inf"):
-        raise ConfigError(f"algo.critic_coef must be >= 0, got {a.critic_coef}")
-    if not -20.0 <= a.init_log_std <= 5.0:
-        raise ConfigError(f"algo.init_log_std must be in [-20, 5], got {a.init_log_std}")
-    if a.samples_mc_entropy < 1:
-        raise ConfigError(f"algo.samples_mc_entropy must be >= 1, got {a.samples_mc_entropy}")
-    for key in ("actor_hidden", "critic_hidden"):
-        sizes = list(a[key])
-        if not sizes or any(int(h) < 1 for h in sizes):
-            raise ConfigError(f"algo.{key} must be a non-empty list of layer sizes >= 1, got {sizes}")
-    if a.get("collector", "sync") not in COLLECTORS:
-        raise ConfigError(f"algo.collector must be one of {', '.join(COLLECTORS)}, got {a.collector!r}")
-    if a.epochs < 1 or a.num_minibatches < 1:
-        raise ConfigError("algo.epochs and algo.num_minibatches must be >= 1")
-    if cfg.env.nan_policy not in ("raise", "terminate"):
-        raise ConfigError(f"env.nan_policy must be 'raise' or 'terminate', got {cfg.env.nan_policy!r}")
-    b = cfg.budget
-    if b.total_steps < 1:
-        raise ConfigError(f"budget.total_steps must be >= 1, got {b.total_steps}")
-    if b.rollout_steps < 1:
-        raise ConfigError(f"budget.rollout_steps must be >= 1, got {b.rollout_steps}")
-    if b.eval_episodes < 1:
-        raise ConfigError(f"budget.eval_episodes must be >= 1, got {b.eval_episodes}")
-    if cfg.eval.episodes is not None and cfg.eval.episodes < 1:
-        raise ConfigError(f"eval.episodes must be >= 1 (or null: budget.eval_episodes), got {cfg.eval.episodes}")
-    ce = OmegaConf.select(cfg, "eval.checkpoint_episodes", default=None)
-    if ce is not None and ce < 1:
-        raise ConfigError(f"eval.checkpoint_episodes must be >= 1 (or null: the final test's count), got {ce}")
-    if b.log_every < 1:
-        raise ConfigError(f"budget.log_every must be >= 1, got {b.log_every}")
-    for key in ("sim.num_envs", "budget.num_envs"):
-        v = OmegaConf.select(cfg, key)
-        if v is not None and v < 1:
-            raise ConfigError(f"{key} must be >= 1 (or null), got {v}")
-    if cfg.sim.backend not in ("auto", "cpu", "physx_cpu", "physx_cuda", "gpu", "cuda"):
-        raise ConfigError(f"sim.backend must be cpu or physx_cuda, got {cfg.sim.backend!r}")
+    for node, on in (("search", a.name == "edit_search"), ("edit_policy", a.name == "edit_policy")):
+        lead = cfg[node].replay_lead
+        if on and lead is not None and not 0 <= lead < cfg.env.horizon:
+            raise ConfigError(f"{node}.replay_lead must be null or in [0, env.horizon), got {lead}")
     n = num_envs(cfg)
     if a.get("collector", "sync") == "async" and (n != 1 or sim_backend(cfg) not in ("cpu", "physx_cpu")):
         raise ConfigError(f"algo.collector=async is implemented for the CPU sim with one sub-env (sim.num_envs=1), got {n} sub-envs")
+    b = cfg.budget
     if (b.rollout_steps * n) % a.num_minibatches:
         raise ConfigError(
             f"frames per batch ({b.rollout_steps} x {n} envs) must be divisible by algo.num_minibatches ({a.num_minibatches})"
         )
-    if b.checkpoint_every < 1:
-        raise ConfigError(f"budget.checkpoint_every must be >= 1, got {b.checkpoint_every}")
-    if not 0.0 <= cfg.eval.sigma <= 1.0:
-        raise ConfigError(f"eval.sigma must be in [0, 1], got {cfg.eval.sigma}")
     if str(cfg.resume).lower() not in ("auto", "true", "false"):
         raise ConfigError(f"resume must be auto, true or false, got {cfg.resume!r}")
-    if cfg.env.horizon < 1:
-        raise ConfigError(f"env.horizon must be >= 1, got {cfg.env.horizon}")
-    if cfg.env.control_freq < 1:
-        raise ConfigError(f"env.control_freq must be >= 1 Hz, got {cfg.env.control_freq}")
     if cfg.seed < 0:
         raise ConfigError(f"seed must be >= 0, got {cfg.seed}")
     if cfg.fail_at_step is not None and cfg.fail_at_step < 0:
@@ -597,315 +585,3 @@ def reward_config(cfg: DictConfig) -> RewardConfig:
 
 def curriculum_config(cfg: DictConfig) -> CurriculumConfig:
     return CurriculumConfig(**OmegaConf.to_container(cfg.curriculum, resolve=True))
-
-
-# Keys that do not change what is trained / measured (paths, resume policy, logging, test hooks).
-_HASH_EXCLUDE = ("results_dir", "runs_dir", "run_dir", "resume", "logger", "fail_at_step", "sweep_name", "allow_dirty",
-                 "overwrite")
-
-
-def _hashed_container(cfg: DictConfig) -> dict:
-    """The resolved config minus the keys above. `hydra` and `run_dir` are dropped *before* resolving,
-    so the run-dir resolver below can call this on the config it is part of without recursion."""
-    d = OmegaConf.to_container(cfg, resolve=False)
-    assert isinstance(d, dict)
-    d.pop("hydra", None)
-    d.pop("run_dir", None)
-    d = OmegaConf.to_container(OmegaConf.create(d), resolve=True)
-    assert isinstance(d, dict)
-    return {k: v for k, v in d.items() if k not in _HASH_EXCLUDE}
-
-
-def container_hash(d: dict) -> str:
-    """The config hash of a hashed container (_hashed_container)."""
-    return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
-
-
-def config_hash(cfg: DictConfig) -> str:
-    return container_hash(_hashed_container(cfg))
-
-
-# The training code's version, recorded in every run's metrics.json as "training_version": bump it when a change
-# alters what a run learns or how it is tested without changing its config (its config hash): the env's physics or
-# reward code, the PPO update, the test protocol. `make matrix` (adadex.matrix) reruns the results of an older one;
-# results without the key are version 0. From version 2 on it is part of the run folder's name too, so a checkpoint
-# of an older version is not resumed by newer code. Project choice (the paper has no such stamp).
-TRAINING_VERSION = 1
-
-
-def run_key(cfg: DictConfig, hash_: str | None = None) -> str:
-    """Last path part of the default run_dir: `<budget.name>-<first 12 hex digits of config_hash>`, plus `-t<N>`
-    from TRAINING_VERSION 2 on (`hash_`: the config hash of `cfg` when the caller has it)."""
-    name = str(OmegaConf.select(cfg, "budget.name", default="budget"))
-    name = name if NAME_RE.fullmatch(name) and ".." not in name else "budget"
-    version = f"-t{TRAINING_VERSION}" if TRAINING_VERSION > 1 else ""
-    return f"{name}-{(hash_ or config_hash(cfg))[:12]}{version}"
-
-
-def _run_key_resolver(*, _root_: DictConfig) -> str:
-    return run_key(_root_)
-
-
-if not OmegaConf.has_resolver("adadex_run_key"):
-    OmegaConf.register_new_resolver("adadex_run_key", _run_key_resolver)
-
-TABLES_RESULTS_DIR, TRIAL_RESULTS_DIR = "results", "outputs/results"
-
-
-@functools.lru_cache(maxsize=1)
-def table_sweeps() -> frozenset[str]:
-    """The sweep_name of every declared table sweep (a `sweep_name:` line in conf/sweep/*.yaml)."""
-    names = set()
-    for p in (CONF_DIR / "sweep").glob("*.yaml"):
-        for line in p.read_text().splitlines():
-            m = re.match(r"^sweep_name:\s*([A-Za-z0-9_.-]+)\s*(#.*)?$", line)
-            if m:
-                names.add(m[1])
-    return frozenset(names)
-
-
-def default_results_dir(sweep_name: str) -> str:
-    """results/ for a declared table sweep, outputs/results (git-ignored) for a single run or an ad-hoc sweep."""
-    return TABLES_RESULTS_DIR if str(sweep_name) in table_sweeps() else TRIAL_RESULTS_DIR
-
-
-def _results_dir_resolver(*, _root_: DictConfig) -> str:
-    return default_results_dir(str(OmegaConf.select(_root_, "sweep_name", default="single")))
-
-
-if not OmegaConf.has_resolver("adadex_results_dir"):
-    OmegaConf.register_new_resolver("adadex_results_dir", _results_dir_resolver)
-
-
-def _artifacts_dir_resolver(sweep: str, *, _root_: DictConfig) -> str:
-    """Where a preset finds another sweep's artifact (an edited reference, an edit rule): that sweep's
-    results folder, unless this run names its own results_dir (then there, as before)."""
-    own = str(OmegaConf.select(_root_, "results_dir", default=TRIAL_RESULTS_DIR))
-    return default_results_dir(str(sweep)) if own == TRIAL_RESULTS_DIR else own
-
-
-if not OmegaConf.has_resolver("adadex_artifacts_dir"):
-    OmegaConf.register_new_resolver("adadex_artifacts_dir", _artifacts_dir_resolver)
-
-
-# ------------------------------------------------------------------------------------ command line
-
-CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
-# Keys that only place a run (its result and run folders already name them): never a result variant.
-PATH_KEYS = ("exp", "exp_name", "env", "seed", "sweep", "sweep_name", "results_dir", "runs_dir", "run_dir")
-# run.py sets it for a multirun (in its environment and as hydra.job.env_set, which every launcher
-# applies inside the job): the keys swept on the command line, space-separated.
-SWEPT_KEYS_ENV = "ADADEX_SWEPT_KEYS"
-
-
-def config_groups() -> dict[str, list[str]]:
-    """The suite's config groups (folders of conf/) and their options."""
-    if not CONF_DIR.is_dir():
-        return {}
-    return {d.name: sorted(p.stem for p in d.glob("*.yaml")) for d in sorted(CONF_DIR.iterdir())
-            if d.is_dir() and d.name != "hydra"}
-
-
-def parse_overrides(overrides: list[str]) -> list:
-    """Hydra's own parser; a syntax error becomes ConfigError (one line)."""
-    from hydra.core.override_parser.overrides_parser import OverridesParser
-    from hydra.errors import OverrideParseException
-
-    try:
-        return OverridesParser.create().parse_overrides(list(overrides))
-    except OverrideParseException as e:
-        first = str(e).strip().splitlines()[0] if str(e).strip() else "cannot parse"
-        raise ConfigError(f"bad override: {first}") from None
-
-
-def check_overrides(overrides: list[str], multirun: bool = False) -> None:
-    """Refuse overrides that Hydra would accept silently or report with a traceback:
-    `~key` / `~group` (the run would fall back to the schema defaults: a silent change of meaning),
-    a group given a non-name (`budget=-1`, `env=null`), and launcher choices outside -m."""
-    groups = config_groups()
-    for o in parse_overrides(overrides):
-        key = o.key_or_group
-        if o.is_delete():
-            hint = f"; choose another option ({', '.join(groups[key])})" if key in groups else ""
-            raise ConfigError(f"'{o.input_line}': deleting a config group or key with ~ is not supported "
-                              f"(the run would silently use the schema defaults){hint}")
-        if key in groups:
-            v = o.value()
-            values = list(getattr(v, "list", None) or []) if o.is_sweep_override() else [v]
-            if o.is_sweep_override() and not o.is_discrete_sweep():  # range(): numbers, never option names
-                values = [None]
-            if any(not isinstance(x, str) or not x for x in values):
-                raise ConfigError(f"'{o.input_line}': config group {key} takes an option name "
-                                  f"(available: {', '.join(groups[key])})")
-        if key.startswith(("hydra/launcher", "hydra/sweeper")) and not multirun:
-            raise ConfigError(f"'{o.input_line}' only applies to a multirun: add -m (python run.py -m ...)")
-        if o.is_sweep_override() and not multirun:
-            raise ConfigError(f"'{o.input_line}' is a sweep: add -m (python run.py -m ...)")
-
-
-def swept_keys(overrides: list[str]) -> list[str]:
-    """Keys that a multirun command line sweeps (`seed=0,1`, `curriculum.zeta=0.5,0.9`)."""
-    return [o.key_or_group for o in parse_overrides(overrides) if o.is_sweep_override()]
-
-
-_VARIANT_SAFE = re.compile(r"[^A-Za-z0-9_.+=,-]")
-
-
-def result_variant(task_overrides: list[str], swept: list[str]) -> str | None:
-    """In a multirun that sweeps keys other than the path keys (exp, env, seed, ...), the folder name
-    that keeps those jobs apart (`budget.total_steps=0`, `curriculum.zeta=0.5`); None otherwise."""
-    keys = [k for k in dict.fromkeys(swept) if k not in PATH_KEYS and not k.startswith("hydra")]
-    if not keys:
-        return None
-    parts = []
-    for o in parse_overrides(task_overrides):
-        if o.key_or_group in keys:
-            parts.append(f"{o.key_or_group}={o.input_line.split('=', 1)[1] if '=' in o.input_line else ''}")
-    if not parts:
-        return None
-    name = _VARIANT_SAFE.sub("_", ",".join(parts))
-    if len(name) > 120 or ".." in name:
-        name = "variant-" + hashlib.sha256(",".join(parts).encode()).hexdigest()[:12]
-    return name
-
-
-# ------------------------------------------------------------------------------------ pre-flight
-
-
-def resolve_or_raise(cfg: DictConfig) -> None:
-    """Resolve every value (interpolations, missing mandatory values); one line naming the key."""
-    from omegaconf.errors import OmegaConfBaseException
-
-    def walk(node: Any, prefix: str) -> None:
-        for k in node.keys() if isinstance(node, DictConfig) else range(len(node)):
-            full = f"{prefix}{k}"
-            if full == "hydra":
-                continue
-            try:
-                child = node[k]
-            except OmegaConfBaseException as e:
-                if isinstance(node, DictConfig) and OmegaConf.is_missing(node, k):
-                    raise ConfigError(f"{full} is missing (a mandatory value: was its group deleted?)") from None
-                msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-                raw = node._get_node(k)._value()  # the unresolved text, e.g. ${oops}
-                raise ConfigError(f"{full}={raw}: {msg}") from None
-            if isinstance(child, (DictConfig, ListConfig)):
-                walk(child, full + ".")
-
-    walk(cfg, "")
-
-
-def _writable_dir(path: Path, what: str) -> None:
-    """Create `path` (parents included) and write a probe file into it: ConfigError when that fails."""
-    import tempfile
-
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(prefix=".write_probe.", dir=path)
-        os.close(fd)
-        os.unlink(probe)
-    except OSError as e:
-        raise ConfigError(f"{what}: cannot write to {path}: {e.strerror or type(e).__name__}"
-                          f"{f' ({e.filename})' if e.filename and str(e.filename) != str(path) else ''}") from None
-
-
-def check_paths(cfg: DictConfig, run_dir: str | Path | None = None) -> None:
-    """Before any training: results_dir and the run dir must be writable (created if absent)."""
-    _writable_dir(Path(str(cfg.results_dir)), "results_dir")
-    if run_dir is not None:
-        _writable_dir(Path(str(run_dir)), "runs_dir / run dir")
-
-
-def check_launcher(cfg: DictConfig) -> None:
-    """A SLURM launcher off a cluster fails deep inside submitit; say so in one line instead."""
-    import shutil
-
-    target = str(OmegaConf.select(cfg, "hydra.launcher._target_", default="") or "")
-    if target.endswith("SlurmLauncher") and not (shutil.which("srun") or shutil.which("sbatch")):
-        raise ConfigError("hydra/launcher is a SLURM launcher, but this machine has no srun / sbatch (not a SLURM "
-                          "cluster); off a cluster use hydra/launcher=submitit_local or hydra/launcher=joblib")
-
-
-def check_dirty(cfg: DictConfig) -> None:
-    """A run whose results could be committed is refused on a tree with uncommitted changes unless
-    allow_dirty=true (adadex.results.dirty_tree_refusal)."""
-    from adadex.provenance import dirty_tree_refusal
-
-    msg = dirty_tree_refusal(str(cfg.results_dir), bool(OmegaConf.select(cfg, "allow_dirty", default=False)))
-    if msg:
-        raise ConfigError(msg)
-
-
-def preflight(cfg: DictConfig, overrides: list[str] | None = None, run_dir: str | Path | None = None,
-              paths: bool = True) -> None:
-    """Everything a single run checks before it starts: overrides, resolution, schema and ranges,
-    writable output folders. `cfg` may carry the `hydra` node (it is skipped)."""
-    if overrides is not None:
-        check_overrides(overrides)
-    resolve_or_raise(cfg)
-    validate(cfg)
-    if paths:
-        check_paths(cfg, run_dir)
-
-
-# Set by Hydra (hydra.callbacks in conf/config.yaml) once the primary config composed and passed
-# the pre-flight checks: run.py's cli() condenses errors raised before this point to one line.
-COMPOSED = [False]
-PREFLIGHT_ERROR: list[str | None] = [None]
-
-try:
-    from hydra.experimental.callback import Callback as _HydraCallback
-except Exception:  # noqa: BLE001  pragma: no cover
-    _HydraCallback = object  # type: ignore[misc,assignment]
-
-
-def task_overrides(config: DictConfig) -> list[str]:
-    """hydra.overrides.task as written (not resolved: an override may itself hold `${...}`)."""
-    node = OmegaConf.select(config, "hydra.overrides.task", default=None)
-    return [str(x) for x in OmegaConf.to_container(node, resolve=False)] if node is not None else []
-
-
-def _refuse(e: ConfigError) -> None:
-    """Callbacks' exceptions are turned into warnings by Hydra; SystemExit passes through."""
-    PREFLIGHT_ERROR[0] = f"config error: {e}"
-    raise SystemExit(2)
-
-
-class ComposedCallback(_HydraCallback):  # type: ignore[misc,valid-type]
-    def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
-        try:
-            overrides = task_overrides(config)
-            preflight(config, overrides, paths=False)
-            check_paths(config, str(config.hydra.run.dir))
-            check_dirty(config)
-        except ConfigError as e:
-            _refuse(e)
-        except Exception as e:  # noqa: BLE001 - Hydra would only warn; any surprise is still bad input here
-            _refuse(ConfigError(f"{type(e).__name__}: {str(e).strip().splitlines()[0] if str(e).strip() else ''}"))
-        COMPOSED[0] = True
-
-    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
-        try:
-            check_launcher(config)
-            overrides = task_overrides(config)
-            check_overrides(overrides, multirun=True)
-            resolve_or_raise(config)  # the master config (swept keys at their defaults) must resolve
-            try:  # the jobs check their own values; here only what every job shares
-                results = str(config.results_dir)
-                sweep_dir = str(config.hydra.sweep.dir)
-            except Exception:  # noqa: BLE001 - swept or interpolated from swept keys: the jobs check
-                results = sweep_dir = None
-            if results is not None:
-                _writable_dir(Path(results), "results_dir")
-                _writable_dir(Path(sweep_dir), "runs_dir / hydra.sweep.dir")
-                try:
-                    allowed = bool(config.allow_dirty)
-                except Exception:  # noqa: BLE001 - swept: each job checks its own value
-                    allowed = True
-                if not allowed:
-                    check_dirty(config)
-        except ConfigError as e:
-            _refuse(e)
-        except Exception as e:  # noqa: BLE001
-            _refuse(ConfigError(f"{type(e).__name__}: {str(e).strip().splitlines()[0] if str(e).strip() else ''}"))
-        COMPOSED[0] = True

@@ -10,11 +10,11 @@ folder results/<sweep_name>/<exp>/<env>/seed_<k>/ holds a run of status "ok", no
 and that result is current. **Missing**: no such result (none, a failed run, a broken file). **Stale**: a result
 the tables would use, made under something else than what the cell runs now:
   - another budget, or another config: its `config_hash` differs from the hash of the cell's config composed now
-    (`python run.py +exp=<exp> env=<env> seed=<k> +sweep=<table> budget=<budget>`; adadex.config.config_hash), the
+    (`python run.py +exp=<exp> env=<env> seed=<k> +sweep=<table> budget=<budget>`; adadex.run_identity.config_hash), the
     keys that differ named from the config.yaml beside it;
   - another robot reference: its reference content hash (a result without one: the version-1 reference of its
     task, as the tables read it) or retarget version differs from the file the cell's env loads now;
-  - another training code: its `training_version` (adadex.config.TRAINING_VERSION; absent: 0) differs.
+  - another training code: its `training_version` (adadex.run_identity.TRAINING_VERSION; absent: 0) differs.
 The git commit is not compared: most commits do not change what a run learns (TRAINING_VERSION says when one does).
 
 Running (without --plan): refused on a dirty tree when the results can be committed (the runs need provenance,
@@ -49,18 +49,10 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
-from adadex.config import (
-    CONF_DIR,
-    ConfigError,
-    RunConfig,
-    _hashed_container,
-    config_groups,
-    container_hash,
-    register_configs,
-    run_key,
-    step_plan,
-)
+from adadex.config import ConfigError, RunConfig, register_configs, step_plan
+from adadex.preflight import config_groups
 from adadex.provenance import REPO_ROOT, dirty_tree_refusal, git_commit, repo_relative
+from adadex.run_identity import CONF_DIR, _hashed_container, container_hash, run_key
 
 DEFAULT_TABLES = ("main_table", "ablation_table", "curriculum_figure")
 GRID_KEYS = ("+exp", "env", "seed")
@@ -414,7 +406,7 @@ def _classify(c: Cell, container: dict, ref: dict, task: str, rec: dict | None, 
               uncommitted: set[str]) -> None:
     """Set c.state / reasons (present, missing, stale) from the tables' record of its folder `rec`, and how it
     starts (resume from a checkpoint of its config, or over; overwrite a stale result)."""
-    from adadex.config import TRAINING_VERSION
+    from adadex.run_identity import TRAINING_VERSION
 
     held_hash = None
     if rec is None:

@@ -34,11 +34,8 @@ from typing import TYPE_CHECKING, Any
 from omegaconf import DictConfig, OmegaConf
 
 from adadex.config import (
-    TRAINING_VERSION,
     ConfigError,
     StepPlan,
-    check_paths,
-    config_hash,
     curriculum_config,
     env_kwargs,
     eval_episode_count,
@@ -50,6 +47,8 @@ from adadex.config import (
     validate,
 )
 from adadex.io import exclusive_lock, write_json_atomic
+from adadex.preflight import check_paths
+from adadex.run_identity import TRAINING_VERSION, config_hash
 
 if TYPE_CHECKING:  # torch / torchrl load on first use
     from torchrl.envs import EnvBase

@@ -19,13 +19,13 @@ results_dir: ${adadex_results_dir:}  # results/ for a declared table sweep (conf
 runs_dir: runs
 resume: auto
 
-# Run folders are keyed by the config (run_dir ends in <budget.name>-<config hash>, adadex.config.run_key):
+# Run folders are keyed by the config (run_dir ends in <budget.name>-<config hash>, adadex.run_identity.run_key):
 # runs of different configs never share a checkpoint; the same config resumes. The callback checks
 # the composed config (overrides, values, writable folders, launcher) before any job starts.
 hydra:
   callbacks:
     composed:
-      _target_: adadex.config.ComposedCallback
+      _target_: adadex.preflight.ComposedCallback
   run:
     dir: ${run_dir}
   sweep:

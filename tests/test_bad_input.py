@@ -1,6 +1,6 @@
 """Bad input (issue 15, item 7): every case is refused with one line before any training starts.
 
-Most cases compose in-process (Hydra's compose API + adadex.config.preflight, the checks run.py's
+Most cases compose in-process (Hydra's compose API + adadex.preflight.preflight, the checks run.py's
 Hydra callback makes); a table of CLI cases checks the whole path (one stderr line, exit 2, no result,
 no checkpoint) once per mechanism. Data files (references, demos) are checked on arrays built here, so
 nothing depends on the shipped data's content.
@@ -18,16 +18,8 @@ import numpy as np
 import pytest
 from hydra import compose
 
-from adadex.config import (
-    ConfigError,
-    check_launcher,
-    check_overrides,
-    check_paths,
-    num_envs,
-    preflight,
-    result_variant,
-    validate,
-)
+from adadex.config import ConfigError, num_envs, validate
+from adadex.preflight import check_launcher, check_overrides, check_paths, preflight, result_variant
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF = ROOT / "conf"

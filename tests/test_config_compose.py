@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -11,7 +12,8 @@ import pytest
 from hydra import compose
 from omegaconf import OmegaConf
 
-from adadex.config import ConfigError, config_hash, validate
+from adadex.config import ConfigError, validate
+from adadex.run_identity import config_hash
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF = ROOT / "conf"
@@ -140,8 +142,8 @@ def test_trial_runs_default_to_git_ignored_outputs(hydra_ctx):
     sweep results/, an explicit results_dir= wins."""
     import subprocess
 
-    from adadex.config import table_sweeps
     from adadex.provenance import REPO_ROOT
+    from adadex.run_identity import table_sweeps
 
     assert {"main_table", "ablation_table", "curriculum_figure", "beyond", "skills"} <= table_sweeps()
     assert compose("config", overrides=["+exp=ours"]).results_dir == "outputs/results"
@@ -196,3 +198,28 @@ def test_a_preset_restates_nothing_that_is_its_default(hydra_ctx, exp):
     assert not same, f"conf/exp/{exp}.yaml restates defaults: {same}"
     text = (CONF / "exp" / f"{exp}.yaml").read_text()
     assert "override /curriculum:" not in text or exp == "peer_ppo", "pick a protocol (fixed | curriculum | direct)"
+
+
+@pytest.mark.parametrize("node, cls_name, kwargs, message", [
+    ("env", "EnvConf", {"name": "x", "task": "x", "horizon": 0}, "env.horizon must be >= 1, got 0"),
+    ("algo", "PPOConf", {"gamma": 1.5}, "algo.gamma must be in (0, 1], got 1.5"),
+    ("sim", "SimConf", {"backend": "tpu"}, "sim.backend must be cpu or physx_cuda, got 'tpu'"),
+    ("budget", "BudgetConf", {"name": "b", "total_steps": 0}, "budget.total_steps must be >= 1, got 0"),
+    ("eval", "EvalConf", {"sigma": 2.0}, "eval.sigma must be in [0, 1], got 2.0"),
+    ("search", "EditSearchConf", {"elites": 30}, "search.elites must be in [1, search.population], got 30 / 24"),
+    ("edit_policy", "EditPolicyConf", {"epochs": 0}, "edit_policy.epochs must be >= 1, got 0"),
+])
+def test_each_config_node_checks_itself(hydra_ctx, node, cls_name, kwargs, message):
+    """The dataclass of a node refuses its own bad values, built directly or composed (validate only adds the
+    checks that span nodes)."""
+    import adadex.config as C
+
+    cls = getattr(C, cls_name)
+    cls(**{k: v for k, v in kwargs.items() if k in ("name", "task")})  # its defaults pass
+    with pytest.raises(ConfigError) as e:
+        cls(**kwargs)
+    assert str(e.value) == message
+    assert node in C.SELF_CHECKED
+    overrides = [f"{node}.{k}={v}" for k, v in kwargs.items() if k not in ("name", "task")]
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        validate(compose("config", overrides=["+exp=ours", *overrides]))

@@ -15,7 +15,7 @@ PKG = Path(__file__).resolve().parents[1] / "adadex"
 BASE = ("geometry", "robot", "objects", "io", "optional", "provenance", "results", "run_logger", "interrupt", "data",
         "__init__", "__main__")
 STAGES = {**{b: 0 for b in BASE}, "demos": 1, "retarget": 2, "envs": 3, "rewards": 3, "curriculum": 3, "config": 4,
-          "rl": 4, "train": 4, "skills": 5, "deploy": 5, "analysis": 6, "matrix": 7}
+          "rl": 4, "train": 4, "run_identity": 4, "preflight": 4, "skills": 5, "deploy": 5, "analysis": 6, "matrix": 7}
 # retarget's simulator-in-the-loop tools sit at the rl stage: they replay references in the env
 RETARGET_SIM = ("adadex.retarget.refine", "adadex.retarget.edit_search", "adadex.retarget.diagnosis",
                 "adadex.retarget.__main__")

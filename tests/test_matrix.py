@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from adadex import matrix
-from adadex.config import TRAINING_VERSION
+from adadex.run_identity import TRAINING_VERSION
 
 ROOT = Path(__file__).resolve().parents[1]
 ENVS = "mustard_pose1,sugar_pose2"
@@ -134,7 +134,7 @@ def test_cells_run_in_seed_major_order_and_filters_apply(tmp_path):
     # the hash at each seed is the hash of the config composed at that seed (what run.py records)
     from hydra import compose, initialize_config_dir
 
-    from adadex.config import CONF_DIR, config_hash
+    from adadex.run_identity import CONF_DIR, config_hash
 
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose("config", overrides=plan.cells[3].overrides)
@@ -234,9 +234,9 @@ def test_a_new_training_version_gets_its_own_run_folder(hydra_ctx, monkeypatch):
     """From TRAINING_VERSION 2 on a checkpoint of an older version is not resumed: the run folder names it."""
     from hydra import compose
 
-    import adadex.config as config
+    import adadex.run_identity as identity
 
     cfg = compose("config", overrides=["+exp=ours", "env=mustard_pose1", "budget=smoke"])
-    assert config.run_key(cfg) == f"smoke-{config.config_hash(cfg)[:12]}"  # version 1: the folders runs have today
-    monkeypatch.setattr(config, "TRAINING_VERSION", 2)
-    assert config.run_key(cfg) == f"smoke-{config.config_hash(cfg)[:12]}-t2"
+    assert identity.run_key(cfg) == f"smoke-{identity.config_hash(cfg)[:12]}"  # version 1: the folders runs have today
+    monkeypatch.setattr(identity, "TRAINING_VERSION", 2)
+    assert identity.run_key(cfg) == f"smoke-{identity.config_hash(cfg)[:12]}-t2"

@@ -10,7 +10,8 @@ from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 
 from adadex import provenance
-from adadex.config import ConfigError, config_hash, reference_source, register_configs, validate
+from adadex.config import ConfigError, reference_source, register_configs, validate
+from adadex.run_identity import config_hash
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -43,13 +44,13 @@ def test_make_run_writes_only_ignored_output():
 
 
 def test_check_dirty_in_preflight(compose_cfg, monkeypatch):
-    from adadex import config
+    from adadex import preflight
 
     cfg = compose_cfg("+exp=ours", f"results_dir={ROOT / 'results'}")
     monkeypatch.setattr(provenance, "git_commit", lambda: "f" * 40 + "-dirty")
     with pytest.raises(ConfigError, match="uncommitted changes"):
-        config.check_dirty(cfg)
-    config.check_dirty(compose_cfg("+exp=ours", f"results_dir={ROOT / 'results'}", "allow_dirty=true"))
+        preflight.check_dirty(cfg)
+    preflight.check_dirty(compose_cfg("+exp=ours", f"results_dir={ROOT / 'results'}", "allow_dirty=true"))
     assert config_hash(cfg) == config_hash(compose_cfg("+exp=ours", f"results_dir={ROOT / 'results'}", "allow_dirty=true"))
 
 

@@ -121,7 +121,7 @@ def _folder_reason(name: str) -> str:
     if name == "bench":
         return "benchmark lines, read by no table"
     try:
-        from adadex.config import table_sweeps
+        from adadex.run_identity import table_sweeps
 
         declared = name in table_sweeps()
     except Exception:  # noqa: BLE001 - no config tree: only the reason's wording changes

@@ -97,9 +97,9 @@ def run_baseline(cfg, policy: str) -> dict:
 def write_baseline(cfg, policy: str, t0: float, ref, row: dict, fields: dict) -> dict:
     """Write a baseline's result contract (results/<sweep>/baseline_<policy>/<env>/seed_<k>: metrics.json with the
     provenance every baseline records, plus `fields`; one curve row `row`) and return its metrics."""
-    from adadex.config import config_hash
     from adadex.provenance import git_commit, machine, versions
     from adadex.results import claim_result_dir, release_result_dir, result_dir, write_results
+    from adadex.run_identity import config_hash
 
     exp = f"baseline_{policy}"
     metrics = {
