@@ -81,30 +81,26 @@ SELF_CHECKED = ("env", "algo", "sim", "budget", "eval", "search", "edit_policy")
 
 @dataclass
 class PPOConf:
-    """PPO's settings. The update regime ([ours], docs/experiments.md "The update regime") is chosen for
-    1-2 CPU sub-envs: 256-sample batches x 8 epochs x 8 minibatches of 32 moved the policy on noise (per
-    update a median 79 % of the samples outside the clip range, KL 0.19, explained variance 0.07 on
-    mustard_pose1). It is now ManiSkill's CPU PPO example's (examples/baselines/ppo/ppo_cpu.py): 3,200-sample
-    batches (budget.rollout_steps x sub-envs), 8 epochs x 8 minibatches of 400, gamma 0.8, lambda 0.9 and a
-    KL stop at 0.1; with it this trainer learns PushCube-v1 within 1.5-2x that script's steps (the peer
-    check), and `ours` from scratch followed its reference about twice as far as under the earlier
-    2048 x 4 x 4, gamma 0.99 update (test demo progress 0.254 vs 0.153 on mustard_pose1 at 400k steps,
-    0.265 vs 0.125 on cracker_pose2 at 300k). Rewards are scaled by 0.01 before GAE and the critic, and the
-    actor's and critic's gradients are clipped apart."""
+    """PPO's settings. The update regime [ours] is ManiSkill's CPU PPO example's
+    (examples/baselines/ppo/ppo_cpu.py), chosen for 1-2 CPU sub-envs: 3,200-sample batches (budget.rollout_steps
+    x sub-envs), 8 epochs x 8 minibatches of 400, gamma 0.8, lambda 0.9 and a KL stop at 0.1. With it this
+    trainer learns PushCube-v1 within 1.5-2x that script's steps (the peer check). Rewards are scaled by 0.01
+    before GAE and the critic, and the actor's and critic's gradients are clipped apart. The evidence and the
+    regimes tried before: docs/experiments.md ("The update regime") and docs/history.md."""
 
     name: str = "ppo"
     lr: float = 3e-4
-    gamma: float = 0.8  # [ours] ManiSkill's for short tasks (was 0.99): the reward is dense, 80-step episodes
-    lmbda: float = 0.9  # [ours] ManiSkill's (was 0.95)
+    gamma: float = 0.8  # [ours] ManiSkill's for short tasks: the reward is dense, 80-step episodes
+    lmbda: float = 0.9  # [ours] ManiSkill's
     clip_epsilon: float = 0.2
-    epochs: int = 8  # [ours] ManiSkill's CPU example (4 at 2048-sample batches; 8 at 256 before that)
-    num_minibatches: int = 8  # [ours] minibatches of 400 at 3,200-sample batches (was 4 of 512)
+    epochs: int = 8  # [ours] ManiSkill's CPU example
+    num_minibatches: int = 8  # [ours] minibatches of 400 at 3,200-sample batches
     entropy_coef: float = 0.0
     critic_coef: float = 0.5
     max_grad_norm: float = 0.5
     # [ours] "separate": the actor's and the critic's gradients are each clipped at max_grad_norm (with one
     # clip over both, the critic's gradient of a minibatch holding a reward shrank the actor's step most
-    # where it was informative); "joint": one clip over all parameters (the earlier behaviour)
+    # where it was informative); "joint": one clip over all parameters
     grad_clip: str = "separate"
     normalize_advantage: bool = True
     clip_value: bool = False
@@ -112,7 +108,7 @@ class PPOConf:
     critic_hidden: list[int] = field(default_factory=lambda: [256, 256, 256])
     # [ours] exp(-1.2) = 0.30 of each joint's action bound: an open-loop replay of the reference with that much
     # noise still lifts mustard_pose1 5 of 5 times, at 0.5 bounds none of three envs lifts (docs/experiments.md,
-    # "Why ours does not follow"): exploration of the earlier -0.5 (0.48-0.6 bounds) hid the grasp it had to find
+    # "Why ours does not follow")
     init_log_std: float = -1.2
     norm_obs: bool = True
     samples_mc_entropy: int = 1
