@@ -73,12 +73,21 @@ def test_the_check_names_each_defect(defect, expected):
     assert any(expected in p for p in problems), problems
 
 
-def test_an_unreadable_figure_is_not_saved(tmp_path):
-    fig, (ax,) = _fig(title=None)
-    ax.plot([0, 1], [0, 1])
-    with pytest.raises(figures.FigureProblem, match="bad.png: no title"):
+@pytest.mark.parametrize("defect", ["no title", "legend covers"])
+def test_an_unreadable_figure_is_not_saved(tmp_path, defect):
+    """save_checked checks the drawing it saves (one draw at the saved dpi): legend boxes and data in one layout."""
+    fig, (ax,) = _fig(title=None if defect == "no title" else "a figure")
+    x = np.linspace(0, 1, 200)
+    ax.plot(x, np.full_like(x, 0.5), label="a level")
+    if defect == "legend covers":
+        ax.legend(loc="center")
+    with pytest.raises(figures.FigureProblem, match=f"bad.png: {defect}"):
         figures.save_checked(fig, tmp_path / "bad.png")
     assert not (tmp_path / "bad.png").exists()
+    fig, (ax,) = _fig()
+    ax.plot(x, np.full_like(x, 0.5), label="a level")
+    figures._figure_legend(fig, [ax])
+    assert figures.save_checked(fig, tmp_path / "good.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def _build_recording(monkeypatch, res: Path, out: Path, **kw) -> tuple[dict, dict[str, list[str]]]:

@@ -7,6 +7,7 @@ note to `notes` when it skips.
 
 from __future__ import annotations
 
+import io
 import math
 import re
 from pathlib import Path
@@ -70,10 +71,12 @@ def _covered_points(ax, box) -> int:
     return n
 
 
-def figure_problems(fig) -> list[str]:
+def figure_problems(fig, drawn: bool = False) -> list[str]:
     """What makes `fig` unreadable: no title (a figure of several panels needs a suptitle), a panel with no data,
-    a legend that repeats an entry or covers drawn points, an axis in offset or multiplier notation. [ours]"""
-    fig.canvas.draw()  # tick labels, offsets and legend boxes exist only once drawn
+    a legend that repeats an entry or covers drawn points, an axis in offset or multiplier notation. [ours]
+    `drawn`: the figure was just drawn at its own dpi (save_checked), so it is not drawn again."""
+    if not drawn:
+        fig.canvas.draw()  # tick labels, offsets and legend boxes exist only once drawn
     problems = []
     axes = [ax for ax in fig.axes if ax.get_visible()]
     sup = fig.get_suptitle().strip()
@@ -103,14 +106,17 @@ def figure_problems(fig) -> list[str]:
 
 
 def save_checked(fig, path: Path) -> Path:
-    """Save `fig` at `path` (deterministic bytes) once it passes figure_problems; FigureProblem otherwise."""
-    problems = figure_problems(fig)
+    """Save `fig` at `path` (deterministic bytes) once it passes figure_problems; FigureProblem otherwise. The
+    figure is drawn once: rendered at its own dpi into memory, checked on that drawing, then written."""
+    fig.set_dpi(DPI)  # savefig then renders at the figure's dpi, and the check reads the same layout
+    png = io.BytesIO()
+    fig.savefig(png, format="png", dpi=DPI, metadata=SAVE_METADATA)
+    problems = figure_problems(fig, drawn=True)
+    plt.close(fig)
     if problems:
-        plt.close(fig)
         raise FigureProblem(f"{path.name}: " + "; ".join(problems))
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=DPI, metadata=SAVE_METADATA)
-    plt.close(fig)
+    path.write_bytes(png.getvalue())
     return path
 
 
