@@ -22,8 +22,6 @@ from adadex.envs.spec import CONTROL_FREQ, HORIZON, EnvSpec
 from adadex.rewards.config import RewardConfig
 from adadex.run_identity import NAME_RE  # also registers the adadex_* resolvers the schema's defaults use
 
-ALGOS = ("ppo", "edit_search", "edit_policy")
-
 
 class ConfigError(ValueError):
     """A config value is out of range or inconsistent (one-line message)."""
@@ -234,7 +232,7 @@ EDIT_PARAMS = ("approach", "lateral", "height", "squeeze", "extra_lift")
 
 @dataclass
 class EditSearchConf:
-    """CEM settings and the edit's box (algo=edit_search, beyond the paper; project choices, docs/beyond_paper.md; adadex.retarget.edit_search)."""
+    """CEM settings and the edit's box (algo=edit_search, beyond the paper; project choices, docs/beyond_paper.md; adadex.algos.edit_search)."""
 
     population: int = 24  # candidates per generation
     elites: int = 6  # best candidates that define the next mean / std
@@ -274,7 +272,7 @@ class EditSearchConf:
 
 @dataclass
 class EditPolicyConf:
-    """A pose-conditioned edit policy (algo=edit_policy, beyond the paper; adadex.rl.edit_policy): one decision per
+    """A pose-conditioned edit policy (algo=edit_policy, beyond the paper; adadex.algos.edit_policy): one decision per
     episode, PPO on a one-step MDP. Every value is the project's choice (docs/beyond_paper.md)."""
 
     decisions_per_batch: int = 32  # episodes (one decision each) per PPO iteration
@@ -416,9 +414,7 @@ def validate(cfg: DictConfig) -> None:
         raise ConfigError(str(e).splitlines()[0].replace("CurriculumConfig.", "curriculum.")) from None
     for node in SELF_CHECKED:  # each node's dataclass checks its own values (__post_init__)
         OmegaConf.to_object(cfg[node])
-    a = cfg.algo
-    if a.name not in ALGOS:
-        raise ConfigError(f"algo.name must be one of {ALGOS}, got {a.name!r}")
+    a = cfg.algo  # algo.name is checked against the registered algorithms by adadex.preflight / adadex.train
     for node, on in (("search", a.name == "edit_search"), ("edit_policy", a.name == "edit_policy")):
         lead = cfg[node].replay_lead
         if on and lead is not None and not 0 <= lead < cfg.env.horizon:

@@ -170,6 +170,9 @@ def preflight(cfg: DictConfig, overrides: list[str] | None = None, run_dir: str 
         check_overrides(overrides)
     resolve_or_raise(cfg)
     validate(cfg)
+    from adadex.algos import algorithm  # the registered algorithms (imports the shipped ones: torch, the env)
+
+    algorithm(cfg.algo.name)
     if paths:
         check_paths(cfg, run_dir)
 

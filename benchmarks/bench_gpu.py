@@ -85,9 +85,9 @@ def worker_ppo(n: int, iters: int) -> None:
         from hydra import compose, initialize_config_dir
         from omegaconf import OmegaConf
 
+        from adadex.algos.ppo import build_env_factory, build_trainer
         from adadex.config import register_configs
         from adadex.rl.ppo import seed_everything
-        from adadex.train import build_env_factory, build_trainer
     except Exception as e:  # noqa: BLE001  (the trainer is not there yet)
         _emit({"part": "ppo", "num_envs": n, "skipped": f"adadex.rl trainer not importable: {type(e).__name__}: {e}"})
         return

@@ -37,10 +37,10 @@ def main() -> None:
     import torchrl  # noqa: F401  (it sets its logger's level on import; ours comes after)
     from hydra import compose, initialize_config_dir
 
+    from adadex.algos.ppo import build_env_factory, build_trainer
     from adadex.config import register_configs
     from adadex.rl.policy import FastCollectPolicy
     from adadex.rl.ppo import seed_everything
-    from adadex.train import build_env_factory, build_trainer
 
     logging.getLogger("torchrl").setLevel(logging.WARNING)
     register_configs()

@@ -141,9 +141,9 @@ def test_object_centric_targets_move_with_the_object(ref):
 
 
 def test_edit_search_counts_steps_and_resumes(tmp_path, ref):
+    from adadex.algos.edit_search import EditSearch, EditSearchConf, search_env, steps_to
     from adadex.curriculum import Curriculum, CurriculumConfig
     from adadex.envs import EnvSpec
-    from adadex.retarget.edit_search import EditSearch, EditSearchConf, search_env, steps_to
 
     cfg = EditSearchConf(population=3, elites=1, episodes_per_candidate=1, test_episodes=1, object_centric=True)
     env = search_env(EnvSpec(TASK, horizon=12), 0)
@@ -167,9 +167,9 @@ def test_edit_search_counts_steps_and_resumes(tmp_path, ref):
 def test_best_heldout_counts_the_heldout_steps(tmp_path, ref):
     """select=best_heldout: the held-out episodes choose the tested edit, so their steps count toward the
     budget, the curve's step and total_steps; select=last records them without counting (issue 15.2)."""
+    from adadex.algos.edit_search import EditSearch, EditSearchConf, search_env
     from adadex.curriculum import Curriculum, CurriculumConfig
     from adadex.envs import EnvSpec
-    from adadex.retarget.edit_search import EditSearch, EditSearchConf, search_env
 
     env = search_env(EnvSpec(TASK, horizon=12), 0)
     try:
@@ -194,7 +194,7 @@ def test_best_heldout_counts_the_heldout_steps(tmp_path, ref):
 
 
 def test_best_heldout_generation_picks_the_latest_best():
-    from adadex.retarget.edit_search import PARAMS, best_heldout_generation, generation_mean
+    from adadex.algos.edit_search import PARAMS, best_heldout_generation, generation_mean
 
     rows = [{"test_success_rate": v, **{f"mean_{k}": float(i) for k in PARAMS}}
             for i, v in enumerate([0.2, 0.9, float("nan"), 0.5, 0.9, 0.0], start=1)]

@@ -22,7 +22,7 @@ PENDING: tuple[str, ...] = ()
 # longer matches a hit fails the test, so the list cannot go stale.
 OUTPUT_STRINGS = (
     # RETEST_WHY: the default "why" of the retest record written into an edit search's metrics.json
-    ("adadex/retarget/edit_search.py",
+    ("adadex/algos/edit_search.py",
      '"independent of the previous one (issue 15.1), with the search\'s own reference")'),
 )
 

@@ -104,13 +104,17 @@ def test_compose_sweep(hydra_ctx, sweep):
 def test_validate_ranges(hydra_ctx):
     for bad in (["curriculum.zeta=1.0"], ["curriculum.zeta=0"], ["eval.sigma=2"], ["algo.gamma=1.5"],
                 ["budget.total_steps=0"], ["resume=maybe"], ["curriculum.mode=sometimes"], ["env.task=nope"],
-                ["algo.name=sac"], ["+exp=demo_edit", "search.elites=99"], ["+exp=demo_edit", "search.lower=[0,0]"],
+                ["+exp=demo_edit", "search.elites=99"], ["+exp=demo_edit", "search.lower=[0,0]"],
                 ["+exp=demo_edit_oc", "search.episodes_per_candidate=0"], ["+exp=demo_edit", "search.init_mean=[0]"],
                 ["+exp=demo_edit", "search.select=best"]):
         cfg = compose("config", overrides=bad)
         with pytest.raises(ConfigError) as e:
             validate(cfg)
         assert "\n" not in str(e.value)
+    from adadex.preflight import preflight  # an algorithm no module registered: refused before any job starts
+
+    with pytest.raises(ConfigError, match="unknown algo.name 'sac'; known: "):
+        preflight(compose("config", overrides=["algo.name=sac"]), paths=False)
 
 
 def test_config_hash_ignores_paths(hydra_ctx):

@@ -30,8 +30,8 @@ def _cfg(tmp_path, *extra: str):
 
 
 def test_action_maps_into_the_box_and_table_depth(hydra_ctx):
+    from adadex.algos.edit_policy import EditDecisionEnv, table_depth
     from adadex.retarget import load_reference
-    from adadex.rl.edit_policy import EditDecisionEnv, table_depth
 
     conf = EditPolicyConf()
 
@@ -76,7 +76,7 @@ def test_killed_run_resumes_bit_for_bit(hydra_ctx, tmp_path, threads):
     got, want = rule.edit_for(np.zeros(2), 0.0).as_dict(), whole["edit_at_reference_pose"]
     assert got.keys() == want.keys() and all(got[k] == pytest.approx(want[k], abs=1e-6) for k in got)
     assert rule.reference_hash == whole["reference_hash"] == whole["edit_rule_reference_hash"]
-    from adadex.rl.edit_policy import export_rule  # the rule rebuilt from the run's checkpoint (older results)
+    from adadex.algos.edit_policy import export_rule  # the rule rebuilt from the run's checkpoint (older results)
 
     res_dir = tmp_path / "a" / "results" / "single" / "edit_policy" / ENV / "seed_0"
     again = EditRule.load(export_rule(res_dir))
@@ -84,7 +84,7 @@ def test_killed_run_resumes_bit_for_bit(hydra_ctx, tmp_path, threads):
     assert np.array_equal(again.init, rule.init) and np.array_equal(again.half, rule.half)
     assert (again.p_max, again.yaw_max, again.ramp, again.reference_hash, again.train_steps, again.first_success_step) == \
         (rule.p_max, rule.yaw_max, rule.ramp, rule.reference_hash, rule.train_steps, rule.first_success_step)
-    from adadex.rl.edit_policy import retest  # the final test again, with the exported rule: the same outcome
+    from adadex.algos.edit_policy import retest  # the final test again, with the exported rule: the same outcome
 
     out = retest(res_dir, why="test")
     assert out["retest"]["why"] == "test" and out["retest"]["previous"]["test_success_rate"] == whole["test_success_rate"]
@@ -99,7 +99,7 @@ def test_edit_rule_is_the_deterministic_policy(hydra_ctx):
     from torchrl.data import Bounded
     from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-    from adadex.rl.edit_policy import edit_rule_of
+    from adadex.algos.edit_policy import edit_rule_of
     from adadex.rl.policy import build_policy
 
     torch.manual_seed(0)
@@ -119,11 +119,11 @@ def test_residual_env_replays_the_edit_policy_at_zero_action(hydra_ctx, tmp_path
     """env.kwargs.edit_rule: at each reset the env applies the rule's edit for the pose and moves the reference; a
     zero residual action then replays what the edit policy's own episode replays (same success and lift), and a
     run on it counts the rule's training steps (pretrain_steps)."""
+    from adadex.algos.edit_policy import EditDecisionEnv
+    from adadex.algos.edit_search import search_env
     from adadex.envs.spec import EnvSpec
     from adadex.retarget import load_reference
     from adadex.retarget.edit import EditRule
-    from adadex.retarget.edit_search import search_env
-    from adadex.rl.edit_policy import EditDecisionEnv
     from adadex.train import train
 
     ref = load_reference(ENV)
@@ -188,9 +188,9 @@ def test_grasp_yaw_turns_the_hand_about_the_object_and_adds_an_action(hydra_ctx)
     """grasp_yaw turns every hand-base target about the vertical axis through the object's initial centre (the
     distance to that axis and the height are kept; the object's trajectory is not moved); an edit policy with
     grasp_yaw_range > 0 has a sixth action whose edit is +-range at the box edges."""
+    from adadex.algos.edit_policy import EditDecisionEnv, edit_box
     from adadex.retarget import load_reference
     from adadex.retarget.edit import ReferenceEdit, _edit_targets, commanded_bases, edit_from_action
-    from adadex.rl.edit_policy import EditDecisionEnv, edit_box
 
     ref = load_reference(ENV)
     base = commanded_bases(ref)

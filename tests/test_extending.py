@@ -143,28 +143,32 @@ def test_a_new_env_from_a_reference_of_a_shipped_object(conf_copy, tmp_path):
 
 
 def test_a_new_algorithm(conf_copy, tmp_path, monkeypatch):
+    import adadex.algos as A
     import adadex.config as C
     import adadex.train as T
+    from adadex.algos.ppo import build_env_factory
     from adadex.rl.baselines import ConstantActionPolicy
     from adadex.rl.evaluate import evaluate, protocol_seed
 
-    def run_zero_action(job: T.Job) -> T.Outcome:
+    monkeypatch.setattr(A, "ALGORITHMS", dict(A.algorithms()))  # this test's registration goes with it
+
+    @A.register("zero_action")  # step 1: the module's runner registers itself
+    def zero_action(job: A.Job) -> A.Outcome:
         """An 'algorithm' that learns nothing: the zero-action policy, tested by the protocol."""
         t0 = time.time()
-        env = T.build_env_factory(job.cfg)()
+        env = build_env_factory(job.cfg)()
         try:
             test = evaluate(env, ConstantActionPolicy(env.action_spec), C.eval_episode_count(job.cfg),
                             float(job.cfg.eval.sigma), seed=protocol_seed(int(job.cfg.seed)))
         finally:
             env.close()
-        return T.Outcome({"status": "ok", "total_steps": 0, **test, "wall_clock_s": time.time() - t0}, [], None, "zero")
+        return A.Outcome({"status": "ok", "total_steps": 0, **test, "wall_clock_s": time.time() - t0}, [], None, "zero")
 
-    monkeypatch.setattr(C, "ALGOS", (*C.ALGOS, "zero_action"))  # step 2
-    monkeypatch.setitem(T.ALGORITHMS, "zero_action", run_zero_action)
-    (conf_copy / "algo" / "zero_action.yaml").write_text("name: zero_action\n")  # step 3
+    assert A.algorithm("zero_action") is zero_action
+    (conf_copy / "algo" / "zero_action.yaml").write_text("name: zero_action\n")  # step 2
     (conf_copy / "exp" / "zero_action.yaml").write_text(
-        "# @package _global_\ndefaults:\n  - override /algo: zero_action\n  - override /curriculum: fixed\n\n"
-        "exp_name: zero_action\neval:\n  sigma: 0.0\n")
+        "# @package _global_\ndefaults:\n  - override /algo: zero_action\n  - override /protocol: fixed\n\n"
+        "exp_name: zero_action\n")
     m = T.train(compose("config", overrides=["+exp=zero_action", "env=mustard_pose1", *SMOKE, *_dirs(tmp_path)]))
     assert m["status"] == "ok" and m["exp"] == "zero_action" and m["total_steps"] == 0
     assert m["test_success_rate"] == 0.0 and m["test_episodes"] >= 1

@@ -64,7 +64,7 @@ def smoke_cfg(hydra_ctx):
 
 
 def test_lean_batches_equal_the_collectors_on_the_grasp_env(smoke_cfg):
-    from adadex.train import build_env_factory
+    from adadex.algos.ppo import build_env_factory
 
     env = build_env_factory(smoke_cfg, seed=0)()
     try:
@@ -86,7 +86,7 @@ def _train(cfg, collector: str):
 
     from omegaconf import OmegaConf
 
-    from adadex.train import build_env_factory, build_trainer
+    from adadex.algos.ppo import build_env_factory, build_trainer
 
     cfg = OmegaConf.merge(cfg, {"algo": {"collector": collector}, "budget": {"checkpoint_every": 64},
                                 "eval": {"at_checkpoints": True, "checkpoint_episodes": 1}})

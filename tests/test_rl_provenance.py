@@ -66,7 +66,7 @@ def test_env_reference_key(compose_cfg):
 
 
 def test_v1_reference_files_match_their_recorded_hashes():
-    from adadex.retarget.edit_search import retest_reference, v1_reference_hash
+    from adadex.algos.edit_search import retest_reference, v1_reference_hash
     from adadex.retarget.reference import RobotReference
 
     data = json.loads((ROOT / "adadex" / "data" / "reference_versions_v1.json").read_text())

@@ -263,7 +263,7 @@ def test_edit_search_then_residual_ppo(tmp_path, capsys):
     assert mb["test_cases"] == 1 and mb["selected_on_test_case"]  # sigma 0: one deterministic case
     assert mb["test_distinct_outcomes"] == 1
     db = tmp_path / "results" / "beyond" / "demo_edit_best" / ENV / "seed_0"
-    from adadex.retarget.edit_search import (
+    from adadex.algos.edit_search import (
         _main as edit_search_cli,  # in-process: the CLI's logic, not a 2nd import of torch
     )
 

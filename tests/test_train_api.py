@@ -16,9 +16,10 @@ import pytest
 import torch
 from hydra import compose
 
-from adadex.config import ALGOS, ConfigError, curriculum_config, step_plan
+from adadex.config import ConfigError, curriculum_config, step_plan
 from adadex.curriculum import Curriculum
 
+ROOT = Path(__file__).resolve().parents[1]
 ENV = "sugar_pose2"
 # the keys every run.py result has (tests/test_run_integration.py REQUIRED) and the PPO ones run.py adds
 REQUIRED = ("exp", "env", "seed", "budget", "total_steps", "test_success_rate", "test_episodes", "wall_clock_s",
@@ -75,9 +76,11 @@ def test_train_bad_config_raises_and_records_nothing(hydra_ctx, tmp_path):
 
 
 def test_registry_unknown_algorithm_is_one_line(hydra_ctx, tmp_path):
-    from adadex.train import ALGORITHMS, algorithm
+    from adadex.algos import algorithm, algorithms
 
-    assert set(ALGORITHMS) == set(ALGOS)  # every name validate() accepts has a runner
+    ALGORITHMS = algorithms()
+    options = {p.stem for p in (ROOT / "conf" / "algo").glob("*.yaml")}
+    assert set(ALGORITHMS) == options  # every algo option has a runner, every runner an option
     with pytest.raises(ConfigError) as e:
         algorithm("sac")
     msg = str(e.value)
@@ -86,16 +89,17 @@ def test_registry_unknown_algorithm_is_one_line(hydra_ctx, tmp_path):
 
 
 def test_train_dispatches_through_the_registry(hydra_ctx, tmp_path, monkeypatch, threads):
+    import adadex.algos as A
     import adadex.train as T
 
     seen = []
 
-    def fake(job: T.Job) -> T.Outcome:
+    def fake(job: A.Job) -> A.Outcome:
         seen.append(job)
-        return T.Outcome({"status": "ok", "total_steps": job.plan.total_steps, "test_success_rate": 0.5,
+        return A.Outcome({"status": "ok", "total_steps": job.plan.total_steps, "test_success_rate": 0.5,
                           "test_episodes": 1, "wall_clock_s": 0.0}, [{"step": job.plan.total_steps}], None, "fake")
 
-    monkeypatch.setitem(T.ALGORITHMS, "ppo", fake)
+    monkeypatch.setitem(A.algorithms(), "ppo", fake)
     m = T.train(_cfg(tmp_path))
     assert len(seen) == 1 and seen[0].plan == step_plan(seen[0].cfg) and seen[0].num_envs == 1
     assert m["status"] == "ok" and m["test_success_rate"] == 0.5 and m["total_steps"] == 192
@@ -110,9 +114,9 @@ def test_step_plan_from_config(hydra_ctx, tmp_path):
 
 
 def test_curriculum_given_at_construction_is_the_one_used(hydra_ctx, tmp_path, threads):
+    from adadex.algos.ppo import build_env_factory, build_trainer
     from adadex.rl.checkpoint import load_checkpoint
     from adadex.rl.ppo import PPOTrainer
-    from adadex.train import build_env_factory, build_trainer
 
     cfg = _cfg(tmp_path, "curriculum.fixed_fraction=0")
     plan = step_plan(cfg)
@@ -137,3 +141,19 @@ def test_curriculum_given_at_construction_is_the_one_used(hydra_ctx, tmp_path, t
         assert PPOTrainer(cfg, env, tmp_path / "none").curriculum is None  # the default: no curriculum
     finally:
         env.close()
+
+
+def test_an_algorithm_registers_once(monkeypatch):
+    """Two runners under one name are refused; a module run as a script (`python -m adadex.algos.<m>`) does not
+    register its second copy."""
+    import adadex.algos as A
+
+    monkeypatch.setattr(A, "ALGORITHMS", dict(A.algorithms()))
+
+    def other(job):  # pragma: no cover - never run
+        raise AssertionError
+
+    with pytest.raises(ValueError, match="'ppo' is registered twice"):
+        A.register("ppo")(other)
+    other.__module__ = "__main__"
+    assert A.register("ppo")(other) is other and A.ALGORITHMS["ppo"] is not other

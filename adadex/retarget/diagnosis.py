@@ -36,11 +36,11 @@ def _provenance(ref) -> dict:
 
 def squeeze_only(task: str, squeezes=(0.0, 0.4, 0.8, 1.2), episodes: int = 3, progress=None) -> list[dict]:
     """One line per squeeze (rad): success rate and mean max lift of `episodes` fixed-pose replays."""
+    from adadex.algos.edit_search import search_env
     from adadex.envs import EnvSpec
     from adadex.envs.replay import replay_reference
     from adadex.retarget import load_reference
     from adadex.retarget.edit import ReferenceEdit, edit_reference
-    from adadex.retarget.edit_search import search_env
 
     ref = load_reference(task)
     prov = _provenance(ref)
@@ -70,12 +70,12 @@ def edit_vs_sigma(task: str, edit, sigmas=(0.0, 0.25, 0.5, 1.0), episodes: int =
     references' max IK error (mm) and max per-frame arm step (rad) beside the arm's action bound."""
     import torch
 
+    from adadex.algos.edit_search import search_env
     from adadex.envs import EnvSpec
     from adadex.envs.agent import ARM_DELTA
     from adadex.envs.replay import replay_reference
     from adadex.retarget import load_reference
     from adadex.retarget.edit import edit_reference, load_edit, object_shift, transform_reference
-    from adadex.retarget.edit_search import search_env
     from adadex.robot import ACTUATED_JOINTS, REFERENCE_JOINTS
 
     base = load_reference(task)

@@ -4,7 +4,7 @@ Two uses, both beyond the paper:
 - `edit_reference`: a grasp correction applied to the whole reference from its pre-grasp on (the hand
   base moved toward / beside / above the object, the finger flexors closed further). The retargeted
   closure of a human demo stops at the object's surface, so tracking it gives no grip force; a few
-  millimetres closer and a squeeze turn it into a grasp. `adadex.retarget.edit_search` picks the edit.
+  millimetres closer and a squeeze turn it into a grasp. `adadex.algos.edit_search` picks the edit.
 - `transform_reference`: the object-centric reference. The whole hand trajectory moves rigidly with the
   object's initial pose (planar shift + yaw about the object's centre), so a curriculum's pose noise
   does not leave the reference grasping empty air.
@@ -272,7 +272,7 @@ EDIT_RULE_NAME = "edit_rule.npz"  # an edit policy's artifact, beside its metric
 
 @dataclass(frozen=True)
 class EditRule:
-    """A pose-conditioned edit (a trained edit policy, adadex.rl.edit_policy, as plain numpy): features
+    """A pose-conditioned edit (a trained edit policy, adadex.algos.edit_policy, as plain numpy): features
     (dx / p_max, dy / p_max, yaw / yaw_max) of the object's initial pose relative to the reference's -> a Tanh MLP
     -> tanh -> edit = init + action * half (edit_fields order: EDIT_PARAMS, then grasp_yaw if the box has 6). Keeps the hash of the reference it was trained
     on, so a skill or an env cannot apply it to another one unnoticed."""

@@ -124,9 +124,9 @@ def run_edit_baseline(cfg, policy: str) -> dict:
     """The edit policy's baselines, by its own final-test protocol (the same 20 poses, seeds final_test_seed):
     "zero" = action 0, the reference's own grasp moved with the object (no edit); "random" = a uniform action in
     [-1, 1]^n, i.e. a random edit in the policy's box, per episode. Result: results/<sweep>/baseline_<policy>/..."""
+    from adadex.algos.edit_policy import EditDecisionEnv, evaluate_policy, policy_conf
+    from adadex.algos.edit_search import final_test_seed, replay_lead_of, search_env
     from adadex.config import env_spec, eval_episode_count
-    from adadex.retarget.edit_search import final_test_seed, replay_lead_of, search_env
-    from adadex.rl.edit_policy import EditDecisionEnv, evaluate_policy, policy_conf
 
     if policy not in POLICIES:
         raise ValueError(f"unknown baseline policy {policy!r}; known: {', '.join(POLICIES)}")

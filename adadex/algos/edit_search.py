@@ -21,7 +21,7 @@ count: `test_cases` = 1 and `test_distinct_outcomes` says how many different (su
 outcomes its episodes gave (1 = deterministic, as expected). With `select=best_heldout` at sigma 0 the
 held-out case is the test case itself (`selected_on_test_case`).
 
-`python -m adadex.retarget.edit_search retest DIR ...` re-runs a finished search's final test (and, with
+`python -m adadex.algos.edit_search retest DIR ...` re-runs a finished search's final test (and, with
 --heldout, its per-generation held-out tests) with the reference it was made with (--reference).
 """
 
@@ -36,7 +36,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from adadex.algos import Job, Outcome, register
 from adadex.config import EDIT_PARAMS, EditSearchConf, curriculum_config, env_spec, eval_episode_count
+from adadex.config import env_kwargs as config_env_kwargs  # the run functions take an env_kwargs argument
 from adadex.envs.spec import CONTROL_FREQ, HORIZON, EnvSpec
 from adadex.io import write_json_atomic
 
@@ -516,10 +518,21 @@ def retest(result_dir: Path, episodes: int | None = None, reference: str | None 
     return m
 
 
+@register("edit_search")
+def edit_search_job(job: Job) -> Outcome:
+    """algo=edit_search (beyond the paper): no PPO, a CEM over one reference edit (adadex.algos.edit_search;
+    settings in the `search` node)."""
+    from adadex.retarget.edit import EDITED_REFERENCE_NAME
+
+    found, rows, edited = run_edit_search(job.cfg, job.run_dir, env_kwargs=config_env_kwargs(job.cfg), config_hash=job.base["config_hash"])
+    return Outcome(found, rows, None, f"steps={found['total_steps']} first_success={found['first_success_step']}",
+                   artifacts={EDITED_REFERENCE_NAME: edited})
+
+
 def _main(argv: list[str] | None = None) -> int:
     import argparse
 
-    ap = argparse.ArgumentParser(prog="python -m adadex.retarget.edit_search", description="edit-search utilities")
+    ap = argparse.ArgumentParser(prog="python -m adadex.algos.edit_search", description="edit-search utilities")
     sub = ap.add_subparsers(dest="cmd", required=True)
     r = sub.add_parser("retest", help=retest.__doc__.split(".")[0])
     r.add_argument("result_dirs", nargs="+")

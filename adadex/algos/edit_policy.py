@@ -33,7 +33,9 @@ from torchrl.data import Bounded, Composite, Unbounded
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from adadex.algos import Job, Outcome, register
 from adadex.config import EditPolicyConf, curriculum_config, env_spec, eval_episode_count
+from adadex.config import env_kwargs as config_env_kwargs  # the run functions take an env_kwargs argument
 from adadex.rl.checkpoint import load_checkpoint, rng_state, save_checkpoint, set_rng_state
 
 TABLE_TOP_Z = 0.0  # m: ManiSkill's TableSceneBuilder puts the table top at z = 0
@@ -91,7 +93,7 @@ def edit_rule_of(actor, init, half, p_max: float, yaw_max: float, ramp: int, ref
 
 class EditDecisionEnv(EnvBase):
     """One decision per episode (see the module docstring). `sim`: a one-sub-env CPU AdaDex env with the
-    sparse success reward (adadex.retarget.edit_search.search_env); `reference`: the base reference.
+    sparse success reward (adadex.algos.edit_search.search_env); `reference`: the base reference.
     Reset seeds are `seed0 + k` for the k-th reset (`next_index`). `feature_range`: (P_max, Theta_max) the
     features are scaled by (default the sim's own range)."""
 
@@ -307,7 +309,7 @@ class EditPolicyTrainer:
         return {"loss": float(np.mean(losses)) if losses else float("nan")}
 
     def _heldout(self) -> PolicyTest:
-        from adadex.retarget.edit_search import heldout_seed
+        from adadex.algos.edit_search import heldout_seed
 
         return evaluate_policy(self.test_env, self.actor, self.conf.test_episodes, float(self.cfg.eval.sigma),
                            heldout_seed(self.seed))
@@ -382,7 +384,7 @@ def run_edit_policy(cfg: DictConfig, run_dir: Path, env_kwargs: dict | None = No
     """The `algo=edit_policy` job of run.py: train, then the test protocol (eval.sigma, the edit search's final
     test seeds) and the wider-range test. Returns (metrics without the run.py base keys, curve rows, the
     trained EditRule: the artifact beside metrics.json)."""
-    from adadex.retarget.edit_search import final_test_seed, replay_lead_of, search_env, steps_to
+    from adadex.algos.edit_search import final_test_seed, replay_lead_of, search_env, steps_to
     from adadex.run_logger import RunLogger
 
     conf = policy_conf(cfg)
@@ -456,11 +458,11 @@ def retest(result_dir: str | Path, why: str, episodes: int | None = None) -> dic
     keep the values before under "retest" (commit, why, previous, original, earlier)."""
     import json
 
+    from adadex.algos.edit_search import final_test_seed, replay_lead_of, search_env
     from adadex.io import read_yaml, write_json_atomic
     from adadex.provenance import git_commit
     from adadex.results import retest_history
     from adadex.retarget.edit import EDIT_RULE_NAME, EditRule
-    from adadex.retarget.edit_search import final_test_seed, replay_lead_of, search_env
 
     result_dir = Path(result_dir)
     path = result_dir / "metrics.json"
@@ -536,11 +538,22 @@ def export_rule(result_dir: str | Path, checkpoint: str | Path | None = None) ->
     return out
 
 
+@register("edit_policy")
+def edit_policy_job(job: Job) -> Outcome:
+    """algo=edit_policy (beyond the paper): PPO on a one-step MDP whose action is a reference edit,
+    conditioned on the object's initial pose (adadex.algos.edit_policy; settings in the `edit_policy` node)."""
+    from adadex.retarget.edit import EDIT_RULE_NAME
+
+    found, rows, rule = run_edit_policy(job.cfg, job.run_dir, env_kwargs=config_env_kwargs(job.cfg), config_hash=job.base["config_hash"])
+    return Outcome(found, rows, None, f"steps={found['total_steps']} first_success={found['first_success_step']} "
+                                      f"test={found['test_success_rate']:.2f}", artifacts={EDIT_RULE_NAME: rule})
+
+
 if __name__ == "__main__":
     import argparse
     import sys
 
-    ap = argparse.ArgumentParser(prog="python -m adadex.rl.edit_policy", description="edit-policy utilities")
+    ap = argparse.ArgumentParser(prog="python -m adadex.algos.edit_policy", description="edit-policy utilities")
     sub = ap.add_subparsers(dest="cmd", required=True)
     e = sub.add_parser("export", help="write edit_rule.npz beside a finished result from its run's checkpoint")
     e.add_argument("result_dir")
