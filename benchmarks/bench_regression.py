@@ -1,4 +1,5 @@
-"""Before / after a refactor: a PPO smoke run, a short edit search and `make tables --quick` at two commits,
+"""Before / after a refactor: a PPO smoke run, a short edit search, a short edit-policy run and `make tables --quick`
+at two commits,
 compared field by field (issue 16's regression check). Prints one JSON line per item and a summary line.
 
     python benchmarks/bench_regression.py [--base aff7357] [--head HEAD] [--env sugar_pose2]
@@ -50,7 +51,7 @@ def _diff(a: dict, b: dict) -> dict:
 
 
 def produce(rev: str, work: Path, env: str, results: Path) -> Path:
-    """Run the three items at `rev`; returns the folder holding their outputs."""
+    """Run the four items at `rev`; returns the folder holding their outputs."""
     tree = work / f"tree_{rev}"
     subprocess.run(["git", "worktree", "add", "-f", "--detach", str(tree), rev], cwd=ROOT, check=True, capture_output=True)
     out = work / f"out_{rev}"
@@ -60,6 +61,9 @@ def produce(rev: str, work: Path, env: str, results: Path) -> Path:
         _run([py, "run.py", "+exp=ours", "budget=smoke", *common], tree)
         _run([py, "run.py", "+exp=demo_edit_oc", "budget=smoke", "budget.total_steps=1500", "search.population=4",
               "search.elites=2", "search.episodes_per_candidate=1", "search.test_episodes=1", "eval.episodes=2", *common], tree)
+        _run([py, "run.py", "+exp=edit_policy", "budget.total_steps=400", "edit_policy.decisions_per_batch=4",
+              "edit_policy.minibatch_size=2", "edit_policy.epochs=1", "edit_policy.test_every=1",
+              "edit_policy.test_episodes=1", "edit_policy.wide_test_scale=0", "eval.episodes=1", *common], tree)
         _run([py, "-m", "adadex.analysis.tables", "--results", str(results), "--out", str(out / "tables"), "--quick"], tree)
     finally:
         subprocess.run(["git", "worktree", "remove", "--force", str(tree)], cwd=ROOT, capture_output=True)
@@ -68,7 +72,7 @@ def produce(rev: str, work: Path, env: str, results: Path) -> Path:
 
 def compare(a: Path, b: Path, env: str) -> list[dict]:
     lines = []
-    for item, exp in (("ppo_smoke", "ours"), ("edit_search", "demo_edit_oc")):
+    for item, exp in (("ppo_smoke", "ours"), ("edit_search", "demo_edit_oc"), ("edit_policy", "edit_policy")):
         ra, rb = (d / "results" / "single" / exp / env / "seed_0" for d in (a, b))
         dm = _diff(_metrics(ra / "metrics.json"), _metrics(rb / "metrics.json"))
         ca, cb = _curve(ra / "curve.csv"), _curve(rb / "curve.csv")
