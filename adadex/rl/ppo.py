@@ -142,7 +142,7 @@ class PPOTrainer:
         self.n = int(torch.Size(env.batch_size).numel())  # ParallelEnv of 1-env sims: batch [N, 1]
         plan = step_plan(cfg, self.n)  # the formula adadex.train uses before it builds anything
         self.frames_per_batch, self.iterations, self.total_steps = plan.frames_per_batch, plan.iterations, plan.total_steps
-        # the sigma schedule (adadex.train.build_trainer passes Curriculum(cfg.curriculum, planned total steps));
+        # the sigma schedule (adadex.algos.ppo.build_trainer passes Curriculum(cfg.curriculum, planned total steps));
         # None: sigma stays 0
         self.curriculum = curriculum
         if curriculum is not None and int(curriculum.total_steps) != self.total_steps:
