@@ -126,6 +126,7 @@ def test_every_figure_of_the_fixture_tree_is_checked_and_indexed(tmp_path, monke
     assert not [s for s in skipped if "following_vs_mapping" in s]
 
 
+@pytest.mark.slow
 def test_committed_results_draw_only_readable_figures(tmp_path, monkeypatch):
     """`make tables` on the repository's own results: every figure passes the check, every skip has its reason."""
     r, seen = _build_recording(monkeypatch, REPO / "results", tmp_path / "out")

@@ -29,6 +29,7 @@ def test_names_and_shapes(demos):
         assert p["seed"] == syn.DEMO_SPECS[name].seed and p["grasp_type"] == syn.DEMO_SPECS[name].grasp_type
 
 
+@pytest.mark.slow
 def test_shipped_files_are_byte_identical_to_regeneration(tmp_path):
     assert cli(["generate", "--out", str(tmp_path)]) == 0
     for name in DEMO_NAMES:

@@ -142,6 +142,7 @@ def test_cells_run_in_seed_major_order_and_filters_apply(tmp_path):
 
 
 # --------------------------------------------------------------------------------------------- running
+@pytest.mark.slow
 def test_make_matrix_runs_the_missing_cells_then_nothing(tmp_path):
     """BUDGET=smoke, one exp, two envs, one seed, JOBS=2: both cells run (real run.py), then nothing is missing;
     a result tampered with is then stale and would be replaced."""

@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import torch
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -32,6 +33,7 @@ def _outputs(tmp: Path) -> tuple[dict, list[dict], dict]:
     return m, rows, ckpt
 
 
+@pytest.mark.slow
 def test_resume_after_a_checkpoint_is_bit_exact(tmp_path):
     """Also: the cut run tests at every checkpoint (eval.at_checkpoints, on the idle training env). Its
     training curve and weights must still be those of the plain run, and the rows tested before the kill

@@ -76,6 +76,7 @@ def test_every_preset_multirun(tmp_path):
             assert m["final_sigma"] == 1.0
 
 
+@pytest.mark.slow
 def test_sweep_reduced_grid_and_failed_job_does_not_stop_others(tmp_path):
     # main_table narrowed to one env / seed (3 jobs) plus a job that fails validation
     r = _run(["-m", "+sweep=main_table", f"env={ENV}", "seed=0,1", "budget.total_steps=192,0"], tmp_path)
@@ -89,6 +90,7 @@ def test_sweep_reduced_grid_and_failed_job_does_not_stop_others(tmp_path):
     assert "config error" in r.stderr
 
 
+@pytest.mark.slow
 def test_make_run_after_another_run_of_the_experiment(tmp_path):
     """Issue 15 item 3 and issue 34 item 6: a smoke run of make run's experiment into another results_dir, then the
     Makefile's `make run` command (read from `make -n run`, smoke-sized through ARGS) with the same runs_dir: no
@@ -127,6 +129,7 @@ def test_make_run_after_another_run_of_the_experiment(tmp_path):
         assert again[key] == made[key], key
 
 
+@pytest.mark.slow
 def test_failed_run_keeps_good_result_and_resume(tmp_path):
     # 1) a run that dies at step 64 after a checkpoint at 64: status failed, exit 1, one line
     r = _run(["+exp=ours", f"env={ENV}", "fail_at_step=64"], tmp_path)
@@ -157,6 +160,7 @@ def test_hydra_run_dir_is_the_run_dir(tmp_path):
     assert not list((tmp_path / "runs").rglob("checkpoint.pt"))
 
 
+@pytest.mark.slow
 def test_async_collector_run_fail_and_resume(tmp_path):
     # algo.collector=async: the env steps in a TorchRL AsyncCollector worker; a failure shuts it down,
     # and the rerun resumes from the learner's checkpoint (not exact for async: see docs/performance.md)
@@ -218,6 +222,7 @@ def test_gpu_smoke(tmp_path):
     assert m["status"] == "ok" and m["sim_backend"] == "physx_cuda" and m["total_steps"] == 512  # one batch of 32 x 16
 
 
+@pytest.mark.slow
 def test_edit_search_then_residual_ppo(tmp_path, capsys):
     """+exp=demo_edit_oc (CEM, counted steps, edit recorded), then +exp=residual_edit_oc on its result."""
     r = _run(["+exp=demo_edit_oc", f"env={ENV}", "sweep_name=beyond", "search.population=4", "search.elites=2",
@@ -296,6 +301,7 @@ def _git(cwd: Path, *args: str) -> str:
     return subprocess.run(["git", *args], cwd=cwd, check=True, capture_output=True, text=True, env=env).stdout
 
 
+@pytest.mark.slow
 def test_a_trial_run_then_tables_leave_the_checkout_clean(tmp_path):
     """The README's single-run line with its defaults (no results_dir=, no runs_dir=), in a checkout of this working
     tree whose tables are committed: the run writes only git-ignored folders, and the tables it is followed by read
