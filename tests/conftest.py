@@ -47,9 +47,3 @@ def envs_common():
     import envs_common as mod
 
     return mod
-
-
-def pytest_collection_modifyitems(config, items):
-    """The tests marked slow go first (a stable sort, the same order in every xdist worker): a worker that starts a
-    minute-long test near the end of the run would hold the whole run back by that minute."""
-    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
