@@ -90,8 +90,8 @@ def test_an_unreadable_figure_is_not_saved(tmp_path, defect):
     assert figures.save_checked(fig, tmp_path / "good.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def _build_recording(monkeypatch, res: Path, out: Path, **kw) -> tuple[dict, dict[str, list[str]]]:
-    """tables.build, recording the texts of every figure that went through save_checked (by file name)."""
+def _record_saves(monkeypatch) -> dict[str, list[str]]:
+    """From now on, every figure that goes through save_checked: file name -> [its suptitle, its panels' texts]."""
     seen: dict[str, list[str]] = {}
     real = figures.save_checked
 
@@ -100,6 +100,12 @@ def _build_recording(monkeypatch, res: Path, out: Path, **kw) -> tuple[dict, dic
         return real(fig, path)
 
     monkeypatch.setattr(figures, "save_checked", recording)
+    return seen
+
+
+def _build_recording(monkeypatch, res: Path, out: Path, **kw) -> tuple[dict, dict[str, list[str]]]:
+    """tables.build, recording the texts of every figure that went through save_checked (by file name)."""
+    seen = _record_saves(monkeypatch)
     return tables.build(res, out, sweep_dirs=[], args_line="fixture", **kw), seen
 
 
@@ -151,10 +157,7 @@ def test_a_zero_bar_is_labelled_not_left_invisible(tmp_path, monkeypatch, result
     for seed in range(2):
         results_tree.write_run(res, "main_table", "ours", "sugar_pose2", seed, 0.0)
     results = agg.load_results(res, sources=agg.TABLE_SOURCES)
-    texts = {}
-    real = figures.save_checked
-    monkeypatch.setattr(figures, "save_checked",
-                        lambda fig, path: texts.setdefault(path.name, [t.get_text() for t in fig.axes[0].texts]) and real(fig, path))
+    seen = _record_saves(monkeypatch)
     figures.bars_ours_vs_paper(agg.aggregate(results), tmp_path, [], res)
-    labels = texts["bars_ours_vs_paper_table1_main_cpu.png"]
+    labels = seen["bars_ours_vs_paper_table1_main_cpu.png"][1:]  # the one panel's texts
     assert "0 %\nn=2" in labels and labels.count("no runs") == 7

@@ -270,8 +270,8 @@ def test_beyond_table_charges_pretrain_steps(tmp_path, results_tree):
     assert runs.loc["ours_fixed", "steps_to_80_test"] == "-"
     md = beyond.table_md(runs.reset_index())
     assert "edit search (CEM), object-centric" in md and "85 %" in md
-    (path,) = beyond.curves_figure(agg.load_results(res), runs.reset_index(), tmp_path / "fig")  # one reference: one figure
-    assert path.name == "beyond_curves.png" and path.is_file()
+    ((path, ref),) = beyond.curves_figure(agg.load_results(res), runs.reset_index(), tmp_path / "fig")  # one reference
+    assert path.name == "beyond_curves.png" and path.is_file() and ref == "v1"
 
 
 def test_missing_report_lists_only_defined_cells(tmp_path, results_tree):

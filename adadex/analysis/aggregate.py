@@ -91,8 +91,7 @@ TABLE_SOURCES: dict[str, Source] = {
     "budget probe": Source("figures/curves_cpu_repro_budget_* (adadex.analysis.budget)", ("cpu_repro_budget",),
                            ("cpu_1m",)),
     "Beyond the paper": Source("beyond_paper.md, figures/beyond_curves*.png", ("beyond",)),
-    "edit policy": Source("edit_policy.md, figures/edit_policy_curves.png",
-                                     ("beyond", "beyond_residual_baselines")),
+    "edit policy": Source("edit_policy.md, figures/edit_policy_curves.png", ("beyond", "beyond_residual_baselines")),
     "skill library": Source("figures/curves_skills_* (the policies Table IV executes)", ("skills",)),
 }
 DERIVED_OUTPUTS = ("summary.md/.csv, claims.md/.csv, figures/curves_*, figures/following_vs_mapping_*, "

@@ -195,11 +195,12 @@ BASELINE_EXPS = ("baseline_zero", "baseline_random")  # they train nothing: draw
 
 
 def curves_figure(results: agg.Results, runs: pd.DataFrame, out: Path, name: str = "beyond_curves.png",
-                  skipped: list[str] | None = None) -> list[Path]:
+                  skipped: list[str] | None = None) -> list[tuple[Path, str]]:
     """Success vs environment steps (log scale), one panel per env and one figure per reference version: training
     success of every variant (one thin line per seed), the edit search's held-out test (dashed), the baselines' test
-    as levels (dash-dot). A figure that cannot be read goes to `skipped` (figures.FigureProblem)."""
-    from adadex.analysis.figures import FigureProblem, _figure_legend, _steps_text, plt
+    as levels (dash-dot). Returns (path, reference) per figure saved; a figure that cannot be read goes to `skipped`
+    (figures.FigureProblem; raised when `skipped` is None)."""
+    from adadex.analysis.figures import FigureProblem, _figure_legend, _slug, _steps_text, plt, unreadable_note
 
     if runs.empty:
         return []
@@ -251,13 +252,13 @@ def curves_figure(results: agg.Results, runs: pd.DataFrame, out: Path, name: str
         _figure_legend(fig, axes, ncol=2)
         fig.suptitle(f"Beyond the paper: success vs steps, new variants beside ours (sweep {SWEEP}, reference {ref}; "
                      f"{_steps_text(rr)}, every simulated control step counted)", fontsize=11)
-        fname = name if len(refs) == 1 else name.replace(".png", f"_{ref}.png")
+        fname = name if len(refs) == 1 else name.replace(".png", f"_{_slug(ref)}.png")
         try:
-            paths.append(_save(fig, out, fname))
+            paths.append((_save(fig, out, fname), ref))
         except FigureProblem as e:
             if skipped is None:
                 raise
-            skipped.append(f"figure figures/{e} (not drawn: unreadable)")
+            skipped.append(unreadable_note(e))
     return paths
 
 
@@ -311,7 +312,7 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     md = table_md(runs, results)
     (out / "beyond_paper.md").write_text(md, encoding="utf-8")
-    figs = [*curves_figure(results, runs, out / "figures"), diagnosis_figure(results, out / "figures")]
+    figs = [p for p, _ in curves_figure(results, runs, out / "figures")] + [diagnosis_figure(results, out / "figures")]
     print(md)
     for fig in figs:
         if fig is not None:

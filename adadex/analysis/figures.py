@@ -126,12 +126,17 @@ def _save(fig, out: Path, name: str) -> str:
     return f"{FIG_DIR}/{name}"
 
 
+def unreadable_note(e: FigureProblem) -> str:
+    """The index's line for a figure that was not saved because figure_problems found something."""
+    return f"figure {FIG_DIR}/{e} (not drawn: unreadable)"
+
+
 def _emit(produced: Produced, skipped: list[str], fig, out: Path, name: str, desc: str, n: int) -> None:
     """Save one figure into `produced`, or list it in `skipped` with what makes it unreadable."""
     try:
         produced.append((_save(fig, out, name), desc, n))
     except FigureProblem as e:
-        skipped.append(f"figure {FIG_DIR}/{e} (not drawn: unreadable)")
+        skipped.append(unreadable_note(e))
 
 
 def _steps_text(runs: pd.DataFrame) -> str:
@@ -482,9 +487,11 @@ def following_vs_mapping(results: agg.Results, out: Path, notes: list[str]) -> P
         if kinds != {"following", "mapping"}:
             continue
         by_exp: dict[str, list[pd.DataFrame]] = {}
+        kind_of: dict[str, str | None] = {}
         for r, t in pairs:
             by_exp.setdefault(r["exp"], []).append(t)
-        exps = sorted(by_exp, key=lambda e: (_reward_kind(pd.Series({"exp": e})) != "following", e))
+            kind_of[r["exp"]] = _reward_kind(r)
+        exps = sorted(by_exp, key=lambda e: (kind_of[e] != "following", e))
         _style()
         fig, (ax_d, ax_h) = plt.subplots(1, 2, figsize=(10, 4.2), layout="constrained")
         cmap = plt.get_cmap("tab10")

@@ -559,10 +559,9 @@ def build(results_dir: str | Path, out_dir: str | Path, quick: bool = False, str
             skipped = issues[SKIPPED_FIGURES_TITLE]
             figs.extend(figures.all_figures(results, cells, folder, skipped))
             fig_dir = folder / figures.FIG_DIR
-            what = "Beyond the paper: success vs steps, new variants beside ours"
-            figs.extend((p.relative_to(folder).as_posix(), f"{what} (reference {p.stem.rsplit('_', 1)[-1]})"
-                         if p.stem != "beyond_curves" else what, len(beyond_runs))
-                        for p in beyond.curves_figure(results, beyond_runs, fig_dir, skipped=skipped))
+            figs.extend((p.relative_to(folder).as_posix(), f"Beyond the paper: success vs steps, new variants beside ours "
+                         f"(reference {ref})", len(beyond_runs))
+                        for p, ref in beyond.curves_figure(results, beyond_runs, fig_dir, skipped=skipped))
             if beyond_runs.empty:
                 skipped.append("figures/beyond_curves*.png not drawn: no ok run in sweep beyond")
             for fname, desc, n, make in (
@@ -574,7 +573,7 @@ def build(results_dir: str | Path, out_dir: str | Path, quick: bool = False, str
                 try:
                     path = make()
                 except figures.FigureProblem as e:
-                    skipped.append(f"figure {figures.FIG_DIR}/{e} (not drawn: unreadable)")
+                    skipped.append(figures.unreadable_note(e))
                     continue
                 if path is None:
                     skipped.append(f"figures/{fname} not drawn: no run it draws was read")
