@@ -197,8 +197,8 @@ def test_a_preset_restates_nothing_that_is_its_default(hydra_ctx, exp):
     choices): presets compose (protocol=fixed / curriculum / direct) instead of repeating a pair of keys."""
     base, body = _preset_base(exp)
     body.pop("exp_name")
-    raw = OmegaConf.to_container(base, resolve=False)
-    same = [k for k, v in _leaves(body) if OmegaConf.select(OmegaConf.create(raw), k, default="<unset>") == v]
+    raw = OmegaConf.create(OmegaConf.to_container(base, resolve=False))  # compared as written: ${...} unresolved
+    same = [k for k, v in _leaves(body) if OmegaConf.select(raw, k, default="<unset>") == v]
     assert not same, f"conf/exp/{exp}.yaml restates defaults: {same}"
     text = (CONF / "exp" / f"{exp}.yaml").read_text()
     assert "override /curriculum:" not in text or exp == "peer_ppo", "pick a protocol (fixed | curriculum | direct)"
