@@ -50,8 +50,9 @@ class EnvConf:
     # in simulation, adadex/data/references_refined/<task>.npz, where there is one; else the kinematic one);
     # "v2" = the kinematic reference (adadex/data/references/<task>.npz, rebuilt from the demo when stale);
     # "v1" = the version-1 file kept for re-testing results made before References v2
-    # (adadex/data/references_v1/<task>.npz); or a path to a reference .npz. Its content hash is recorded
-    # as reference_hash.
+    # (adadex/data/references_v1/<task>.npz); "v4" = the shipped one with a pre-approach segment in front
+    # (adadex/data/references_preapproach/<task>.npz; conf/start/preapproach.yaml); or a path to a reference .npz.
+    # Its content hash is recorded as reference_hash.
     reference: str | None = None
     # Project choice: a sub-env whose physics blows up ends its episode as a failure and is counted
     # (train/nan_resets, test_nan_resets) instead of killing the run; "raise" stops at the first one.
@@ -210,11 +211,23 @@ class EvalConf:
     # each checkpoint test also runs the sampling policy on the same poses (curve keys stochastic_*): a
     # policy whose samples grasp while its mean does not shows up here
     stochastic_at_checkpoints: bool = True
+    # [ours] s: a full-horizon test episode goes on this long with its last command, and test_held_rate is
+    # read after it (test_held_at_horizon_rate: before): a real robot must keep the object up after the 4 s, and
+    # lifts pass 0.20 m in the last 20 steps. Tests only (training never holds); 0 where episodes stop at success.
+    hold_s: float = 2.0
+    # [ours] which test poses: "development" (the poses every test used so far, looked at while methods were
+    # designed) or "final" (poses no development step used; a result's decisive test, run once per result). The
+    # edit policy, the edit search and their baselines (adadex.algos.edit_search.TEST_SEED_BASES) and PPO
+    # (adadex.rl.evaluate.protocol_seed) read it.
+    pose_split: str = "development"
 
     def __post_init__(self) -> None:
         _require(0.0 <= self.sigma <= 1.0, f"eval.sigma must be in [0, 1], got {self.sigma}")
         _require(self.episodes is None or self.episodes >= 1,
                  f"eval.episodes must be >= 1 (or null: budget.eval_episodes), got {self.episodes}")
+        _require(self.hold_s >= 0.0, f"eval.hold_s must be >= 0 (s), got {self.hold_s}")
+        _require(self.pose_split in ("development", "final"),
+                 f"eval.pose_split must be development or final, got {self.pose_split!r}")
         _require(self.checkpoint_episodes is None or self.checkpoint_episodes >= 1,
                  f"eval.checkpoint_episodes must be >= 1 (or null: the final test's count), got {self.checkpoint_episodes}")
 
@@ -300,8 +313,15 @@ class EditPolicyConf:
     wide_test_scale: float = 1.5  # a last test at this multiple of the pose-noise range (0: none)
     ramp: int = 8  # ReferenceEdit.ramp (frames)
     replay_lead: int | None = None  # as search.replay_lead (null: pd_lead_steps)
+    # [ours] the object's initial pose the policy reads (and moves the reference to) is an estimate: the
+    # true one + Gaussian error of std [mm on each horizontal axis, deg of yaw], drawn per episode from its reset
+    # seed, in training and every test; a real robot gets a pose estimate (the paper's FoundationPose). The final
+    # test also runs exact (test_exact_*). [0, 0]: the simulator's pose (every edit-policy result before it).
+    pose_estimate_noise: list[float] = field(default_factory=lambda: [5.0, 3.0])
 
     def __post_init__(self) -> None:
+        _require(len(self.pose_estimate_noise) == 2 and all(float(v) >= 0 for v in self.pose_estimate_noise),
+                 f"edit_policy.pose_estimate_noise must be [mm, deg], both >= 0, got {list(self.pose_estimate_noise)}")
         _require(self.grasp_yaw_range >= 0, f"edit_policy.grasp_yaw_range must be >= 0 (rad), got {self.grasp_yaw_range}")
         n, names = len(EDIT_PARAMS), ", ".join(EDIT_PARAMS)
         _require(len(self.init_mean) == n and len(self.half_range) == n and all(h > 0 for h in self.half_range),
@@ -495,7 +515,8 @@ def step_plan(cfg: DictConfig, n: int | None = None) -> StepPlan:
 
 # env.reference=<name> -> adadex/data/<folder>/<task>.npz. null = the shipped one (refined where there is one,
 # adadex.retarget.build.load_reference); "v2" = the kinematic reference (no refinement in simulation).
-REFERENCE_VERSION_DIRS = {"v1": "references_v1", "v2": "references"}
+# "v4" = the shipped reference with a pre-approach in front (adadex.retarget.preapproach; conf/start/preapproach.yaml).
+REFERENCE_VERSION_DIRS = {"v1": "references_v1", "v2": "references", "v4": "references_preapproach"}
 
 
 def reference_source(cfg: DictConfig) -> str | None:
@@ -514,6 +535,13 @@ def reference_source(cfg: DictConfig) -> str | None:
             if path.name == "edited_reference.npz" else ""
         raise ConfigError(f"env.reference: no reference file {path} (a .npz path, {', '.join(REFERENCE_VERSION_DIRS)}, "
                           f"or null){hint}")
+    if v == "v4":  # built on the shipped reference: never used once that has changed
+        from adadex.retarget import load_reference
+        from adadex.retarget.preapproach import stale_reason
+
+        why = stale_reason(path, load_reference(str(cfg.env.task)))
+        if why:
+            raise ConfigError(f"env.reference=v4: {why}")
     if v == "v2":  # the kept kinematic file is a cache of its demo: never use it once the demo has changed
         from adadex.retarget.build import demo_path, stale_reason
 
@@ -569,6 +597,21 @@ def eval_episode_count(cfg: DictConfig, at_checkpoint: bool = False) -> int:
     if at_checkpoint and OmegaConf.select(cfg, "eval.checkpoint_episodes", default=None) is not None:
         return int(cfg.eval.checkpoint_episodes)
     return int(cfg.eval.episodes if cfg.eval.episodes is not None else cfg.budget.eval_episodes)
+
+
+def hold_steps(hold_s: float | None, control_freq: int) -> int:
+    """Control steps of a test's hold of `hold_s` seconds (eval.hold_s) at `control_freq` Hz."""
+    return int(round(float(hold_s or 0.0) * int(control_freq)))
+
+
+def eval_hold_steps(cfg: DictConfig) -> int:
+    """Control steps of the test's hold (eval.hold_s at env.control_freq; 0 for a config without one)."""
+    return hold_steps(OmegaConf.select(cfg, "eval.hold_s", default=0.0), int(cfg.env.control_freq))
+
+
+def eval_pose_split(cfg: DictConfig) -> str:
+    """The run config's test pose split (eval.pose_split; development for a config without one)."""
+    return str(OmegaConf.select(cfg, "eval.pose_split", default="development") or "development")
 
 
 def reward_config(cfg: DictConfig) -> RewardConfig:

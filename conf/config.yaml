@@ -6,6 +6,7 @@ defaults:
   - reward: following
   - curriculum: curriculum
   - protocol: curriculum  # fixed | curriculum | direct: the curriculum mode with its test range (conf/protocol/)
+  - start: demo  # demo | preapproach: where the robot starts (conf/start/)
   - algo: ppo
   - sim: auto
   - budget: cpu

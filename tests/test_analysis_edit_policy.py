@@ -94,3 +94,18 @@ def test_closed_loop_rows_stand_beside_their_own_zero_residual(tmp_path, results
     md = ept.table_md(agg.load_results(res))
     assert "| cracker_pose1 | 0 | `edit_policy_yaw_residual` | 260k | **60 %** | 85 % | 45 % |" in md
     assert ept.residual_md(agg.load_results(tmp_path / "none")) == ""
+
+
+def test_the_interval_over_poses_within_seeds_is_wider_than_over_seeds_alone():
+    """Issue 35 item 4: with every seed's 20 episode outcomes kept, the interval resamples them within each seed
+    too; seeds that all score 50 % have no seed spread, only the poses' binomial noise."""
+    half = [np.array([1.0] * 10 + [0.0] * 10)] * 3
+    assert ept.env_mean_ci([np.array([0.5, 0.5, 0.5])]) == (0.5, 0.5)
+    lo, hi = ept.env_mean_ci_poses([half])
+    assert lo < 0.45 and hi > 0.55 and lo < 0.5 < hi
+    assert ept.env_mean_ci_poses([half]) == (lo, hi)  # deterministic
+    assert ept.env_mean_ci_poses([[np.ones(20)] * 3, [np.zeros(20)] * 3]) == (0.5, 0.5)  # no noise where none is
+    rows = [{"env": e, "seed": s, "test": 0.5, "total_steps": 2e5, "test_episodes_outcomes": list(half[0])}
+            for e in ("mustard_pose1", "sugar_pose1") for s in range(3)]
+    acc = ept.acceptance(pd.DataFrame(rows), 85.0, envs=("mustard_pose1", "sugar_pose1"))
+    assert "poses within each seed" in acc["ci_over"] and acc["ci_pct"][0] < 50 < acc["ci_pct"][1]

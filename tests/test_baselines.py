@@ -106,6 +106,13 @@ def test_headline_prints_the_run_the_baseline_and_the_paper(tmp_path):
     assert lines[0].endswith("held 95 %, lifted at some step 100 %") and "held 75 %" in lines[1] and "1.5 x" in lines[1]
     assert lines[2].startswith("  zero-edit baseline") and lines[2].endswith("held 65 %, lifted at some step 70 %")
     assert "61.45 %" in lines[3]
+    # issue 35: the hold and the pose estimate are said, the exact-pose rate beside the estimate's
+    _write(tmp_path / "single" / "edit_policy_yaw" / "mustard_pose1" / "seed_0", total_steps=25_000, test_sigma=1.0,
+           test_success_rate=1.0, test_held_rate=0.9, test_hold_s=2.0, test_pose_estimate_noise=[5.0, 3.0],
+           test_exact_held_rate=0.95)
+    lines = headline(tmp_path, "edit_policy_yaw", "mustard_pose1", paper_exp="ours").splitlines()
+    assert lines[0].endswith("held 90 % (after a 2 s hold), lifted at some step 100 %")
+    assert "pose estimate (5 mm / 3 deg error)" in lines[1] and lines[1].endswith("with the exact pose: held 95 %")
 
 
 def test_make_run_prints_the_headline_beside_the_zero_baseline():

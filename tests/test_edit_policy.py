@@ -58,6 +58,8 @@ def test_killed_run_resumes_bit_for_bit(hydra_ctx, tmp_path, threads):
     assert whole["total_steps"] >= 400 and whole["decisions"] == 4 * whole["iterations"]
     assert whole["heldout_steps_counted"] is False and whole["test_episodes"] == 1 and whole["test_sigma"] == 1.0
     assert whole["test_start_redraws"] >= 0
+    assert whole["test_pose_estimate_noise"] == [5.0, 3.0] and whole["test_exact_held_rate"] is not None  # both tests
+    assert whole["test_hold_s"] == 2.0 and whole["test_held_at_horizon_rate"] is not None
     failed = train(_cfg(tmp_path / "b", "fail_at_step=1"))  # dies right after the first iteration's checkpoint
     assert failed["status"] == "failed" and "injected failure" in failed["error"]
     resumed = train(_cfg(tmp_path / "b"))
@@ -128,7 +130,8 @@ def test_residual_env_replays_the_edit_policy_at_zero_action(hydra_ctx, tmp_path
 
     ref = load_reference(ENV)
     zero = (np.zeros((4, 3)), np.zeros(4), np.zeros((5, 4)), np.zeros(5))
-    conf = EditPolicyConf(init_mean=[0.01, 0.0, 0.0, 0.1, 0.02])  # a zero policy: this (non-identity) edit at every pose
+    # a zero policy: this (non-identity) edit at every pose; the exact pose, as the residual env reads it
+    conf = EditPolicyConf(init_mean=[0.01, 0.0, 0.0, 0.1, 0.02], pose_estimate_noise=[0.0, 0.0])
     rule = EditRule(zero, np.array(conf.init_mean), np.array(conf.half_range), 0.05, np.deg2rad(30.0), conf.ramp,
                     ref.content_hash(), train_steps=12_345, first_success_step=678)
     rule.save(tmp_path / "edit_rule.npz")
@@ -229,3 +232,41 @@ def test_skill_residual_preset_builds_on_the_table_iv_skill(hydra_ctx, tmp_path)
                                        f"results_dir={tmp_path}"])
     assert cfg.exp_name == "edit_policy_skill_residual" and cfg.env.kwargs.action_mode == "residual"
     assert cfg.env.kwargs.edit_rule == f"{tmp_path}/skills/edit_policy/bleach_lying/seed_0/edit_rule.npz"
+
+
+def test_the_policy_reads_a_pose_estimate_drawn_from_the_episode_seed_alone():
+    """edit_policy.pose_estimate_noise (issue 35): the observation and the reference's move use the true offset plus
+    a Gaussian error of the configured size, the same for an episode's seed whatever ran before; an exact test
+    turns it off and puts it back."""
+    from adadex.algos.edit_policy import EditDecisionEnv, evaluate_policy
+    from adadex.algos.edit_search import search_env
+    from adadex.envs.spec import EnvSpec
+    from adadex.retarget import load_reference
+
+    ref = load_reference(ENV)
+    conf = EditPolicyConf()
+    assert conf.pose_estimate_noise == [5.0, 3.0]
+    sim = search_env(EnvSpec(ENV), 0)
+    try:
+        env = EditDecisionEnv(sim, ref, conf, 80, 100)
+        env.set_pose_noise(1.0)
+        errs, obs = [], []
+        for _ in range(40):
+            td = env.reset()
+            (dxy, yaw), (tdxy, tyaw) = env._shift, env.true_shift
+            errs.append([*(dxy - tdxy), yaw - tyaw])
+            want = [dxy[0] / env.p_max, dxy[1] / env.p_max, yaw / env.yaw_max]
+            assert np.allclose(td["observation"].numpy(), want, atol=1e-6)  # the estimate reaches the policy's input
+            obs.append(td["observation"].numpy().copy())
+        errs = np.asarray(errs)
+        assert 0.003 < errs[:, :2].std() < 0.008 and 0.03 < errs[:, 2].std() < 0.08  # 5 mm, 3 deg (0.052 rad)
+        env.seed0, env.next_index = 100, 5  # episode 5 again, after other episodes: the same estimate
+        assert np.array_equal(env.reset()["observation"].numpy(), obs[5])
+        zero = lambda td: {"action": torch.zeros(5)}  # noqa: E731
+        evaluate_policy(env, zero, 1, 1.0, 100, exact=True)
+        assert env._shift[0] is not None and np.allclose(env._shift[0], env.true_shift[0])  # exact: no error
+        assert env.estimate_noise == (0.005, pytest.approx(np.radians(3.0)))  # and put back afterwards
+    finally:
+        sim.close()
+    with pytest.raises(ConfigError, match="pose_estimate_noise"):
+        EditPolicyConf(pose_estimate_noise=[5.0])

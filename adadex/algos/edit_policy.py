@@ -3,7 +3,8 @@ object's initial pose, trained with PPO on a one-step MDP (the DemoGrasp idea, a
 suite's references).
 
 An episode is one decision. `EditDecisionEnv` (a TorchRL env) resets the simulator, observes the object's
-initial pose relative to the reference's (dx / P_max, dy / P_max, yaw / Theta_max), takes an action in
+initial pose relative to the reference's (dx / P_max, dy / P_max, yaw / Theta_max; an estimate of it by default,
+the true pose + pose_estimate_noise's Gaussian error, as a robot's pose estimator gives), takes an action in
 [-1, 1]^5 (or ^6 with grasp_yaw), maps it to a `ReferenceEdit` (init + action * half, `edit_box`), moves the edited
 reference with the object (`edit_and_move`, one arm IK), replays it open loop and ends. Its reward: 1 on success,
 else the CEM search's lift credit (lift_credit * max_lift / success_lift once the object rose lift_floor), minus
@@ -21,7 +22,7 @@ checkpoints after every iteration (atomically) and resumes bit for bit.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -34,13 +35,22 @@ from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from adadex.algos import Job, Outcome, register
-from adadex.config import EditPolicyConf, curriculum_config, env_spec, eval_episode_count
+from adadex.config import (
+    EditPolicyConf,
+    curriculum_config,
+    env_spec,
+    eval_episode_count,
+    eval_hold_steps,
+    eval_pose_split,
+    hold_steps,
+)
 from adadex.config import env_kwargs as config_env_kwargs  # the run functions take an env_kwargs argument
 from adadex.rl.checkpoint import load_checkpoint, rng_state, save_checkpoint, set_rng_state
 
 TABLE_TOP_Z = 0.0  # m: ManiSkill's TableSceneBuilder puts the table top at z = 0
 CKPT_NAME = "edit_policy.pt"
 OBS_DIM = 3  # dx / P_max, dy / P_max, yaw / Theta_max
+ESTIMATE_STREAM = 0x9E57  # the pose estimate's error stream: numpy's rng of [the episode's reset seed, this]
 
 
 def train_seed(seed: int) -> int:
@@ -116,7 +126,10 @@ class EditDecisionEnv(EnvBase):
         )
         self.action_spec = Bounded(-1.0, 1.0, (len(self.half),), dtype=torch.float32)
         self.reward_spec = Unbounded((1,), dtype=torch.float32)
-        self._shift: tuple[np.ndarray, float] = (np.zeros(2), 0.0)
+        self._shift: tuple[np.ndarray, float] = (np.zeros(2), 0.0)  # the pose estimate's offset: what the policy reads
+        self.true_shift: tuple[np.ndarray, float] = (np.zeros(2), 0.0)  # the simulator's
+        mm, deg = (float(v) for v in conf.pose_estimate_noise)
+        self.estimate_noise = (mm / 1000.0, float(np.radians(deg)))  # std (m per horizontal axis, rad of yaw)
         self._obs = torch.zeros(OBS_DIM)
         self.sigma = 0.0  # pose noise of the next resets
         self.reset_sigma = 0.0  # the noise the last reset used (a checkpoint keeps it: see `first_reset_sigma`)
@@ -141,27 +154,38 @@ class EditDecisionEnv(EnvBase):
         sigma = self.sigma if self.first_reset_sigma is None else self.first_reset_sigma
         self.first_reset_sigma = None
         self.sim.unwrapped.set_pose_noise(sigma)
-        self.sim.reset(seed=self.seed0 + self.next_index)
+        reset_seed = self.seed0 + self.next_index
+        self.sim.reset(seed=reset_seed)
         self.next_index += 1
         self.reset_sigma = sigma
         pose = self.sim.unwrapped.obj_init_pose[0].cpu().numpy().astype(np.float64)
         dxy, yaw = object_shift(self.reference, pose)
+        self.true_shift = (dxy, yaw)
+        pos_std, yaw_std = self.estimate_noise
+        if pos_std > 0 or yaw_std > 0:  # the estimate's error, a function of the episode's seed alone
+            err = np.random.default_rng([int(reset_seed), ESTIMATE_STREAM]).standard_normal(3)
+            dxy, yaw = dxy + pos_std * err[:2], float(yaw + yaw_std * err[2])
         self._shift = (dxy, yaw)
         self._obs = torch.tensor([dxy[0] / self.p_max, dxy[1] / self.p_max, yaw / self.yaw_max], dtype=torch.float32)
         return TensorDict({"observation": self._obs.clone(), **self._zeros(), "done": torch.zeros(1, dtype=torch.bool),
                            "terminated": torch.zeros(1, dtype=torch.bool)}, batch_size=[])
 
-    def decide(self, action, full_horizon: bool = False) -> tuple[float, bool, float, int, float, bool | None]:
+    def decide(self, action, full_horizon: bool = False, hold_steps: int = 0) -> tuple[float, bool, float, int, float, bool | None]:
         """Apply `action` to the episode just reset: (reward, success, max lift, simulated steps, table depth,
         held). `full_horizon` (tests): the replay runs on past its success to the horizon and `held` says whether
-        the object is still up at the last step (None otherwise)."""
+        the object is still up at the last step, or after `hold_steps` more of the last command (None otherwise);
+        the held at the horizon is kept in self.last_held_at_horizon."""
         from adadex.envs.replay import replay_reference
         from adadex.retarget.edit import edit_and_move
 
         dxy, yaw = self._shift
         ref = edit_and_move(self.reference, self.edit_of(action), dxy, yaw)
-        res = replay_reference(self.sim, ref, self.horizon, lead=self.lead, full_horizon=full_horizon)
+        res = replay_reference(self.sim, ref, self.horizon, lead=self.lead, full_horizon=full_horizon,
+                               hold_steps=hold_steps if full_horizon else 0)
         steps = int(self.sim.unwrapped.elapsed_steps.reshape(-1)[0])
+        if full_horizon and hold_steps and steps >= self.horizon:
+            steps += int(hold_steps)  # the hold's steps (the env's step counter does not move in them)
+        self.last_held_at_horizon = res.held_at_horizon
         depth = table_depth(ref)
         c = self.conf
         reward = 1.0 if res.success else (c.lift_credit * min(res.max_lift / self.success_lift, 1.0)
@@ -188,15 +212,20 @@ class PolicyTest:
     max_lift: float
     episodes: int
     steps: int
-    held_rate: float | None = None  # full_horizon tests: still lifted at the horizon's last step
+    held_rate: float | None = None  # full_horizon tests: still lifted at the horizon's last step (or after the hold)
+    held_at_horizon_rate: float | None = None  # with a hold: at the horizon's last step, before it
+    held_episodes: list[int] | None = None  # full_horizon tests: each episode's held (1 / 0), in test order
+    success_episodes: list[int] | None = None  # each episode's lifted at some step (1 / 0), in test order
 
 
 def evaluate_policy(env: EditDecisionEnv, actor, episodes: int, sigma: float, seed0: int,
-                    full_horizon: bool = False) -> PolicyTest:
+                    full_horizon: bool = False, hold_steps: int = 0, exact: bool = False) -> PolicyTest:
     """The deterministic policy on `episodes` fresh poses (reset seeds seed0 + i) at `sigma` (an env kept for
     tests: its noise stays at `sigma`; its seeds are restored afterwards). `actor`: the TorchRL actor or an
     EditRule (its numpy copy, as exported). `full_horizon`: each replay runs on past its success to the horizon
-    and the held rate is measured (the final tests); success and max lift are as without it, steps grow."""
+    and the held rate is measured (the final tests), after `hold_steps` control steps of the last command where
+    > 0 (eval.hold_s); success and max lift are as without it, steps grow. `exact`: the policy reads the
+    simulator's pose, not the estimate (edit_policy.pose_estimate_noise off for this test)."""
     from adadex.retarget.edit import EditRule
 
     if isinstance(actor, EditRule):
@@ -206,23 +235,28 @@ def evaluate_policy(env: EditDecisionEnv, actor, episodes: int, sigma: float, se
             dxy, yaw = env._shift
             return {"action": torch.as_tensor(rule.action(dxy, yaw), dtype=torch.float32)}
 
-    keep = (env.seed0, env.next_index)
+    keep = (env.seed0, env.next_index, env.estimate_noise)
     env.seed0, env.next_index = int(seed0), 0
+    if exact:
+        env.estimate_noise = (0.0, 0.0)
     env.set_pose_noise(sigma)
-    succ, lifts, held, steps = [], [], [], 0
+    succ, lifts, held, at_horizon, steps = [], [], [], [], 0
     try:
         with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
             for _ in range(int(episodes)):
                 td = actor(env.reset())
-                _, s, lift, n, _, h = env.decide(td["action"], full_horizon=full_horizon)
+                _, s, lift, n, _, h = env.decide(td["action"], full_horizon=full_horizon, hold_steps=hold_steps)
                 succ.append(s)
                 lifts.append(lift)
                 held.append(h)
+                at_horizon.append(env.last_held_at_horizon)
                 steps += n
     finally:
-        env.seed0, env.next_index = keep
+        env.seed0, env.next_index, env.estimate_noise = keep
     return PolicyTest(float(np.mean(succ)) if succ else float("nan"), float(np.mean(lifts)) if lifts else float("nan"),
-                      len(succ), steps, float(np.mean(held)) if full_horizon and held else None)
+                      len(succ), steps, float(np.mean(held)) if full_horizon and held else None,
+                      float(np.mean(at_horizon)) if full_horizon and hold_steps and at_horizon else None,
+                      [int(bool(h)) for h in held] if full_horizon else None, [int(bool(x)) for x in succ])
 
 
 class EditPolicyTrainer:
@@ -391,11 +425,13 @@ def run_edit_policy(cfg: DictConfig, run_dir: Path, env_kwargs: dict | None = No
     spec = env_spec(cfg, env_kwargs)
     seed, horizon = int(cfg.seed), int(cfg.env.horizon)
     lead = replay_lead_of(conf, int(cfg.env.control_freq))
+    split = eval_pose_split(cfg)
+    test_seed = final_test_seed(seed, split)
     sim, test_sim = search_env(spec, seed), search_env(spec, seed)
     ref = sim.unwrapped.reference
     try:
         env = EditDecisionEnv(sim, ref, conf, horizon, train_seed(seed), lead)
-        test_env = EditDecisionEnv(test_sim, ref, conf, horizon, final_test_seed(seed), lead)
+        test_env = EditDecisionEnv(test_sim, ref, conf, horizon, test_seed, lead)
         torch.manual_seed(seed)
         np.random.seed(seed)
         run_dir.mkdir(parents=True, exist_ok=True)
@@ -409,17 +445,27 @@ def run_edit_policy(cfg: DictConfig, run_dir: Path, env_kwargs: dict | None = No
             logger.close()
         t1 = time.time()
         sigma = float(cfg.eval.sigma)
-        redraws0 = test_sim.unwrapped.start_redraws_total
-        test = evaluate_policy(test_env, tr.actor, eval_episode_count(cfg), sigma, final_test_seed(seed), full_horizon=True)
+        redraws0, violations0 = test_sim.unwrapped.start_redraws_total, test_sim.unwrapped.start_violations_total
+        hold = eval_hold_steps(cfg)
+        test = evaluate_policy(test_env, tr.actor, eval_episode_count(cfg), sigma, test_seed, full_horizon=True,
+                               hold_steps=hold)
         test_redraws = test_sim.unwrapped.start_redraws_total - redraws0  # initial poses drawn again (docs/envs.md)
+        test_violations = test_sim.unwrapped.start_violations_total - violations0  # start_check "count": kept, counted
+        exact = {}
+        if any(float(v) > 0 for v in conf.pose_estimate_noise):  # the same poses, the simulator's pose read
+            e = evaluate_policy(test_env, tr.actor, eval_episode_count(cfg), sigma, test_seed,
+                                full_horizon=True, hold_steps=hold, exact=True)
+            exact = {"test_exact_success_rate": e.success_rate, "test_exact_held_rate": e.held_rate,
+                     "test_exact_steps": e.steps}
         wide: dict[str, Any] = {}
         if conf.wide_test_scale > 0:
             s = conf.wide_test_scale
             wspec = wide_spec(spec, s)
             wsim = search_env(wspec, seed)
             try:
-                wenv = EditDecisionEnv(wsim, ref, conf, horizon, final_test_seed(seed), lead, (env.p_max, env.yaw_max))
-                w = evaluate_policy(wenv, tr.actor, eval_episode_count(cfg), sigma, final_test_seed(seed), full_horizon=True)
+                wenv = EditDecisionEnv(wsim, ref, conf, horizon, test_seed, lead, (env.p_max, env.yaw_max))
+                w = evaluate_policy(wenv, tr.actor, eval_episode_count(cfg), sigma, test_seed, full_horizon=True,
+                                    hold_steps=hold)
                 wide_redraws = wsim.unwrapped.start_redraws_total
             finally:
                 wsim.close()
@@ -431,9 +477,12 @@ def run_edit_policy(cfg: DictConfig, run_dir: Path, env_kwargs: dict | None = No
         metrics = {
             "status": "ok", "total_steps": tr.step, "train_steps": tr.step, "decisions": int(sum(r["episodes"] for r in rows)),
             "test_success_rate": test.success_rate, "test_held_rate": test.held_rate, "test_max_lift": test.max_lift,
+            "test_held_at_horizon_rate": test.held_at_horizon_rate, "test_hold_s": hold / int(cfg.env.control_freq),
             "test_episodes": test.episodes,
             "test_sigma": sigma, "test_cases": 1 if sigma == 0.0 else test.episodes, "test_steps": test.steps,
-            "test_start_redraws": int(test_redraws), **wide,
+            "test_start_redraws": int(test_redraws), "test_start_violations": int(test_violations), **wide, **exact,
+            "test_pose_estimate_noise": [float(v) for v in conf.pose_estimate_noise], "test_pose_split": split,
+            "test_held_episodes": test.held_episodes, "test_success_episodes": test.success_episodes,
             "success_at_end": rows[-1]["success_rate"] if rows else None,
             "wall_clock_s": tr.train_wall + eval_s, "train_wall_s": tr.train_wall, "eval_wall_s": eval_s,
             "frames_per_s": tr.step / max(tr.train_wall, 1e-9), "final_sigma": tr.curriculum.sigma,
@@ -471,7 +520,8 @@ def retest(result_dir: str | Path, why: str, episodes: int | None = None) -> dic
         raise ValueError(f"{path}: not an edit-policy result")
     rule = EditRule.load(result_dir / EDIT_RULE_NAME)
     cfg = OmegaConf.create(read_yaml(result_dir / "config.yaml", ValueError, "run config"))
-    conf = policy_conf(cfg)
+    # the result's own pose estimate (a result made before the estimate read the simulator's pose)
+    conf = replace(policy_conf(cfg), pose_estimate_noise=list(m.get("test_pose_estimate_noise", [0.0, 0.0])))
     init, half = edit_box(conf)
     if not (np.allclose(init, rule.init) and np.allclose(half, rule.half)):
         raise ValueError(f"{result_dir}: its edit rule's box ({rule.half.tolist()}) is not its config's ({half.tolist()})")
@@ -479,6 +529,8 @@ def retest(result_dir: str | Path, why: str, episodes: int | None = None) -> dic
     seed, horizon, sigma = int(m["seed"]), int(m["horizon"]), float(m["test_sigma"])
     lead = int(m.get("replay_lead", replay_lead_of(conf, int(cfg.env.control_freq))))
     n = int(episodes or m["test_episodes"])
+    test_seed = final_test_seed(seed, m.get("test_pose_split", "development"))
+    hold = hold_steps(m.get("test_hold_s", 0.0), int(cfg.env.control_freq))  # the result's own protocol
     new: dict[str, Any] = {}
     specs = [("test", spec, None)]
     if m.get("test_wide_scale"):
@@ -489,16 +541,16 @@ def retest(result_dir: str | Path, why: str, episodes: int | None = None) -> dic
             if sim.unwrapped.reference.content_hash() != rule.reference_hash:
                 raise ValueError(f"{result_dir}: its rule was trained on reference {rule.reference_hash}, the env has "
                                  f"{sim.unwrapped.reference.content_hash()}")
-            env = EditDecisionEnv(sim, sim.unwrapped.reference, conf, horizon, final_test_seed(seed), lead, feature_range)
-            t = evaluate_policy(env, rule, n, sigma, final_test_seed(seed), full_horizon=True)
+            env = EditDecisionEnv(sim, sim.unwrapped.reference, conf, horizon, test_seed, lead, feature_range)
+            t = evaluate_policy(env, rule, n, sigma, test_seed, full_horizon=True, hold_steps=hold)
             redraws = sim.unwrapped.start_redraws_total
         finally:
             sim.close()
         new.update({f"{prefix}_success_rate": t.success_rate, f"{prefix}_held_rate": t.held_rate, f"{prefix}_max_lift": t.max_lift,
                     f"{prefix}_episodes": t.episodes, f"{prefix}_start_redraws": int(redraws)})
         if prefix == "test":
-            new["test_steps"] = t.steps
-    m["retest"] = {"commit": git_commit(), "why": why, "seed_base": final_test_seed(seed),
+            new.update(test_steps=t.steps, test_held_episodes=t.held_episodes, test_success_episodes=t.success_episodes)
+    m["retest"] = {"commit": git_commit(), "why": why, "seed_base": test_seed,
                    **retest_history(m, [k for k in new if k in m])}
     m.update(new)
     write_json_atomic(path, m)

@@ -37,7 +37,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from adadex.algos import Job, Outcome, register
-from adadex.config import EDIT_PARAMS, EditSearchConf, curriculum_config, env_spec, eval_episode_count
+from adadex.config import EDIT_PARAMS, EditSearchConf, curriculum_config, env_spec, eval_episode_count, eval_pose_split
 from adadex.config import env_kwargs as config_env_kwargs  # the run functions take an env_kwargs argument
 from adadex.envs.spec import CONTROL_FREQ, HORIZON, EnvSpec
 from adadex.io import write_json_atomic
@@ -53,14 +53,22 @@ PARAMS = EDIT_PARAMS
 # for any budget below ~1e8 steps), the per-generation held-out test and the final test protocol their own bases.
 HELDOUT_SEED_BASE = 900_000_000
 FINAL_TEST_SEED_BASE = 950_000_000
+# [ours] eval.pose_split: the 950M poses were looked at while the edit policy, its grasp yaw and the start
+# check were designed, so they are the development split; the final split's poses (980M) decide a result once
+# and were used by no development step.
+TEST_SEED_BASES = {"development": FINAL_TEST_SEED_BASE, "final": 980_000_000}
 
 
 def heldout_seed(seed: int) -> int:
     return HELDOUT_SEED_BASE + 1000 * int(seed)
 
 
-def final_test_seed(seed: int) -> int:
-    return FINAL_TEST_SEED_BASE + 1000 * int(seed)
+def final_test_seed(seed: int, split: str = "development") -> int:
+    """Reset seed of the final test's first episode of run seed `seed` (episode k: + k, up to 1000 per seed) on
+    the pose split `split` (eval.pose_split)."""
+    if split not in TEST_SEED_BASES:
+        raise ValueError(f"eval.pose_split must be one of {', '.join(TEST_SEED_BASES)}, got {split!r}")
+    return TEST_SEED_BASES[split] + 1000 * int(seed)
 
 
 def rollout(env, reference, object_centric: bool, horizon: int, lead: int | None = None) -> tuple[bool, float, int]:
@@ -325,7 +333,7 @@ def run_edit_search(cfg, run_dir: Path, env_kwargs: dict | None = None, config_h
         else:
             selected = best_heldout_generation(state.rows)
             mean = generation_mean(state.rows[selected - 1])
-        test = search.test(mean, int(episodes), float(cfg.eval.sigma), seed=final_test_seed(int(cfg.seed)))
+        test = search.test(mean, int(episodes), float(cfg.eval.sigma), seed=final_test_seed(int(cfg.seed), eval_pose_split(cfg)))
         eval_s = time.time() - t1
         edit = search.edit_of(mean).as_dict()
         write_json_atomic(run_dir / "edit.json", {"task": cfg.env.task, "edit": edit})
@@ -335,7 +343,7 @@ def run_edit_search(cfg, run_dir: Path, env_kwargs: dict | None = None, config_h
             "status": "ok", "total_steps": search.counted_steps, "train_steps": state.step,
             "heldout_steps": state.heldout_steps, "heldout_steps_counted": search.counts_heldout,
             "selected_on_test_case": sc.select == "best_heldout" and float(cfg.eval.sigma) == 0.0,
-            **test, "success_at_end": None,
+            **test, "success_at_end": None, "test_pose_split": eval_pose_split(cfg),
             "wall_clock_s": train_wall + eval_s, "train_wall_s": train_wall, "eval_wall_s": eval_s,
             "frames_per_s": state.step / max(sum(r["wall_clock_s"] - (rows[i - 1]["wall_clock_s"] if i else 0.0)
                                                  for i, r in enumerate(rows)), 1e-9) if rows else None,
@@ -476,7 +484,7 @@ def retest(result_dir: Path, episodes: int | None = None, reference: str | None 
                                     "edit", "heldout_steps")}
     ref_name = repo_relative(ref_path) if ref_path else "shipped"
     record: dict = {"commit": git_commit(), "reference_file": ref_name, "reference_hash": ref_hash,
-                    "seed_base": final_test_seed(seed), "replay_lead": lead}
+                    "seed_base": final_test_seed(seed, m.get("test_pose_split", "development")), "replay_lead": lead}
     try:
         sc = EditSearchConf(object_centric=bool(m["object_centric"]), ramp=edit.ramp, select=select, replay_lead=lead)
         search = EditSearch(env, env.unwrapped.reference, sc, Curriculum(CurriculumConfig(), 1), seed, horizon, sigma)
@@ -502,7 +510,8 @@ def retest(result_dir: Path, episodes: int | None = None, reference: str | None 
                 m["edit"] = search.edit_of(x).as_dict()
             m["steps_to_test_80"] = steps_to(rows, "test_success_rate", 0.8)
             write_text_atomic(result_dir / "curve.csv", curve_csv(rows))
-        new = search.test(x, int(episodes or m["test_episodes"]), sigma, seed=final_test_seed(seed))
+        new = search.test(x, int(episodes or m["test_episodes"]), sigma,
+                          seed=final_test_seed(seed, m.get("test_pose_split", "development")))
     finally:
         env.close()
     record.update({**retest_history(m, new),  # the run's own test ("original") is kept across retests

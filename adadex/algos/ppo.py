@@ -51,7 +51,8 @@ _config_hash = config_hash  # build_trainer's keyword shadows the function
 @register("ppo")
 def run_ppo(job: Job) -> Outcome:
     """algo=ppo (the paper's method): PPOTrainer with the curriculum, then the test protocol."""
-    from adadex.rl.evaluate import evaluate, protocol_seed, stochastic_test
+    from adadex.config import eval_pose_split
+    from adadex.rl.evaluate import eval_hold_s, evaluate, protocol_seed, stochastic_test
     from adadex.rl.ppo import TEST_CURVE_KEYS
     from adadex.run_logger import RunLogger
 
@@ -101,10 +102,12 @@ def run_ppo(job: Job) -> Outcome:
             res = trainer.train(logger)
             t_eval = time.time()
             trace: list[dict] = []
+            test_seed = protocol_seed(int(cfg.seed), eval_pose_split(cfg))
             test = evaluate(env, trainer.actor, eval_episode_count(cfg), float(cfg.eval.sigma),
-                            deterministic=cfg.eval.deterministic, seed=protocol_seed(int(cfg.seed)), trace=trace)
+                            deterministic=cfg.eval.deterministic, seed=test_seed, trace=trace,
+                            hold_s=eval_hold_s(cfg.eval, env))
             # the sampling policy on the same poses, beside the deterministic test (its steps counted apart)
-            test.update(stochastic_test(env, trainer.actor, cfg.eval, eval_episode_count(cfg), protocol_seed(int(cfg.seed))))
+            test.update(stochastic_test(env, trainer.actor, cfg.eval, eval_episode_count(cfg), test_seed))
             eval_s = time.time() - t_eval
             logger.scalars(res.total_steps, {f"test/{k}": v for k, v in test.items()})
         finally:
@@ -121,7 +124,7 @@ def run_ppo(job: Job) -> Outcome:
         "final_sigma": res.sigma, "sigma_full_step": res.sigma_full_step, "iterations": res.iterations,
         "resumed_from": res.resumed_from, "num_envs": job.num_envs, "sim_backend": job.sim_backend,
         "reward_kind": cfg.reward.kind, "curriculum_mode": cfg.curriculum.mode,
-        "eval_sigma": float(cfg.eval.sigma), "run_dir": str(run_dir),
+        "eval_sigma": float(cfg.eval.sigma), "run_dir": str(run_dir), "test_pose_split": eval_pose_split(cfg),
     }
     if res.test_curve:  # eval.at_checkpoints (beyond the paper's protocol): the final test is the curve's last row
         final = {"step": res.total_steps, **{k: test[k] for k in TEST_CURVE_KEYS},

@@ -49,7 +49,7 @@ RUN_COLUMNS = [
     "sweep", "exp", "env", "seed", "budget", "status", "test_success_rate", "total_steps", "test_episodes",
     "git_commit", "sigma_reached_1_step", "error", "later_failure", "run_dir",
     "reference", "reference_hash", "test_commit", "dirty", "before_history_fix", "fixed_pose", "selected_on_test", "before_start_fix",
-    "test_cases", "curriculum_mode", "zeta", "reward_kind", "test_held_rate", "lifted_once_only", "algo_name",
+    "test_cases", "curriculum_mode", "zeta", "reward_kind", "test_held_rate", "test_hold_s", "lifted_once_only", "algo_name",
 ]
 BROKEN = "broken"  # run status of a run with a broken file (failed runs: "failed"; good ones: "ok")
 # The columns a curve.csv must have to be read at all (every reader of a curve needs both; a budget probe's curve
@@ -223,17 +223,19 @@ def _v1_hashes() -> dict[str, str]:
 # (RETARGET_VERSION 3 = "version 2", docs/retargeting.md), refined ones by adadex.retarget.refine's version.
 KINEMATIC_LABELS = {3: "v2"}
 REFINED_LABELS = {1: "v3"}
+PREAPPROACH_LABELS = {1: "v4"}  # the refined reference with adadex.retarget.preapproach's segment in front
 _SHIPPED: dict[str, dict[str, str]] = {}
 
 
 def _shipped(task: str) -> dict[str, str]:
     """{content hash: version label} of the shipped reference files of `task`, kinematic
-    (adadex/data/references/) and refined (adadex/data/references_refined/); read, never rebuilt."""
+    (adadex/data/references/), refined (adadex/data/references_refined/) and with the pre-approach
+    (adadex/data/references_preapproach/); read, never rebuilt."""
     if task not in _SHIPPED:
         from adadex.retarget.reference import RobotReference
 
         out: dict[str, str] = {}
-        for folder in ("references", "references_refined"):
+        for folder in ("references", "references_refined", "references_preapproach"):
             try:
                 ref = RobotReference.load(DATA_DIR / folder / f"{task}.npz")
             except Exception:  # noqa: BLE001 - no such task / file: no shipped label
@@ -241,6 +243,9 @@ def _shipped(task: str) -> dict[str, str]:
             if folder == "references":
                 v = ref.provenance.get("retarget_version")
                 out[ref.content_hash()] = KINEMATIC_LABELS.get(v, f"retarget-v{v}")
+            elif folder == "references_preapproach":
+                v = ref.provenance.get("preapproach", {}).get("version")
+                out[ref.content_hash()] = PREAPPROACH_LABELS.get(v, f"preapproach-v{v}")
             else:
                 v = ref.provenance.get("refined", {}).get("version")
                 out[ref.content_hash()] = REFINED_LABELS.get(v, f"refined-v{v}")
@@ -391,6 +396,7 @@ def _run_record(run_dir: Path, root: Path) -> dict:
         if err and rec["status"] == "ok":  # a failed run's values are no data either way
             broken.setdefault(metrics_path.name, []).append(err)
     rec["lifted_once_only"] = not np.isfinite(rec["test_held_rate"])
+    rec["test_hold_s"] = _float_or_nan(data.get("test_hold_s", 0.0))  # s of the test's hold (0: held at the horizon)
     rec["total_steps"] = _float_or_nan(data.get("total_steps"))
     rec["test_episodes"] = _float_or_nan(data.get("test_episodes"))
     rec["sigma_reached_1_step"] = _float_or_nan(data.get("sigma_reached_1_step", data.get("sigma_full_step")))

@@ -52,6 +52,7 @@ def policy_runs(results: agg.Results, exp: str = EXP, sweep: str = SWEEP) -> pd.
         rows.append({"env": r.env, "seed": int(r.seed), "total_steps": float(m["total_steps"]),
                      "first_success_step": m.get("first_success_step"), "steps_to_test_80": m.get("steps_to_test_80"),
                      "test": float(m["test_success_rate"]), "test_wide": m.get("test_wide_success_rate"),
+                     "test_episodes_outcomes": m.get("test_success_episodes"),
                      "git_commit": r.git_commit, "dirty": bool(r.dirty), "run_dir": r.run_dir})
     df = pd.DataFrame(rows)
     if df.empty:
@@ -116,6 +117,29 @@ def env_mean_ci(per_env: list[np.ndarray], draws: int = claims.BOOTSTRAP, seed: 
     return claims._quantiles(total / len(per_env))
 
 
+def env_mean_ci_poses(per_env: list[list[np.ndarray]], draws: int = claims.BOOTSTRAP,
+                      seed: int = claims.RNG_SEED) -> tuple[float, float]:
+    """As env_mean_ci, with each seed's test poses resampled too: per env the seeds are drawn with
+    replacement, then each drawn seed's episode outcomes (0 / 1 arrays) with replacement, so the interval holds the
+    binomial noise of the test poses beside the spread of the seeds; every draw keeps every env."""
+    per_env = [[np.asarray(o, dtype=float) for o in seeds if len(o)] for seeds in per_env]
+    per_env = [seeds for seeds in per_env if seeds]
+    if not per_env:
+        return math.nan, math.nan
+    rng = np.random.default_rng(seed)
+    total = np.zeros(draws)
+    for seeds in per_env:
+        pick = rng.integers(0, len(seeds), size=(draws, len(seeds)))
+        env_sum = np.zeros(draws)
+        for j in range(len(seeds)):
+            for k, o in enumerate(seeds):  # the draws whose j-th seed is seed k resample k's poses
+                rows = np.nonzero(pick[:, j] == k)[0]
+                if rows.size:
+                    env_sum[rows] += o[rng.integers(0, len(o), size=(rows.size, len(o)))].mean(axis=1)
+        total += env_sum / len(seeds)
+    return claims._quantiles(total / len(per_env))
+
+
 def acceptance(runs: pd.DataFrame, paper_avg: float, envs=paper.ENVS) -> dict:
     """The goal's check: every env with >= ACCEPT_SEEDS seeds, each run <= ACCEPT_MAX_STEPS, mean over the 8 envs'
     means >= the paper's average. Reports what is missing rather than a partial mean as the verdict."""
@@ -124,11 +148,17 @@ def acceptance(runs: pd.DataFrame, paper_avg: float, envs=paper.ENVS) -> dict:
     over = sorted({e for e, g in per_env.items() if (g["total_steps"] > ACCEPT_MAX_STEPS).any()})
     present = [e for e in envs if seeds[e] > 0]
     mean_present = float(np.mean([per_env[e]["test"].mean() for e in present])) if present else math.nan
-    lo, hi = env_mean_ci([per_env[e]["test"].to_numpy() for e in present])
+    outcomes = runs["test_episodes_outcomes"] if "test_episodes_outcomes" in runs.columns else pd.Series(dtype=object)
+    with_poses = bool(len(outcomes)) and all(isinstance(o, (list, tuple)) and len(o) for o in outcomes)
+    if with_poses:  # every run kept its episodes: resample the poses too
+        lo, hi = env_mean_ci_poses([list(per_env[e]["test_episodes_outcomes"]) for e in present])
+    else:
+        lo, hi = env_mean_ci([per_env[e]["test"].to_numpy() for e in present])
     complete = all(seeds[e] >= ACCEPT_SEEDS for e in envs) and not over
     verdict = ("met" if mean_present * 100 >= paper_avg else "not met") if complete else "incomplete"
     return {"verdict": verdict, "mean_pct": 100 * mean_present, "envs_run": len(present), "paper_avg": paper_avg,
-            "seeds": seeds, "over_budget": over, "ci_pct": (100 * lo, 100 * hi)}
+            "seeds": seeds, "over_budget": over, "ci_pct": (100 * lo, 100 * hi),
+            "ci_over": "seeds within each env and poses within each seed" if with_poses else "seeds within each env"}
 
 
 def residual_md(results: agg.Results, exps: tuple[str, ...] = RESIDUAL_EXPS, sweep: str = SWEEP) -> str:
@@ -210,7 +240,7 @@ def table_md(results: agg.Results, exp: str = EXP, paper_dir: Path | None = None
     else:
         short = [f"{e} ({s})" for e, s in acc["seeds"].items() if s < ACCEPT_SEEDS]
         lines += ["", f"**Acceptance (the edit policy's goal): {acc['verdict']}.** Mean test over the {acc['envs_run']} envs run: "
-                  f"{acc['mean_pct']:.1f} % ({int(claims.CI * 100)} % bootstrap over seeds within each env: "
+                  f"{acc['mean_pct']:.1f} % ({int(claims.CI * 100)} % bootstrap over {acc['ci_over']}: "
                   f"{acc['ci_pct'][0]:.1f}-{acc['ci_pct'][1]:.1f} %), against the paper's Table I average of `ours`, {acc['paper_avg']:.2f} % "
                   f"(8 envs, 200M steps each). Needs all 8 envs with >= {ACCEPT_SEEDS} seeds, each <= "
                   f"{ACCEPT_MAX_STEPS / 1e6:.0f}M steps" + (f"; short of seeds: {', '.join(short)}" if short else "")

@@ -52,8 +52,9 @@ def headline(results: Path, exp: str, env: str, paper_exp: str | None = None) ->
     def fmt(m: dict | None) -> str:
         if m is None:
             return "n/a"
-        held = m.get("test_held_rate")
-        parts = [f"held {100 * held:.0f} %"] if isinstance(held, (int, float)) else []
+        held, hold = m.get("test_held_rate"), m.get("test_hold_s")
+        after = f" (after a {hold:g} s hold)" if isinstance(hold, (int, float)) and hold > 0 else ""
+        parts = [f"held {100 * held:.0f} %{after}"] if isinstance(held, (int, float)) else []
         parts.append(f"lifted at some step {100 * m['test_success_rate']:.0f} %")
         for key, name in (("test_demo_progress", "demo progress"), ("test_contact_rate", "contact rate")):
             if isinstance(m.get(key), (int, float)):  # PPO tests; an edit policy's open-loop test has neither
@@ -64,13 +65,16 @@ def headline(results: Path, exp: str, env: str, paper_exp: str | None = None) ->
     cases = run.get("test_cases", run["test_episodes"])
     tested = (f"{run['test_episodes']} episodes" if cases == run["test_episodes"] else
               f"{run['test_episodes']} episodes of {cases} deterministic case{'s' if cases != 1 else ''}")
+    noise, exact = run.get("test_pose_estimate_noise"), run.get("test_exact_held_rate")
+    estimate = (f"\n  the policy read a pose estimate ({noise[0]:g} mm / {noise[1]:g} deg error); with the exact pose: "
+                f"held {100 * exact:.0f} %" if isinstance(exact, (int, float)) and noise else "")
     wide = run.get("test_wide_held_rate")
     wide = (f"\n  at {run['test_wide_scale']:g} x the pose range ({run['test_episodes']} more poses): held {100 * wide:.0f} %"
             if isinstance(wide, (int, float)) else "")
     zero_name = ("zero-edit baseline (the reference moved with the object, unedited)"
                  if zero is not None and zero.get("algo") == "edit_policy_baseline" else "zero-action baseline")
     return (f"{exp} on {env} ({run['budget']}: {steps:,} steps, tested at sigma {run.get('eval_sigma', '?')} over "
-            f"{tested}): {fmt(run)}{wide}\n"
+            f"{tested}): {fmt(run)}{estimate}{wide}\n"
             f"  {zero_name}, same protocol: {fmt(zero)}\n"
             f"  paper ({paper_exp}, {env}, 200M steps on a GPU): "
             + (f"{paper:.2f} % success" if paper is not None else "no number for this cell"))

@@ -41,6 +41,10 @@ REST_CLEARANCE = 1e-4  # m above the table at reset (the object settles onto it,
 # the first step, whatever the policy does (docs/envs.md, "Initial poses inside the robot"). None: no check.
 START_PENETRATION_MAX = 1e-3
 START_REDRAWS = 50
+# What the start check does with a pose whose object starts inside the robot: draw it again ("redraw", for the
+# references whose first frame is the demo's, a few cm from the object) or keep it and count it ("count": an
+# assertion for a start clear of the whole range, adadex.retarget.preapproach; start_violations, 0 expected).
+START_CHECKS = ("redraw", "count")
 NAN_POLICIES = ("raise", "terminate")
 
 
@@ -73,6 +77,7 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
         object_centric: bool = False,
         edit_rule: str | None = None,
         start_penetration_max: float | None = START_PENETRATION_MAX,
+        start_check: str = "redraw",
         observe_reward_state: bool = False,
         **kwargs,
     ):
@@ -107,8 +112,13 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
         if start_penetration_max is not None and not float(start_penetration_max) >= 0:
             raise ValueError(f"start_penetration_max must be >= 0 (m) or None, got {start_penetration_max}")
         self.start_penetration_max = None if start_penetration_max is None else float(start_penetration_max)
+        if start_check not in START_CHECKS:
+            raise ValueError(f"start_check must be one of {START_CHECKS}, got {start_check!r}")
+        self.start_check = start_check
         self.start_redraws = 0  # poses drawn again at the last reset (sub-env 0 on CPU; 0 where unchecked)
         self.start_redraws_total = 0  # since the env was built
+        self.start_violations = 0  # start_check "count": 1 when the last reset's object started inside the robot
+        self.start_violations_total = 0
         self._use_ycb = use_ycb
         self.reward = None
         self._sigma_value: float | torch.Tensor = 0.0
@@ -282,15 +292,19 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
             self.scene.adadex_reset_idx = env_idx
             sigma = self._sigma[env_idx]
             pose = self._place_object(sigma)
-            self.start_redraws = 0
+            self.start_redraws = self.start_violations = 0
             if self._checks_start(sigma):
                 for _ in range(START_REDRAWS):
                     if self._start_penetration() <= self.start_penetration_max:
+                        break
+                    if self.start_check == "count":
+                        self.start_violations = 1
                         break
                     self.agent.reset(self._init_qpos.expand(b, -1))
                     pose = self._place_object(sigma)
                     self.start_redraws += 1
                 self.start_redraws_total += self.start_redraws
+                self.start_violations_total += self.start_violations
                 # the probe stepped PhysX: the episode starts from a fresh scene in the reset state (the same
                 # scene an unchecked reset of this pose gives), whatever the number of draws
                 self._renew_physx_scene()
@@ -307,17 +321,21 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
     def _place_object(self, sigma: torch.Tensor) -> torch.Tensor:
         """Draw the initial object poses of the sub-envs being reset (U(-1, 1) x sigma x the range, about the
         reference's pose) and put the object there at rest; returns them ([b, 7])."""
-        b = len(sigma)
-        u = torch.rand(b, 3) * 2 - 1
-        xy = self._ref_obj_pose0[:2].expand(b, 2) + u[:, :2] * (sigma * self.pos_noise_max)[:, None]
-        yaw = u[:, 2] * sigma * self.yaw_noise_max
+        pose = self.pose_in_range(torch.rand(len(sigma), 3) * 2 - 1, sigma)
+        self._set_object(pose)
+        return pose
+
+    def pose_in_range(self, u: torch.Tensor, scale: torch.Tensor) -> torch.Tensor:
+        """Object poses [b, 7] at rest on the table, moved from the reference's by fractions `u` [b, 3] (x, y, yaw
+        in [-1, 1]) of the pose range times `scale` [b] (the reset's sigma)."""
+        b = len(scale)
+        xy = self._ref_obj_pose0[:2].expand(b, 2) + u[:, :2] * (scale * self.pos_noise_max)[:, None]
+        yaw = u[:, 2] * scale * self.yaw_noise_max
         q_yaw = torch.stack([torch.cos(yaw / 2), torch.zeros(b), torch.zeros(b), torch.sin(yaw / 2)], -1)
         q = _quat_mul(q_yaw, self._ref_obj_pose0[3:].expand(b, 4))
         q = q / q.norm(dim=-1, keepdim=True)
         z = self.grasp_object.rest_z(q) + REST_CLEARANCE
-        pose = torch.cat([xy, z[:, None], q], -1)
-        self._set_object(pose)
-        return pose
+        return torch.cat([xy, z[:, None], q], -1)
 
     def _set_object(self, pose: torch.Tensor) -> None:
         b = pose.shape[0]
@@ -334,10 +352,16 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
     def _start_penetration(self) -> float:
         """How deep (m, >= 0) the robot's links reach into the object: the contacts of one PhysX step from the
         current state (the table's contacts do not count). The step changes the state: the caller restores it."""
+        return max(0.0, -self.start_separation())
+
+    def start_separation(self) -> float:
+        """The smallest signed distance (m; < 0: inside) between the robot's links and the object, from the contacts
+        of one PhysX step from the current state; PhysX reports pairs closer than the contact offset (SceneConfig,
+        2 cm), so farther apart reads as that offset. The step changes the state: the caller restores it."""
         px = self.scene.px
         px.step()
         obj = set(self.obj._bodies)
-        depth = 0.0
+        sep = float(self.sim_config.scene_config.contact_offset)
         for c in px.get_contacts():
             b0, b1 = c.bodies
             if (b0 in obj) == (b1 in obj):
@@ -345,8 +369,8 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
             other = b1 if b0 in obj else b0
             if not isinstance(other, sapien.physx.PhysxArticulationLinkComponent) or not c.points:
                 continue
-            depth = max(depth, -min(float(pt.separation) for pt in c.points))
-        return depth
+            sep = min(sep, min(float(pt.separation) for pt in c.points))
+        return sep
 
     def _move_reference(self, env_idx: torch.Tensor, pose: torch.Tensor) -> None:
         """Object-centric reference: the per-sub-env joint targets of the reference moved rigidly with
@@ -624,6 +648,28 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
         return (tip_rel_obj[..., :3] - ref).norm(dim=-1).sum(-1)
 
     # ---- lean step ----------------------------------------------------------------------------
+    def _control_step_physics(self) -> None:
+        """One control step of physics toward the controller's current targets (the lean step's sub-steps)."""
+        px = self.scene.px
+        if self.gpu_sim_enabled:
+            px.gpu_apply_articulation_target_position()
+        self._before_control_step()
+        for _ in range(self._sim_steps_per_control):
+            px.step()
+        self._after_control_step()
+        if self.gpu_sim_enabled:
+            self.scene._gpu_fetch_all()
+
+    def hold_last_command(self, steps: int) -> dict[str, Any]:
+        """Run `steps` control steps with no new action (every joint target stays the last one commanded, whatever
+        the action space), then return evaluate()'s info: does the grasp keep the object up after the episode?
+        The test protocol's hold (eval.hold_s); the step counter, reward and observation do not move."""
+        if steps < 0:
+            raise ValueError(f"hold_last_command: steps must be >= 0, got {steps}")
+        for _ in range(int(steps)):
+            self._control_step_physics()
+        return self.evaluate()
+
     def step(self, action):
         """BaseEnv.step with the same semantics, minus its generic plumbing (fast=True, state obs). The NaN
         policy's clean-up and residual actions are wrappers (adadex.envs.wrappers, applied by make_env).
@@ -639,15 +685,7 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
         if self.num_envs == 1 and action.shape == self._orig_single_action_space.shape:
             action = action[None]
         self.agent.set_action(action)
-        px = self.scene.px
-        if self.gpu_sim_enabled:
-            px.gpu_apply_articulation_target_position()
-        self._before_control_step()
-        for _ in range(self._sim_steps_per_control):
-            px.step()
-        self._after_control_step()
-        if self.gpu_sim_enabled:
-            self.scene._gpu_fetch_all()
+        self._control_step_physics()
         self._elapsed_steps += 1
         info = self.get_info()
         flat = self._flat_state_obs() if self._obs_mode == "state" else None

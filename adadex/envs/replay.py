@@ -24,8 +24,10 @@ class ReplayResult:
     success: bool  # lifted >= the env's success height at some step
     max_lift: float  # m
     pregrasp_tip_err: float  # mean fingertip distance (m, object frame) to the reference's pre-grasp frame
-    # full_horizon replays only: still >= the success height at the horizon's last step (held to the end)
+    # full_horizon replays only: still >= the success height at the horizon's last step (held to the end); with a
+    # hold (hold_steps > 0) after that many more control steps of the last command, and held_at_horizon before them
     held: bool | None = None
+    held_at_horizon: bool | None = None
 
 
 @dataclass
@@ -107,15 +109,20 @@ def replay_trace(env, reference, horizon: int, lead: int | None = None, on_step=
     )
 
 
-def replay_reference(env, reference, horizon: int, lead: int | None = None, full_horizon: bool = False) -> ReplayResult:
+def replay_reference(env, reference, horizon: int, lead: int | None = None, full_horizon: bool = False,
+                     hold_steps: int = 0) -> ReplayResult:
     """Open-loop replay (replay_trace): success, max lift and the mean fingertip error at the pre-grasp frame.
     With `full_horizon` the replay runs on past a success to the horizon and `held` says whether the object is
-    still up at the last step; success, max lift and the tip error are those of the steps up to the first
-    success, as without it."""
+    still up at the last step, or with `hold_steps` > 0 after that many more control steps of the last command
+    (the env's hold_last_command; the test protocol's eval.hold_s); success, max lift and the tip error are those
+    of the steps up to the first success, as without it."""
     tr = replay_trace(env, reference, horizon, lead, full_horizon=full_horizon)
-    held = None
+    held = at_horizon = None
     if full_horizon:
-        held = bool(tr.success.size == horizon and tr.success[-1])
+        held = at_horizon = bool(tr.success.size == horizon and tr.success[-1])
+        if hold_steps and tr.success.size == horizon:
+            info = env.unwrapped.hold_last_command(int(hold_steps))
+            held = bool(info["success"][0]) and not bool(info["fail"][0])
         first = np.nonzero(tr.success)[0]
         if first.size:  # the replay as a stop-at-success one would have run it
             n = int(first[0]) + 1
@@ -127,7 +134,7 @@ def replay_reference(env, reference, horizon: int, lead: int | None = None, full
     if at.size:
         d = tr.tips[at[0], :, :3] - reference.fingertip_rel_obj[pre, :, :3]
         tip_err = float(np.linalg.norm(d, axis=-1).mean())
-    return ReplayResult(bool(tr.success.any()), tr.max_lift, tip_err, held)
+    return ReplayResult(bool(tr.success.any()), tr.max_lift, tip_err, held, at_horizon)
 
 
 def record_replay(task: str, out_dir: str | Path, sigma: float = 0.0, seed: int = 0, horizon: int = HORIZON) -> Path:

@@ -71,8 +71,8 @@ def run_baseline(cfg, policy: str) -> dict:
     """Evaluate `policy` on the env of `cfg` (cfg.eval.sigma, cfg.eval.episodes or budget.eval_episodes)
     and write the result contract; returns the metrics. For `algo=edit_policy` the baseline is the edit
     policy's decision (`run_edit_baseline`)."""
-    from adadex.config import eval_episode_count, validate
-    from adadex.rl.evaluate import evaluate, protocol_seed
+    from adadex.config import eval_episode_count, eval_pose_split, validate
+    from adadex.rl.evaluate import eval_hold_s, evaluate, protocol_seed
     from adadex.rl.torchrl_env import env_factory
 
     validate(cfg)
@@ -83,7 +83,7 @@ def run_baseline(cfg, policy: str) -> dict:
     env = env_factory(cfg, int(cfg.seed))()
     try:
         test = evaluate(env, make_policy(policy, env, int(cfg.seed)), eval_episode_count(cfg), float(cfg.eval.sigma),
-                        deterministic=True, seed=protocol_seed(int(cfg.seed)))
+                        deterministic=True, seed=protocol_seed(int(cfg.seed), eval_pose_split(cfg)), hold_s=eval_hold_s(cfg.eval, env))
         ref = env_reference(env)
     finally:
         env.close()
@@ -91,7 +91,7 @@ def run_baseline(cfg, policy: str) -> dict:
            "demo_progress": test["test_demo_progress"], "contact_rate": test["test_contact_rate"]}
     return write_baseline(cfg, policy, t0, ref, row, {
         **test, "reward_kind": cfg.reward.kind, "curriculum_mode": cfg.curriculum.mode,
-        "evaluation_steps": int(round(test["test_episode_len"] * test["test_episodes"]))})
+        "evaluation_steps": int(round((test["test_episode_len"] + test["test_hold_steps"]) * test["test_episodes"]))})
 
 
 def write_baseline(cfg, policy: str, t0: float, ref, row: dict, fields: dict) -> dict:
@@ -126,16 +126,18 @@ def run_edit_baseline(cfg, policy: str) -> dict:
     [-1, 1]^n, i.e. a random edit in the policy's box, per episode. Result: results/<sweep>/baseline_<policy>/..."""
     from adadex.algos.edit_policy import EditDecisionEnv, evaluate_policy, policy_conf
     from adadex.algos.edit_search import final_test_seed, replay_lead_of, search_env
-    from adadex.config import env_spec, eval_episode_count
+    from adadex.config import env_spec, eval_episode_count, eval_hold_steps, eval_pose_split
 
     if policy not in POLICIES:
         raise ValueError(f"unknown baseline policy {policy!r}; known: {', '.join(POLICIES)}")
     t0 = time.time()
     conf = policy_conf(cfg)
     seed, sigma, n = int(cfg.seed), float(cfg.eval.sigma), eval_episode_count(cfg)
+    split, hold = eval_pose_split(cfg), eval_hold_steps(cfg)
+    test_seed = final_test_seed(seed, split)
     sim = search_env(env_spec(cfg), seed)
     try:
-        env = EditDecisionEnv(sim, sim.unwrapped.reference, conf, int(cfg.env.horizon), final_test_seed(seed),
+        env = EditDecisionEnv(sim, sim.unwrapped.reference, conf, int(cfg.env.horizon), test_seed,
                               replay_lead_of(conf, int(cfg.env.control_freq)))
         gen = torch.Generator().manual_seed(seed)
         dim = env.action_spec.shape[-1]
@@ -144,14 +146,19 @@ def run_edit_baseline(cfg, policy: str) -> dict:
             a = torch.zeros(dim) if policy == "zero" else torch.rand(dim, generator=gen) * 2 - 1
             return {"action": a}
 
-        t = evaluate_policy(env, actor, n, sigma, final_test_seed(seed), full_horizon=True)
+        t = evaluate_policy(env, actor, n, sigma, test_seed, full_horizon=True, hold_steps=hold)
         ref, redraws = sim.unwrapped.reference, sim.unwrapped.start_redraws_total
+        violations = sim.unwrapped.start_violations_total
     finally:
         sim.close()
     return write_baseline(cfg, policy, t0, ref, {"step": 0, "success_rate": t.success_rate, "sigma": sigma}, {
         "test_success_rate": t.success_rate, "test_held_rate": t.held_rate, "test_max_lift": t.max_lift,
+        "test_held_at_horizon_rate": t.held_at_horizon_rate, "test_hold_s": hold / int(cfg.env.control_freq),
+        "test_pose_estimate_noise": [float(v) for v in conf.pose_estimate_noise], "test_pose_split": split,
+        "test_held_episodes": t.held_episodes,
         "test_episodes": t.episodes, "test_sigma": sigma, "test_cases": 1 if sigma == 0.0 else t.episodes,
-        "test_steps": t.steps, "test_start_redraws": int(redraws), "algo": "edit_policy_baseline", "object_centric": True,
+        "test_steps": t.steps, "test_start_redraws": int(redraws),
+        "test_start_violations": int(violations), "algo": "edit_policy_baseline", "object_centric": True,
         "evaluation_steps": t.steps})
 
 

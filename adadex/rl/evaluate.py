@@ -2,10 +2,13 @@
 
 success = object lifted >= 0.20 m (the env's `success`). Reported: test_success_rate (success at any
 step of the episode, "success_once"), test_held_rate (lifted at the last step of a full-horizon episode:
-the env's episodes do not stop at success, env.stop_at_success=False; None where they do), success_at_end, demo progress (max k_max / (T-1) over the
+the env's episodes do not stop at success, env.stop_at_success=False; None where they do; with eval.hold_s > 0
+read after that long of the last command, and test_held_at_horizon_rate before it), success_at_end, demo progress (max k_max / (T-1) over the
 episode), contact rate (fraction of steps with thumb + >= 2 other fingers on the object), and
 test_start_redraws: the test's initial poses drawn again because the object would have started inside the
-robot (docs/envs.md; a table tags a sigma > 0 test without this field by its commit).
+robot (docs/envs.md; a table tags a sigma > 0 test without this field by its commit), and test_start_violations: those kept and
+counted instead, where the env's start check counts (start_check="count", the pre-approach start of
+adadex.retarget.preapproach: 0 expected).
 
 At sigma = 0 (the paper's fixed-pose protocol) every episode starts from the same state, and on the CPU
 backend with deterministic actions it is the same episode (an episode does not depend on the one before
@@ -22,10 +25,16 @@ import torch
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+FINAL_PROTOCOL_SEED_BASE = 990_000_000  # eval.pose_split=final: poses no development step used
 
-def protocol_seed(seed: int) -> int:
+
+def protocol_seed(seed: int, split: str = "development") -> int:
     """Seed of the test protocol's episodes for run seed `seed` (the final test, every checkpoint test and
-    the baselines: the same initial poses)."""
+    the baselines: the same initial poses) on the pose split `split` (eval.pose_split)."""
+    if split == "final":
+        return FINAL_PROTOCOL_SEED_BASE + 1000 * int(seed)
+    if split != "development":
+        raise ValueError(f"eval.pose_split must be development or final, got {split!r}")
     return int(seed) + 1_000_003
 
 
@@ -39,6 +48,12 @@ def runs_full_horizon(env: EnvBase) -> bool:
     return not bool(flag)
 
 
+def eval_hold_s(eval_cfg, env: EnvBase) -> float:
+    """eval.hold_s where the test's episodes run their full horizon (else 0: an episode that stops at success
+    has no last command to hold)."""
+    return float(eval_cfg.get("hold_s", 0.0) or 0.0) if runs_full_horizon(env) and hasattr(env, "hold_log") else 0.0
+
+
 STOCHASTIC_KEYS = ("test_success_rate", "test_held_rate", "test_demo_progress", "test_steps")
 
 
@@ -47,21 +62,49 @@ def stochastic_test(env: EnvBase, actor, eval_cfg, episodes: int, seed: int) -> 
     results as stochastic_<key>; {} when off, or when the test itself samples (eval.deterministic=false)."""
     if not (bool(eval_cfg.get("stochastic_at_checkpoints", False)) and bool(eval_cfg.deterministic)):
         return {}
-    res = evaluate(env, actor, episodes, float(eval_cfg.sigma), deterministic=False, seed=seed)
+    res = evaluate(env, actor, episodes, float(eval_cfg.sigma), deterministic=False, seed=seed,
+                   hold_s=eval_hold_s(eval_cfg, env))
     return {f"stochastic_{k}": res[k] for k in STOCHASTIC_KEYS}
 
 
 @torch.no_grad()  # the test builds no autograd graph (and a built-in ManiSkill agent refuses actions that need one)
 def evaluate(env: EnvBase, actor, episodes: int, sigma: float, deterministic: bool = True,
-             seed: int | None = None, max_steps: int = 10_000, trace: list | None = None) -> dict[str, float]:
+             seed: int | None = None, max_steps: int = 10_000, trace: list | None = None,
+             hold_s: float = 0.0) -> dict[str, float]:
     """Run the protocol; when `trace` is a list, append the first episode's per-step rows to it
-    (step, fingertip_dist_pregrasp, obj_height = lift above the initial pose) for the figure."""
+    (step, fingertip_dist_pregrasp, obj_height = lift above the initial pose) for the figure. `hold_s` > 0
+    (eval.hold_s): each full-horizon episode goes on that long (control steps at the env's rate) with its last
+    command and test_held_rate is read after it (test_held_at_horizon_rate: before)."""
     n = int(torch.Size(env.batch_size).numel())  # [N] or [N, 1] (ParallelEnv of 1-env sims)
+    hold_steps = 0
+    if float(hold_s or 0.0) > 0:
+        if not runs_full_horizon(env) or not hasattr(env, "hold_log"):
+            raise ValueError("eval.hold_s > 0 needs full-horizon test episodes of the AdaDex adapter "
+                             "(env.stop_at_success=false, one ManiSkillTorchRLEnv): set eval.hold_s=0")
+        from adadex.config import hold_steps as steps_of
+
+        hold_steps = steps_of(hold_s, env._env.unwrapped.control_freq)
+        env.hold_steps, env.hold_log = hold_steps, []
+    try:
+        res = _evaluate(env, actor, episodes, sigma, deterministic, seed, max_steps, trace, n)
+    finally:
+        if hold_steps:
+            env.hold_steps = 0
+    if hold_steps:
+        log, env.hold_log = env.hold_log, []
+        before = torch.cat([b for b, _ in log])[:episodes] if log else torch.zeros(0)
+        res["test_held_at_horizon_rate"] = float(before.mean()) if before.numel() else float("nan")
+        res["test_steps"] += len(log) * n * int(hold_steps)
+    res["test_hold_s"], res["test_hold_steps"] = (float(hold_s) if hold_steps else 0.0), int(hold_steps)
+    return res
+
+
+def _evaluate(env, actor, episodes, sigma, deterministic, seed, max_steps, trace, n) -> dict[str, float]:
     env.set_pose_noise(float(sigma))
     if seed is not None:
         env.set_seed(int(seed))
     keys = ("ep_success_once", "ep_success_end", "ep_demo_progress", "ep_contact_rate", "ep_return", "ep_len",
-            "ep_start_redraws")
+            "ep_start_redraws", "ep_start_violations")
     acc: dict[str, list[float]] = {k: [] for k in keys}
     nan_resets = 0
     steps = 0  # simulated steps, every sub-env's, also those of a sub-env whose episode already ended
@@ -114,4 +157,5 @@ def evaluate(env: EnvBase, actor, episodes: int, sigma: float, deterministic: bo
         "test_nan_resets": nan_resets,
         "test_steps": steps,
         "test_start_redraws": int(round(sum(acc["ep_start_redraws"]))),
+        "test_start_violations": int(round(sum(acc["ep_start_violations"]))),
     }

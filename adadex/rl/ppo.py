@@ -367,16 +367,17 @@ class PPOTrainer:
         """eval.at_checkpoints: the test protocol on the idle training env, at a checkpoint (an episode
         boundary: the episodes after it start from boundary_seed whether or not this ran) with the global
         RNGs put back afterwards (the env's resets draw from them), so training is unchanged. Same seed as the
-        final test, so the same initial poses."""
+        final test, so the same initial poses, on the development split always: a final-split test
+        (eval.pose_split=final) runs once, at the end."""
         from adadex.rl.checkpoint import rng_state
-        from adadex.rl.evaluate import evaluate, protocol_seed, stochastic_test
+        from adadex.rl.evaluate import eval_hold_s, evaluate, protocol_seed, stochastic_test
 
         e, t0 = self.cfg.eval, time.time()
         rngs = rng_state()
         episodes = eval_episode_count(self.cfg, at_checkpoint=True)
         try:
             res = evaluate(self.env, self.actor, episodes, float(e.sigma), deterministic=bool(e.deterministic),
-                           seed=protocol_seed(int(self.cfg.seed)))
+                           seed=protocol_seed(int(self.cfg.seed)), hold_s=eval_hold_s(e, self.env))
             stoch = stochastic_test(self.env, self.actor, e, episodes, protocol_seed(int(self.cfg.seed)))
         finally:
             set_rng_state(rngs)

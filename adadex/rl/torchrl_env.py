@@ -14,7 +14,8 @@ Conventions (TorchRL's):
   valid where done: ep_success_once (success at any step), ep_success_end, ep_demo_progress
   (max over the episode), ep_contact_rate (fraction of steps with contact), ep_len, ep_return,
   ep_start_redraws (initial poses drawn again at this episode's reset because the object would have started
-  inside the robot; checked for a single CPU sub-env only, else 0; docs/envs.md).
+  inside the robot; checked for a single CPU sub-env only, else 0; docs/envs.md), ep_start_violations (1 where the
+  env's start check counts instead of redrawing, start_check="count", and this episode's object started inside it).
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ from torchrl.envs import EnvBase
 from adadex.envs.spec import EnvSpec
 
 EP_KEYS = ("ep_success_once", "ep_success_end", "ep_demo_progress", "ep_contact_rate", "ep_len", "ep_return",
-           "ep_start_redraws")
+           "ep_start_redraws", "ep_start_violations")
 
 
 def _contact_gate(contacts: torch.Tensor, min_other: int = 2) -> torch.Tensor:
@@ -69,6 +70,11 @@ class ManiSkillTorchRLEnv(EnvBase):
         self._allow_done_after_reset = allow_done_after_reset
         self.stop_at_success = bool(stop_at_success)
         self.horizon = horizon
+        # the test protocol's hold (adadex.rl.evaluate, eval.hold_s): control steps run with the last command after
+        # an episode reaches its horizon, ep_success_end then read after them; each hold's (lifted at the horizon,
+        # lifted after the hold) [B] pair is appended to hold_log. 0 (training): no hold.
+        self.hold_steps = 0
+        self.hold_log: list[tuple[torch.Tensor, torch.Tensor]] = []
         act_space = getattr(base, "single_action_space", None) or self._env.action_space
         low = torch.as_tensor(np.asarray(act_space.low), dtype=torch.float32).reshape(-1)
         high = torch.as_tensor(np.asarray(act_space.high), dtype=torch.float32).reshape(-1)
@@ -156,7 +162,8 @@ class ManiSkillTorchRLEnv(EnvBase):
     def _init_episode_stats(self, mask: torch.Tensor) -> None:
         B = self.num_envs
         if not hasattr(self, "_ep"):
-            self._ep = {k: torch.zeros(B, device=self.device) for k in ("succ", "prog", "contact", "len", "ret", "redraws")}
+            self._ep = {k: torch.zeros(B, device=self.device) for k in ("succ", "prog", "contact", "len", "ret", "redraws",
+                                                                           "violations")}
         for v in self._ep.values():
             v[mask] = 0.0
 
@@ -198,6 +205,7 @@ class ManiSkillTorchRLEnv(EnvBase):
         self._init_episode_stats(mask)
         if self.num_envs == 1:  # the env checks a single CPU sub-env's start (AdaDexGraspEnv.start_redraws)
             self._ep["redraws"][:] = float(getattr(self._env.unwrapped, "start_redraws", 0))
+            self._ep["violations"][:] = float(getattr(self._env.unwrapped, "start_violations", 0))
         self._last_obs = obs
         return obs
 
@@ -241,17 +249,35 @@ class ManiSkillTorchRLEnv(EnvBase):
         done = terminated | truncated
         infos["ep_success_once"] = ep["succ"].clone()
         infos["ep_success_end"] = infos["success"].reshape(B).clone()
+        if self.hold_steps and self.horizon is not None and bool((ep["len"] >= self.horizon).any()):
+            infos["ep_success_end"] = self._hold(infos["ep_success_end"], terminated)
         infos["ep_demo_progress"] = ep["prog"].clone()
         infos["ep_contact_rate"] = ep["contact"] / ep["len"].clamp(min=1)
         infos["ep_len"] = ep["len"].clone()
         infos["ep_return"] = ep["ret"].clone()
         infos["ep_start_redraws"] = ep["redraws"].clone()
+        infos["ep_start_violations"] = ep["violations"].clone()
         for k in EP_KEYS:
             infos[k] = infos[k].reshape(B, 1)
         if not torch.isfinite(obs).all():
             raise FloatingPointError("simulation produced NaN/inf observations")
         self._last_obs = obs
         return obs, reward.reshape(B, 1), done.reshape(B, 1), terminated.reshape(B, 1), truncated.reshape(B, 1), infos
+
+    def _hold(self, at_horizon: torch.Tensor, terminated: torch.Tensor) -> torch.Tensor:
+        """The hold after the horizon: the sub-envs' physics runs self.hold_steps control steps on the last
+        command; returns lifted after it ([B] float). A scene steps all its sub-envs at once, so every episode must
+        reach the horizon together (the test protocol's synchronised rounds); a failed one stays not lifted."""
+        reached = self._ep["len"] >= self.horizon
+        if not bool((reached | terminated).all()):
+            raise RuntimeError(f"hold: sub-envs {(~reached).nonzero().reshape(-1).tolist()[:8]} are not at the horizon "
+                               f"{self.horizon} with the others; a hold needs episodes that start together")
+        info = self._env.unwrapped.hold_last_command(int(self.hold_steps))
+        after = (torch.as_tensor(info["success"], device=self.device).reshape(-1) > 0.5) & ~torch.as_tensor(
+            info["fail"], device=self.device).reshape(-1).bool()
+        after = (after & ~terminated).float()
+        self.hold_log.append((at_horizon.clone(), after.clone()))
+        return after
 
     def _set_seed(self, seed: int | None) -> None:
         self._pending_seed = None if seed is None else int(seed)
