@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from hydra import compose
+from warm_python import run_python
 
 from adadex.config import ConfigError, num_envs, validate
 from adadex.preflight import check_launcher, check_overrides, check_paths, preflight, result_variant
@@ -152,7 +153,7 @@ CLI = [  # one case per mechanism: argv pre-check, Hydra callback (values, resol
 def _cli(args: list[str], tmp_path: Path, env: dict | None = None) -> subprocess.CompletedProcess:
     cmd = [sys.executable, str(ROOT / "run.py"), "budget=smoke", "logger=none", f"results_dir={tmp_path}/results",
            f"runs_dir={tmp_path}/runs", *args]
-    return subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=120, env=env)
+    return run_python(cmd, cwd=ROOT, timeout=120, env=env)
 
 
 def _lines(stderr: str) -> list[str]:

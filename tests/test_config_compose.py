@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 from hydra import compose
 from omegaconf import OmegaConf
+from warm_python import run_python
 
 from adadex.config import ConfigError, validate
 from adadex.run_identity import config_hash
@@ -131,8 +132,8 @@ def test_config_hash_ignores_paths(hydra_ctx):
     ("+exp=nosuchexp", "nosuchexp"),
 ])
 def test_cli_bad_config_one_line(tmp_path, override, needle):
-    r = subprocess.run([sys.executable, str(ROOT / "run.py"), override, "budget=smoke", f"results_dir={tmp_path}/r",
-                        f"runs_dir={tmp_path}/runs", "logger=none"], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    r = run_python([sys.executable, str(ROOT / "run.py"), override, "budget=smoke", f"results_dir={tmp_path}/r",
+                    f"runs_dir={tmp_path}/runs", "logger=none"], cwd=ROOT, timeout=120)
     assert r.returncode == 2, r.stderr
     lines = [ln for ln in r.stderr.splitlines() if ln.strip() and "WARNING" not in ln and "UserWarning" not in ln
              and not ln.startswith("  warnings.warn")]
@@ -144,7 +145,6 @@ def test_cli_bad_config_one_line(tmp_path, override, needle):
 def test_trial_runs_default_to_git_ignored_outputs(hydra_ctx):
     """Issue 34: a single run or an undeclared sweep writes outputs/results (git-ignored), a declared table
     sweep results/, an explicit results_dir= wins."""
-    import subprocess
 
     from adadex.provenance import REPO_ROOT
     from adadex.run_identity import table_sweeps

@@ -1,9 +1,9 @@
 import json
-import subprocess
 import sys
 
 import numpy as np
 import pytest
+from warm_python import run_python
 
 from adadex.deploy import (
     DeployError,
@@ -62,9 +62,8 @@ def test_bad_pose_one_line(tmp_path, content, match):
 def test_cli_bad_pose(tmp_path):
     p = tmp_path / "pose.txt"
     p.write_text("1 2 3\n")
-    out = subprocess.run([sys.executable, "-m", "adadex.deploy", "export", "--skill", "bleach_bottom",
-                          "--object-pose", str(p), "--out", str(tmp_path / "o")], capture_output=True, text=True,
-                         timeout=60)
+    out = run_python([sys.executable, "-m", "adadex.deploy", "export", "--skill", "bleach_bottom",
+                      "--object-pose", str(p), "--out", str(tmp_path / "o")], timeout=60)
     assert out.returncode == 2 and out.stderr.startswith("error:") and out.stderr.strip().count("\n") == 0
 
 

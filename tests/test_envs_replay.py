@@ -1,10 +1,10 @@
 """The shipped references replayed open-loop reach their pre-grasp fingertips (the first usability check)."""
 
 import json
-import subprocess
 import sys
 
 import pytest
+from warm_python import run_python
 
 
 @pytest.mark.parametrize("task", ["sugar_pose2", "bleach_pose1"])
@@ -23,14 +23,13 @@ def test_shipped_reference_replay_reaches_pregrasp(task):
 
 
 def test_replay_cli_rejects_bad_sigma():
-    proc = subprocess.run([sys.executable, "-m", "adadex.envs", "replay", "sugar_pose2", "--sigma", "2"],
-                          capture_output=True, text=True)
+    proc = run_python([sys.executable, "-m", "adadex.envs", "replay", "sugar_pose2", "--sigma", "2"])
     assert proc.returncode == 2
     assert proc.stderr.strip().count("\n") == 0 and "sigma" in proc.stderr
 
 
 def test_replay_cli_reports_json():
-    proc = subprocess.run([sys.executable, "-m", "adadex.envs", "replay", "mustard_pose1"], capture_output=True, text=True)
+    proc = run_python([sys.executable, "-m", "adadex.envs", "replay", "mustard_pose1"])
     assert proc.returncode == 0, proc.stderr
     line = json.loads(proc.stdout.strip().splitlines()[-1])
     assert line["task"] == "mustard_pose1" and line["pregrasp_tip_err_m"] < 0.03

@@ -12,13 +12,17 @@ import subprocess
 import sys
 from pathlib import Path
 
+from warm_python import run_python
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _multirun(args: list[str], tmp_path: Path, timeout: int = 300) -> subprocess.CompletedProcess:
+def _multirun(args: list[str], tmp_path: Path, timeout: int = 300, preloaded: bool = True) -> subprocess.CompletedProcess:
     cmd = [sys.executable, str(ROOT / "run.py"), "-m", "budget=smoke", "logger=none", f"results_dir={tmp_path}/results",
            f"runs_dir={tmp_path}/runs", *args]
-    return subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout)
+    if not preloaded:
+        return subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout)
+    return run_python(cmd, cwd=ROOT, timeout=timeout)
 
 
 def _seed_dir(tmp_path: Path) -> Path:
@@ -31,7 +35,9 @@ def _read(path: Path) -> dict:
 
 def test_joblib_failed_job_exit_code_and_own_result_folder(tmp_path):
     # budget.total_steps=0 fails validation in its worker; the good job must neither hide nor overwrite it
-    r = _multirun(["hydra/launcher=joblib", "hydra.launcher.n_jobs=2", "budget.total_steps=0,192"], tmp_path)
+    # a fresh interpreter: started from a preloaded fork (tests/warm_python.py), the launcher's loky workers hung
+    r = _multirun(["hydra/launcher=joblib", "hydra.launcher.n_jobs=2", "budget.total_steps=0,192"], tmp_path,
+                  preloaded=False)
     assert r.returncode == 1, r.stderr[-3000:]
     assert "1 of 2 jobs failed" in r.stderr
     bad = _read(_seed_dir(tmp_path) / "budget.total_steps=0" / "metrics.json")
@@ -59,7 +65,7 @@ def test_plain_key_sweep_gets_one_run_dir_per_config(tmp_path):
     # the sweep that used to stop its second job with ResumeError; -m after the overrides works too
     cmd = [sys.executable, str(ROOT / "run.py"), "budget=smoke", "logger=none", f"results_dir={tmp_path}/results",
            f"runs_dir={tmp_path}/runs", "curriculum.zeta=0.5,0.9", "-m"]
-    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    r = run_python(cmd, cwd=ROOT, timeout=300)
     assert r.returncode == 0, r.stderr[-3000:]
     assert "ResumeError" not in r.stderr
     runs = set()

@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import json
 import re
-import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
+from warm_python import run_python
 
 from adadex.deploy import DeployError, export_trajectory, replay_trajectory
 from adadex.deploy.__main__ import main
@@ -85,9 +85,8 @@ def test_the_audit_command_exits_2(tmp_path):
     """The exact command of the audit (z = -0.5 m), as a user runs it: one line naming the pose and the range."""
     p = tmp_path / "pose.txt"
     np.savetxt(p, _pose(z=-0.5))
-    r = subprocess.run([sys.executable, "-m", "adadex.deploy", "export", "--skill", "bleach_bottom", "--object-pose",
-                        str(p), "--out", str(tmp_path / "o"), "--executor", "replay"], capture_output=True, text=True,
-                       timeout=120, cwd=ROOT)
+    r = run_python([sys.executable, "-m", "adadex.deploy", "export", "--skill", "bleach_bottom", "--object-pose",
+                    str(p), "--out", str(tmp_path / "o"), "--executor", "replay"], timeout=120, cwd=ROOT)
     err = _one_error_line(r.stderr)
     assert r.returncode == 2 and r.stdout == "" and not (tmp_path / "o").exists()
     assert "(0.000, 0.000, -0.500)" in err.replace("-0.000", "0.000")
@@ -294,7 +293,7 @@ def test_malformed_edit_rule_in_the_protocol_is_one_line(tmp_path, skills_fakes)
 def test_malformed_edit_rule_retest_cli_exits_2(tmp_path):
     (tmp_path / "metrics.json").write_text(json.dumps({"algo": "edit_policy"}))
     np.savez(tmp_path / "edit_rule.npz", **MALFORMED["NaN weight"][0])
-    r = subprocess.run([sys.executable, "-m", "adadex.algos.edit_policy", "retest", str(tmp_path), "--why", "test"],
-                       capture_output=True, text=True, timeout=120, cwd=ROOT)
+    r = run_python([sys.executable, "-m", "adadex.algos.edit_policy", "retest", str(tmp_path), "--why", "test"],
+                   timeout=120, cwd=ROOT)
     err = _one_error_line(r.stderr)
     assert r.returncode == 2 and "NaN or inf in w2" in err and str(tmp_path / "edit_rule.npz") in err

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 import torch
+from warm_python import run_python
 
 from adadex.rl import PolicyLoadError, load_policy
 
@@ -19,7 +19,7 @@ def run_dir(tmp_path_factory) -> Path:
     tmp = tmp_path_factory.mktemp("rl_inference")
     cmd = [sys.executable, str(ROOT / "run.py"), "+exp=ours", "env=bleach_bottom", "budget=smoke",
            f"results_dir={tmp}/results", f"runs_dir={tmp}/runs", "logger=none"]
-    out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    out = run_python(cmd, cwd=ROOT, timeout=300)
     assert out.returncode == 0, out.stderr[-3000:]
     d = tmp / "runs" / "single" / "ours" / "bleach_bottom" / "seed_0"
     assert (d / "checkpoint.pt").is_file()

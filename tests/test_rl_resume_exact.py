@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 import torch
+from warm_python import run_python
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV = "sugar_pose2"
@@ -22,7 +23,7 @@ ARGS = ["+exp=ours", f"env={ENV}", "budget=smoke", "budget.total_steps=256", "bu
 
 def _run(tmp: Path, *extra: str) -> subprocess.CompletedProcess:
     cmd = [sys.executable, str(ROOT / "run.py"), *ARGS, f"results_dir={tmp}/results", f"runs_dir={tmp}/runs", *extra]
-    return subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    return run_python(cmd, cwd=ROOT, timeout=600)
 
 
 def _outputs(tmp: Path) -> tuple[dict, list[dict], dict]:

@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
+from warm_python import run_python
 
 ROOT = Path(__file__).resolve().parents[1]
 ALL_EXPS = sorted(p.stem for p in (ROOT / "conf" / "exp").glob("*.yaml"))
@@ -30,7 +31,7 @@ ENV = "sugar_pose2"
 def _run(args, tmp_path, timeout=600, **kw):
     cmd = [sys.executable, str(ROOT / "run.py"), *args, "budget=smoke", f"results_dir={tmp_path}/results",
            f"runs_dir={tmp_path}/runs", "logger=none"]
-    return subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout, **kw)
+    return run_python(cmd, cwd=ROOT, timeout=timeout, **kw)
 
 
 def _metrics(tmp_path, exp, sweep="single", seed=0, env=ENV, variant=None):
@@ -109,9 +110,9 @@ def test_make_run_after_another_run_of_the_experiment(tmp_path):
     env = next(t for t in cmd if t.startswith("env=")).split("=", 1)[1]
     # first the same experiment at another budget into another results_dir, with the same runs_dir
     other = [t.replace("budget=edit_policy_demo", "budget=smoke") for t in cmd if not t.startswith("results_dir=")]
-    r = subprocess.run([*other, f"results_dir={elsewhere}"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    r = run_python([*other, f"results_dir={elsewhere}"], cwd=ROOT, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
-    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    r = run_python(cmd, cwd=ROOT, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
     assert "ResumeError" not in r.stderr
     first = json.loads((elsewhere / "single" / exp / env / "seed_0" / "metrics.json").read_text())
@@ -121,7 +122,7 @@ def test_make_run_after_another_run_of_the_experiment(tmp_path):
     assert Path(made["run_dir"]).name.startswith("edit_policy_demo-") and made["resumed_from"] is None
     assert isinstance(made["test_held_rate"], float)  # held to the end of the episode, beside lifted once
     # the same command again: a fresh run (resume=false), the same result
-    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    r = run_python(cmd, cwd=ROOT, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
     again = json.loads((make_res / "single" / exp / env / "seed_0" / "metrics.json").read_text())
     assert again["run_dir"] == made["run_dir"] and again["resumed_from"] is None
@@ -191,7 +192,7 @@ def test_sigkill_mid_run_then_resume(tmp_path):
         if p.poll() is None:
             os.killpg(p.pid, signal.SIGKILL)
     assert not (tmp_path / "results" / "single" / "ours" / ENV / "seed_0" / "metrics.json").exists()
-    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    r = run_python(cmd, cwd=ROOT, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
     m = _metrics(tmp_path, "ours")
     assert m["status"] == "ok" and m["total_steps"] == 1024
@@ -200,8 +201,8 @@ def test_sigkill_mid_run_then_resume(tmp_path):
     assert [int(r["step"]) for r in rows] == list(range(32, 1025, 32))
     # exact resume: the same rows as an uninterrupted run of the same config (timing columns aside)
     full = tmp_path / "full"
-    r = subprocess.run([*cmd[:-3], f"results_dir={full}/results", f"runs_dir={full}/runs", "logger=none"], cwd=ROOT,
-                       capture_output=True, text=True, timeout=600)
+    r = run_python([*cmd[:-3], f"results_dir={full}/results", f"runs_dir={full}/runs", "logger=none"], cwd=ROOT,
+                   timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
     want = list(csv.DictReader((full / "results" / "single" / "ours" / ENV / "seed_0" / "curve.csv").open()))
     timing = ("frames_per_s", "wall_clock_s")

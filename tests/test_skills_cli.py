@@ -1,16 +1,15 @@
 """`python -m adadex.skills` refuses bad input with one line and exit status 2 (issue 15 item 7)."""
 
 import json
-import subprocess
 import sys
 
 import numpy as np
 import pytest
+from warm_python import run_python
 
 
 def run(*args, env=None, timeout=60):
-    return subprocess.run([sys.executable, "-m", "adadex.skills", *args], capture_output=True, text=True,
-                          timeout=timeout, env=env)
+    return run_python([sys.executable, "-m", "adadex.skills", *args], timeout=timeout, env=env)
 
 
 def one_line_error(out, match):

@@ -4,12 +4,12 @@
 from __future__ import annotations
 
 import json
-import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from warm_python import run_python
 
 from adadex.skills import SkillLibrary, make_selector
 from adadex.skills.protocol import make_executor, run_protocol
@@ -24,7 +24,7 @@ def trained(tmp_path_factory) -> Path:
     tmp = tmp_path_factory.mktemp("skills_sweep")
     cmd = [sys.executable, str(ROOT / "run.py"), "-m", "+sweep=skills", "budget=smoke", "seed=0",
            f"results_dir={tmp}/results", f"runs_dir={tmp}/runs", "logger=none"]
-    out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=400)
+    out = run_python(cmd, cwd=ROOT, timeout=400)
     assert out.returncode == 0, out.stderr[-3000:]
     return tmp
 
@@ -58,11 +58,11 @@ def _runs_recorded_for(trained: Path, dst: Path, horizon: int) -> Path:
 def test_protocol_policy_executor_cli(trained, tmp_path, skills_fakes):
     cmd = [sys.executable, "-m", "adadex.skills", "protocol", "--backend", "offline", "--executor", "policy",
            "--trials", "1", "--out", str(tmp_path), "--no-images"]
-    out = subprocess.run([*cmd, "--runs-dir", str(trained / "runs")], cwd=ROOT, capture_output=True, text=True, timeout=400)
+    out = run_python([*cmd, "--runs-dir", str(trained / "runs")], cwd=ROOT, timeout=400)
     err = [ln for ln in out.stderr.splitlines() if ln.startswith("error:")]  # 16-step policies in 80-step episodes
     assert out.returncode == 2 and len(err) == 1 and "trained with horizon 16; asked for horizon 80" in err[0], out.stderr
     runs = _runs_recorded_for(trained, tmp_path / "runs80", 80)
-    out = subprocess.run([*cmd, "--runs-dir", str(runs)], cwd=ROOT, capture_output=True, text=True, timeout=400)
+    out = run_python([*cmd, "--runs-dir", str(runs)], cwd=ROOT, timeout=400)
     assert out.returncode == 0, out.stderr[-3000:]
     res = json.loads((tmp_path / "offline" / "selection.json").read_text())
     assert res["executor"] == "policy" and res["policies"] == "trained" and res["budget"] == "trials=1"

@@ -4,6 +4,7 @@ import sys
 
 import numpy as np
 import pytest
+from warm_python import run_python
 
 from adadex.skills import SkillError, SkillLibrary, make_selector
 from adadex.skills.protocol import SUCCESS_LIFT, ReplayExecutor, Rollout, make_executor, run_protocol
@@ -67,8 +68,8 @@ def test_policy_executor_missing_checkpoint_one_line(tmp_path, skills_fakes):
 
 
 def test_cli_select():
-    out = subprocess.run([sys.executable, "-m", "adadex.skills", "select", "--instruction", "hold it near the base",
-                          "--scene", "standing"], capture_output=True, text=True, timeout=60)
+    out = run_python([sys.executable, "-m", "adadex.skills", "select", "--instruction", "hold it near the base",
+                      "--scene", "standing"], timeout=60)
     assert out.returncode == 0, out.stderr
     d = json.loads(out.stdout)
     assert d["skill"] == "bleach_bottom" and d["rationale"]
