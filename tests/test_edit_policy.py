@@ -50,6 +50,7 @@ def test_action_maps_into_the_box_and_table_depth(hydra_ctx):
         validate(compose("config", overrides=["+exp=edit_policy", f"env={ENV}", "edit_policy.half_range=[0.1]"]))
 
 
+@pytest.mark.slow
 def test_killed_run_resumes_bit_for_bit(hydra_ctx, tmp_path, threads):
     from adadex.train import train
 

@@ -12,6 +12,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 from warm_python import run_python
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -33,6 +34,7 @@ def _read(path: Path) -> dict:
     return json.loads(path.read_text())
 
 
+@pytest.mark.slow
 def test_joblib_failed_job_exit_code_and_own_result_folder(tmp_path):
     # budget.total_steps=0 fails validation in its worker; the good job must neither hide nor overwrite it
     # a fresh interpreter: started from a preloaded fork (tests/warm_python.py), the launcher's loky workers hung
@@ -47,6 +49,7 @@ def test_joblib_failed_job_exit_code_and_own_result_folder(tmp_path):
     assert not (_seed_dir(tmp_path) / "metrics.json").exists()  # the plain seed folder is not shared by them
 
 
+@pytest.mark.slow
 def test_submitit_local_sweep_records_the_failed_job(tmp_path):
     # env.control_freq=30 fails when its env is built (30 Hz does not divide the 100 Hz sim): a run that
     # started, recorded as failed by the worker; the exit code comes back through submitit's results
@@ -61,6 +64,7 @@ def test_submitit_local_sweep_records_the_failed_job(tmp_path):
     assert good["run_dir"] != bad["run_dir"]
 
 
+@pytest.mark.slow
 def test_plain_key_sweep_gets_one_run_dir_per_config(tmp_path):
     # the sweep that used to stop its second job with ResumeError; -m after the overrides works too
     cmd = [sys.executable, str(ROOT / "run.py"), "budget=smoke", "logger=none", f"results_dir={tmp_path}/results",

@@ -122,6 +122,7 @@ def test_running_norm_matches_numpy():
     assert torch.equal(other.mean, norm.mean) and other.count.item() == len(allx)
 
 
+@pytest.mark.slow
 def test_parallel_env_workers_and_dispatch():
     env = make_torchrl_env(EnvSpec("pickcube", num_envs=2, parallel=True, horizon=3, maniskill_id="PickCube-v1"), seed=0)
     try:

@@ -55,6 +55,7 @@ def _runs_recorded_for(trained: Path, dst: Path, horizon: int) -> Path:
     return dst
 
 
+@pytest.mark.slow
 def test_protocol_policy_executor_cli(trained, tmp_path, skills_fakes):
     cmd = [sys.executable, "-m", "adadex.skills", "protocol", "--backend", "offline", "--executor", "policy",
            "--trials", "1", "--out", str(tmp_path), "--no-images"]
