@@ -160,14 +160,15 @@ def test_the_test_protocol_builds_no_autograd_graph():
 
 def test_a_run_says_its_step_budget_and_rounding(tmp_path):
     """budget.total_steps below one batch runs one whole batch, and the run says so before it starts."""
-    import subprocess
     import sys
     from pathlib import Path
+
+    from warm_python import run_python
 
     root = Path(__file__).resolve().parents[1]
     cmd = [sys.executable, str(root / "run.py"), "+exp=ours", "env=mustard_pose1", "budget=smoke",
            "budget.total_steps=10", "logger=none", f"results_dir={tmp_path}/results", f"runs_dir={tmp_path}/runs"]
-    out = subprocess.run(cmd, cwd=root, capture_output=True, text=True, timeout=300)
+    out = run_python(cmd, cwd=root, timeout=300)
     assert out.returncode == 0, out.stderr[-2000:]
     lines = [ln for ln in out.stdout.splitlines() if ln.startswith("[run]")]
     assert lines[0].startswith("[run] budget smoke: 32 env steps, 1 batches of 32 "
