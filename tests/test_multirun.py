@@ -18,11 +18,9 @@ from warm_python import run_python
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _multirun(args: list[str], tmp_path: Path, timeout: int = 300, preloaded: bool = True) -> subprocess.CompletedProcess:
+def _multirun(args: list[str], tmp_path: Path, timeout: int = 300) -> subprocess.CompletedProcess:
     cmd = [sys.executable, str(ROOT / "run.py"), "-m", "budget=smoke", "logger=none", f"results_dir={tmp_path}/results",
            f"runs_dir={tmp_path}/runs", *args]
-    if not preloaded:
-        return subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout)
     return run_python(cmd, cwd=ROOT, timeout=timeout)
 
 
@@ -37,9 +35,7 @@ def _read(path: Path) -> dict:
 @pytest.mark.slow
 def test_joblib_failed_job_exit_code_and_own_result_folder(tmp_path):
     # budget.total_steps=0 fails validation in its worker; the good job must neither hide nor overwrite it
-    # a fresh interpreter: started from a preloaded fork (tests/warm_python.py), the launcher's loky workers hung
-    r = _multirun(["hydra/launcher=joblib", "hydra.launcher.n_jobs=2", "budget.total_steps=0,192"], tmp_path,
-                  preloaded=False)
+    r = _multirun(["hydra/launcher=joblib", "hydra.launcher.n_jobs=2", "budget.total_steps=0,192"], tmp_path)
     assert r.returncode == 1, r.stderr[-3000:]
     assert "1 of 2 jobs failed" in r.stderr
     bad = _read(_seed_dir(tmp_path) / "budget.total_steps=0" / "metrics.json")

@@ -6,7 +6,7 @@ from __future__ import annotations
 import subprocess
 import sys
 
-from warm_python import ROOT, _in_checkout, run_python
+from warm_python import ROOT, _forkable, run_python
 
 
 def test_same_exit_code_and_output_as_a_fresh_interpreter():
@@ -20,10 +20,11 @@ def test_same_exit_code_and_output_as_a_fresh_interpreter():
 
 
 def test_only_this_checkouts_own_clis_are_forked(tmp_path):
-    assert _in_checkout(["run.py", "+exp=ours"], ROOT) and _in_checkout([str(ROOT / "run.py")], ROOT)
-    assert _in_checkout(["-m", "adadex.skills", "select"], ROOT)
-    assert not _in_checkout(["run.py"], tmp_path)  # a copied tree imports its own code
-    assert not _in_checkout(["-m", "json.tool"], ROOT) and not _in_checkout(["-c", "print(1)"], ROOT)
-    assert not _in_checkout(["-X", "importtime", "run.py"], ROOT)
+    assert _forkable(["run.py", "+exp=ours"], ROOT) and _forkable([str(ROOT / "run.py")], ROOT)
+    assert _forkable(["-m", "adadex.skills", "select"], ROOT)
+    assert not _forkable(["run.py"], tmp_path)  # a copied tree imports its own code
+    assert not _forkable(["-m", "json.tool"], ROOT) and not _forkable(["-c", "print(1)"], ROOT)
+    assert not _forkable(["-X", "importtime", "run.py"], ROOT)
+    assert not _forkable(["run.py", "-m", "hydra/launcher=joblib", "seed=0,1"], ROOT)
     out = run_python([sys.executable, "-c", "import os; print(os.getcwd())"], cwd=tmp_path)
     assert out.returncode == 0 and out.stdout.strip() == str(tmp_path)

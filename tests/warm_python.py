@@ -5,8 +5,9 @@ own cwd, environment, argv, exit code and output, atexit handlers run at its end
 are paid once per test worker.
 
 Where that would not be the same as a fresh interpreter it falls back to subprocess.run: a script or module outside
-this checkout (a copied tree must import its own code, not the preloaded one), Python options (`-c`, `-X`, ...), or
-a caller-given environment (the preloaded libraries read theirs at import)."""
+this checkout (a copied tree must import its own code, not the preloaded one), Python options (`-c`, `-X`, ...), a
+caller-given environment (the preloaded libraries read theirs at import), or Hydra's joblib launcher (its loky
+workers hung when their parent was such a fork)."""
 
 from __future__ import annotations
 
@@ -74,8 +75,9 @@ def _child(args: list[str], cwd: str, env: dict, out_path: str, err_path: str) -
         os._exit(code)
 
 
-def _in_checkout(args: list[str], cwd: Path) -> bool:
-    if cwd.resolve() != ROOT or not args:
+def _forkable(args: list[str], cwd: Path) -> bool:
+    """Whether a preloaded fork runs `python *args` in cwd as a fresh interpreter would."""
+    if cwd.resolve() != ROOT or not args or "hydra/launcher=joblib" in args:
         return False
     if args[0] == "-m":
         return len(args) > 1 and args[1].split(".")[0] == "adadex"
@@ -89,7 +91,7 @@ def run_python(cmd: list, *, cwd: Path | str | None = None, timeout: float | Non
     with sys.executable: from a preloaded fork where that is the same (see the module docstring)."""
     cmd = [str(c) for c in cmd]
     cwd = Path(cwd) if cwd is not None else Path.cwd()
-    if cmd[0] != sys.executable or env is not None or not _in_checkout(cmd[1:], cwd):
+    if cmd[0] != sys.executable or env is not None or not _forkable(cmd[1:], cwd):
         return subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=timeout, env=env)
     with tempfile.TemporaryDirectory(prefix="warm_python_") as tmp:
         out, err = Path(tmp, "stdout"), Path(tmp, "stderr")
