@@ -291,9 +291,14 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
             self.agent.reset(self._init_qpos.expand(b, -1))
             self.scene.adadex_reset_idx = env_idx
             sigma = self._sigma[env_idx]
-            pose = self._place_object(sigma)
+            given = (options or {}).get("obj_pose")
             self.start_redraws = self.start_violations = 0
-            if self._checks_start(sigma):
+            if given is not None:  # an episode from a given initial pose (a pose estimate's, a replayed test pose)
+                pose = self._given_pose(given, b)
+                self._set_object(pose)
+            else:
+                pose = self._place_object(sigma)
+            if given is None and self._checks_start(sigma):
                 for _ in range(START_REDRAWS):
                     if self._start_penetration() <= self.start_penetration_max:
                         break
@@ -317,6 +322,19 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
                 self._reward_state_tracker().reset(env_idx)
             if self.object_centric:
                 self._move_reference(env_idx, pose)
+
+    def _given_pose(self, pose7: Any, b: int) -> torch.Tensor:
+        """reset(options={"obj_pose": ...}): the initial pose [7] or [b, 7] (world, pos + quat wxyz) as [b, 7], its
+        quaternion normalised; ValueError names a bad one. Not checked against the robot's start (a given pose is
+        the caller's: a test pose already checked, or an estimate of one)."""
+        p = torch.as_tensor(pose7, dtype=torch.float32, device=self.device)
+        p = p.reshape(1, 7) if p.shape == (7,) else p
+        if p.ndim != 2 or p.shape[1] != 7 or p.shape[0] not in (1, b):
+            raise ValueError(f"reset option obj_pose must be [7] or [{b}, 7], got {list(p.shape)}")
+        qn = p[:, 3:].norm(dim=-1, keepdim=True)
+        if not (torch.isfinite(p).all() and bool((qn > 1e-6).all())):
+            raise ValueError("reset option obj_pose must be finite with a non-zero quaternion")
+        return torch.cat([p[:, :3], p[:, 3:] / qn], -1).expand(b, 7).clone()
 
     def _place_object(self, sigma: torch.Tensor) -> torch.Tensor:
         """Draw the initial object poses of the sub-envs being reset (U(-1, 1) x sigma x the range, about the

@@ -209,6 +209,16 @@ class ManiSkillTorchRLEnv(EnvBase):
         self._last_obs = obs
         return obs
 
+    def reset_with_object_at(self, pose7: Any) -> torch.Tensor:
+        """Reset every sub-env with its object at `pose7` ([7] or [B, 7], world pos + quat wxyz: the grasp env's
+        reset option obj_pose) and return the observation [B, D]. Like any reset it moves ManiSkill's main RNG on, so a caller that
+        wants the poses of a test's plain resets draws them first (adadex.deploy.estimated_pose)."""
+        obs, _ = self._env.reset(options={"obj_pose": torch.as_tensor(pose7, dtype=torch.float32)})
+        obs = self._obs_tensor(obs)
+        self._init_episode_stats(torch.ones(self.num_envs, dtype=torch.bool, device=self.device))
+        self._last_obs = obs
+        return obs
+
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         obs, reward, done, terminated, truncated, infos = self.step_tensors(tensordict.get("action"))
         return TensorDict(
