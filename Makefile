@@ -74,7 +74,7 @@ references: $(STAMP)
 # on one core). Grasps go to adadex/data/references_refined/, every search's report to results/refine/.
 # TASKS="sugar_pose2 bleach_lying" limits it; REFINE_ARGS="--generations 30 --seed 1" passes settings.
 refine: $(STAMP)
-	$(PY) -m adadex.retarget.refine $(TASKS) $(REFINE_ARGS)
+	$(PY) -m adadex.algos.refine $(TASKS) $(REFINE_ARGS)
 
 # The robot replaying each reference open-loop (ManiSkill's recorder; needs a render device).
 videos: setup

@@ -7,7 +7,7 @@ One JSON line per env and sigma (names are a contract, DESIGN.md section 2; othe
   within_eps_frac          steps whose fingertips (object frame) lie within eps of the scheduled frame
   demo_progress            the trajectory-following reward's best matched frame / (frames - 1), as training logs it
   action_noise             Gaussian noise on every command, in action bounds (--action-noise; 0 = the plain replay)
-  reference_version        "v3 (refined)" (adadex.retarget.refine) or "v2 (kinematic)"
+  reference_version        "v3 (refined)" (adadex.algos.refine) or "v2 (kinematic)"
   pregrasp_tip_err_sum_mm  summed 5-fingertip position error at the step scheduled at the pre-grasp frame
   closure_tip_err_sum_mm   the same at the end of the closure (fingers on the object)
   (*_per_finger_mm)        the same errors as a per-finger mean

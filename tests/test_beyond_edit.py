@@ -233,7 +233,7 @@ def test_export_edited_reference_from_a_search_result(tmp_path, ref, capsys):
 def test_diagnoses_are_library_functions_with_a_cli(tmp_path, capsys):
     import json
 
-    from adadex.retarget.diagnosis import edit_vs_sigma, main, squeeze_only
+    from adadex.algos.edit_diagnosis import edit_vs_sigma, main, squeeze_only
 
     (line,) = squeeze_only(TASK, squeezes=[0.0], episodes=1)
     assert line["diagnosis"] == "squeeze_only" and line["episodes"] == 1 and 0.0 <= line["success_rate"] <= 1.0
@@ -243,7 +243,7 @@ def test_diagnoses_are_library_functions_with_a_cli(tmp_path, capsys):
     out = tmp_path / "d.jsonl"
     assert main(["sigma", TASK, '{"squeeze": 0.2}', "--sigmas", "0", "--episodes", "1", "--out", str(out)]) == 0
     lines = [json.loads(x) for x in out.read_text().splitlines()]
-    assert len(lines) == 2 and lines[0]["command"].startswith("python -m adadex.retarget.diagnosis sigma")
+    assert len(lines) == 2 and lines[0]["command"].startswith("python -m adadex.algos.edit_diagnosis sigma")
     capsys.readouterr()
     assert main(["squeeze", "--tasks", "nope", "--out", str(out)]) == 2
     err = capsys.readouterr().err

@@ -16,9 +16,6 @@ BASE = ("geometry", "robot", "objects", "io", "optional", "provenance", "results
         "__init__", "__main__")
 STAGES = {**{b: 0 for b in BASE}, "demos": 1, "retarget": 2, "envs": 3, "rewards": 3, "curriculum": 3, "config": 4,
           "rl": 4, "algos": 4, "train": 4, "run_identity": 4, "preflight": 4, "skills": 5, "deploy": 5, "analysis": 6, "matrix": 7}
-# retarget's simulator-in-the-loop tools sit at the rl stage: they replay references in the env
-RETARGET_SIM = ("adadex.retarget.refine", "adadex.retarget.diagnosis",
-                "adadex.retarget.__main__")
 # the one lazy back edge: a spec is data and builds its env only on request (EnvSpec.make -> make_env)
 ALLOWED_BACK_EDGES = {("adadex.envs.spec", "adadex.envs.tasks")}
 
@@ -45,8 +42,6 @@ def _imports(path: Path) -> set[str]:
 
 
 def _stage(mod: str) -> int:
-    if mod.startswith(RETARGET_SIM):
-        return STAGES["rl"]
     top = mod.split(".")[1] if "." in mod else "__init__"
     return STAGES[top]
 

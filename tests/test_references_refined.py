@@ -1,4 +1,4 @@
-"""References refined in simulation (version 3, adadex.retarget.refine): built from recordings, fresh
+"""References refined in simulation (version 3, adadex.algos.refine): built from recordings, fresh
 against their kinematic base, reproduced by an open-loop replay, refused when stale."""
 
 from __future__ import annotations
@@ -9,9 +9,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from adadex.algos.refine import Recording, RefineSettings, refine, refined_reference
 from adadex.retarget.build import REFINED_DIR, load_kinematic_reference
 from adadex.retarget.reference import ReferenceError, RobotReference
-from adadex.retarget.refine import Recording, RefineSettings, refine, refined_reference
 
 SHIPPED = sorted(p.stem for p in REFINED_DIR.glob("*.npz"))
 
@@ -67,7 +67,7 @@ def test_noisy_replay_of_a_refined_reference_still_lifts():
 def test_shipped_refined_reference_is_fresh_and_provenanced(task):
     ref = RobotReference.load(REFINED_DIR / f"{task}.npz")
     r = ref.provenance["refined"]
-    assert r["base_reference_hash"] == load_kinematic_reference(task).content_hash(), "stale: run python -m adadex.retarget.refine"
+    assert r["base_reference_hash"] == load_kinematic_reference(task).content_hash(), "stale: run python -m adadex.algos.refine"
     assert r["simulated_steps"] > 0 and r["recorded_steps"] > 0 and 1 <= len(r["curve"]) <= r["settings"]["generations"]
     assert not str(r["git_commit"]).endswith("-dirty"), "refined from a dirty tree"
     assert ref.provenance.get("schedule") == "realtime"
@@ -107,7 +107,7 @@ def test_stale_refined_reference_is_refused(tmp_path, monkeypatch):
     stale = replace(base, provenance=dict(base.provenance, refined={"base_reference_hash": "0" * 16}))
     monkeypatch.setattr(build, "REFINED_DIR", tmp_path)
     stale.save(tmp_path / "sugar_pose2.npz")
-    with pytest.raises(ReferenceError, match="refresh it with `python -m adadex.retarget.refine sugar_pose2`"):
+    with pytest.raises(ReferenceError, match="refresh it with `python -m adadex.algos.refine sugar_pose2`"):
         load_reference("sugar_pose2")
     assert load_reference("sugar_pose2", build.RetargetSettings()).content_hash() == base.content_hash()
     fresh = replace(base, provenance=dict(base.provenance, refined={"base_reference_hash": base.content_hash()}))
@@ -138,7 +138,7 @@ def test_rebuild_from_the_report_is_the_same_reference():
 
 
 def test_only_robust_grasps_ship():
-    from adadex.retarget.refine import is_grasp
+    from adadex.algos.refine import is_grasp
 
     ref = load_kinematic_reference("sugar_pose2")
 
@@ -155,7 +155,7 @@ def test_only_robust_grasps_ship():
 
 
 def test_refine_cli_takes_a_search_box_and_refuses_an_empty_one(capsys):
-    from adadex.retarget.refine import main
+    from adadex.algos.refine import main
 
     assert main(["sugar_pose1", "--lower", "0", "0", "0", "0", "0", "--upper", "0", "1", "1", "1", "1"]) == 2
     err = capsys.readouterr().err
@@ -165,8 +165,8 @@ def test_refine_cli_takes_a_search_box_and_refuses_an_empty_one(capsys):
 def test_a_six_value_box_also_searches_the_grasp_yaw(capsys):
     """With a sixth bound the search varies grasp_yaw too (recorded in the edit, inside its bounds); the report
     table names it; a box of another length is one clear error."""
+    from adadex.algos.refine import main
     from adadex.envs import make_env
-    from adadex.retarget.refine import main
 
     s = RefineSettings(generations=1, population=2, robust_episodes=0, lower=RefineSettings.lower + (-0.5,),
                        upper=RefineSettings.upper + (0.5,))
@@ -192,7 +192,7 @@ def test_a_six_value_box_also_searches_the_grasp_yaw(capsys):
 
 
 def test_report_table_shows_a_searched_grasp_yaw(tmp_path):
-    from adadex.retarget.refine import report_table
+    from adadex.algos.refine import report_table
 
     r = {"success": False, "contact_gate_steps": 3, "edit": {"approach": 0.0, "lateral": 0.0, "height": 0.0, "squeeze": 0.4,
          "extra_lift": 0.02, "grasp_yaw": 0.5236}, "settings": {"population": 2, "robust_episodes": 0}, "curve": [{}],

@@ -220,7 +220,7 @@ def _v1_hashes() -> dict[str, str]:
 
 
 # Docs' names of the shipped reference versions: kinematic references by their retargeting version
-# (RETARGET_VERSION 3 = "version 2", docs/retargeting.md), refined ones by adadex.retarget.refine's version.
+# (RETARGET_VERSION 3 = "version 2", docs/retargeting.md), refined ones by adadex.algos.refine's version.
 KINEMATIC_LABELS = {3: "v2"}
 REFINED_LABELS = {1: "v3"}
 PREAPPROACH_LABELS = {1: "v4"}  # the refined reference with adadex.retarget.preapproach's segment in front

@@ -39,7 +39,7 @@ RETARGET_VERSION = 3
 DATA_DIR = Path(__file__).resolve().parents[1] / "data"
 DEMO_DIR = DATA_DIR / "demos"
 REFERENCE_DIR = DATA_DIR / "references"
-REFINED_DIR = DATA_DIR / "references_refined"  # adadex.retarget.refine ("version 3")
+REFINED_DIR = DATA_DIR / "references_refined"  # adadex.algos.refine ("version 3")
 
 
 @dataclass(frozen=True)
@@ -428,7 +428,7 @@ def load_kinematic_reference(name: str, settings: RetargetSettings | None = None
 
 def load_reference(name_or_path: str | Path, settings: RetargetSettings | None = None) -> RobotReference:
     """A shipped demo's name -> its shipped reference: the one refined in simulation
-    (adadex/data/references_refined/, adadex.retarget.refine) where there is one, else the kinematic one
+    (adadex/data/references_refined/, adadex.algos.refine) where there is one, else the kinematic one
     (rebuilt if missing or the demo changed). Explicit `settings` always give the kinematic reference of
     those settings. A path to a reference .npz -> that file. A refined file whose kinematic base has
     changed since it was refined is refused (one line naming the command that refreshes it)."""
@@ -445,7 +445,7 @@ def load_reference(name_or_path: str | Path, settings: RetargetSettings | None =
     if want != base.content_hash():
         raise ReferenceError(
             f"refined reference {refined} was made from kinematic reference {want}, but {name!r} now retargets to "
-            f"{base.content_hash()}: refresh it with `python -m adadex.retarget.refine {name}` (or delete the file)")
+            f"{base.content_hash()}: refresh it with `python -m adadex.algos.refine {name}` (or delete the file)")
     return ref
 
 

@@ -2,7 +2,7 @@
 replay before PPO.
 
 The paper's policy starts from scratch and finds the reference only through the trajectory-following
-reward (80M steps in the paper). A refined reference (adadex.retarget.refine) already lifts the object
+reward (80M steps in the paper). A refined reference (adadex.algos.refine) already lifts the object
 when its joint commands are replayed at the fixed pose, so the policy can start where the replay ends:
 
 1. `collect_replays`: `episodes` replays of the env's reference in a one-sub-env TorchRL env, the object

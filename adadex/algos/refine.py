@@ -17,7 +17,7 @@ shifts as they close, the arm lags. Two steps turn it into a reference the robot
 The refined file records the hash of the kinematic reference it came from; `load_reference` refuses a stale
 one. Every simulated step of the search is counted in the provenance.
 
-    python -m adadex.retarget.refine [task ...] [--generations 12] [--seed 0]
+    python -m adadex.algos.refine [task ...] [--generations 12] [--seed 0]
 """
 
 from __future__ import annotations
@@ -365,7 +365,7 @@ def main(argv: list[str] | None = None) -> int:
     from adadex.io import write_text_atomic
     from adadex.rewards import RewardConfig
 
-    ap = argparse.ArgumentParser(prog="python -m adadex.retarget.refine", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m adadex.algos.refine", description=__doc__.splitlines()[0])
     ap.add_argument("tasks", nargs="*", help=f"tasks (default: all {len(TASKS)})")
     ap.add_argument("--generations", type=int, default=RefineSettings.generations)
     ap.add_argument("--population", type=int, default=RefineSettings.population)

@@ -9,8 +9,8 @@
 Both replay in the edit search's env (`search_env`: one CPU sub-env, sparse reward, EnvSpec defaults), with
 fixed reset seeds, and every line carries its commit, command, machine and reference hash.
 
-    python -m adadex.retarget.diagnosis squeeze [--tasks ...] [--squeeze 0 0.4 0.8 1.2] [--episodes 3] --out F.jsonl
-    python -m adadex.retarget.diagnosis sigma TASK EDIT [--sigmas 0 0.25 0.5 1] [--episodes 20] --out F.jsonl
+    python -m adadex.algos.edit_diagnosis squeeze [--tasks ...] [--squeeze 0 0.4 0.8 1.2] [--episodes 3] --out F.jsonl
+    python -m adadex.algos.edit_diagnosis sigma TASK EDIT [--sigmas 0 0.25 0.5 1] [--episodes 20] --out F.jsonl
 
 (EDIT: a search's metrics.json or edit.json, or a JSON object of ReferenceEdit fields.)
 """
@@ -118,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
     from adadex.envs import ENV_TASKS, TASKS
     from adadex.io import write_jsonl_atomic
 
-    ap = argparse.ArgumentParser(prog="python -m adadex.retarget.diagnosis", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m adadex.algos.edit_diagnosis", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
     sq = sub.add_parser("squeeze", help="a squeeze alone vs the open-loop replay's lift (sigma 0)")
     sq.add_argument("--tasks", nargs="*", default=list(ENV_TASKS))
@@ -132,7 +132,7 @@ def main(argv: list[str] | None = None) -> int:
     sg.add_argument("--episodes", type=int, default=20)
     sg.add_argument("--out", type=Path, required=True)
     a = ap.parse_args(argv)
-    argv_line = "python -m adadex.retarget.diagnosis " + " ".join(sys.argv[1:] if argv is None else argv)
+    argv_line = "python -m adadex.algos.edit_diagnosis " + " ".join(sys.argv[1:] if argv is None else argv)
 
     def show(line: dict) -> None:
         print(json.dumps({k: v for k, v in line.items() if k != "machine"}), flush=True)
