@@ -93,6 +93,7 @@ TABLE_SOURCES: dict[str, Source] = {
     "Beyond the paper": Source("beyond_paper.md, figures/beyond_curves*.png", ("beyond",)),
     "edit policy": Source("edit_policy.md, figures/edit_policy_curves.png", ("beyond", "beyond_residual_baselines")),
     "skill library": Source("figures/curves_skills_* (the policies Table IV executes)", ("skills",)),
+    "real conditions": Source("real_conditions.md (the edit policy, 8 envs x 5 seeds)", ("real_conditions",)),
 }
 DERIVED_OUTPUTS = ("summary.md/.csv, claims.md/.csv, figures/curves_*, figures/following_vs_mapping_*, "
                    "figures/beyond_diagnosis_ours.png: every run the sources give")

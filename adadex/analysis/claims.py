@@ -73,6 +73,27 @@ def bootstrap_ci(values: np.ndarray, draws: int = BOOTSTRAP, seed: int = RNG_SEE
     return _quantiles(values[_resamples(len(values), draws, seed)].mean(axis=1))
 
 
+def stratified_ci(outcomes: dict[str, list[np.ndarray]], draws: int = BOOTSTRAP, seed: int = RNG_SEED) -> tuple[float, float]:
+    """Percentile interval of the mean over strata (envs) of each stratum's mean over its seeds of the mean of that
+    seed's per-episode outcomes: each resample draws the seeds of every env with replacement and, within each drawn
+    seed, its episodes with replacement (the two sources of spread a rate over a few seeds of a few poses has)."""
+    g = np.random.default_rng(seed)
+    env_means = []
+    for runs in outcomes.values():
+        runs = [np.asarray(r, dtype=float) for r in runs if len(r)]
+        if not runs:
+            continue
+        pick = g.integers(0, len(runs), size=(draws, len(runs)))
+        total = np.zeros(draws)
+        for k in range(len(runs)):  # each drawn seed gets episodes of its own resample
+            fresh = np.stack([r[g.integers(0, len(r), size=(draws, len(r)))].mean(axis=1) for r in runs])
+            total += fresh[pick[:, k], np.arange(draws)]
+        env_means.append(total / len(runs))
+    if not env_means:
+        return math.nan, math.nan
+    return _quantiles(np.mean(env_means, axis=0))
+
+
 def spearman(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Spearman's rho along the last axis (average ranks for ties, inf ranks last); NaN where one side is constant."""
     rx, ry = rankdata(x, axis=-1), rankdata(y, axis=-1)

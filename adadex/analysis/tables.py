@@ -548,6 +548,11 @@ def build(results_dir: str | Path, out_dir: str | Path, quick: bool = False, str
     out.add("edit_policy.md", edit_policy_table.table_md(results, paper_dir=paper_dir),
             f"Beyond the paper: the edit policy `{edit_policy_table.EXP}` per env at sigma = 1, beside its baselines and the paper",
             len(policy_runs))
+    from adadex.analysis import real_conditions
+
+    out.add("real_conditions.md", real_conditions.table_md(results),
+            "Beyond the paper, under a real robot's conditions: the edit policy on 8 envs x 5 seeds (held, pose estimate, "
+            "final poses)", len(real_conditions.runs(results)))
     figs: list[tuple[str, str, int]] = []
     args_line = args_line or f"python -m adadex.analysis.tables --results {results_dir} --out {out_dir}" + (" --quick" if quick else "")
 
