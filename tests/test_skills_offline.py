@@ -474,7 +474,7 @@ def test_parser_mentions():
 def test_random_words_never_crash():
     import random
 
-    from adadex.skills import offline as o
+    import adadex.skills.lexicon as o
 
     vocab = sorted(set(o.PART_HEIGHT) | o.NEGATORS | o.NEAR | o.FAR | o.ABOVE | o.BELOW | set(o.ANCHOR_HEIGHT)
                    | o.PART_NOUNS | set(o.FRACTIONS) | {"i", "you", "me", "mine", "yours", "rest", "else", "other",
