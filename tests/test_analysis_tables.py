@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 
 from adadex.analysis import aggregate as agg
-from adadex.analysis import paper, tables
+from adadex.analysis import grid, paper, run_curves, tables
 
 ENVS = list(paper.ENVS)
 
@@ -90,10 +90,10 @@ def test_missing_seed_and_failed_reported(tmp_path, results_tree):
     (kept / "failed.json").write_text(json.dumps({"status": "failed", "error": "OOM on retry"}))
     results = agg.load_results(res)
     assert len(results.failed) == 2
-    missing = agg.missing_report(results, sweep_dirs=[])
+    missing = grid.missing_report(results, sweep_dirs=[])
     assert "missing seeds 1 in main_table/ours/sugar_pose1 (budget cpu): 2/3 present" in missing
     assert any(m.startswith("missing cell main_table/vividex_curriculum/mustard_pose1") for m in missing)
-    failed = agg.failed_report(results)
+    failed = grid.failed_report(results)
     assert any("worker killed" in f and "vividex/sugar_pose2/seed_1" in f for f in failed)
     assert any("NaN in simulation" in f for f in failed)
     assert any("later attempt failed in main_table/ours/sugar_pose2/seed_2" in f and "OOM on retry" in f for f in failed)
@@ -112,9 +112,9 @@ def test_sweep_definition_grid(tmp_path, results_tree):
     sd.mkdir()
     (sd / "myscan.yaml").write_text("# @package _global_\nhydra:\n  sweeper:\n    params:\n      +exp: ours,direct\n"
                                     "      env: bleach_pose1\n      seed: range(2)\n")
-    assert agg._parse_values("seed", "range(1, 7, 2)") == ["1", "3", "5"] and agg._parse_values("seed", [0, 1]) == ["0", "1"]
-    assert agg._parse_values("seed", "choice(3,4)") == ["3", "4"] and agg._parse_values("env", "a") == ["a"]
-    missing = agg.missing_report(agg.load_results(res), sweep_dirs=[sd])
+    assert grid._parse_values("seed", "range(1, 7, 2)") == ["1", "3", "5"] and grid._parse_values("seed", [0, 1]) == ["0", "1"]
+    assert grid._parse_values("seed", "choice(3,4)") == ["3", "4"] and grid._parse_values("env", "a") == ["a"]
+    missing = grid.missing_report(agg.load_results(res), sweep_dirs=[sd])
     assert "missing seeds 1 in myscan/ours/bleach_pose1 (budget cpu): 1/2 present" in missing
     assert any("myscan/direct/bleach_pose1" in m for m in missing)
 
@@ -201,7 +201,7 @@ def test_tensorboard_fallback(tmp_path, results_tree):
             s = summary_pb2.Summary(value=[summary_pb2.Summary.Value(tag=tag, simple_value=v)])
             w.add_event(event_pb2.Event(step=step, wall_time=0.0, summary=s))
     w.close()
-    c = agg.load_curve(d)
+    c = run_curves.load_curve(d)
     assert list(c["step"]) == [0, 100, 200] and c["success_rate"].iloc[-1] == pytest.approx(0.5)
     assert "loss" not in c.columns
 
@@ -285,7 +285,7 @@ def test_missing_report_lists_only_defined_cells(tmp_path, results_tree):
     results_tree.write_run(res, "scan", "b", "sugar_pose1", 0, 0.5, budget="long", curve=False)
     results_tree.write_run(res, "scan", "extra", "sugar_pose1", 0, 0.5, budget="cpu", curve=False)  # not in the definition
     results_tree.write_run(res, "free_check", "x", "sugar_pose1", 1, 0.5, curve=False)  # a sweep without a definition
-    missing = agg.missing_report(agg.load_results(res), sweep_dirs=[sd])
+    missing = grid.missing_report(agg.load_results(res), sweep_dirs=[sd])
     assert missing == ["missing seeds 1 in scan/b/sugar_pose1 (budget long): 1/2 present"]
 
 
@@ -419,8 +419,8 @@ def test_learning_curves_show_checkpoint_tests(tmp_path, results_tree):
                            for s, v in ((50_000, 0.0), (100_000, 1.0), (200_000, 0.5))]
         (d / "metrics.json").write_text(json.dumps(m))
     plain = results_tree.write_run(res, "probe", "ours", "cracker_pose2", 0, 0.5)
-    assert agg.load_test_curve(plain) is None
-    tc = agg.load_test_curve(res / "probe" / "ours" / "mustard_pose1" / "seed_1")
+    assert run_curves.load_test_curve(plain) is None
+    tc = run_curves.load_test_curve(res / "probe" / "ours" / "mustard_pose1" / "seed_1")
     assert list(tc["step"]) == [50_000, 100_000, 200_000] and tc["test_success_rate"].max() == 1.0
     notes: list[str] = []
     produced = figures.learning_curves(agg.load_results(res), tmp_path / "figs", notes)

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from adadex.analysis import aggregate as agg
-from adadex.analysis import tables
+from adadex.analysis import run_curves, tables
 
 CELL = ("main_table", "ours", "sugar_pose2")
 
@@ -241,7 +241,7 @@ def test_good_results_exit_0_and_empty_curve_cells_are_not_broken(tmp_path, resu
     blank = [v if c in ("step", "success_rate") else "" for c, v in zip(cols, lines[1].split(","))]
     (d / "curve.csv").write_text("\n".join([lines[0], ",".join(blank), *lines[2:]]) + "\n")  # columns not logged
     assert tables.main(["--results", str(res), "--out", str(tmp_path / "out"), "--quick"]) == 0
-    assert capsys.readouterr().err == "" and agg.load_curve(d) is not None
+    assert capsys.readouterr().err == "" and run_curves.load_curve(d) is not None
 
 
 def _truncate(path: Path, how: str) -> None:
@@ -275,7 +275,7 @@ def test_a_truncated_curve_is_listed_and_never_drawn(tmp_path, results_tree, cap
     assert tables.main(["--results", str(res), "--out", str(out)]) == 3
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [f"broken: {d / 'curve.csv'}: {problem} (not drawn; the run's metrics are used)"]
-    assert agg.load_curve(d) is None
+    assert run_curves.load_curve(d) is None
     assert not list((out / "figures").glob("curves_*.png"))  # the learning-curve figure had only this curve
     assert "figure figures/curves_main_table_cpu.png (learning curves, sweep main_table" in (out / "README.md").read_text()
     assert "50.0 ± – (1)" in (out / "table1_main.md").read_text()  # its metrics.json is whole: still a value
@@ -287,7 +287,7 @@ def test_a_truncated_episode_trace_is_not_drawn(tmp_path, results_tree, capsys):
     _truncate(d / "episode_trace.csv", "short last row")
     assert tables.main(["--results", str(res), "--out", str(tmp_path / "out")]) == 3
     assert capsys.readouterr().err.startswith(f"broken: {d / 'episode_trace.csv'}: line 81 has 2 fields")
-    assert agg.load_trace(d) is None and not list((tmp_path / "out" / "figures").glob("following_vs_mapping_*.png"))
+    assert run_curves.load_trace(d) is None and not list((tmp_path / "out" / "figures").glob("following_vs_mapping_*.png"))
 
 
 def test_a_corrupt_selection_file_is_listed(tmp_path, results_tree, capsys):

@@ -9,7 +9,7 @@ Std over seeds is the sample std (ddof=1); a cell with a single seed has no std 
 Broken files are never data (`Results.broken`, one line per file): an unreadable metrics.json / FAILED.json /
 config.yaml, or a rate (test_success_rate, test_held_rate) that is not a JSON number (a string "0.9" included),
 NaN / inf, or outside 0..1, makes the run `broken` (status), counted in its cell as broken, never as a value;
-a truncated or corrupt curve.csv / episode_trace.csv (read_numeric_csv) is not drawn, the run's metrics stay.
+a truncated or corrupt curve.csv / episode_trace.csv (run_curves.read_numeric_csv) is not drawn, the run's metrics stay.
 
 Provenance tags per cell (`tags`, explained in every caption, TAG_LEGEND):
 d = a run from a tree with uncommitted changes (git_commit ends in -dirty);
@@ -24,9 +24,7 @@ o = tested at sigma > 0 before the start-clearance fix (commit START_FIX_COMMIT)
 
 from __future__ import annotations
 
-import csv
 import functools
-import io
 import json
 import math
 import re
@@ -39,11 +37,10 @@ import numpy as np
 import pandas as pd
 
 from adadex.analysis import paper
+from adadex.analysis.run_curves import CURVE_REQUIRED, read_json_object, read_numeric_csv
 from adadex.results import TRACE_COLUMNS
 
 STD_DDOF = 1
-CURVE_COLUMNS = ("step", "success_rate", "sigma", "demo_progress", "contact_rate")
-TB_TAG_PREFIX = "curve/"
 CELL_KEYS = ["sweep", "exp", "env", "budget", "reference"]
 RUN_COLUMNS = [
     "sweep", "exp", "env", "seed", "budget", "status", "test_success_rate", "total_steps", "test_episodes",
@@ -52,10 +49,6 @@ RUN_COLUMNS = [
     "test_cases", "curriculum_mode", "zeta", "reward_kind", "test_held_rate", "test_hold_s", "lifted_once_only", "algo_name",
 ]
 BROKEN = "broken"  # run status of a run with a broken file (failed runs: "failed"; good ones: "ok")
-# The columns a curve.csv must have to be read at all (every reader of a curve needs both; a budget probe's curve
-# has only these); the other contract columns (CURVE_COLUMNS) are drawn where present.
-CURVE_REQUIRED = ("step", "success_rate")
-CURVE_RATE_COLUMNS = ("success_rate", "contact_rate")  # fractions: a value outside 0..1 is a corrupt file
 # Columns read from the run's resolved config (config.yaml beside metrics.json; older runs have none):
 # the analysis groups by these, never by parsing a preset's name. Older runs have none (None / NaN).
 CONFIG_COLUMNS = {"curriculum_mode": "curriculum.mode", "zeta": "curriculum.zeta", "reward_kind": "reward.kind",
@@ -313,16 +306,6 @@ def _path_keys(run_dir: Path, root: Path) -> dict:
     return keys
 
 
-def _read_json(path: Path) -> tuple[dict | None, str | None]:
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, ValueError) as e:
-        return None, f"unreadable: {type(e).__name__}: {e}".splitlines()[0]
-    if not isinstance(data, dict):
-        return None, "unreadable: not a JSON object"
-    return data, None
-
-
 def _float_or_nan(x) -> float:
     try:
         v = float(x)
@@ -358,7 +341,7 @@ def _run_record(run_dir: Path, root: Path) -> dict:
     errors: list[str] = []
     broken: dict[str, list[str]] = {}  # file name -> its problems (the run becomes BROKEN)
     if metrics_path.is_file():
-        m, err = _read_json(metrics_path)
+        m, err = read_json_object(metrics_path)
         if err:
             broken.setdefault(metrics_path.name, []).append(err)
         else:
@@ -367,7 +350,7 @@ def _run_record(run_dir: Path, root: Path) -> dict:
     for failed_path in (run_dir / n for n in FAILED_NAMES):
         if not failed_path.is_file():
             continue
-        f, err = _read_json(failed_path)
+        f, err = read_json_object(failed_path)
         msg = err or str((f or {}).get("error", f"{failed_path.name} present"))
         if metrics_ok:  # a later attempt failed; run.py keeps the previous good metrics.json, and so do we
             rec["later_failure"] = f"{failed_path.name}: {msg}"
@@ -558,7 +541,7 @@ def load_results(root: str | Path, sources: dict[str, Source] | None = None) -> 
     selection: dict[str, dict] = {}
     selection_paths: dict[str, str] = {}
     for p in sorted(p for f in folders for p in f.rglob("selection.json")):
-        data, err = _read_json(p)
+        data, err = read_json_object(p)
         rel = p.relative_to(root).as_posix()
         if err:
             broken.append(f"{p}: {err} (not used)")
@@ -635,237 +618,6 @@ def aggregate(results: Results | pd.DataFrame, strict_budget: bool = False) -> p
             )
         )
     return pd.DataFrame(rows, columns=cols)
-
-
-# -------------------------------------------------------------------------------------- expected grid
-
-
-def _parse_values(key: str, v) -> list[str]:
-    """The values a sweeper param takes, parsed by Hydra's own override grammar (a,b / range() / choice())."""
-    if isinstance(v, (list, tuple)):
-        return [str(x) for x in v]
-    from hydra.core.override_parser.overrides_parser import OverridesParser
-    from hydra.errors import HydraException
-
-    try:
-        o = OverridesParser.create().parse_overrides([f"{key}={v}"])[0]
-    except HydraException:
-        return []
-    return list(o.sweep_string_iterator()) if o.is_sweep_override() else [o.get_value_element_as_str()]
-
-
-def sweep_definition(sweep: str, sweep_dirs: Iterable[Path]) -> dict[str, list[str]]:
-    """Best effort: {'exp', 'env', 'seed'} value lists from a Hydra sweep preset's `hydra.sweeper.params`."""
-    try:
-        import yaml
-    except ImportError:  # pragma: no cover
-        return {}
-    for d in sweep_dirs:
-        for ext in ("yaml", "yml"):
-            p = Path(d) / f"{sweep}.{ext}"
-            if not p.is_file():
-                continue
-            try:
-                cfg = yaml.safe_load(p.read_text()) or {}
-                params = cfg.get("hydra", {}).get("sweeper", {}).get("params", {}) or {}
-            except (yaml.YAMLError, AttributeError, OSError):
-                return {}
-            out: dict[str, list[str]] = {}
-            for k, v in params.items():
-                name = str(k).lstrip("+~").split("/")[-1]
-                if name in ("exp", "env", "seed"):
-                    out[name] = _parse_values(name, v)
-            return out
-    return {}
-
-
-def expected_grid(results: Results, sweep_dirs: Iterable[Path] | None = None) -> pd.DataFrame:
-    """The (sweep, exp, env, seed) that each sweep with runs defines.
-
-    exps/envs/seeds: the sweep's definition (conf/sweep/<sweep>.yaml, `hydra.sweeper.params`) where one
-    parses; for the paper's table sweeps without one, the paper's rows (Tables I/II, the curriculum figure's
-    sugar envs) and the seeds seen. A sweep with neither (a free-named check like `update_check`) defines
-    no grid, so it has no missing cells; runs outside a sweep's definition are not expected either.
-    """
-    if sweep_dirs is None:
-        sweep_dirs = [paper.REPO_ROOT / "conf" / "sweep", paper.REPO_ROOT / "sweeps"]
-    sweep_dirs = list(sweep_dirs)
-    runs = results.runs
-    rows = []
-    if runs.empty:
-        return pd.DataFrame(columns=["sweep", "exp", "env", "seed"])
-    specs = {s.sweep: s for s in paper.ENV_TABLES}
-    for sweep, g in runs.groupby("sweep", sort=True):
-        d = sweep_definition(sweep, sweep_dirs)
-        seeds = sorted({int(s) for s in d.get("seed", []) if re.fullmatch(r"-?\d+", s)} or set(g["seed"].dropna().astype(int)))
-        if sweep in specs:
-            exps = d.get("exp") or [e for e, _ in specs[sweep].rows]
-            envs = d.get("env") or list(paper.ENVS)
-        elif sweep == paper.CURRICULUM_SWEEP:
-            exps = d.get("exp") or sorted(set(g["exp"]))
-            envs = d.get("env") or list(paper.CURRICULUM_ENVS)
-        elif d.get("exp") or d.get("env"):
-            exps = d.get("exp") or sorted(set(g["exp"]))
-            envs = d.get("env") or sorted(set(g["env"]))
-        else:
-            continue
-        for exp in exps:
-            for env in envs:
-                for seed in seeds:
-                    rows.append((sweep, exp, env, seed))
-    return pd.DataFrame(rows, columns=["sweep", "exp", "env", "seed"])
-
-
-def missing_report(results: Results, sweep_dirs: Iterable[Path] | None = None) -> list[str]:
-    """One line per cell of a sweep's definition (expected_grid) with missing seeds (failed runs count as
-    missing: they give no number). A cell is checked at each budget it has runs in; a cell without any run
-    is one line, whatever budgets the rest of the sweep used."""
-    grid = expected_grid(results, sweep_dirs)
-    if grid.empty:
-        return []
-    runs = results.runs
-    ok = results.ok
-    have = set(zip(ok["sweep"], ok["budget"], ok["exp"], ok["env"], ok["seed"].astype("Int64")))
-    lines = []
-    for (sweep, exp, env), g in grid.groupby(["sweep", "exp", "env"], sort=True):
-        want = sorted(g["seed"])
-        budgets = sorted(set(runs[(runs["sweep"] == sweep) & (runs["exp"] == exp) & (runs["env"] == env)]["budget"]))
-        if not budgets:
-            lines.append(f"missing cell {sweep}/{exp}/{env}: no run at any budget (seeds {_seeds(want)})")
-            continue
-        for budget in budgets:
-            miss = [s for s in want if (sweep, budget, exp, env, s) not in have]
-            if not miss:
-                continue
-            if len(miss) == len(want):
-                lines.append(f"missing cell {sweep}/{exp}/{env} (budget {budget}): no successful run (seeds {_seeds(miss)})")
-            else:
-                lines.append(f"missing seeds {_seeds(miss)} in {sweep}/{exp}/{env} (budget {budget}): "
-                             f"{len(want) - len(miss)}/{len(want)} present")
-    return lines
-
-
-def _seeds(seeds: list[int]) -> str:
-    return ",".join(str(s) for s in seeds)
-
-
-def failed_report(results: Results) -> list[str]:
-    """One line per failed run and per later failed attempt (broken runs: Results.broken)."""
-    failed = results.failed[results.failed["status"] != BROKEN]
-    lines = [f"failed run {r.run_dir}: {r.error or 'status failed'}" for r in failed.itertuples()]
-    later = results.ok[results.ok["later_failure"].notna()]
-    lines += [f"later attempt failed in {r.run_dir} ({r.later_failure}); its previous ok result is used" for r in later.itertuples()]
-    return lines
-
-
-# ------------------------------------------------------------------------------------------------ curves
-
-
-def _read_tb_curve(run_dir: Path) -> pd.DataFrame | None:
-    files = sorted(run_dir.rglob("events.out.tfevents*"))
-    if not files:
-        return None
-    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
-
-    series: dict[str, dict[int, float]] = {}
-    for f in files:
-        acc = EventAccumulator(str(f), size_guidance={"scalars": 0})
-        acc.Reload()
-        for tag in acc.Tags().get("scalars", []):
-            if not tag.startswith(TB_TAG_PREFIX):
-                continue
-            col = tag[len(TB_TAG_PREFIX):]
-            for ev in acc.Scalars(tag):
-                series.setdefault(col, {})[int(ev.step)] = float(ev.value)
-    if not series:
-        return None
-    steps = sorted({s for d in series.values() for s in d})
-    data = {"step": steps}
-    for col in sorted(series):
-        data[col] = [series[col].get(s, math.nan) for s in steps]
-    return pd.DataFrame(data)
-
-
-def read_numeric_csv(path: Path, required: Iterable[str]) -> tuple[pd.DataFrame | None, str | None]:
-    """(frame, None) for a whole numeric CSV (curve.csv, episode_trace.csv); (None, problem) for a truncated or
-    corrupt one, never a partial frame: no header, a required column missing, a row with another field count
-    or without its line end (a cut file), a non-empty cell that is not a finite number, an empty `step`, or
-    a rate (CURVE_RATE_COLUMNS) outside 0..1. Empty cells are allowed: a column not logged at that step."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as e:
-        return None, f"unreadable: {type(e).__name__}: {e}".splitlines()[0]
-    rows = list(csv.reader(io.StringIO(text)))
-    if not rows or not rows[0]:
-        return None, "empty file (no header)"
-    header = rows[0]
-    missing = [c for c in required if c not in header]
-    if missing:
-        return None, f"missing column(s) {', '.join(missing)}"
-    if not text.endswith("\n"):
-        return None, f"line {len(rows)} has no line end (file cut short)"
-    for i, row in enumerate(rows[1:], start=2):
-        if not row:
-            continue
-        if len(row) != len(header):
-            return None, f"line {i} has {len(row)} fields, the header {len(header)}"
-        for col, cell in zip(header, row):
-            if cell == "" and col != "step":
-                continue
-            try:
-                v = float(cell)
-            except ValueError:
-                v = math.nan
-            if not math.isfinite(v):
-                return None, f"line {i}, column {col}: {cell!r} is not a finite number"
-            if col in CURVE_RATE_COLUMNS and not 0.0 <= v <= 1.0:
-                return None, f"line {i}, column {col}: {v:g} outside 0..1"
-    return pd.read_csv(io.StringIO(text)), None
-
-
-def load_curve(run_dir: str | Path) -> pd.DataFrame | None:
-    """curve.csv of a run (sorted by step), or its TensorBoard `curve/*` scalars when only those exist or the
-    csv is broken (read_numeric_csv: a truncated curve is never drawn)."""
-    run_dir = Path(run_dir)
-    p = run_dir / "curve.csv"
-    df = read_numeric_csv(p, CURVE_REQUIRED)[0] if p.is_file() else None
-    if df is None:
-        df = _read_tb_curve(run_dir)
-    if df is None or df.empty or "step" not in df.columns:
-        return None
-    return df.sort_values("step", kind="mergesort").reset_index(drop=True)
-
-
-def load_test_curve(run_dir: str | Path) -> pd.DataFrame | None:
-    """The run's checkpoint tests (metrics.json `test_curve`, eval.at_checkpoints: step, test_success_rate,
-    ...; the final test is its last row), or None when it has none."""
-    m, err = _read_json(Path(run_dir) / "metrics.json")
-    rows = (m or {}).get("test_curve") if not err else None
-    if not rows:
-        return None
-    df = pd.DataFrame(rows)
-    return df if {"step", "test_success_rate"} <= set(df.columns) else None
-
-
-def load_trace(run_dir: str | Path) -> pd.DataFrame | None:
-    """episode_trace.csv (step, fingertip_dist_pregrasp, obj_height) of a run, if written and whole."""
-    p = Path(run_dir) / "episode_trace.csv"
-    df = read_numeric_csv(p, TRACE_COLUMNS)[0] if p.is_file() else None
-    if df is None or df.empty:
-        return None
-    return df.sort_values("step", kind="mergesort").reset_index(drop=True)
-
-
-def sigma_reached_1(run: pd.Series | object, curve: pd.DataFrame | None) -> float:
-    """Step where sigma first reaches 1: metrics' sigma_reached_1_step, else from the curve; NaN if never."""
-    v = getattr(run, "sigma_reached_1_step", math.nan)
-    if v is not None and np.isfinite(v):
-        return float(v)
-    if curve is not None and "sigma" in curve.columns:
-        hit = curve[curve["sigma"] >= 1.0 - 1e-6]
-        if not hit.empty:
-            return float(hit["step"].iloc[0])
-    return math.nan
 
 
 def curriculum_runs(ok: pd.DataFrame) -> pd.DataFrame:

@@ -21,6 +21,7 @@ import numpy as np
 import pandas as pd
 
 from adadex.analysis import aggregate as agg
+from adadex.analysis import run_curves
 
 SWEEP = "beyond"
 # display order and labels; anything else found in the sweep is listed after these
@@ -75,7 +76,7 @@ def run_table(results: agg.Results, sweep: str = SWEEP) -> pd.DataFrame:
         run_dir = results.root / r.run_dir
         m = json.loads((run_dir / "metrics.json").read_text())
         pre = float(m.get("pretrain_steps") or 0)
-        curve = agg.load_curve(run_dir)
+        curve = run_curves.load_curve(run_dir)
         first = m.get("first_success_step")  # the edit search records it exactly
         first = float(first) if first is not None else _first_step(curve, "success_rate", 0.0, strict=True) + pre
         if m.get("pretrain_first_success_step") is not None:  # the search this run builds on succeeded first
@@ -230,7 +231,7 @@ def curves_figure(results: agg.Results, runs: pd.DataFrame, out: Path, name: str
                     ax.axhline(float(rows["test_success_rate"].mean()), color=c, ls="-.", lw=1.0, label=lab + " (test)")
                     continue
                 for j, r in enumerate(sub[sub["exp"] == exp].itertuples()):
-                    curve = agg.load_curve(results.root / r.run_dir)
+                    curve = run_curves.load_curve(results.root / r.run_dir)
                     if curve is None:
                         continue
                     pre = float(rows[rows["seed"] == r.seed]["pretrain_steps"].iloc[0])
@@ -272,7 +273,7 @@ def diagnosis_figure(results: agg.Results, out: Path, name: str = "beyond_diagno
     sel = ok[ok["exp"].isin(["ours", "ours_fixed"])]
     groups = []
     for key, g in sel.groupby(["sweep", "budget", "reference"], sort=True):
-        curves = [(r, agg.load_curve(results.root / r.run_dir)) for r in g.itertuples()]
+        curves = [(r, run_curves.load_curve(results.root / r.run_dir)) for r in g.itertuples()]
         curves = [(r, c) for r, c in curves if c is not None]
         if curves:
             groups.append((key, g, curves))

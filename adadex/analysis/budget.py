@@ -25,7 +25,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from adadex.analysis.aggregate import load_curve
+from adadex.analysis.run_curves import load_curve
 
 CANDIDATES = (250_000, 500_000, 1_000_000)
 PASS_RATE = 0.5  # fixed-pose test success a candidate needs on an env
@@ -221,7 +221,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="also read runs in progress from their checkpoints under this runs dir (e.g. runs/cpu_repro_budget)")
     ap.add_argument("--sweep", default=SWEEP, help=f"the probe's sweep preset, whose envs must all finish (default {SWEEP})")
     a = ap.parse_args(argv)
-    from adadex.analysis.aggregate import sweep_definition
+    from adadex.analysis.grid import sweep_definition
     from adadex.analysis.paper import REPO_ROOT
 
     expected = sweep_definition(a.sweep, [REPO_ROOT / "conf" / "sweep"]).get("env") or None

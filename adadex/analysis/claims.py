@@ -28,7 +28,7 @@ import pandas as pd
 from scipy.stats import rankdata
 
 from adadex.analysis import aggregate as agg
-from adadex.analysis import paper
+from adadex.analysis import paper, run_curves
 
 BOOTSTRAP = 10_000  # resamples per interval
 CI = 0.95
@@ -303,7 +303,7 @@ def _fmt_value(v: np.ndarray) -> str:
 
 def zeta_claims(results: agg.Results, ok: pd.DataFrame, paper_dir=None) -> list[Line]:
     def reach(r: pd.Series) -> float:
-        v = agg.sigma_reached_1(r, agg.load_curve(results.root / r["run_dir"]))
+        v = run_curves.sigma_reached_1(r, run_curves.load_curve(results.root / r["run_dir"]))
         return v if np.isfinite(v) else math.inf  # never reached ranks after every run that did
 
     ev_late = "curriculum figure: a lower zeta raises the noise level faster (the dot where sigma reaches 1 comes earlier)"

@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from adadex.analysis import aggregate as agg
-from adadex.analysis import claims, paper
+from adadex.analysis import claims, paper, run_curves
 from adadex.analysis.beyond import _first_step, _k, _save
 
 EXP = "edit_policy_yaw"  # the variant the acceptance is checked on (a config knob of the CLI: --exp)
@@ -86,7 +86,7 @@ def _ours_cpu(results: agg.Results, env: str) -> str:
         m = _metrics(results, r)
         tests.append(float(m["test_success_rate"]))
         steps.append(float(m["total_steps"]))
-        step = _first_step(agg.load_curve(results.root / r.run_dir), "success_rate", 0.0, strict=True)
+        step = _first_step(run_curves.load_curve(results.root / r.run_dir), "success_rate", 0.0, strict=True)
         if not math.isnan(step):
             first.append(step)
     fs = f", first success {_k(min(first))}" if first else ", no success"
@@ -265,7 +265,7 @@ def figure(results: agg.Results, out: Path, exp: str = EXP, name: str = "edit_po
     fig, axes = plt.subplots(2, 4, figsize=(18, 8.0), squeeze=False, sharey=True, layout="constrained")
     for ax, env in zip(axes.flat, paper.ENVS):
         g = runs[runs["env"] == env]
-        curves = [(r, agg.load_curve(results.root / r.run_dir)) for r in g.itertuples()]
+        curves = [(r, run_curves.load_curve(results.root / r.run_dir)) for r in g.itertuples()]
         curves = [(r, c) for r, c in curves if c is not None and len(c)]
         ys, tests = [], []
         grid = np.geomspace(max(1.0, min(c["step"].iloc[0] for _, c in curves)), g["total_steps"].max(), 120) if curves else None
@@ -286,14 +286,14 @@ def figure(results: agg.Results, out: Path, exp: str = EXP, name: str = "edit_po
                        label=f"{exp}: final test, 20 new poses (per seed)")
         cem = ok[(ok["sweep"] == SWEEP) & (ok["exp"] == CEM_EXP) & (ok["env"] == env)]
         for i, r in enumerate(cem.itertuples()):
-            c = agg.load_curve(results.root / r.run_dir)
+            c = run_curves.load_curve(results.root / r.run_dir)
             if c is not None and "test_success_rate" in c.columns:
                 t = c[["step", "test_success_rate"]].dropna()
                 ax.plot(t["step"] / 1e3, t["test_success_rate"], color="C1", lw=1.0,
                         label="CEM edit search (object-centric): held-out test" if i == 0 else None)
         ours = ok[ok["exp"].isin(OURS_EXPS) & (ok["env"] == env)]
         for i, r in enumerate(ours.itertuples()):
-            c = agg.load_curve(results.root / r.run_dir)
+            c = run_curves.load_curve(results.root / r.run_dir)
             if c is not None and "success_rate" in c.columns:
                 y = pd.to_numeric(c["success_rate"], errors="coerce").rolling(10, min_periods=1).mean()
                 ax.plot(c["step"] / 1e3, y, color="C3", lw=0.8, alpha=0.7,

@@ -20,7 +20,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from adadex.analysis import aggregate as agg  # noqa: E402
-from adadex.analysis import paper  # noqa: E402
+from adadex.analysis import paper, run_curves  # noqa: E402
 from adadex.envs.spec import SUCCESS_LIFT as SUCCESS_LIFT_M  # noqa: E402
 
 FIG_DIR = "figures"
@@ -207,7 +207,7 @@ def _curriculum_lines(g: pd.DataFrame) -> list[tuple[str, str, bool]]:
 def _curves_for(results: agg.Results, rows: pd.DataFrame) -> list[tuple[pd.Series, pd.DataFrame]]:
     out = []
     for _, r in rows.iterrows():
-        c = agg.load_curve(results.root / r["run_dir"])
+        c = run_curves.load_curve(results.root / r["run_dir"])
         if c is not None:
             out.append((r, c))
     return out
@@ -277,7 +277,7 @@ def curriculum_figure(results: agg.Results, out: Path, notes: list[str]) -> Prod
                     ax.fill_between(x / scale, (m - s) * f, (m + s) * f, color=colors[exp], alpha=0.15, lw=0)
                 if is_direct[exp]:
                     continue
-                hits = [agg.sigma_reached_1(r, c) for r, c in pairs]
+                hits = [run_curves.sigma_reached_1(r, c) for r, c in pairs]
                 hits = [h for h in hits if np.isfinite(h)]
                 if hits:
                     hx = float(np.mean(hits))
@@ -343,7 +343,7 @@ def learning_curves(results: agg.Results, out: Path, notes: list[str]) -> Produc
             if band is not None and len(band[0]) >= 2:  # a run that never trained (a baseline) logs no curve to draw
                 data[(exp, env)] = (curves, band)
                 max_step = max(max_step, max(float(c["step"].max()) for c in curves))
-            tcs = [t for t in (agg.load_test_curve(results.root / r) for r in ge["run_dir"]) if t is not None]
+            tcs = [t for t in (run_curves.load_test_curve(results.root / r) for r in ge["run_dir"]) if t is not None]
             if tcs:  # eval.at_checkpoints: the deterministic test at every checkpoint, one marker per run and test
                 tests[(exp, env)] = tcs
         name = f"curves_{_slug(sweep)}_{_slug(budget)}{rsuf}.png"
@@ -469,7 +469,7 @@ def following_vs_mapping(results: agg.Results, out: Path, notes: list[str]) -> P
     traces = []
     for _, r in ok.iterrows():
         kind = _reward_kind(r)
-        t = agg.load_trace(results.root / r["run_dir"]) if kind else None
+        t = run_curves.load_trace(results.root / r["run_dir"]) if kind else None
         if t is not None:
             traces.append((r, t))
     if not traces:

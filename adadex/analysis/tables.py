@@ -45,7 +45,7 @@ import numpy as np
 import pandas as pd
 
 from adadex.analysis import aggregate as agg
-from adadex.analysis import paper
+from adadex.analysis import grid, paper
 
 DASH_MD, DASH_TEX = "—", "--"
 STD_NOTE = "std = sample std over seeds (ddof=1); a single seed has no std (shown as –)"
@@ -506,9 +506,9 @@ def build(results_dir: str | Path, out_dir: str | Path, quick: bool = False, str
     cells = agg.aggregate(results, strict_budget=strict_budget)
     issues = {
         SKIPPED_TITLE: list(results.skipped),
-        "Failed runs": agg.failed_report(results),
+        "Failed runs": grid.failed_report(results),
         BROKEN_TITLE: list(results.broken),
-        "Missing cells and seeds": agg.missing_report(results, sweep_dirs),
+        "Missing cells and seeds": grid.missing_report(results, sweep_dirs),
         "Notes": agg.check_budgets(results.runs) + list(results.notes),
     }
     if not quick:  # --quick draws no figure
