@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 
 from adadex.analysis import aggregate as agg
-from adadex.analysis import grid, paper, run_curves, tables
+from adadex.analysis import grid, output_set, paper, run_curves, tables
 
 ENVS = list(paper.ENVS)
 
@@ -235,7 +235,7 @@ def test_quick_markdown_only(tmp_path, capsys, results_tree):
     assert tables.main(["--results", str(res), "--out", str(out), "--quick", "--all-runs"]) == 0  # make run: a trial folder
     printed = capsys.readouterr().out
     assert "sugar_pose2" in printed and "50.0 ± – (1)" in printed and "98.61" in printed
-    assert {p.suffix for p in out.rglob("*") if p.is_file() and p.name != tables.MARKER} == {".md"}
+    assert {p.suffix for p in out.rglob("*") if p.is_file() and p.name != output_set.MARKER} == {".md"}
 
 
 def test_beyond_table_charges_pretrain_steps(tmp_path, results_tree):

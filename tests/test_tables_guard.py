@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from adadex.analysis import aggregate as agg
-from adadex.analysis import run_curves, tables
+from adadex.analysis import output_set, run_curves, tables
 
 CELL = ("main_table", "ours", "sugar_pose2")
 
@@ -51,7 +51,7 @@ def test_a_folder_tables_did_not_make_is_refused_untouched(tmp_path, results_tre
     r = _cli("--results", str(res), "--out", str(docs), cwd=tmp_path)
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and str(docs) in lines[0] and tables.MARKER in lines[0] and "Traceback" not in r.stderr
+    assert len(lines) == 1 and str(docs) in lines[0] and output_set.MARKER in lines[0] and "Traceback" not in r.stderr
     assert _snapshot(docs) == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["docs_copy", "results"]  # no temporary sibling either
 
@@ -82,24 +82,24 @@ def test_new_empty_marked_and_older_index_folders_are_written(tmp_path, results_
     _two_good(res, results_tree)
     new = tmp_path / "a" / "new"
     assert tables.main(["--results", str(res), "--out", str(new), "--quick"]) == 0
-    assert (new / tables.MARKER).is_file() and (new / "table1_main.md").is_file()
+    assert (new / output_set.MARKER).is_file() and (new / "table1_main.md").is_file()
     (new / "stale.md").write_text("from an older run")  # the set is replaced whole: a stale file goes
     assert tables.main(["--results", str(res), "--out", str(new), "--quick"]) == 0
-    assert not (new / "stale.md").exists() and (new / tables.MARKER).is_file()
+    assert not (new / "stale.md").exists() and (new / output_set.MARKER).is_file()
     empty = tmp_path / "empty"
     empty.mkdir()
     assert tables.main(["--results", str(res), "--out", str(empty), "--quick"]) == 0
-    assert (empty / tables.MARKER).is_file()
+    assert (empty / output_set.MARKER).is_file()
     older = tmp_path / "older"  # written before the marker existed: its README is the tool's index
     older.mkdir()
     (older / "README.md").write_text("# Generated tables and figures\n\nMade by `python -m adadex.analysis.tables "
                                      "--results results`; do not edit by hand (rerun instead).\n")
     assert tables.main(["--results", str(res), "--out", str(older), "--quick"]) == 0
-    assert (older / tables.MARKER).is_file()
+    assert (older / output_set.MARKER).is_file()
 
 
 def test_the_default_output_folder_carries_the_marker():
-    assert (tables.paper.REPO_ROOT / "paper_tables" / "generated" / tables.MARKER).is_file()
+    assert (tables.paper.REPO_ROOT / "paper_tables" / "generated" / output_set.MARKER).is_file()
 
 
 def test_a_failure_mid_run_leaves_the_previous_set_whole(tmp_path, results_tree, monkeypatch):
@@ -125,7 +125,7 @@ def test_a_failure_mid_run_leaves_the_previous_set_whole(tmp_path, results_tree,
 
 _KILLER = """
 import os, signal, sys
-from adadex.analysis import figures, tables
+from adadex.analysis import figures, output_set, tables
 when = sys.argv[3]
 if when == "drawing":
     figures.all_figures = lambda *a, **k: os.kill(os.getpid(), signal.SIGKILL)
@@ -135,7 +135,7 @@ else:  # between the two renames of the swap: the previous set is aside, the new
         real(src, dst)
         if ".tables-old." in str(dst):
             os.kill(os.getpid(), signal.SIGKILL)
-    tables.os.rename = rename
+    output_set.os.rename = rename
 tables.build(sys.argv[1], sys.argv[2], sweep_dirs=[], args_line="fixture")
 """
 
@@ -157,7 +157,7 @@ def test_a_killed_run_leaves_the_previous_set_and_the_next_start_tidies(tmp_path
         assert _snapshot(out) == before
     else:
         assert not out.exists()
-        tables.recover(out)  # put back as it was
+        output_set.recover(out)  # put back as it was
         assert _snapshot(out) == before
     assert tables.main(["--results", str(res), "--out", str(out), "--quick"]) == 0
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "results"]
