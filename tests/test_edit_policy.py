@@ -79,7 +79,8 @@ def test_killed_run_resumes_bit_for_bit(hydra_ctx, tmp_path, threads):
     got, want = rule.edit_for(np.zeros(2), 0.0).as_dict(), whole["edit_at_reference_pose"]
     assert got.keys() == want.keys() and all(got[k] == pytest.approx(want[k], abs=1e-6) for k in got)
     assert rule.reference_hash == whole["reference_hash"] == whole["edit_rule_reference_hash"]
-    from adadex.algos.edit_policy import export_rule  # the rule rebuilt from the run's checkpoint (older results)
+    # the rule rebuilt from the run's checkpoint (older results)
+    from adadex.algos.edit_policy_results import export_rule
 
     res_dir = tmp_path / "a" / "results" / "single" / "edit_policy" / ENV / "seed_0"
     again = EditRule.load(export_rule(res_dir))
@@ -87,7 +88,8 @@ def test_killed_run_resumes_bit_for_bit(hydra_ctx, tmp_path, threads):
     assert np.array_equal(again.init, rule.init) and np.array_equal(again.half, rule.half)
     assert (again.p_max, again.yaw_max, again.ramp, again.reference_hash, again.train_steps, again.first_success_step) == \
         (rule.p_max, rule.yaw_max, rule.ramp, rule.reference_hash, rule.train_steps, rule.first_success_step)
-    from adadex.algos.edit_policy import retest  # the final test again, with the exported rule: the same outcome
+    # the final test again, with the exported rule: the same outcome
+    from adadex.algos.edit_policy_results import retest
 
     out = retest(res_dir, why="test")
     assert out["retest"]["why"] == "test" and out["retest"]["previous"]["test_success_rate"] == whole["test_success_rate"]
