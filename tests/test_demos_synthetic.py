@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from adadex.demos import DATA_DIR, DEMO_NAMES, DemoError, HumanDemo, load_demo
+from adadex.demos import DATA_DIR, DEMO_NAMES, DemoError, HumanDemo, hand_skeleton, load_demo
 from adadex.demos import synthetic as syn
 from adadex.demos.__main__ import main as cli
 from adadex.geometry import quat_to_matrix_np
@@ -70,10 +70,10 @@ def test_lift_and_rigid_object_motion(demos):
 def test_bone_lengths_constant_and_human_sized(demos):
     for name, d in demos.items():
         lengths = np.stack([np.linalg.norm(d.keypoints[:, a] - d.keypoints[:, b], axis=-1)
-                            for a, b in syn.HAND.bone_pairs()], axis=1)
+                            for a, b in hand_skeleton.HAND.bone_pairs()], axis=1)
         assert np.max(np.std(lengths, axis=0)) < 0.0015, name
         assert np.max(np.ptp(lengths, axis=0)) < 0.006, name
-    hand_len = np.linalg.norm(syn.HAND.local_keypoints(np.zeros(4), 0.0, 0.0)[12])
+    hand_len = np.linalg.norm(hand_skeleton.HAND.local_keypoints(np.zeros(4), 0.0, 0.0)[12])
     assert 0.18 < hand_len < 0.21
 
 

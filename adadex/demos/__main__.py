@@ -91,7 +91,8 @@ def plot(demo: HumanDemo, out: Path, frames=None) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from adadex.demos.synthetic import HAND, object_corners
+    from adadex.demos.hand_skeleton import HAND
+    from adadex.demos.synthetic import object_corners
     from adadex.geometry import quat_to_matrix_np
     from adadex.objects import OBJECTS
 

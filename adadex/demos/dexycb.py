@@ -21,8 +21,8 @@ from typing import Any
 
 import numpy as np
 
+from adadex.demos.hand_skeleton import wrist_quat_from_keypoints
 from adadex.demos.human_demo import DemoError, HumanDemo
-from adadex.demos.synthetic import wrist_quat_from_keypoints
 from adadex.geometry import matrix_to_quat_np, quat_continuous_np, quat_to_matrix_np
 from adadex.io import read_yaml
 from adadex.objects import DEXYCB_ID_TO_NAME
