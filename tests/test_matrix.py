@@ -96,8 +96,8 @@ def test_bad_input_is_one_line(tmp_path, args, needle):
 
 
 def test_a_dirty_tree_is_refused_before_anything_runs(monkeypatch, capsys):
-    monkeypatch.setattr(matrix, "git_commit", lambda: "0" * 40 + "-dirty")
-    monkeypatch.setattr(matrix, "build_plan", lambda *a, **k: pytest.fail("planned on a dirty tree"))
+    monkeypatch.setattr(matrix.cli, "git_commit", lambda: "0" * 40 + "-dirty")
+    monkeypatch.setattr(matrix.cli, "build_plan", lambda *a, **k: pytest.fail("planned on a dirty tree"))
     rc = matrix.main(["--tables", "main_table", "--results", str(ROOT / "results")])
     err = capsys.readouterr().err
     assert rc == 2 and err.count("\n") == 1 and "uncommitted changes" in err and "provenance" in err

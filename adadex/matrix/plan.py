@@ -1,57 +1,23 @@
-"""`make matrix`: fill the paper's tables. Every table is a matrix of training runs, declared by its sweep
-(conf/sweep/<table>.yaml: `sweep_name` and a `hydra.sweeper.params` grid of `+exp`, `env`, `seed`); this module
-lists, at one budget, the cells (exp, env, seed) whose result is **missing** or **stale**, and runs them.
-
-    python -m adadex.matrix --plan [--budget cpu] [--tables main_table,ablation_table,curriculum_figure]
-    python -m adadex.matrix --hours 2 --jobs 2 [--envs ...] [--exps ...] [--seeds ...]
-
-A cell is **present** when `make tables` would use its result (adadex.analysis.aggregate.load_results: the
-folder results/<sweep_name>/<exp>/<env>/seed_<k>/ holds a run of status "ok", not broken, not a duplicate seed)
-and that result is current. **Missing**: no such result (none, a failed run, a broken file). **Stale**: a result
-the tables would use, made under something else than what the cell runs now:
-  - another budget, or another config: its `config_hash` differs from the hash of the cell's config composed now
-    (`python run.py +exp=<exp> env=<env> seed=<k> +sweep=<table> budget=<budget>`; adadex.run_identity.config_hash), the
-    keys that differ named from the config.yaml beside it;
-  - another robot reference: its reference content hash (a result without one: the version-1 reference of its
-    task, as the tables read it) or retarget version differs from the file the cell's env loads now;
-  - another training code: its `training_version` (adadex.run_identity.TRAINING_VERSION; absent: 0) differs.
-The git commit is not compared: most commits do not change what a run learns (TRAINING_VERSION says when one does).
-
-Running (without --plan): refused on a dirty tree when the results can be committed (the runs need provenance,
-adadex.provenance.dirty_tree_refusal); then the cells run in the plan's order, `--jobs` at a time, each as
-`python run.py <the cell's overrides>` (its output in <runs_dir>/matrix_logs/), while their estimated time fits in
-`--hours` of wall clock; at the end of the time every running cell gets SIGINT (run.py exits 130 and the same
-command resumes it from its last checkpoint, adadex.interrupt), so the next `make matrix` goes on from there. A
-stale result is replaced (`overwrite=true`; committed results stay in git history, an uncommitted one is never
-replaced: commit it first); a failed cell is reported and not started again in the same sitting.
-
-Estimates come from the frames/s that finished runs recorded on this machine (adadex.train's PACE_FILE in the runs
-folder, the same source as run.py's `[run] budget ...` line), steps from adadex.config.step_plan minus what a
-checkpoint of the cell's config already holds; "unknown" where nothing was measured yet.
-"""
+"""The matrix's plan: the cells of the tables' sweeps at one budget, each present, missing or stale (and why), with
+the time the missing ones take on this machine (adadex.matrix: the whole story)."""
 
 from __future__ import annotations
 
-import argparse
 import copy
 import json
-import math
-import os
 import re
-import signal
 import subprocess
 import sys
-import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
-from adadex.config import ConfigError, RunConfig, register_configs, step_plan
+from adadex.config import RunConfig, register_configs, step_plan
 from adadex.preflight import config_groups
-from adadex.provenance import REPO_ROOT, dirty_tree_refusal, git_commit, repo_relative
+from adadex.provenance import REPO_ROOT, repo_relative
 from adadex.run_identity import CONF_DIR, _hashed_container, container_hash, run_key
 
 DEFAULT_TABLES = ("main_table", "ablation_table", "curriculum_figure")
@@ -59,8 +25,6 @@ GRID_KEYS = ("+exp", "env", "seed")
 LOG_DIR = "matrix_logs"  # under runs_dir (git-ignored): one log per cell, appended per sitting
 # Project choices (the paper gives none of these):
 ORDER = "seed-major"  # within a table: every (exp, env) at seed 0, then at seed 1, ... (a cut sitting leaves whole seeds)
-INTERRUPT_GRACE_S = 180.0  # after SIGINT, time a run gets to exit (130) before SIGTERM, then SIGKILL 30 s later
-POLL_S = 1.0
 
 
 class MatrixError(ValueError):
@@ -445,7 +409,7 @@ def _classify(c: Cell, container: dict, ref: dict, task: str, rec: dict | None, 
 
 
 # ------------------------------------------------------------------------------------------------ printing
-def _duration(s: float | None) -> str:
+def duration(s: float | None) -> str:
     if s is None:
         return "unknown"
     return f"{s / 3600:.1f} h" if s >= 5400 else f"{s / 60:.0f} min" if s >= 90 else f"{s:.0f} s"
@@ -467,7 +431,7 @@ def estimate_line(plan: Plan, cells: list[Cell], jobs: int) -> str:
     total = sum(secs)
     tail = f"; {unknown} cells unknown (no pace of their kind measured yet)" if unknown else ""
     other = " (some from other envs' pace)" if "other envs" in src else ""
-    return (f"{head}; {_duration(total)} of run time at the measured pace{other}, so about "
+    return (f"{head}; {duration(total)} of run time at the measured pace{other}, so about "
             f"{total / 3600 / max(1, jobs):.2f} machine-hours of wall clock with JOBS={jobs} runs at once{tail}")
 
 
@@ -488,7 +452,7 @@ def format_plan(plan: Plan, jobs: int, cells: bool = True) -> list[str]:
                 if c.state == "present":
                     continue
                 why = "; ".join(c.reasons) + (f"; NOT RUN: {c.blocked}" if c.blocked else "")
-                lines.append(f"  {c.state:<7} {c.name}  {c.remaining:,} steps, {_duration(plan.seconds(c))}: {why}")
+                lines.append(f"  {c.state:<7} {c.name}  {c.remaining:,} steps, {duration(plan.seconds(c))}: {why}")
     todo = plan.todo
     n = {s: sum(c.state == s for c in plan.cells) for s in ("present", "missing", "stale")}
     lines.append(f"total: {len(plan.cells)} cells, {n['present']} present, {n['missing']} missing, {n['stale']} stale; "
@@ -497,213 +461,3 @@ def format_plan(plan: Plan, jobs: int, cells: bool = True) -> list[str]:
         lines.append(f"estimate source: frames/s of the last finished run of each kind here ({repo_relative(plan.runs_dir)}/"
                      ".frames_per_s.json, as run.py's [run] budget line)")
     return lines
-
-
-# ------------------------------------------------------------------------------------------------ running
-@dataclass
-class _Running:
-    cell: Cell
-    proc: subprocess.Popen
-    started: float
-    log: Path
-    offset: int  # where this sitting's part of the log starts
-    interrupted: bool = False
-
-
-def _log_path(plan: Plan, cell: Cell) -> Path:
-    return plan.runs_dir / LOG_DIR / cell.sweep / cell.exp / cell.env / f"seed_{cell.seed}.log"
-
-
-def _start(plan: Plan, cell: Cell, command: Callable[[Cell], list[str]]) -> _Running:
-    log = _log_path(plan, cell)
-    log.parent.mkdir(parents=True, exist_ok=True)
-    cmd = command(cell)
-    with log.open("a") as fh:
-        offset = fh.tell()
-        fh.write(f"\n# {time.strftime('%Y-%m-%d %H:%M:%S')} make matrix: {' '.join(cmd)}\n")
-        fh.flush()
-        # its own session: a Ctrl-C in the terminal reaches make matrix, which passes SIGINT on to the run's group
-        proc = subprocess.Popen(cmd, cwd=REPO_ROOT, stdout=fh, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                start_new_session=True)
-    return _Running(cell, proc, time.time(), log, offset)
-
-
-def _signal(r: _Running, sig: int) -> None:
-    try:
-        os.killpg(r.proc.pid, sig)
-    except (ProcessLookupError, PermissionError):
-        pass
-
-
-def _log_line(r: _Running, *patterns: str) -> str:
-    """The last line of this sitting's log of `r` holding the first pattern found (any line when none does)."""
-    try:
-        with r.log.open("rb") as fh:
-            fh.seek(r.offset)
-            text = fh.read().decode(errors="replace")
-    except OSError:
-        return ""
-    lines = [ln.strip() for ln in text.splitlines() if ln.strip() and not ln.startswith("# ")]
-    for pat in patterns:
-        hits = [ln for ln in lines if pat in ln]
-        if hits:
-            return hits[-1][:300]
-    return lines[-1][:300] if lines else ""
-
-
-def _outcome(plan: Plan, r: _Running) -> tuple[str, str]:
-    """("finished" | "interrupted" | "failed", the line to print) of an ended run."""
-    c, rc, wall = r.cell, r.proc.returncode, time.time() - r.started
-    if rc == 0:
-        try:
-            m = json.loads((plan.results_dir / c.sweep / c.exp / c.env / f"seed_{c.seed}" / "metrics.json").read_text())
-            held = m.get("test_held_rate")
-            got = f"test_success_rate={m.get('test_success_rate')}" + (f" test_held_rate={held}" if held is not None else "")
-        except (OSError, ValueError):
-            got = "no metrics.json"
-        return "finished", f"[matrix] finished {c.name} in {_duration(wall)}: {got}"
-    if r.interrupted and rc in (130, -signal.SIGINT, -signal.SIGTERM, -signal.SIGKILL):
-        said = _log_line(r, "[run] interrupted")
-        said = said if said.startswith("[run] interrupted") else "the next make matrix resumes it from its last checkpoint"
-        return "interrupted", f"[matrix] interrupted {c.name} after {_duration(wall)} (exit {rc}): {said}"
-    why = _log_line(r, "[run] FAILED", "config error", "Error")
-    return "failed", f"[matrix] FAILED {c.name} (exit {rc}) after {_duration(wall)}: {why} (log {r.log})"
-
-
-def run_plan(plan: Plan, hours: float, jobs: int, command: Callable[[Cell], list[str]] | None = None,
-             clock_start: float | None = None, out=None) -> int:
-    """Run plan.todo in order, `jobs` at a time, within `hours` of wall clock from `clock_start` (see the module
-    docstring). A cell starts when its estimate fits in the time left, when it has no estimate yet, or (project
-    choice) when it is longer than a whole sitting and one checkpoint interval fits: such a cell advances only by
-    sittings. Returns 0 when every started cell finished or was stopped by the clock, 1 when one failed, 130 on
-    Ctrl-C."""
-    out = out or sys.stdout
-    command = command or Cell.command
-    t0 = time.time() if clock_start is None else clock_start
-    deadline = t0 + hours * 3600.0
-    queue = list(plan.todo)
-    running: list[_Running] = []
-    counts = {"finished": 0, "failed": 0, "interrupted": 0}
-
-    def say(line: str) -> None:
-        print(line, file=out, flush=True)
-
-    def fits(c: Cell, left: float) -> bool:
-        s = plan.seconds(c)
-        if left <= 0:
-            return False
-        if s is None or s <= left:
-            return True
-        return s > hours * 3600.0 and c.checkpoint_every / plan.pace(c)[0] <= left
-
-    def end(r: _Running) -> None:
-        kind, line = _outcome(plan, r)
-        counts[kind] += 1
-        say(line)
-
-    def stop_all(why: str) -> None:
-        for r in running:
-            r.interrupted = True
-            _signal(r, signal.SIGINT)
-        if running:
-            say(f"[matrix] {why}: SIGINT to {len(running)} running cell(s) (run.py exits 130, resumable)")
-        for sig, wait in ((None, INTERRUPT_GRACE_S), (signal.SIGTERM, 30.0), (signal.SIGKILL, 10.0)):
-            late = [r for r in running if r.proc.poll() is None]
-            for r in late:
-                if sig is not None:
-                    _signal(r, sig)
-            t_end = time.time() + wait
-            while any(r.proc.poll() is None for r in late) and time.time() < t_end:
-                time.sleep(0.2)
-        for r in running:
-            r.proc.wait()
-            end(r)
-        running.clear()
-
-    try:
-        while True:
-            while len(running) < jobs and queue:
-                c = next((c for c in queue if fits(c, deadline - time.time())), None)
-                if c is None:
-                    break
-                queue.remove(c)
-                r = _start(plan, c, command)
-                running.append(r)
-                say(f"[matrix] started {c.name} ({c.state}{'' if c.resume else ', resume=false'}"
-                    f"{', overwrite=true' if c.overwrite else ''}; {c.remaining:,} steps, {_duration(plan.seconds(c))}; "
-                    f"pid {r.proc.pid}, log {r.log})")
-            if not running:
-                break
-            time.sleep(POLL_S)
-            done = [r for r in running if r.proc.poll() is not None]
-            for r in done:
-                running.remove(r)
-                end(r)
-            if done:
-                plan.paces = load_paces(plan.runs_dir)  # a finished run measured its kind: later estimates use it
-            if running and time.time() >= deadline:
-                stop_all(f"the {hours:g} h are up")
-    except KeyboardInterrupt:
-        stop_all("Ctrl-C")
-        say("[matrix] stopped by Ctrl-C; the next make matrix resumes the interrupted cells from their checkpoints")
-        return 130
-    say(f"[matrix] sitting done: {counts['finished']} finished, {counts['failed']} failed, {counts['interrupted']} "
-        f"stopped by the clock (they resume next time), {len(queue)} not started"
-        + (" (their estimate does not fit in the time left)" if queue else ""))
-    return 1 if counts["failed"] else 0
-
-
-# ------------------------------------------------------------------------------------------------ front end
-def _positive(name: str, text: str, kind: type) -> float | int:
-    try:
-        v = kind(text)
-    except (TypeError, ValueError):
-        raise MatrixError(f"{name} must be a positive {'whole ' if kind is int else ''}number, got {text!r}") from None
-    if not (v > 0 and math.isfinite(v)):
-        raise MatrixError(f"{name} must be a positive {'whole ' if kind is int else ''}number, got {text!r}")
-    return v
-
-
-def main(argv: list[str] | None = None, out=None) -> int:
-    out = out or sys.stdout
-    p = argparse.ArgumentParser(prog="make matrix", description=__doc__.split("\n\n")[0])
-    p.add_argument("--budget", default="cpu")
-    p.add_argument("--hours", default="2", help="wall-clock hours for this sitting (project default 2)")
-    p.add_argument("--tables", default=",".join(DEFAULT_TABLES))
-    p.add_argument("--jobs", default="2")
-    p.add_argument("--envs", default="")
-    p.add_argument("--exps", default="")
-    p.add_argument("--seeds", default="")
-    p.add_argument("--plan", action="store_true", help="print the plan only")
-    p.add_argument("--results", default=None, help="results folder (default: the tables' results/)")
-    p.add_argument("--runs-dir", default=None, help="checkpoints, logs and measured paces (default: runs/)")
-    a = p.parse_args(argv)
-    t0 = time.time()
-    try:
-        hours = float(_positive("HOURS", a.hours, float))
-        jobs = int(_positive("JOBS", a.jobs, int))
-        tables = parse_list(a.tables)
-        if not a.plan:
-            results = Path(a.results) if a.results else REPO_ROOT / "results"
-            commit = git_commit()
-            if dirty_tree_refusal(str(results), False, commit):
-                raise MatrixError(f"the working tree has uncommitted changes (commit {commit}): results need provenance; "
-                                  "commit first (or run from a clean `git worktree`), then make matrix")
-        plan = build_plan(tables, a.budget, a.results, a.runs_dir, parse_list(a.envs), parse_list(a.exps),
-                          parse_list(a.seeds))
-    except (MatrixError, ConfigError) as e:
-        print(f"make matrix: {e}", file=sys.stderr)
-        return 2
-    for line in format_plan(plan, jobs, cells=a.plan):
-        print(line, file=out)
-    if a.plan:
-        return 0
-    if not plan.todo:
-        print("[matrix] nothing to run: every cell is present", file=out)
-        return 0
-    print(f"[matrix] running up to {jobs} at a time for {hours:g} h", file=out, flush=True)
-    return run_plan(plan, hours, jobs, clock_start=t0, out=out)
-
-
-if __name__ == "__main__":
-    sys.exit(main())
