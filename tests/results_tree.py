@@ -9,8 +9,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from adadex.analysis import aggregate as agg
-from adadex.analysis import paper, tables
+from adadex.analysis import paper, reference_labels, tables
 
 ENVS = list(paper.ENVS)
 
@@ -40,7 +39,7 @@ def write_run(root: Path, sweep: str, exp: str, env: str, seed: int, sr: float, 
     if held is not None:
         m["test_held_rate"] = sr if held == "sr" else held
     if current:
-        now = {v: h for h, v in agg._shipped(env).items()}.get(agg.current_reference_label(env))
+        now = {v: h for h, v in reference_labels.shipped_labels(env).items()}.get(reference_labels.current_reference_label(env))
         m.update(history_independent_episodes=True, **({"reference_hash": now} if now else {}))
     if status:
         m["status"] = status

@@ -64,7 +64,7 @@ def test_stale_by_reference_hash_or_version():
     why = matrix.stale_reasons(_metrics(reference_version=2), **CURRENT)
     assert why == ["reference version 2, now 3"]
     # a result without a reference hash was made with its task's version-1 reference (as the tables read it)
-    from adadex.analysis.aggregate import effective_reference_hash
+    from adadex.analysis.reference_labels import effective_reference_hash
 
     v1 = effective_reference_hash(None, "mustard_pose1")
     assert v1 and matrix.stale_reasons(_metrics(reference_hash=None), **{**CURRENT, "reference_hash": v1}) == []

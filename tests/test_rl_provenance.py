@@ -81,12 +81,12 @@ def test_v1_reference_files_match_their_recorded_hashes():
 
 
 def test_reference_version_labels(tmp_path):
-    from adadex.analysis import aggregate as agg
+    from adadex.analysis import reference_labels
 
     data = json.loads((ROOT / "adadex" / "data" / "reference_versions_v1.json").read_text())
-    assert agg.reference_label(data["references"]["sugar_pose2"]) == "v1"
-    assert agg.reference_label(None, "sugar_pose2") == "v1"  # no hash: made before References v2
-    assert agg.reference_label("0123456789abcdef", "sugar_pose2").startswith("0123456789ab")
+    assert reference_labels.reference_label(data["references"]["sugar_pose2"]) == "v1"
+    assert reference_labels.reference_label(None, "sugar_pose2") == "v1"  # no hash: made before References v2
+    assert reference_labels.reference_label("0123456789abcdef", "sugar_pose2").startswith("0123456789ab")
 
 
 def test_output_folders_do_not_make_the_tree_dirty(tmp_path):

@@ -170,7 +170,7 @@ def stale_reasons(metrics: dict, *, budget: str, config_hash: str, reference_has
                   reference_version, training_version: int, task: str | None = None,
                   old_config: dict | None = None, new_config: dict | None = None) -> list[str]:
     """Why a present result (its metrics.json `metrics`) is not the cell's result now; [] when it is current."""
-    from adadex.analysis.aggregate import effective_reference_hash, reference_label
+    from adadex.analysis.reference_labels import effective_reference_hash, reference_label
 
     out = []
     held = metrics.get("budget")
