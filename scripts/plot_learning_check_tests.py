@@ -1,6 +1,8 @@
 """A learning check's checkpoint tests against env steps: one row per env, panels for the held rate (lifted at the
 episode's last step) and demo progress of the deterministic and the sampling policy, and the fraction of training
-episodes that lifted / held; the zero-action and uniform-random baselines (same protocol) as horizontal lines.
+episodes that lifted / held; the zero-action and uniform-random baselines (same protocol) as horizontal lines, and in
+the demo-progress panel the fraction of the env's reference at which it starts to lift its object (the object 1 cm
+above its start: a policy that follows its reference less far has not reached the lift).
 Reads test_curve.csv + curve.csv of each run folder (a finished run's results folder or a checkpoint export by
 scripts/checkpoint_curve.py) and the baselines' metrics.json.
 
@@ -12,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 import matplotlib
@@ -20,8 +23,27 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import pandas as pd  # noqa: E402
 
+ROOT = Path(__file__).resolve().parents[1]
+LIFT_ONSET_M = 0.01  # the object this far above its start: the reference has started to lift it
+
 PANELS = (("held", "test held rate (lifted at the last step)"), ("progress", "test demo progress"),
           ("train", "training episodes: lifted at some step / held"))
+
+
+def lift_onset(task: str) -> float | None:
+    """Fraction (0..1) of `task`'s reference (the env's, adadex.retarget.load_reference) at which its object first
+    rises LIFT_ONSET_M above its start; None where the reference does not load."""
+    sys.path.insert(0, str(ROOT))
+    import numpy as np
+
+    from adadex.retarget import load_reference
+
+    try:
+        z = np.asarray(load_reference(task).object_pose)[:, 2]
+    except Exception:  # noqa: BLE001 - a task without a reference: no line
+        return None
+    up = np.nonzero(z > z[0] + LIFT_ONSET_M)[0]
+    return float(up[0] / (len(z) - 1)) if len(up) else None
 
 
 def main() -> int:
@@ -57,6 +79,9 @@ def main() -> int:
                 m = json.loads(mf.read_text())
                 for col, key in ((0, "test_held_rate"), (1, "test_demo_progress")):
                     axes[r, col].axhline(m[key], color="k", ls=style, lw=1, label=f"{policy} action ({m[key]:.2f})")
+        onset = lift_onset(env)
+        if onset is not None:
+            axes[r, 1].axhline(onset, color="0.45", ls="-.", lw=1, label=f"reference starts lifting ({onset:.2f})")
         for k, (_, title) in enumerate(PANELS):
             ax = axes[r, k]
             ax.set_title(f"{env}: {title}", fontsize=9)
