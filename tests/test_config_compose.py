@@ -85,7 +85,7 @@ def test_compose_sweep(hydra_ctx, sweep):
     grid = {k: _expand(v) for k, v in params.items()}
     expected = {"main_table": 120, "ablation_table": 160, "curriculum_figure": 60, "skills": 15, "beyond": 12,
                 "beyond_envs": 6, "cpu_repro_budget": 3, "learning_check_v6": 9, "edit_policy": 24, "edit_policy_yaw": 24,
-                "skills_edit_policy": 3}[sweep]
+                "skills_edit_policy": 3, "real_conditions": 40}[sweep]
     assert len(list(itertools.product(*grid.values()))) == expected
     # every (exp, env) cell composes and validates (seeds do not change composition)
     for exp, env in itertools.product(grid["+exp"], grid["env"]):

@@ -293,7 +293,7 @@ def test_malformed_edit_rule_in_the_protocol_is_one_line(tmp_path, skills_fakes)
 def test_malformed_edit_rule_retest_cli_exits_2(tmp_path):
     (tmp_path / "metrics.json").write_text(json.dumps({"algo": "edit_policy"}))
     np.savez(tmp_path / "edit_rule.npz", **MALFORMED["NaN weight"][0])
-    r = run_python([sys.executable, "-m", "adadex.algos.edit_policy", "retest", str(tmp_path), "--why", "test"],
+    r = run_python([sys.executable, "-m", "adadex.algos.edit_policy_results", "retest", str(tmp_path), "--why", "test"],
                    timeout=120, cwd=ROOT)
     err = _one_error_line(r.stderr)
     assert r.returncode == 2 and "NaN or inf in w2" in err and str(tmp_path / "edit_rule.npz") in err
