@@ -42,6 +42,35 @@ def repo_relative(path: str | Path) -> str:
         return str(path)
 
 
+RUNS_DIR_TOKEN = "<runs_dir>"  # a recorded path inside the run's runs_dir where that lies outside the repository
+
+
+def portable_path(path: str | Path, runs_dir: str | Path | None = None) -> str:
+    """How a result records a path: relative to the repository inside it; `<runs_dir>/...` inside `runs_dir` when
+    that lies elsewhere (a checkpoint folder on the machine that trained: where in a runs_dir, not whose disk);
+    else as given."""
+    rel = repo_relative(path)
+    if not Path(rel).is_absolute() or runs_dir is None:
+        return rel
+    try:
+        return f"{RUNS_DIR_TOKEN}/" + Path(path).resolve().relative_to(Path(runs_dir).resolve()).as_posix()
+    except ValueError:
+        return rel
+
+
+def resolve_portable(recorded: str | Path, runs_dir: str | Path | None = None) -> Path:
+    """The path a result recorded (portable_path) on this machine: `<runs_dir>/...` under `runs_dir` (ValueError
+    without one), a relative path under the repository, an absolute one as it is."""
+    text = str(recorded)
+    if text == RUNS_DIR_TOKEN or text.startswith(RUNS_DIR_TOKEN + "/"):
+        if runs_dir is None:
+            raise ValueError(f"{text} lies in the runs_dir of the machine that trained it: name that folder "
+                             "(--runs-dir) or the file itself")
+        return Path(runs_dir) / text[len(RUNS_DIR_TOKEN):].lstrip("/")
+    p = Path(text)
+    return p if p.is_absolute() else REPO_ROOT / p
+
+
 def is_dirty(commit: str | None) -> bool:
     return str(commit or "").endswith("-dirty")
 

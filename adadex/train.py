@@ -154,7 +154,7 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None, variant: str | Non
     job folder); `variant`: the result sub-folder of a multirun job. See the module docstring for failures."""
     import torch
 
-    from adadex.provenance import dirty_tree_refusal, git_commit, is_dirty, machine, repo_relative, versions
+    from adadex.provenance import dirty_tree_refusal, git_commit, is_dirty, machine, portable_path, versions
     from adadex.results import (
         ResultFolderBusy,
         claim_result_dir,
@@ -197,7 +197,7 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None, variant: str | Non
             print(f"[run] budget {cfg.budget.name}: {plan.total_steps} env steps, {plan.iterations} batches of "
                   f"{plan.frames_per_batch}{rounded}; {time_estimate(cfg, plan.total_steps)}", flush=True)
         run_dir = Path(cfg.run_dir) if run_dir is None else Path(run_dir)
-        base["run_dir"] = repo_relative(run_dir)  # portable in committed results
+        base["run_dir"] = portable_path(run_dir, cfg.runs_dir)  # portable in committed results
         check_paths(cfg, run_dir)  # before any training: an unwritable folder is found now, not after
         try:  # one result per config, one writer per results folder, a killed write repaired
             if out_dir is not None:
@@ -217,7 +217,7 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None, variant: str | Non
         seed_everything(int(cfg.seed))
         outcome = run(job)
         metrics = {**base, **outcome.metrics}
-        metrics["run_dir"] = repo_relative(metrics.get("run_dir", run_dir))  # whichever algorithm named it
+        metrics["run_dir"] = portable_path(metrics.get("run_dir", run_dir), cfg.runs_dir)  # whichever algorithm named it
         write_results(out_dir, metrics, outcome.curve, trace=outcome.trace, config=config_text, artifacts=outcome.artifacts)
         (out_dir / "failed.json").unlink(missing_ok=True)
         publish_latest(cfg, run_dir)

@@ -83,7 +83,7 @@ def test_killed_run_resumes_bit_for_bit(hydra_ctx, tmp_path, threads):
     from adadex.algos.edit_policy_results import export_rule
 
     res_dir = tmp_path / "a" / "results" / "single" / "edit_policy" / ENV / "seed_0"
-    again = EditRule.load(export_rule(res_dir))
+    again = EditRule.load(export_rule(res_dir, runs_dir=tmp_path / "a" / "runs"))
     assert len(again.weights) == len(rule.weights) and all(np.array_equal(x, y) for x, y in zip(again.weights, rule.weights))
     assert np.array_equal(again.init, rule.init) and np.array_equal(again.half, rule.half)
     assert (again.p_max, again.yaw_max, again.ramp, again.reference_hash, again.train_steps, again.first_success_step) == \

@@ -15,6 +15,8 @@ from pathlib import Path
 import pytest
 from warm_python import run_python
 
+from adadex.provenance import resolve_portable
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -73,5 +75,6 @@ def test_plain_key_sweep_gets_one_run_dir_per_config(tmp_path):
         m = _read(_seed_dir(tmp_path) / f"curriculum.zeta={z}" / "metrics.json")
         assert m["status"] == "ok" and m["resumed_from"] is None
         runs.add(m["run_dir"])
-        assert (Path(m["run_dir"]) / "checkpoint.pt").is_file()
+        assert m["run_dir"].startswith("<runs_dir>/")  # a runs_dir outside the repo: recorded portably
+        assert (resolve_portable(m["run_dir"], tmp_path / "runs") / "checkpoint.pt").is_file()
     assert len(runs) == 2

@@ -115,17 +115,22 @@ def test_deployment_test_cli_on_a_trained_run(run_dir, tmp_path, capsys):
 
     result = run_dir.parents[4] / "results" / "single" / "ours" / "bleach_bottom" / "seed_0"
     m = json.loads((result / "metrics.json").read_text())
-    assert dep.main([str(result)]) == 0
+    runs = run_dir.parents[4] / "runs"
+    assert m["run_dir"].startswith("<runs_dir>/")  # the runs_dir lies outside the repo
+    assert dep.main([str(result)]) == 2  # ... so the test must be told where
+    assert "--runs-dir" in capsys.readouterr().err
+    assert dep.main([str(result), "--runs-dir", str(runs)]) == 0
     out = json.loads((result / dep.OUT_NAME).read_text())
     assert "[deploy-test] ours/bleach_bottom/seed_0: held closed loop" in capsys.readouterr().out
     assert out["episodes"] == m["test_episodes"] == 2 and out["hold_steps"] == m["test_hold_steps"] > 0
     assert out["checkpoint_step"] == 192 and out["pose_estimate_noise"] == [5.0, 3.0]
+    assert out["checkpoint"] == m["run_dir"] + "/checkpoint.pt"  # portable, as the run recorded its folder
     h = out["hold_steps"]
     assert out["sigma"] == m["test_sigma"] and out["simulated_steps"] == 2 * (4 * 16 + 3 * h)
     assert out["closed_loop_held_rate"] == m["test_held_rate"]  # the run's own test: same poses, policy and hold
     assert [e["pose"] for e in out["per_episode"]] != [] and out["result_test_held_rate"] == m["test_held_rate"]
     # no error: the estimate's rollout is the exact one, so both deployments agree; --hold-s replaces the run's hold
-    assert dep.main([str(result), "--episodes", "1", "--noise", "0", "0", "--hold-s", "0.1"]) == 0
+    assert dep.main([str(result), "--episodes", "1", "--noise", "0", "0", "--hold-s", "0.1", "--runs-dir", str(runs)]) == 0
     zero = json.loads((result / dep.OUT_NAME).read_text())
     assert zero["hold_steps"] == 2 and zero["hold_s"] == 0.1 and zero["episodes"] == 1
     assert zero["deploy_estimate_held_rate"] == zero["deploy_exact_held_rate"]

@@ -113,3 +113,33 @@ def test_output_folders_do_not_make_the_tree_dirty(tmp_path):
     finally:
         provenance.REPO_ROOT = old
     shutil.rmtree(repo)
+
+
+def test_paths_are_recorded_portably(tmp_path):
+    """portable_path: repo-relative inside the repo, <runs_dir>/... in a runs_dir elsewhere, and back again."""
+    from adadex.provenance import REPO_ROOT, RUNS_DIR_TOKEN, portable_path, resolve_portable
+
+    inside = REPO_ROOT / "runs" / "single" / "x"
+    assert portable_path(inside, tmp_path) == "runs/single/x" and resolve_portable("runs/single/x") == inside
+    far = tmp_path / "runs" / "sweep" / "ours" / "seed_0"
+    rec = portable_path(far, tmp_path / "runs")
+    assert rec == f"{RUNS_DIR_TOKEN}/sweep/ours/seed_0" and resolve_portable(rec, tmp_path / "runs") == far
+    assert portable_path(far) == str(far) and portable_path(far, tmp_path / "elsewhere") == str(far)
+    with pytest.raises(ValueError, match="--runs-dir"):
+        resolve_portable(rec)
+
+
+def test_committed_results_record_no_path_of_the_machine_that_made_them():
+    """No run_dir or checkpoint in a committed result's JSON is an absolute path (scripts/portable_paths.py)."""
+    from adadex.provenance import REPO_ROOT
+
+    bad = []
+    for f in sorted((REPO_ROOT / "results").rglob("*.json")):
+        try:
+            data = json.loads(f.read_text())
+        except ValueError:
+            continue
+        if isinstance(data, dict):
+            bad += [f"{f.relative_to(REPO_ROOT)}: {k} {data[k]}" for k in ("run_dir", "checkpoint")
+                    if isinstance(data.get(k), str) and data[k].startswith("/")]
+    assert not bad, "absolute paths (run scripts/portable_paths.py --runs-dir <dir> on them):\n" + "\n".join(bad[:20])

@@ -13,6 +13,8 @@ import pytest
 import torch
 from warm_python import run_python
 
+from adadex.provenance import resolve_portable
+
 ROOT = Path(__file__).resolve().parents[1]
 ENV = "sugar_pose2"
 # wall-clock columns differ between any two runs; everything learned or measured must not
@@ -30,7 +32,7 @@ def _outputs(tmp: Path) -> tuple[dict, list[dict], dict]:
     d = tmp / "results" / "single" / "ours" / ENV / "seed_0"
     m = json.loads((d / "metrics.json").read_text())
     rows = [{k: v for k, v in r.items() if k not in TIMING} for r in csv.DictReader((d / "curve.csv").open())]
-    ckpt = torch.load(Path(m["run_dir"]) / "checkpoint.pt", map_location="cpu", weights_only=False)
+    ckpt = torch.load(resolve_portable(m["run_dir"], tmp / "runs") / "checkpoint.pt", map_location="cpu", weights_only=False)
     return m, rows, ckpt
 
 

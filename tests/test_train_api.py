@@ -18,6 +18,7 @@ from hydra import compose
 
 from adadex.config import ConfigError, curriculum_config, step_plan
 from adadex.curriculum import Curriculum
+from adadex.provenance import resolve_portable
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV = "sugar_pose2"
@@ -56,7 +57,9 @@ def test_train_smoke_returns_the_metrics_run_py_writes(hydra_ctx, tmp_path, thre
         assert k in metrics, k
     assert metrics["status"] == "ok" and metrics["total_steps"] == 192 and metrics["test_episodes"] == 2
     assert metrics["iterations"] == step_plan(cfg).iterations == 6
-    assert metrics["run_dir"] == str(cfg.run_dir)  # without Hydra: cfg.run_dir (the keyed default)
+    # without Hydra: cfg.run_dir (the keyed default), in the runs_dir outside the repo, so recorded as <runs_dir>/...
+    assert metrics["run_dir"].startswith("<runs_dir>/")
+    assert resolve_portable(metrics["run_dir"], cfg.runs_dir) == Path(cfg.run_dir)
     assert (d / "config.yaml").is_file() and (d / "curve.csv").is_file()
     assert (Path(cfg.run_dir) / "checkpoint.pt").is_file()
     seed_dir = Path(cfg.run_dir).parent

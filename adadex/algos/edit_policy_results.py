@@ -86,7 +86,7 @@ def retest(result_dir: str | Path, why: str, episodes: int | None = None) -> dic
     return m
 
 
-def export_rule(result_dir: str | Path, checkpoint: str | Path | None = None) -> Path:
+def export_rule(result_dir: str | Path, checkpoint: str | Path | None = None, runs_dir: str | Path | None = None) -> Path:
     """Write edit_rule.npz beside a finished edit-policy result (its metrics.json and config.yaml) from the run's
     checkpoint (edit_policy.pt; default: the run_dir its metrics.json names), for results made before runs wrote
     the rule themselves. The reference hash is the result's; the feature range and box are its config's."""
@@ -101,10 +101,10 @@ def export_rule(result_dir: str | Path, checkpoint: str | Path | None = None) ->
     if m.get("algo") != "edit_policy":
         raise ValueError(f"{result_dir}: not an edit-policy result")
     cfg = OmegaConf.create(read_yaml(result_dir / "config.yaml", ValueError, "run config"))
-    if checkpoint is None:  # metrics name run_dir relative to the repository (absolute before that change)
-        from adadex.provenance import REPO_ROOT
+    if checkpoint is None:  # run_dir as the run recorded it (adadex.provenance.portable_path)
+        from adadex.provenance import resolve_portable
 
-        checkpoint = (REPO_ROOT / m["run_dir"]) / CKPT_NAME
+        checkpoint = resolve_portable(m["run_dir"], runs_dir) / CKPT_NAME
     ckpt = Path(checkpoint)
     st = load_checkpoint(ckpt)
     conf = policy_conf(cfg)
@@ -130,6 +130,7 @@ if __name__ == "__main__":
     e = sub.add_parser("export", help="write edit_rule.npz beside a finished result from its run's checkpoint")
     e.add_argument("result_dir")
     e.add_argument("--checkpoint", default=None, help="edit_policy.pt (default: the run_dir in its metrics.json)")
+    e.add_argument("--runs-dir", default=None, help="the runs_dir its run_dir lies in, where that is outside the repo")
     r = sub.add_parser("retest", help="re-run a finished result's final tests with its edit_rule.npz (current env)")
     r.add_argument("result_dirs", nargs="+")
     r.add_argument("--why", required=True, help="the reason recorded in metrics.json's retest record")
@@ -137,7 +138,7 @@ if __name__ == "__main__":
     a = ap.parse_args()
     try:
         if a.cmd == "export":
-            print(export_rule(a.result_dir, a.checkpoint))
+            print(export_rule(a.result_dir, a.checkpoint, a.runs_dir))
         else:
             for d in a.result_dirs:
                 out = retest(d, a.why, a.episodes)

@@ -14,7 +14,7 @@ With no error the same steps give the deployment from an exact pose, and the clo
 test) is held to the same hold: the three rates side by side say what the open-loop replay and the estimate each
 cost. A replay of a rollout's own targets from its own pose reproduces the rollout (tests/test_deploy_estimate.py).
 
-    python -m adadex.deploy.estimated_pose RESULT_DIR [--episodes N] [--noise MM DEG] [--checkpoint PATH]
+    python -m adadex.deploy.estimated_pose RESULT_DIR [--episodes N] [--noise MM DEG] [--hold-s S] [--runs-dir DIR]
 
 writes RESULT_DIR/deployment_test.json (atomically) beside the run's metrics.json.
 """
@@ -135,29 +135,28 @@ def deployment_test(env: Any, policy: Any, episodes: int, sigma: float, seed: in
             "simulated_steps": int(steps), "per_episode": per}
 
 
-def checkpoint_of(result_dir: Path, metrics: dict[str, Any]) -> Path:
-    """The run's final checkpoint: <run_dir>/checkpoint.pt of its metrics.json (a path relative to the repo or to
-    the result folder's runs_dir as the run recorded it)."""
+def checkpoint_of(result_dir: Path, metrics: dict[str, Any], runs_dir: str | Path | None = None) -> Path:
+    """The run's final checkpoint: <run_dir>/checkpoint.pt, run_dir as its metrics.json recorded it
+    (adadex.provenance.portable_path: in the repo, or in a runs_dir outside it, named by `runs_dir`)."""
+    from adadex.provenance import resolve_portable
     from adadex.rl.checkpoint import CKPT_NAME
 
     run_dir = metrics.get("run_dir")
     if not run_dir:
         raise ValueError(f"{result_dir}/metrics.json names no run_dir: pass --checkpoint")
-    path = Path(run_dir)
-    if not path.is_absolute():
-        path = Path(__file__).resolve().parents[2] / path
-    return path / CKPT_NAME
+    return resolve_portable(run_dir, runs_dir) / CKPT_NAME
 
 
 def run(result_dir: str | Path, episodes: int | None = None, noise: tuple[float, float] = DEFAULT_NOISE,
-        checkpoint: str | Path | None = None, hold_s: float | None = None, log: Any = print) -> dict[str, Any]:
+        checkpoint: str | Path | None = None, hold_s: float | None = None, runs_dir: str | Path | None = None,
+        log: Any = print) -> dict[str, Any]:
     """The deployment test of a finished PPO result on its own test's poses and hold (or `hold_s` seconds: a result
     made before the test held has none); writes OUT_NAME beside it."""
     from omegaconf import OmegaConf
 
     from adadex.config import hold_steps
     from adadex.io import read_yaml, write_json_atomic
-    from adadex.provenance import git_commit, machine, repo_relative
+    from adadex.provenance import git_commit, machine, portable_path, repo_relative
     from adadex.rl.evaluate import protocol_seed
     from adadex.rl.inference import load_policy
     from adadex.rl.torchrl_env import env_factory
@@ -168,7 +167,7 @@ def run(result_dir: str | Path, episodes: int | None = None, noise: tuple[float,
         raise ValueError(f"{result_dir}: not a PPO result (the edit policy reads the estimate itself: "
                          "edit_policy.pose_estimate_noise)")
     cfg = OmegaConf.create(read_yaml(result_dir / "config.yaml", ValueError, "run config"))
-    ckpt = Path(checkpoint) if checkpoint else checkpoint_of(result_dir, metrics)
+    ckpt = Path(checkpoint) if checkpoint else checkpoint_of(result_dir, metrics, runs_dir)
     policy = load_policy(ckpt)
     seed = int(metrics["seed"])
     split = metrics.get("test_pose_split", "development")
@@ -190,7 +189,7 @@ def run(result_dir: str | Path, episodes: int | None = None, noise: tuple[float,
     finally:
         env.close()
     out = {"exp": metrics.get("exp"), "env": metrics.get("env"), "seed": seed, "result": repo_relative(result_dir),
-           "checkpoint": repo_relative(ckpt), "checkpoint_step": policy.global_step, "test_pose_split": split,
+           "checkpoint": portable_path(ckpt, runs_dir), "checkpoint_step": policy.global_step, "test_pose_split": split,
            "result_test_held_rate": metrics.get("test_held_rate"), "hold_s": hold_s, **res, "wall_clock_s": round(time.time() - t0, 1),
            "git_commit": git_commit(), "machine": machine(),
            "note": "closed loop = the run's own test episode; deploy = its commanded joint targets replayed open loop "
@@ -207,6 +206,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--noise", type=float, nargs=2, default=list(DEFAULT_NOISE), metavar=("MM", "DEG"),
                     help="the estimate's std: position (mm, each horizontal axis) and yaw (deg); default 5 3")
     ap.add_argument("--checkpoint", default=None, help="the policy (default: the run's final checkpoint)")
+    ap.add_argument("--runs-dir", default=None, help="the runs_dir the run's checkpoints lie in, where that is outside "
+                    "the repo (its metrics.json records run_dir as <runs_dir>/...)")
     ap.add_argument("--hold-s", type=float, default=None, help="seconds of the last command held after the episode "
                     "(default: the run's own test_hold_s; 0 where it has none)")
     a = ap.parse_args(argv)
@@ -214,7 +215,7 @@ def main(argv: list[str] | None = None) -> int:
         print("error: --episodes must be >= 1, --noise values and --hold-s >= 0", file=sys.stderr)
         return 2
     try:
-        r = run(a.result, a.episodes, tuple(a.noise), a.checkpoint, a.hold_s)
+        r = run(a.result, a.episodes, tuple(a.noise), a.checkpoint, a.hold_s, a.runs_dir)
     except (ValueError, FileNotFoundError, KeyError) as e:  # PolicyLoadError is a ValueError
         print(f"error: {str(e).splitlines()[0] if str(e) else type(e).__name__}", file=sys.stderr)
         return 2
