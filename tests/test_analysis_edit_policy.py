@@ -109,3 +109,17 @@ def test_the_interval_over_poses_within_seeds_is_wider_than_over_seeds_alone():
             for e in ("mustard_pose1", "sugar_pose1") for s in range(3)]
     acc = ept.acceptance(pd.DataFrame(rows), 85.0, envs=("mustard_pose1", "sugar_pose1"))
     assert "poses within each seed" in acc["ci_over"] and acc["ci_pct"][0] < 50 < acc["ci_pct"][1]
+
+
+def test_baselines_of_another_sweep_are_not_shown(tmp_path, results_tree):
+    """The real-conditions sweep's baselines (other poses, another protocol) stay out of this table's columns."""
+    res = tmp_path / "results"
+    _policy_run(results_tree, res, "mustard_pose1", 0, 0.9)
+    _baseline(results_tree, res, "zero", "mustard_pose1", 0.7)
+    d = results_tree.write_run(res, "real_conditions", "baseline_zero", "mustard_pose1", 0, 0.1, steps=0, curve=False)
+    m = json.loads((d / "metrics.json").read_text())
+    m.update(baseline_of="edit_policy_yaw", baseline_policy="zero")
+    (d / "metrics.json").write_text(json.dumps(m))
+    md = ept.table_md(agg.load_results(res))
+    row = next(line for line in md.splitlines() if line.startswith("| mustard_pose1 |"))
+    assert "70 % / -" in row  # the beyond sweep's zero edit alone, not averaged with the other sweep's 10 %

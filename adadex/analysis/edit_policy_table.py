@@ -60,10 +60,15 @@ def policy_runs(results: agg.Results, exp: str = EXP, sweep: str = SWEEP) -> pd.
     return df.sort_values(["env", "seed"], kind="mergesort").reset_index(drop=True)
 
 
+# the sweeps whose baselines this table shows: its own runs' poses and protocol (the real-conditions sweep's baselines,
+# on other poses under another protocol, belong to its own table, adadex.analysis.real_conditions)
+BASELINE_SWEEPS = (SWEEP, "beyond_residual_baselines")
+
+
 def _baseline(results: agg.Results, kind: str, env: str, exp: str, seed: int | None = None) -> list[float]:
-    """Test successes of the `kind` baselines made for `exp` on `env` (any sweep; one seed, or all)."""
+    """Test successes of the `kind` baselines made for `exp` on `env` in BASELINE_SWEEPS (one seed, or all)."""
     ok = results.ok
-    sel = ok[(ok["exp"] == f"baseline_{kind}") & (ok["env"] == env)]
+    sel = ok[(ok["exp"] == f"baseline_{kind}") & (ok["env"] == env) & ok["sweep"].isin(BASELINE_SWEEPS)]
     if seed is not None:
         sel = sel[sel["seed"] == seed]
     out = []
