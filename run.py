@@ -84,6 +84,17 @@ def _variant(cfg: DictConfig) -> str | None:
     return result_variant([str(x) for x in OmegaConf.to_container(hc.overrides.task, resolve=False)], swept)
 
 
+# The checkpoint file each algorithm resumes from (adadex.rl.checkpoint.CKPT_NAME for PPO, the edit policy's own);
+# the edit search keeps none.
+CHECKPOINT_NAMES = ("checkpoint.pt", "edit_policy.pt")
+
+
+def resume_point(run_dir: Path) -> str:
+    """Where an interrupted run goes on: its last checkpoint in `run_dir`, or from the start."""
+    found = [run_dir / n for n in CHECKPOINT_NAMES if (run_dir / n).is_file()]
+    return f"resumes from its last checkpoint {found[0]}" if found else "had no checkpoint yet (starts over)"
+
+
 def run_job(cfg: DictConfig) -> dict:
     """One Hydra job: adadex.train.train with Hydra's job folder and result variant. A bad config of a
     single run prints one line and exits 2 (nothing recorded); a failed single run exits 1; a multirun
@@ -98,9 +109,7 @@ def run_job(cfg: DictConfig) -> dict:
         print(f"config error: {exc}", file=sys.stderr, flush=True)
         sys.exit(2)
     except KeyboardInterrupt:  # Ctrl-C: one line, and the last checkpoint (atomic) is where the run resumes
-        ckpt = run_dir / "checkpoint.pt"
-        where = f"resumes from its last checkpoint {ckpt}" if ckpt.is_file() else "had no checkpoint yet (starts over)"
-        print(f"[run] interrupted: the same command (resume=auto) {where}", file=sys.stderr, flush=True)
+        print(f"[run] interrupted: the same command (resume=auto) {resume_point(run_dir)}", file=sys.stderr, flush=True)
         sys.exit(130)
     if metrics.get("status") != "ok":
         _FAILED_JOBS.append(metrics["error"])

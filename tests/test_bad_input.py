@@ -469,3 +469,17 @@ def test_a_swallowed_ctrl_c_still_ends_the_run():
     finally:
         signal.signal(signal.SIGINT, old)
         interrupt._REQUESTED.clear()
+
+
+def test_the_interrupt_line_names_each_algorithms_checkpoint(tmp_path):
+    """run.py's Ctrl-C line finds the checkpoint of every algorithm that keeps one (PPO's and the edit policy's)."""
+    import runpy
+
+    from adadex.algos.edit_policy import CKPT_NAME as EDIT_POLICY_CKPT
+    from adadex.rl.checkpoint import CKPT_NAME
+
+    run = runpy.run_path(str(Path(__file__).resolve().parents[1] / "run.py"), run_name="run_module")
+    assert set(run["CHECKPOINT_NAMES"]) == {CKPT_NAME, EDIT_POLICY_CKPT}
+    assert run["resume_point"](tmp_path) == "had no checkpoint yet (starts over)"
+    (tmp_path / EDIT_POLICY_CKPT).write_bytes(b"x")
+    assert run["resume_point"](tmp_path) == f"resumes from its last checkpoint {tmp_path / EDIT_POLICY_CKPT}"
