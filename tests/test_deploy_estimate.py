@@ -50,13 +50,13 @@ def test_reset_option_places_the_object_and_refuses_a_bad_pose(env):
     env.reset_tensors()
     p = u.obj_init_pose[0].clone()
     q = dep.moved_pose(p, np.array([0.01, -0.02]), math.radians(10))
-    env.reset_with_object_at(q)
+    env.reset_tensors(obj_pose=q)
     assert torch.allclose(u.obj_init_pose[0], q, atol=1e-6)
     assert torch.allclose(torch.as_tensor(np.asarray(u.evaluate()["obj_pose"])).reshape(-1), q, atol=1e-5)
     with pytest.raises(ValueError, match="obj_pose must be"):
-        env.reset_with_object_at(torch.zeros(3))
+        env.reset_tensors(obj_pose=torch.zeros(3))
     with pytest.raises(ValueError, match="non-zero quaternion"):
-        env.reset_with_object_at(torch.zeros(7))
+        env.reset_tensors(obj_pose=torch.zeros(7))
 
 
 def test_moved_pose_turns_about_world_z_and_keeps_height_and_tilt():

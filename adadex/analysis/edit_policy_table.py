@@ -34,12 +34,13 @@ def _metrics(results: agg.Results, row) -> dict:
     return json.loads((results.root / row.run_dir / "metrics.json").read_text())
 
 
-def _pct(values) -> str:
+def _pct(values, nd: int = 0) -> str:
+    """Mean (`nd` decimals) +- sample sd over seeds of rates, in %; "-" when none is measured."""
     v = [float(x) for x in values if x is not None and not math.isnan(float(x))]
     if not v:
         return "-"
     sd = f" +- {100 * np.std(v, ddof=1):.0f}" if len(v) > 1 else ""
-    return f"{100 * np.mean(v):.0f}{sd} %"
+    return f"{100 * np.mean(v):.{nd}f}{sd} %"
 
 
 def policy_runs(results: agg.Results, exp: str = EXP, sweep: str = SWEEP) -> pd.DataFrame:

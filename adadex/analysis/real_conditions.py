@@ -11,7 +11,6 @@ interval (seeds resampled within each env, test poses within each seed) and the 
 
 from __future__ import annotations
 
-import json
 import math
 
 import numpy as np
@@ -19,6 +18,7 @@ import pandas as pd
 
 from adadex.analysis import aggregate as agg
 from adadex.analysis import claims, paper
+from adadex.analysis.edit_policy_table import _metrics, _pct
 
 SWEEP = "real_conditions"
 EXP = "edit_policy_yaw"
@@ -41,12 +41,12 @@ def runs(results: agg.Results, exp: str = EXP, sweep: str = SWEEP) -> pd.DataFra
     ok = results.ok
     base: dict[tuple[str, str, int], float] = {}
     for r in ok[(ok["sweep"] == sweep) & ok["exp"].isin(["baseline_zero", "baseline_random"])].itertuples():
-        m = json.loads((results.root / r.run_dir / "metrics.json").read_text())
+        m = _metrics(results, r)
         if m.get("baseline_of") == exp:
             base[(r.exp.removeprefix("baseline_"), r.env, int(r.seed))] = _rate(m, "test_held_rate")
     rows = []
     for r in ok[(ok["sweep"] == sweep) & (ok["exp"] == exp)].itertuples():
-        m = json.loads((results.root / r.run_dir / "metrics.json").read_text())
+        m = _metrics(results, r)
         seed = int(r.seed)
         rows.append({
             "env": r.env, "seed": seed, "total_steps": float(m["total_steps"]), "held": _rate(m, "test_held_rate"),
@@ -60,14 +60,6 @@ def runs(results: agg.Results, exp: str = EXP, sweep: str = SWEEP) -> pd.DataFra
             "git_commit": r.git_commit, "dirty": bool(r.dirty)})
     df = pd.DataFrame(rows)
     return df if df.empty else df.sort_values(["env", "seed"], kind="mergesort").reset_index(drop=True)
-
-
-def _pct(values) -> str:
-    v = [float(x) for x in values if not math.isnan(float(x))]
-    if not v:
-        return "-"
-    sd = f" +- {100 * np.std(v, ddof=1):.0f}" if len(v) > 1 else ""
-    return f"{100 * np.mean(v):.1f}{sd} %"
 
 
 def problems(df: pd.DataFrame) -> list[str]:
@@ -128,9 +120,9 @@ def table_md(results: agg.Results, exp: str = EXP, sweep: str = SWEEP) -> str:
             lines.append(f"| {env} | 0 | not run | - | - | - | - | - | - | - |")
             continue
         steps = sorted({f"{s / 1e3:.0f}k" for s in e["total_steps"]})
-        lines.append(f"| {env} | {len(e)} | {', '.join(steps)} | **{_pct(e['held'])}** | {_pct(e['exact_held'])} | "
-                     f"{_pct(e['latched'])} | {_pct(e['wide_held'])} | {_pct(e['zero_held'])} | "
-                     f"{_pct(e['random_held'])} | {int(e['violations'].sum())} |")
+        lines.append(f"| {env} | {len(e)} | {', '.join(steps)} | **{_pct(e['held'], nd=1)}** | {_pct(e['exact_held'], nd=1)} | "
+                     f"{_pct(e['latched'], nd=1)} | {_pct(e['wide_held'], nd=1)} | {_pct(e['zero_held'], nd=1)} | "
+                     f"{_pct(e['random_held'], nd=1)} | {int(e['violations'].sum())} |")
     if not df.empty:
         per_env = df.groupby("env")
         outcomes = {env: [np.asarray(h, dtype=float) for h in g["held_episodes"]] for env, g in per_env}

@@ -32,6 +32,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from adadex.geometry import quat_mul_torch
+
 OUT_NAME = "deployment_test.json"
 ESTIMATE_STREAM = 0xD3B7  # the estimate's error stream: numpy's rng of [protocol seed, episode index, this]
 DEFAULT_NOISE = (5.0, 3.0)  # [ours] mm / deg std, as the edit policy's pose_estimate_noise (config.EditPolicyConf)
@@ -51,11 +53,7 @@ def moved_pose(pose7: torch.Tensor, dxy: np.ndarray, dyaw: float) -> torch.Tenso
     out = pose7.clone()
     out[:2] += torch.as_tensor(dxy, dtype=out.dtype)
     h = 0.5 * float(dyaw)
-    qz = torch.tensor([math.cos(h), 0.0, 0.0, math.sin(h)], dtype=out.dtype)
-    w1, v1 = qz[0], qz[1:]
-    w2, v2 = pose7[3], pose7[4:]
-    out[3] = w1 * w2 - torch.dot(v1, v2)
-    out[4:] = w1 * v2 + w2 * v1 + torch.linalg.cross(v1, v2)
+    out[3:] = quat_mul_torch(torch.tensor([math.cos(h), 0.0, 0.0, math.sin(h)], dtype=out.dtype), pose7[3:])
     return out
 
 
@@ -84,7 +82,7 @@ def policy_rollout(env: Any, policy: Any, pose7: torch.Tensor, hold_steps: int =
     """The deterministic closed-loop episode from `pose7`: (commanded targets [H, 13], held after `hold_steps` of
     the last command (0: lifted at the horizon), simulated control steps)."""
     u = env._env.unwrapped
-    obs = env.reset_with_object_at(pose7)
+    obs = env.reset_tensors(obj_pose=pose7)
     targets, steps = [], 0
     while True:
         obs, _r, done, _term, _trunc, _info = env.step_tensors(policy.act(obs).reshape(1, -1))
@@ -100,7 +98,7 @@ def replay_targets(env: Any, pose7: torch.Tensor, targets: torch.Tensor, hold_st
     """`targets` [H, 13] commanded in turn with the object at `pose7` (the robot tracking an exported rollout), then
     the hold: (held, simulated control steps)."""
     u = env._env.unwrapped
-    env.reset_with_object_at(pose7)
+    env.reset_tensors(obj_pose=pose7)
     zero = torch.zeros(1, targets.shape[-1])
     for t in range(targets.shape[0]):
         u.set_actuated_targets(targets[t].reshape(1, -1))

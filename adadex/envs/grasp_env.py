@@ -327,14 +327,24 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
         """reset(options={"obj_pose": ...}): the initial pose [7] or [b, 7] (world, pos + quat wxyz) as [b, 7], its
         quaternion normalised; ValueError names a bad one. Not checked against the robot's start (a given pose is
         the caller's: a test pose already checked, or an estimate of one)."""
-        p = torch.as_tensor(pose7, dtype=torch.float32, device=self.device)
-        p = p.reshape(1, 7) if p.shape == (7,) else p
-        if p.ndim != 2 or p.shape[1] != 7 or p.shape[0] not in (1, b):
-            raise ValueError(f"reset option obj_pose must be [7] or [{b}, 7], got {list(p.shape)}")
-        qn = p[:, 3:].norm(dim=-1, keepdim=True)
-        if not (torch.isfinite(p).all() and bool((qn > 1e-6).all())):
-            raise ValueError("reset option obj_pose must be finite with a non-zero quaternion")
-        return torch.cat([p[:, :3], p[:, 3:] / qn], -1).expand(b, 7).clone()
+        return self._unit_pose(self._pose_rows(pose7, b, "reset option obj_pose"), b, "reset option obj_pose")
+
+    def _pose_rows(self, pose7: Any, rows: int, what: str) -> torch.Tensor:
+        """`pose7` as a [1 | rows, 7] float tensor on the env's device; ValueError (naming `what`) for another shape."""
+        pose = torch.as_tensor(pose7, dtype=torch.float32, device=self.device)
+        pose = pose.reshape(1, 7) if pose.shape == (7,) else pose
+        if pose.ndim != 2 or pose.shape[1] != 7 or pose.shape[0] not in (1, rows):
+            raise ValueError(f"{what} must be [7] or [{rows}, 7], got {list(pose.shape)}")
+        return pose
+
+    @staticmethod
+    def _unit_pose(pose: torch.Tensor, rows: int, what: str) -> torch.Tensor:
+        """[rows, 7] poses with unit quaternions from [1 | rows, 7]; ValueError (naming `what`) for a non-finite value
+        or a zero quaternion."""
+        qn = pose[:, 3:].norm(dim=-1, keepdim=True)
+        if not (torch.isfinite(pose).all() and bool((qn > 1e-6).all())):
+            raise ValueError(f"{what} must be finite with a non-zero quaternion")
+        return torch.cat([pose[:, :3], pose[:, 3:] / qn], -1).expand(rows, 7).clone()
 
     def _place_object(self, sigma: torch.Tensor) -> torch.Tensor:
         """Draw the initial object poses of the sub-envs being reset (U(-1, 1) x sigma x the range, about the
@@ -436,18 +446,12 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
         n = self.num_envs
         idx = (torch.arange(n, device=self.device) if env_idx is None
                else torch.as_tensor(env_idx, dtype=torch.long, device=self.device).reshape(-1))
-        pose = torch.as_tensor(pose7, dtype=torch.float32, device=self.device)
-        pose = pose.reshape(1, 7) if pose.shape == (7,) else pose
-        if pose.ndim != 2 or pose.shape[1] != 7 or pose.shape[0] not in (1, len(idx)):
-            raise ValueError(f"set_object_pose: pose must be [7] or [{len(idx)}, 7], got {list(pose.shape)}")
+        pose = self._pose_rows(pose7, len(idx), "set_object_pose: pose")
         if len(idx) == 0:
             return
         if bool(((idx < 0) | (idx >= n)).any()):
             raise ValueError(f"set_object_pose: env_idx out of range [0, {n})")
-        qn = pose[:, 3:].norm(dim=-1, keepdim=True)
-        if not (torch.isfinite(pose).all() and bool((qn > 1e-6).all())):
-            raise ValueError("set_object_pose: pose must be finite with a non-zero quaternion")
-        pose = torch.cat([pose[:, :3], pose[:, 3:] / qn], -1).expand(len(idx), 7).clone()
+        pose = self._unit_pose(pose, len(idx), "set_object_pose: pose")
         zeros = torch.zeros(len(idx), 3, device=self.device)
         if self.gpu_sim_enabled:  # write only the chosen sub-envs' rows (as Actor.set_state does)
             prev = self.scene._reset_mask.clone()

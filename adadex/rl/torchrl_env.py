@@ -186,16 +186,24 @@ class ManiSkillTorchRLEnv(EnvBase):
         )
         return out
 
-    def reset_tensors(self, mask: torch.Tensor | None = None) -> torch.Tensor:
+    def reset_tensors(self, mask: torch.Tensor | None = None, obj_pose: Any = None) -> torch.Tensor:
         """Reset the sub-envs in `mask` (bool [B]; None: all) and return the observation [B, D]: `_reset`'s
-        maths without its TensorDict (the lean collector calls it; adadex.rl.lean_collector)."""
+        maths without its TensorDict (the lean collector calls it; adadex.rl.lean_collector). `obj_pose` ([7] or
+        [B, 7], world pos + quat wxyz; every sub-env) starts the episodes from that object pose instead of a drawn
+        one (the grasp env's reset option obj_pose); like any reset it moves ManiSkill's main RNG on, so a caller that
+        wants the poses of a test's plain resets draws them first (adadex.deploy.estimated_pose)."""
         src = getattr(self, "_pose_noise_source", None)
         if src is not None and float(src) != self._followed_sigma:
             self._followed_sigma = float(src)
             self.set_pose_noise(self._followed_sigma)
         seed = self._pending_seed
         self._pending_seed = None
-        if mask is None or bool(mask.all()) or self.num_envs == 1:
+        if obj_pose is not None:
+            if mask is not None and not bool(mask.all()) and self.num_envs > 1:
+                raise ValueError("reset_tensors: obj_pose resets every sub-env (no mask)")
+            obs, _ = self._env.reset(seed=seed, options={"obj_pose": torch.as_tensor(obj_pose, dtype=torch.float32)})
+            mask = torch.ones(self.num_envs, dtype=torch.bool, device=self.device)
+        elif mask is None or bool(mask.all()) or self.num_envs == 1:
             obs, _ = self._env.reset(seed=seed) if seed is not None else self._env.reset()
             mask = torch.ones(self.num_envs, dtype=torch.bool, device=self.device)
         else:
@@ -206,16 +214,6 @@ class ManiSkillTorchRLEnv(EnvBase):
         if self.num_envs == 1:  # the env checks a single CPU sub-env's start (AdaDexGraspEnv.start_redraws)
             self._ep["redraws"][:] = float(getattr(self._env.unwrapped, "start_redraws", 0))
             self._ep["violations"][:] = float(getattr(self._env.unwrapped, "start_violations", 0))
-        self._last_obs = obs
-        return obs
-
-    def reset_with_object_at(self, pose7: Any) -> torch.Tensor:
-        """Reset every sub-env with its object at `pose7` ([7] or [B, 7], world pos + quat wxyz: the grasp env's
-        reset option obj_pose) and return the observation [B, D]. Like any reset it moves ManiSkill's main RNG on, so a caller that
-        wants the poses of a test's plain resets draws them first (adadex.deploy.estimated_pose)."""
-        obs, _ = self._env.reset(options={"obj_pose": torch.as_tensor(pose7, dtype=torch.float32)})
-        obs = self._obs_tensor(obs)
-        self._init_episode_stats(torch.ones(self.num_envs, dtype=torch.bool, device=self.device))
         self._last_obs = obs
         return obs
 
