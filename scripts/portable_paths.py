@@ -26,6 +26,10 @@ def main() -> int:
     ap.add_argument("paths", nargs="+", type=Path, help="JSON files or folders to search (metrics.json, deployment_test.json)")
     ap.add_argument("--runs-dir", action="append", required=True, help="a runs_dir the recorded paths may lie in")
     a = ap.parse_args()
+    missing = [str(p) for p in a.paths if not p.exists()]
+    if missing:
+        print(f"error: no such file or folder: {', '.join(missing)}", file=sys.stderr)
+        return 2
     files = [f for p in a.paths for f in ([p] if p.is_file() else sorted(p.rglob("*.json")))]
     changed = 0
     for f in files:
