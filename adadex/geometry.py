@@ -9,7 +9,7 @@ references are checked to rebuild byte-identical, so a helper here must give the
 it replaced gave. Do not "simplify" one without rebuilding them (tests/test_demos_synthetic.py,
 tests/test_retarget_build.py).
 
-The env's CPU fast path (adadex.envs.grasp_env: constant product tables) is a performance device, not a
+The env's CPU fast path (adadex.envs.state_fetch: constant product tables) is a performance device, not a
 second formula set, and stays there.
 """
 

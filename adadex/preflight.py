@@ -12,7 +12,8 @@ from typing import Any
 
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
-from adadex.config import ConfigError, validate
+from adadex.config import ConfigError
+from adadex.run_config import validate
 from adadex.run_identity import CONF_DIR
 
 # ------------------------------------------------------------------------------------ command line

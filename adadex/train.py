@@ -8,7 +8,7 @@ codes); the algorithms live in adadex.algos (PPO's trainer and env builders in a
 
 Order of a run (each step before the next is built, as run.py always did): dirty-tree refusal (nothing
 recorded), the base metrics keys, `validate(cfg)`, the algorithm (`adadex.algos.algorithm(cfg.algo.name)`) and PPO's
-step plan (`adadex.config.step_plan`: frames per batch, iterations, total steps, from the config alone),
+step plan (`adadex.run_config.step_plan`: frames per batch, iterations, total steps, from the config alone),
 writable folders, reference hashes, the run-dir lock, seeding; then the algorithm runs and
 `write_results` puts metrics.json (+ curve.csv, episode_trace.csv, config.yaml) in
 results/<sweep>/<exp>/<env>/seed_<k>[/<variant>], and the seed folder links the latest run.
@@ -31,17 +31,10 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf
 
 from adadex.algos import Job, algorithm
-from adadex.config import (
-    ConfigError,
-    learner_device,
-    num_envs,
-    reference_source,
-    sim_backend,
-    step_plan,
-    validate,
-)
+from adadex.config import ConfigError
 from adadex.io import exclusive_lock, write_json_atomic
 from adadex.preflight import check_paths
+from adadex.run_config import learner_device, num_envs, reference_source, sim_backend, step_plan, validate
 from adadex.run_identity import TRAINING_VERSION, config_hash
 
 

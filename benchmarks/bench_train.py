@@ -99,8 +99,8 @@ def _bench(args, overrides: list[str]) -> dict:
     from hydra import compose, initialize_config_dir
 
     from adadex.algos.ppo import build_env_factory, build_trainer
-    from adadex.config import learner_device, num_envs, sim_backend
     from adadex.rl.ppo import seed_everything
+    from adadex.run_config import learner_device, num_envs, sim_backend
 
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
         cfg = compose("config", overrides=overrides)

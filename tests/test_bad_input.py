@@ -19,8 +19,9 @@ import pytest
 from hydra import compose
 from warm_python import run_python
 
-from adadex.config import ConfigError, num_envs, validate
+from adadex.config import ConfigError
 from adadex.preflight import check_launcher, check_overrides, check_paths, preflight, result_variant
+from adadex.run_config import num_envs, validate
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF = ROOT / "conf"
@@ -407,9 +408,10 @@ def test_stale_kinematic_reference_is_refused(tmp_path, monkeypatch, hydra_ctx):
     """The audit's case: env.reference=v2 used the kept kinematic file after its demo changed (truncated)."""
     from hydra import compose
 
-    from adadex.config import ConfigError, reference_source
+    from adadex.config import ConfigError
     from adadex.demos import HumanDemo
     from adadex.retarget import build
+    from adadex.run_config import reference_source
 
     cfg = compose("config", overrides=["+exp=ours", "env=sugar_pose2", "env.reference=v2"])
     assert reference_source(cfg).endswith("references/sugar_pose2.npz")  # current: used as is

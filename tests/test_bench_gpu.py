@@ -10,7 +10,7 @@ from pathlib import Path
 
 from hydra import compose
 
-from adadex.config import step_plan, validate
+from adadex.run_config import step_plan, validate
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))

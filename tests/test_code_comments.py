@@ -11,7 +11,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 SCANNED = ("adadex", "conf")
-SUFFIXES = (".py", ".yaml", ".md")
+SUFFIXES = (".py", ".yaml", ".md", ".json")
 ISSUE = re.compile(r"(?i)\bissues? #?[0-9]")
 
 # paths not scanned (none)
@@ -20,11 +20,7 @@ PENDING: tuple[str, ...] = ()
 # Hits inside string literals that are output (written into results files), not comments: changing them
 # would change what the code records. Each entry is (file, the exact stripped line); an entry that no
 # longer matches a hit fails the test, so the list cannot go stale.
-OUTPUT_STRINGS = (
-    # RETEST_WHY: the default "why" of the retest record written into an edit search's metrics.json
-    ("adadex/algos/edit_search.py",
-     '"independent of the previous one (issue 15.1), with the search\'s own reference")'),
-)
+OUTPUT_STRINGS: tuple[tuple[str, str], ...] = ()
 
 
 def issue_hits(root: Path = ROOT) -> list[tuple[str, int, str]]:

@@ -13,7 +13,8 @@ from hydra import compose
 from omegaconf import OmegaConf
 from warm_python import run_python
 
-from adadex.config import ConfigError, validate
+from adadex.config import ConfigError
+from adadex.run_config import validate
 from adadex.run_identity import config_hash
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -9,7 +9,8 @@ import pytest
 import torch
 from hydra import compose
 
-from adadex.config import ConfigError, EditPolicyConf, validate
+from adadex.config import ConfigError, EditPolicyConf
+from adadex.run_config import validate
 
 ENV = "mustard_pose1"
 TINY = ["edit_policy.decisions_per_batch=4", "edit_policy.minibatch_size=2", "edit_policy.epochs=1",
@@ -173,7 +174,7 @@ def test_residual_env_replays_the_edit_policy_at_zero_action(hydra_ctx, tmp_path
 
 
 def test_missing_edit_rule_is_one_line(hydra_ctx, tmp_path):
-    from adadex.config import env_kwargs
+    from adadex.run_config import env_kwargs
 
     cfg = compose("config", overrides=["+exp=edit_policy_residual", f"env={ENV}", f"results_dir={tmp_path}"])
     with pytest.raises(ConfigError, match="no edit rule file .*run that edit policy, \\+exp=edit_policy or \\+exp=edit_policy_yaw, on this env and seed first"):

@@ -1,4 +1,4 @@
-"""EnvSpec: the one description of a run's env, built once from the config (adadex.config.env_spec)."""
+"""EnvSpec: the one description of a run's env, built once from the config (adadex.run_config.env_spec)."""
 
 from __future__ import annotations
 
@@ -7,9 +7,9 @@ import pickle
 import pytest
 from hydra import compose
 
-from adadex.config import env_spec, reward_config
 from adadex.envs import EnvSpec
 from adadex.envs.spec import CONTROL_FREQ, HORIZON, POS_NOISE_MAX, YAW_NOISE_MAX_DEG
+from adadex.run_config import env_spec, reward_config
 
 
 def test_spec_of_a_run_config(hydra_ctx):

@@ -99,9 +99,9 @@ def _tree(root: Path, package: bool) -> None:
 def _reward_terms(cfg, lift: float) -> dict[str, float]:
     """GraspReward of a composed config on one made-up state: fingertips at the reference's first frame,
     thumb and all fingers touching, the object `lift` m up."""
-    from adadex.config import reward_config
     from adadex.retarget import load_reference
     from adadex.rewards import GraspReward
+    from adadex.run_config import reward_config
 
     ref = load_reference(str(cfg.env.task))
     r = GraspReward(reward_config(cfg), ref, 1, "cpu", int(cfg.env.horizon))
@@ -111,7 +111,7 @@ def _reward_terms(cfg, lift: float) -> dict[str, float]:
 
 
 def test_a_new_preset(conf_copy, tmp_path):
-    from adadex.config import validate
+    from adadex.run_config import validate
     from adadex.train import train
 
     (conf_copy / "exp" / "ours_lowlr.yaml").write_text(
@@ -144,7 +144,7 @@ def test_a_new_env_from_a_reference_of_a_shipped_object(conf_copy, tmp_path):
 
 def test_a_new_algorithm(conf_copy, tmp_path, monkeypatch):
     import adadex.algos as A
-    import adadex.config as C
+    import adadex.run_config as C
     import adadex.train as T
     from adadex.algos.ppo import build_env_factory
     from adadex.rl.baselines import ConstantActionPolicy
@@ -176,7 +176,7 @@ def test_a_new_algorithm(conf_copy, tmp_path, monkeypatch):
 
 def test_a_new_reward_ablation_on_an_existing_key(conf_copy, tmp_path):
     from adadex.analysis import tables
-    from adadex.config import validate
+    from adadex.run_config import validate
 
     preset = _doc_block("# @package _global_\n# conf/exp/ablation_no_bonus.yaml:")
     (conf_copy / "exp" / "ablation_no_bonus.yaml").write_text(preset)
@@ -214,7 +214,9 @@ import json, sys
 import torch
 from hydra import compose, initialize_config_dir
 import adadex
-from adadex.config import register_configs, reward_config, validate
+from adadex.config import register_configs
+from adadex.run_config import validate
+from adadex.run_config import reward_config
 from adadex.retarget import load_reference
 from adadex.rewards import GraspReward
 register_configs()

@@ -14,7 +14,7 @@ PKG = Path(__file__).resolve().parents[1] / "adadex"
 # Stage of each top-level unit (docs/CONTRACTS.md): a module may import only from its own stage or an earlier one.
 BASE = ("geometry", "robot", "objects", "io", "optional", "provenance", "results", "run_logger", "interrupt", "data",
         "__init__", "__main__")
-STAGES = {**{b: 0 for b in BASE}, "demos": 1, "retarget": 2, "envs": 3, "rewards": 3, "curriculum": 3, "config": 4,
+STAGES = {**{b: 0 for b in BASE}, "demos": 1, "retarget": 2, "envs": 3, "rewards": 3, "curriculum": 3, "config": 4, "run_config": 4,
           "rl": 4, "algos": 4, "train": 4, "run_identity": 4, "preflight": 4, "skills": 5, "deploy": 5, "analysis": 6, "matrix": 7}
 # the one lazy back edge: a spec is data and builds its env only on request (EnvSpec.make -> make_env)
 ALLOWED_BACK_EDGES = {("adadex.envs.spec", "adadex.envs.tasks")}

@@ -20,7 +20,7 @@ from warm_python import run_python
 from adadex.deploy import DeployError, export_trajectory, replay_trajectory
 from adadex.deploy.__main__ import main
 from adadex.deploy.export import MAX_PLAUSIBLE_LIFT, REST_Z_TOL, WORKSPACE_RANGE_SCALE, check_workspace
-from adadex.envs.grasp_env import REST_CLEARANCE
+from adadex.envs.object_placement import REST_CLEARANCE
 from adadex.envs.objects import GraspObject
 from adadex.envs.spec import POS_NOISE_MAX, SUCCESS_LIFT, YAW_NOISE_MAX_DEG
 from adadex.retarget import load_reference

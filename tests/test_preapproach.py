@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 import torch
 
-from adadex.config import validate
 from adadex.envs import make_env
 from adadex.envs.registry import TASKS
 from adadex.envs.spec import HORIZON
@@ -19,6 +18,7 @@ from adadex.envs.start_clearance import DEFAULT_OUT, PREAPPROACH_DIR
 from adadex.retarget import load_reference
 from adadex.retarget.preapproach import PreApproachSettings, preapproach_steps, prepend_preapproach, stale_reason
 from adadex.retarget.reference import ReferenceError, RobotReference
+from adadex.run_config import validate
 
 ROOT = Path(__file__).resolve().parents[1]
 TASK = "mustard_pose1"

@@ -15,10 +15,11 @@ import pytest
 import torch
 from hydra import compose, initialize_config_dir
 
-from adadex.config import ConfigError, register_configs, reward_config, validate
+from adadex.config import ConfigError, register_configs
 from adadex.envs import EnvSpec
 from adadex.rl.ppo import PPOTrainer
 from adadex.rl.torchrl_env import make_torchrl_env
+from adadex.run_config import reward_config, validate
 
 ROOT = Path(__file__).resolve().parents[1]
 TASK = "sugar_pose2"

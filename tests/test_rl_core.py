@@ -143,8 +143,9 @@ def test_trainer_logs_each_reward_term_from_the_packed_tensor(tmp_path):
 
     from hydra import compose, initialize_config_dir
 
-    from adadex.config import register_configs, reward_config
+    from adadex.config import register_configs
     from adadex.rl.ppo import PPOTrainer
+    from adadex.run_config import reward_config
     from adadex.run_logger import RunLogger
 
     register_configs()
@@ -179,8 +180,9 @@ def _smoke_trainer(tmp_path, *overrides):
 
     from hydra import compose, initialize_config_dir
 
-    from adadex.config import register_configs, reward_config
+    from adadex.config import register_configs
     from adadex.rl.ppo import PPOTrainer
+    from adadex.run_config import reward_config
 
     register_configs()
     with initialize_config_dir(config_dir=str(Path(__file__).resolve().parents[1] / "conf"), version_base="1.3"):

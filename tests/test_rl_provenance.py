@@ -10,7 +10,8 @@ from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 
 from adadex import provenance
-from adadex.config import ConfigError, reference_source, register_configs, validate
+from adadex.config import ConfigError, register_configs
+from adadex.run_config import reference_source, validate
 from adadex.run_identity import config_hash
 
 ROOT = Path(__file__).resolve().parents[1]

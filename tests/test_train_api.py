@@ -16,9 +16,10 @@ import pytest
 import torch
 from hydra import compose
 
-from adadex.config import ConfigError, curriculum_config, step_plan
+from adadex.config import ConfigError
 from adadex.curriculum import Curriculum
 from adadex.provenance import resolve_portable
+from adadex.run_config import curriculum_config, step_plan
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV = "sugar_pose2"

@@ -22,7 +22,8 @@ from typing import Any
 
 from omegaconf import DictConfig
 
-from adadex.config import ConfigError, StepPlan
+from adadex.config import ConfigError
+from adadex.run_config import StepPlan
 
 
 @dataclass

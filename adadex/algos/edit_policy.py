@@ -35,16 +35,10 @@ from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from adadex.algos import Job, Outcome, register
-from adadex.config import (
-    EditPolicyConf,
-    curriculum_config,
-    env_spec,
-    eval_episode_count,
-    eval_hold_steps,
-    eval_pose_split,
-)
-from adadex.config import env_kwargs as config_env_kwargs  # the run functions take an env_kwargs argument
+from adadex.config import EditPolicyConf
 from adadex.rl.checkpoint import load_checkpoint, rng_state, save_checkpoint, set_rng_state
+from adadex.run_config import curriculum_config, env_spec, eval_episode_count, eval_hold_steps, eval_pose_split
+from adadex.run_config import env_kwargs as config_env_kwargs  # the run functions take an env_kwargs argument
 
 TABLE_TOP_Z = 0.0  # m: ManiSkill's TableSceneBuilder puts the table top at z = 0
 CKPT_NAME = "edit_policy.pt"

@@ -26,8 +26,8 @@ from adadex.algos.edit_policy import (
     policy_conf,
     wide_spec,
 )
-from adadex.config import env_spec, hold_steps
 from adadex.rl.checkpoint import load_checkpoint
+from adadex.run_config import env_spec, hold_steps
 
 
 def retest(result_dir: str | Path, why: str, episodes: int | None = None) -> dict:

@@ -37,10 +37,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from adadex.algos import Job, Outcome, register
-from adadex.config import EDIT_PARAMS, EditSearchConf, curriculum_config, env_spec, eval_episode_count, eval_pose_split
-from adadex.config import env_kwargs as config_env_kwargs  # the run functions take an env_kwargs argument
+from adadex.config import EDIT_PARAMS, EditSearchConf
 from adadex.envs.spec import CONTROL_FREQ, HORIZON, EnvSpec
 from adadex.io import write_json_atomic
+from adadex.run_config import curriculum_config, env_spec, eval_episode_count, eval_pose_split
+from adadex.run_config import env_kwargs as config_env_kwargs  # the run functions take an env_kwargs argument
 
 if TYPE_CHECKING:  # heavy imports stay lazy
     from adadex.curriculum import Curriculum
@@ -450,7 +451,7 @@ def _retest_heldout(search: EditSearch, rows: list[dict], sigma: float, seed: in
 
 
 RETEST_WHY = ("final test (and, with heldout, the per-generation held-out tests) re-run after episodes became "
-              "independent of the previous one (issue 15.1), with the search's own reference")
+              "independent of the previous one (docs/envs.md), with the search's own reference")
 
 
 def retest(result_dir: Path, episodes: int | None = None, reference: str | None = None, heldout: bool = False,

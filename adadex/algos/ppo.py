@@ -12,7 +12,14 @@ from typing import TYPE_CHECKING
 from omegaconf import DictConfig, OmegaConf
 
 from adadex.algos import Job, Outcome, register
-from adadex.config import StepPlan, curriculum_config, env_kwargs, eval_episode_count, learner_device, step_plan
+from adadex.run_config import (
+    StepPlan,
+    curriculum_config,
+    env_kwargs,
+    eval_episode_count,
+    learner_device,
+    step_plan,
+)
 from adadex.run_identity import config_hash
 
 if TYPE_CHECKING:  # torch / torchrl load on first use
@@ -51,9 +58,9 @@ _config_hash = config_hash  # build_trainer's keyword shadows the function
 @register("ppo")
 def run_ppo(job: Job) -> Outcome:
     """algo=ppo (the paper's method): PPOTrainer with the curriculum, then the test protocol."""
-    from adadex.config import eval_pose_split
     from adadex.rl.evaluate import eval_hold_s, evaluate, protocol_seed, stochastic_test
     from adadex.rl.ppo import TEST_CURVE_KEYS
+    from adadex.run_config import eval_pose_split
     from adadex.run_logger import RunLogger
 
     cfg, run_dir, base = job.cfg, job.run_dir, job.base
@@ -80,8 +87,8 @@ def run_ppo(job: Job) -> Outcome:
                                 env_factory=make_env, plan=job.plan, reference_hash=base.get("reference_hash"))
         trainer.maybe_resume(cfg.resume)
         if int(cfg.algo.get("warmstart_episodes", 0)) > 0 and trainer.global_step == 0:
-            from adadex.config import env_spec
             from adadex.rl.torchrl_env import make_torchrl_env
+            from adadex.run_config import env_spec
 
             # the replays run in their own one-sub-env, in-process env; the reference moves with the object
             demo = env_spec(cfg).replace(num_envs=1, parallel=False, kwargs={"object_centric": True})

@@ -152,12 +152,12 @@ def run(result_dir: str | Path, episodes: int | None = None, noise: tuple[float,
     made before the test held has none); writes OUT_NAME beside it."""
     from omegaconf import OmegaConf
 
-    from adadex.config import hold_steps
     from adadex.io import read_yaml, write_json_atomic
     from adadex.provenance import git_commit, machine, portable_path, repo_relative
     from adadex.rl.evaluate import protocol_seed
     from adadex.rl.inference import load_policy
     from adadex.rl.torchrl_env import env_factory
+    from adadex.run_config import hold_steps
 
     result_dir = Path(result_dir)
     metrics = json.loads((result_dir / "metrics.json").read_text())

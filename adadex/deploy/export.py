@@ -113,7 +113,7 @@ def check_workspace(skill: Skill, m: np.ndarray) -> np.ndarray:
     pose, tilt <= TILT_TOL_DEG, and z within REST_Z_TOL of the rest height (the returned pose has that height)."""
     import torch
 
-    from adadex.envs.grasp_env import REST_CLEARANCE
+    from adadex.envs.object_placement import REST_CLEARANCE
     from adadex.envs.objects import GraspObject
     from adadex.envs.registry import task_object
     from adadex.geometry import quat_to_matrix_np

@@ -17,14 +17,15 @@ from mani_skill.sensors.camera import CameraConfig
 from mani_skill.utils import common, sapien_utils
 from mani_skill.utils.registration import register_env
 from mani_skill.utils.scene_builder.table import TableSceneBuilder
-from mani_skill.utils.structs.pose import Pose
 from mani_skill.utils.structs.types import SceneConfig, SimConfig
 
 from adadex.envs.agent import AGENT_UID, XArm7AbilityFixed, actuated_limits
+from adadex.envs.fresh_scene import FreshPhysxScene
+from adadex.envs.object_placement import START_CHECKS, START_PENETRATION_MAX, ObjectPlacement
 from adadex.envs.objects import GraspObject
 from adadex.envs.registry import resolve_task
 from adadex.envs.spec import CONTROL_FREQ, HORIZON, POS_NOISE_MAX, SUCCESS_LIFT, YAW_NOISE_MAX_DEG
-from adadex.envs.state_fetch import QVEL_GUARD, StateFetch, _quat_mul, relative_state
+from adadex.envs.state_fetch import QVEL_GUARD, StateFetch, relative_state
 from adadex.robot import ACTUATED_JOINTS, FINGERS, REFERENCE_JOINTS, ROBOT_BASE_POSITION, expand_hand
 
 ENV_ID = "AdaDexGrasp-v0"
@@ -34,17 +35,6 @@ SIM_FREQ = 100  # Hz; 5 PhysX steps per 20 Hz control step
 SOLVER_POSITION_ITERATIONS = 20  # ManiSkill's note: ">= 20 preferred for stable grasps" (default 15)
 SOLVER_VELOCITY_ITERATIONS = 1
 CONTACT_FORCE_THRESHOLD = 0.1  # N: a finger "touches" when |F(finger link, object)| exceeds this
-REST_CLEARANCE = 1e-4  # m above the table at reset (the object settles onto it, < 1 mm)
-# A perturbed initial pose (sigma > 0) whose object would start inside the robot (the robot's contact with it
-# deeper than this, m, at the first PhysX step) is drawn again, up to START_REDRAWS times: without it 0-17 % of
-# the sigma = 1 test poses of an env put the object into the hand's fingers at reset and PhysX throws it away in
-# the first step, whatever the policy does (docs/envs.md, "Initial poses inside the robot"). None: no check.
-START_PENETRATION_MAX = 1e-3
-START_REDRAWS = 50
-# What the start check does with a pose whose object starts inside the robot: draw it again ("redraw", for the
-# references whose first frame is the demo's, a few cm from the object) or keep it and count it ("count": an
-# assertion for a start clear of the whole range, adadex.retarget.preapproach; start_violations, 0 expected).
-START_CHECKS = ("redraw", "count")
 NAN_POLICIES = ("raise", "terminate")
 
 
@@ -53,7 +43,7 @@ class NonFiniteStateError(RuntimeError):
 
 
 @register_env(ENV_ID, max_episode_steps=HORIZON)
-class AdaDexGraspEnv(StateFetch, BaseEnv):
+class AdaDexGraspEnv(ObjectPlacement, FreshPhysxScene, StateFetch, BaseEnv):
     SUPPORTED_ROBOTS = [AGENT_UID]
     SUPPORTED_REWARD_MODES = ("dense", "normalized_dense", "sparse", "none")
     agent: XArm7AbilityFixed
@@ -207,83 +197,6 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
             if getattr(self, "scene", None) is not None:
                 self.scene.adadex_reset_idx = None
 
-    # ---- history independence (docs/envs.md "Episodes do not depend on the previous one") ----------
-    renew_physx_scene: bool = True  # CPU: every reset starts from a newly created PhysX scene (False: old behaviour)
-
-    def _clear_sim_state(self):
-        """BaseEnv.reset calls this before the agent / episode initialisation (also for reset_to_env_states)."""
-        if not self.gpu_sim_enabled and self.renew_physx_scene:
-            if not getattr(self, "_physx_fresh", False):
-                self._renew_physx_scene()
-            self._physx_fresh = False
-        super()._clear_sim_state()
-
-    def _renew_physx_scene(self) -> None:
-        """CPU: make the next episode independent of everything simulated before it.
-
-        Writing poses and velocities does not reset PhysX. State that survives it (measured, docs/envs.md):
-        (1) each body's sleep bookkeeping (wake counter, sleep velocity accumulators): the object falls
-        asleep at another time; (2) the scene's contact-pair bookkeeping: the pairs of the next episode
-        reuse pool slots in an order set by the earlier episodes, so the solver meets the same contacts in
-        another order and returns other impulses; (3) the contact report of the last step, which the reset
-        observation's finger-contact flags read. So every entity is moved, in its original insertion order, into
-        a newly created PhysX scene (same config and timestep; the render system is kept), each dynamic
-        body is put to sleep and woken (fresh sleep state), the articulations' joint accelerations are
-        zeroed and the kinematic actors (the table) get their construction poses back. ~0.4 ms per reset
-        on one CPU core; the bodies, articulations and every handle the env caches stay the same objects.
-        """
-        sub = self.scene.sub_scenes[0]
-        old_px = sub.physx_system
-        entities = list(sub.entities)
-        for e in reversed(entities):
-            sub.remove_entity(e)
-        self._set_scene_config()  # this env's PhysX config (a global in SAPIEN another env may have changed)
-        px = sapien.physx.PhysxCpuSystem()
-        px.timestep = old_px.timestep
-        systems = [px]
-        try:
-            systems.append(sub.render_system)
-        except Exception:  # noqa: BLE001  (no render system in this scene)
-            pass
-        new = sapien.Scene(systems)
-        for e in entities:
-            new.add_entity(e)
-        self.scene.sub_scenes[0] = new
-        self.scene.px = px
-        if getattr(self, "_viewer", None) is not None:
-            self._viewer.set_scene(new)
-        for body in px.rigid_dynamic_components:
-            if not body.kinematic:
-                body.put_to_sleep()
-                body.wake_up()
-        for art in self.scene.articulations.values():
-            for a in art._objs:
-                a.root.put_to_sleep()
-                a.root.wake_up()
-                a.set_qacc(np.zeros(a.dof, dtype=np.float32))
-        for entity, pose in self._kinematic_poses:
-            entity.pose = pose
-        self._state_cache = None
-
-    # ---- curriculum noise ---------------------------------------------------------------------
-    def set_pose_noise(self, sigma: float | torch.Tensor) -> None:
-        """Noise factor in [0, 1] (float or [num_envs]); used at the next reset of each sub-env."""
-        self._sigma_value = sigma
-        if not hasattr(self, "_sigma"):
-            return
-        s = torch.as_tensor(sigma, dtype=torch.float32, device=self.device)
-        if s.ndim == 0:
-            s = s.expand(self.num_envs)
-        if s.shape != (self.num_envs,):
-            raise ValueError(f"set_pose_noise: sigma must be a float or shape [{self.num_envs}], got {list(s.shape)}")
-        if not torch.all((s >= 0) & (s <= 1)):
-            raise ValueError("set_pose_noise: sigma must lie in [0, 1]")
-        self._sigma = s.clone()
-
-    @property
-    def pose_noise(self) -> torch.Tensor:
-        return self._sigma
-
     # ---- episode ------------------------------------------------------------------------------
     def _initialize_episode(self, env_idx: torch.Tensor, options: dict):
         with torch.device(self.device):
@@ -292,29 +205,7 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
             self.scene.adadex_reset_idx = env_idx
             sigma = self._sigma[env_idx]
             given = (options or {}).get("obj_pose")
-            self.start_redraws = self.start_violations = 0
-            if given is not None:  # an episode from a given initial pose (a pose estimate's, a replayed test pose)
-                pose = self._given_pose(given, b)
-                self._set_object(pose)
-            else:
-                pose = self._place_object(sigma)
-            if given is None and self._checks_start(sigma):
-                for _ in range(START_REDRAWS):
-                    if self._start_penetration() <= self.start_penetration_max:
-                        break
-                    if self.start_check == "count":
-                        self.start_violations = 1
-                        break
-                    self.agent.reset(self._init_qpos.expand(b, -1))
-                    pose = self._place_object(sigma)
-                    self.start_redraws += 1
-                self.start_redraws_total += self.start_redraws
-                self.start_violations_total += self.start_violations
-                # the probe stepped PhysX: the episode starts from a fresh scene in the reset state (the same
-                # scene an unchecked reset of this pose gives), whatever the number of draws
-                self._renew_physx_scene()
-                self.agent.reset(self._init_qpos.expand(b, -1))
-                self._set_object(pose)
+            pose = self._initial_object_pose(b, sigma, given)
             self.obj_init_pose[env_idx] = pose
             if self.reward is not None:
                 self.reward.reset(env_idx)
@@ -322,83 +213,6 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
                 self._reward_state_tracker().reset(env_idx)
             if self.object_centric:
                 self._move_reference(env_idx, pose)
-
-    def _given_pose(self, pose7: Any, b: int) -> torch.Tensor:
-        """reset(options={"obj_pose": ...}): the initial pose [7] or [b, 7] (world, pos + quat wxyz) as [b, 7], its
-        quaternion normalised; ValueError names a bad one. Not checked against the robot's start (a given pose is
-        the caller's: a test pose already checked, or an estimate of one)."""
-        return self._unit_pose(self._pose_rows(pose7, b, "reset option obj_pose"), b, "reset option obj_pose")
-
-    def _pose_rows(self, pose7: Any, rows: int, what: str) -> torch.Tensor:
-        """`pose7` as a [1 | rows, 7] float tensor on the env's device; ValueError (naming `what`) for another shape."""
-        pose = torch.as_tensor(pose7, dtype=torch.float32, device=self.device)
-        pose = pose.reshape(1, 7) if pose.shape == (7,) else pose
-        if pose.ndim != 2 or pose.shape[1] != 7 or pose.shape[0] not in (1, rows):
-            raise ValueError(f"{what} must be [7] or [{rows}, 7], got {list(pose.shape)}")
-        return pose
-
-    @staticmethod
-    def _unit_pose(pose: torch.Tensor, rows: int, what: str) -> torch.Tensor:
-        """[rows, 7] poses with unit quaternions from [1 | rows, 7]; ValueError (naming `what`) for a non-finite value
-        or a zero quaternion."""
-        qn = pose[:, 3:].norm(dim=-1, keepdim=True)
-        if not (torch.isfinite(pose).all() and bool((qn > 1e-6).all())):
-            raise ValueError(f"{what} must be finite with a non-zero quaternion")
-        return torch.cat([pose[:, :3], pose[:, 3:] / qn], -1).expand(rows, 7).clone()
-
-    def _place_object(self, sigma: torch.Tensor) -> torch.Tensor:
-        """Draw the initial object poses of the sub-envs being reset (U(-1, 1) x sigma x the range, about the
-        reference's pose) and put the object there at rest; returns them ([b, 7])."""
-        pose = self.pose_in_range(torch.rand(len(sigma), 3) * 2 - 1, sigma)
-        self._set_object(pose)
-        return pose
-
-    def pose_in_range(self, u: torch.Tensor, scale: torch.Tensor) -> torch.Tensor:
-        """Object poses [b, 7] at rest on the table, moved from the reference's by fractions `u` [b, 3] (x, y, yaw
-        in [-1, 1]) of the pose range times `scale` [b] (the reset's sigma)."""
-        b = len(scale)
-        xy = self._ref_obj_pose0[:2].expand(b, 2) + u[:, :2] * (scale * self.pos_noise_max)[:, None]
-        yaw = u[:, 2] * scale * self.yaw_noise_max
-        q_yaw = torch.stack([torch.cos(yaw / 2), torch.zeros(b), torch.zeros(b), torch.sin(yaw / 2)], -1)
-        q = _quat_mul(q_yaw, self._ref_obj_pose0[3:].expand(b, 4))
-        q = q / q.norm(dim=-1, keepdim=True)
-        z = self.grasp_object.rest_z(q) + REST_CLEARANCE
-        return torch.cat([xy, z[:, None], q], -1)
-
-    def _set_object(self, pose: torch.Tensor) -> None:
-        b = pose.shape[0]
-        self.obj.set_pose(Pose.create(pose))
-        self.obj.set_linear_velocity(torch.zeros(b, 3))
-        self.obj.set_angular_velocity(torch.zeros(b, 3))
-
-    def _checks_start(self, sigma: torch.Tensor) -> bool:
-        """The start check runs on the CPU sim (one sub-env), for a perturbed pose; the reference's own pose
-        (sigma 0) is where the demo started, clear of the robot by construction."""
-        return (self.start_penetration_max is not None and not self.gpu_sim_enabled and self.renew_physx_scene
-                and self.num_envs == 1 and bool((sigma > 0).any()))
-
-    def _start_penetration(self) -> float:
-        """How deep (m, >= 0) the robot's links reach into the object: the contacts of one PhysX step from the
-        current state (the table's contacts do not count). The step changes the state: the caller restores it."""
-        return max(0.0, -self.start_separation())
-
-    def start_separation(self) -> float:
-        """The smallest signed distance (m; < 0: inside) between the robot's links and the object, from the contacts
-        of one PhysX step from the current state; PhysX reports pairs closer than the contact offset (SceneConfig,
-        2 cm), so farther apart reads as that offset. The step changes the state: the caller restores it."""
-        px = self.scene.px
-        px.step()
-        obj = set(self.obj._bodies)
-        sep = float(self.sim_config.scene_config.contact_offset)
-        for c in px.get_contacts():
-            b0, b1 = c.bodies
-            if (b0 in obj) == (b1 in obj):
-                continue
-            other = b1 if b0 in obj else b0
-            if not isinstance(other, sapien.physx.PhysxArticulationLinkComponent) or not c.points:
-                continue
-            sep = min(sep, min(float(pt.separation) for pt in c.points))
-        return sep
 
     def _move_reference(self, env_idx: torch.Tensor, pose: torch.Tensor) -> None:
         """Object-centric reference: the per-sub-env joint targets of the reference moved rigidly with
@@ -435,46 +249,6 @@ class AdaDexGraspEnv(StateFetch, BaseEnv):
         (+ `offset` steps, held at the last)."""
         t = (self._elapsed_steps.reshape(-1).long() + int(offset)).clamp(0, self.horizon - 1).to(self._ref_targets.device)
         return self._ref_targets[torch.arange(self.num_envs, device=t.device), t]
-
-    def set_object_pose(self, pose7: torch.Tensor, env_idx: torch.Tensor | None = None) -> None:
-        """Put the object at `pose7` (world, pos + quat wxyz; [7] or [len(env_idx) | 1, 7]) at rest.
-
-        For those sub-envs (default all) `obj_init_pose` becomes the new pose (the lift is measured from
-        it) and the reward's per-episode state is reset, as at the start of an episode. The robot and the
-        step counter are left as they are. Call get_obs() afterwards for the observation.
-        """
-        n = self.num_envs
-        idx = (torch.arange(n, device=self.device) if env_idx is None
-               else torch.as_tensor(env_idx, dtype=torch.long, device=self.device).reshape(-1))
-        pose = self._pose_rows(pose7, len(idx), "set_object_pose: pose")
-        if len(idx) == 0:
-            return
-        if bool(((idx < 0) | (idx >= n)).any()):
-            raise ValueError(f"set_object_pose: env_idx out of range [0, {n})")
-        pose = self._unit_pose(pose, len(idx), "set_object_pose: pose")
-        zeros = torch.zeros(len(idx), 3, device=self.device)
-        if self.gpu_sim_enabled:  # write only the chosen sub-envs' rows (as Actor.set_state does)
-            prev = self.scene._reset_mask.clone()
-            self.scene._reset_mask[:] = False
-            self.scene._reset_mask[idx] = True
-            try:
-                self.obj.set_pose(Pose.create(pose))
-                self.obj.set_linear_velocity(zeros)
-                self.obj.set_angular_velocity(zeros)
-            finally:
-                self.scene._reset_mask = prev
-            self.scene._gpu_apply_all()
-            self.scene._gpu_fetch_all()
-        else:
-            self.obj.set_pose(Pose.create(pose))
-            self.obj.set_linear_velocity(zeros)
-            self.obj.set_angular_velocity(zeros)
-        self.obj_init_pose[idx] = pose
-        if self.reward is not None:
-            self.reward.reset(idx)
-        elif self.observe_reward_state:
-            self._reward_state_tracker().reset(idx)
-        self._state_cache = None
 
     # ---- observations -------------------------------------------------------------------------
     _EXTRA_KEYS = (("hand_pose", 7), ("tip_poses", 35), ("obj_pose", 7), ("obj_vel", 6), ("tip_to_obj", 15),

@@ -7,7 +7,7 @@ the edit search's replay env, the warm start's demo env, the skill protocol) tak
 own keyword arguments with their own defaults; the defaults below are the only ones.
 
 The module is light (no ManiSkill import): the config schema and the curriculum read its constants;
-`adadex.config.env_spec(cfg)` builds a run's spec from its composed config.
+`adadex.run_config.env_spec(cfg)` builds a run's spec from its composed config.
 """
 
 from __future__ import annotations

@@ -29,7 +29,7 @@ def make_env(
     reward_cfg=None -> sparse success reward; else the dense reward of adadex.rewards.build_reward.
     `seed` seeds the first reset (call env.reset(seed=seed) yourself to reseed later).
     pos_noise_max (m) / yaw_noise_max_deg: the initial-pose noise range at sigma = 1 (P_max, Theta_max;
-    None = the env's 0.05 m / 30 deg); a run passes curriculum.p_max / theta_max_deg (adadex.config.env_spec).
+    None = the env's 0.05 m / 30 deg); a run passes curriculum.p_max / theta_max_deg (adadex.run_config.env_spec).
     """
     import gymnasium as gym
 

@@ -26,7 +26,7 @@ stale result is replaced (`overwrite=true`; committed results stay in git histor
 replaced: commit it first); a failed cell is reported and not started again in the same sitting.
 
 Estimates come from the frames/s that finished runs recorded on this machine (adadex.train's PACE_FILE in the runs
-folder, the same source as run.py's `[run] budget ...` line), steps from adadex.config.step_plan minus what a
+folder, the same source as run.py's `[run] budget ...` line), steps from adadex.run_config.step_plan minus what a
 checkpoint of the cell's config already holds; "unknown" where nothing was measured yet.
 """
 

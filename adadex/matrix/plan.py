@@ -15,9 +15,10 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
-from adadex.config import RunConfig, register_configs, step_plan
+from adadex.config import RunConfig, register_configs
 from adadex.preflight import config_groups
 from adadex.provenance import REPO_ROOT, repo_relative
+from adadex.run_config import step_plan
 from adadex.run_identity import CONF_DIR, _hashed_container, container_hash, run_key
 
 DEFAULT_TABLES = ("main_table", "ablation_table", "curriculum_figure")

@@ -71,9 +71,9 @@ def run_baseline(cfg, policy: str) -> dict:
     """Evaluate `policy` on the env of `cfg` (cfg.eval.sigma, cfg.eval.episodes or budget.eval_episodes)
     and write the result contract; returns the metrics. For `algo=edit_policy` the baseline is the edit
     policy's decision (`run_edit_baseline`)."""
-    from adadex.config import eval_episode_count, eval_pose_split, validate
     from adadex.rl.evaluate import eval_hold_s, evaluate, protocol_seed
     from adadex.rl.torchrl_env import env_factory
+    from adadex.run_config import eval_episode_count, eval_pose_split, validate
 
     validate(cfg)
     torch.set_num_threads(1)
@@ -126,7 +126,7 @@ def run_edit_baseline(cfg, policy: str) -> dict:
     [-1, 1]^n, i.e. a random edit in the policy's box, per episode. Result: results/<sweep>/baseline_<policy>/..."""
     from adadex.algos.edit_policy import EditDecisionEnv, evaluate_policy, policy_conf
     from adadex.algos.edit_search import final_test_seed, replay_lead_of, search_env
-    from adadex.config import env_spec, eval_episode_count, eval_hold_steps, eval_pose_split
+    from adadex.run_config import env_spec, eval_episode_count, eval_hold_steps, eval_pose_split
 
     if policy not in POLICIES:
         raise ValueError(f"unknown baseline policy {policy!r}; known: {', '.join(POLICIES)}")

@@ -81,7 +81,7 @@ def evaluate(env: EnvBase, actor, episodes: int, sigma: float, deterministic: bo
         if not runs_full_horizon(env) or not hasattr(env, "hold_log"):
             raise ValueError("eval.hold_s > 0 needs full-horizon test episodes of the AdaDex adapter "
                              "(env.stop_at_success=false, one ManiSkillTorchRLEnv): set eval.hold_s=0")
-        from adadex.config import hold_steps as steps_of
+        from adadex.run_config import hold_steps as steps_of
 
         hold_steps = steps_of(hold_s, env._env.unwrapped.control_freq)
         env.hold_steps, env.hold_log = hold_steps, []

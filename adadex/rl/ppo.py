@@ -38,12 +38,12 @@ from torchrl.envs import EnvBase
 from torchrl.objectives import ClipPPOLoss, ValueEstimators
 
 from adadex import interrupt
-from adadex.config import eval_episode_count, step_plan
 from adadex.curriculum import Curriculum
 from adadex.rl import lean_collector
 from adadex.rl.checkpoint import CKPT_NAME, load_checkpoint, save_checkpoint, set_rng_state
 from adadex.rl.policy import FastCollectPolicy, build_policy
 from adadex.rl.torchrl_env import reward_term_names
+from adadex.run_config import eval_episode_count, step_plan
 from adadex.run_logger import RunLogger
 
 

@@ -362,13 +362,13 @@ def make_torchrl_env(spec: EnvSpec, seed: int | None = None) -> EnvBase:
 
 
 def env_factory(cfg: Any, seed: int, env_kwargs: dict | None = None) -> Callable[[], EnvBase]:
-    """A picklable zero-argument factory of a composed run config's env (adadex.config.env_spec: task,
+    """A picklable zero-argument factory of a composed run config's env (adadex.run_config.env_spec: task,
     sub-envs, sim backend, reward or `sparse_reward`, horizon, control rate, pose-noise range
-    curriculum.p_max / theta_max_deg, reference). `env_kwargs` defaults to adadex.config.env_kwargs(cfg).
+    curriculum.p_max / theta_max_deg, reference). `env_kwargs` defaults to adadex.run_config.env_kwargs(cfg).
     Picklable so that algo.collector=async can build its worker's env with it."""
     import functools
 
-    from adadex.config import env_spec
+    from adadex.run_config import env_spec
 
     return functools.partial(make_torchrl_env, env_spec(cfg, env_kwargs), int(seed))
 
