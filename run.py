@@ -128,7 +128,10 @@ _EXC_LINE = re.compile(r"^(?:[A-Za-z_]\w*\.)*([A-Za-z_]\w*(?:Error|Exception|Exi
 
 
 def _compose_error_line(text: str) -> str:
-    """Reduce Hydra's compose/override error report to its one informative line."""
+    """Reduce Hydra's compose/override error report to its one informative line.
+
+    Read from text because Hydra offers no hook for a failed compose: hydra._internal.utils.run_and_report
+    writes the exception (and its OmegaConf cause) to stderr and exits 1 before any callback exists."""
     lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
     if any(ln.startswith("Traceback") for ln in lines):  # an exception: its own line, not the code lines above it
         exc = [m for m in (_EXC_LINE.match(ln) for ln in lines) if m]
@@ -181,7 +184,10 @@ def _multirun_flag_first(argv: list[str]) -> list[str]:
 
 def _capture_sweep_returns() -> None:
     """Keep what Hydra's sweeper returns: the JobReturns of every launcher, also those from joblib and
-    submitit workers whose in-process failure list is not ours (Hydra's own main discards them)."""
+    submitit workers whose in-process failure list is not ours (Hydra's own main discards them).
+
+    A wrapper because Hydra offers no hook that sees them in the parent process: on_multirun_end gets no
+    job returns (Hydra 1.3) and on_job_end runs inside each worker under the joblib / submitit launchers."""
     from hydra._internal.hydra import Hydra
 
     if getattr(Hydra.multirun, "_adadex_capture", False):
