@@ -276,6 +276,7 @@ class EditSearchConf:
                  f"search.elites must be in [1, search.population], got {self.elites} / {self.population}")
         _require(self.episodes_per_candidate >= 1, f"search.episodes_per_candidate must be >= 1, got {self.episodes_per_candidate}")
         _require(self.select in ("last", "best_heldout"), f"search.select must be last or best_heldout, got {self.select!r}")
+        _require(self.lift_floor >= 0, f"search.lift_floor must be >= 0 (m), got {self.lift_floor}")
         n, names = len(EDIT_PARAMS), ", ".join(EDIT_PARAMS)
         _require(len(self.init_mean) == n, f"search.init_mean must be {n} values ({names})")
         _require(len(self.lower) == n and len(self.upper) == n and all(h > lo for lo, h in zip(self.lower, self.upper)),
@@ -322,6 +323,7 @@ class EditPolicyConf:
         _require(len(self.pose_estimate_noise) == 2 and all(float(v) >= 0 for v in self.pose_estimate_noise),
                  f"edit_policy.pose_estimate_noise must be [mm, deg], both >= 0, got {list(self.pose_estimate_noise)}")
         _require(self.grasp_yaw_range >= 0, f"edit_policy.grasp_yaw_range must be >= 0 (rad), got {self.grasp_yaw_range}")
+        _require(self.lift_floor >= 0, f"edit_policy.lift_floor must be >= 0 (m), got {self.lift_floor}")
         n, names = len(EDIT_PARAMS), ", ".join(EDIT_PARAMS)
         _require(len(self.init_mean) == n and len(self.half_range) == n and all(h > 0 for h in self.half_range),
                  f"edit_policy.init_mean / half_range must be {n} values ({names}), half_range > 0")

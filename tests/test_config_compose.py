@@ -213,6 +213,8 @@ def test_a_preset_restates_nothing_that_is_its_default(hydra_ctx, exp):
     ("eval", "EvalConf", {"sigma": 2.0}, "eval.sigma must be in [0, 1], got 2.0"),
     ("search", "EditSearchConf", {"elites": 30}, "search.elites must be in [1, search.population], got 30 / 24"),
     ("edit_policy", "EditPolicyConf", {"epochs": 0}, "edit_policy.epochs must be >= 1, got 0"),
+    ("search", "EditSearchConf", {"lift_floor": -0.01}, "search.lift_floor must be >= 0 (m), got -0.01"),
+    ("edit_policy", "EditPolicyConf", {"lift_floor": -0.01}, "edit_policy.lift_floor must be >= 0 (m), got -0.01"),
 ])
 def test_each_config_node_checks_itself(hydra_ctx, node, cls_name, kwargs, message):
     """The dataclass of a node refuses its own bad values, built directly or composed (validate only adds the

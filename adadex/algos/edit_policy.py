@@ -35,6 +35,7 @@ from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from adadex.algos import Job, Outcome, register
+from adadex.algos.episode_score import lift_score
 from adadex.config import EditPolicyConf
 from adadex.rl.checkpoint import load_checkpoint, rng_state, save_checkpoint, set_rng_state
 from adadex.run_config import curriculum_config, env_spec, eval_episode_count, eval_hold_steps, eval_pose_split
@@ -181,8 +182,7 @@ class EditDecisionEnv(EnvBase):
         self.last_held_at_horizon = res.held_at_horizon
         depth = table_depth(ref)
         c = self.conf
-        reward = 1.0 if res.success else (c.lift_credit * min(res.max_lift / self.success_lift, 1.0)
-                                          if res.max_lift >= c.lift_floor else 0.0)
+        reward = lift_score(bool(res.success), res.max_lift, self.success_lift, c.lift_credit, c.lift_floor)
         reward -= c.collision_coef * min(depth / c.collision_depth, 1.0) if c.collision_depth > 0 else 0.0
         return reward, bool(res.success), float(res.max_lift), steps, depth, res.held
 

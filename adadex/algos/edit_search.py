@@ -36,7 +36,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from adadex.algos import Job, Outcome, register
+from adadex.algos import Job, Outcome, cem, register
+from adadex.algos.episode_score import lift_score
 from adadex.config import EDIT_PARAMS, EditSearchConf
 from adadex.envs.spec import CONTROL_FREQ, HORIZON, EnvSpec
 from adadex.io import write_json_atomic
@@ -194,11 +195,7 @@ class EditSearch:
         t0 = time.time()
         sigma = self.curriculum.sigma
         mean, std = np.asarray(st.mean), np.asarray(st.std)
-        if st.generation < c.uniform_generations:
-            xs = self.lo + (self.hi - self.lo) * self.rng.random((c.population, len(PARAMS)))
-        else:
-            xs = np.clip(mean + std * self.rng.standard_normal((c.population, len(PARAMS))), self.lo, self.hi)
-        xs[0] = np.clip(mean, self.lo, self.hi)  # the current mean is always one of the candidates
+        xs = cem.sample(self.rng, mean, std, self.lo, self.hi, c.population, uniform=st.generation < c.uniform_generations)
         scores, successes, steps = [], [], 0
         success_lift = float(self.env.unwrapped.success_lift)
         base = self.counted_steps  # counted steps before this generation
@@ -207,10 +204,8 @@ class EditSearch:
             # distinct, resume-safe reset seeds: (seed, generation, candidate, episode)
             seed0 = 1_000_000 * (self.seed + 1) + (st.generation * c.population + i) * c.episodes_per_candidate
             res = self._episodes(ref, sigma, c.episodes_per_candidate, seed0)
-            s = [float(r[0]) for r in res]
-            partial = [0.0 if r[0] or r[1] < c.lift_floor else c.lift_credit * min(r[1] / success_lift, 1.0)
-                       for r in res]
-            scores.append(float(np.mean(np.add(s, partial))))
+            scores.append(float(np.mean([lift_score(bool(r[0]), r[1], success_lift, c.lift_credit, c.lift_floor)
+                                         for r in res])))
             successes.extend(bool(r[0]) for r in res)
             for r in res:
                 steps += r[2]
@@ -218,13 +213,10 @@ class EditSearch:
                     st.first_success_step = base + steps
         st.step += steps
         self.curriculum.update(self.counted_steps, successes)
-        tie_break = self.rng.permutation(len(scores))  # equal scores (e.g. all 0): unbiased elites
-        order = tie_break[np.argsort(-np.asarray(scores)[tie_break], kind="stable")]
-        elite = xs[order[: c.elites]]
-        width = self.hi - self.lo
         a = c.smoothing if st.generation >= c.uniform_generations else 1.0  # a uniform generation sets the Gaussian
-        st.mean = (a * elite.mean(0) + (1 - a) * mean).tolist()
-        st.std = np.maximum(a * elite.std(0) + (1 - a) * std, c.min_std_fraction * width).tolist()
+        new_mean, new_std = cem.update(xs, scores, mean, std, self.lo, self.hi, c.elites, a, c.min_std_fraction,
+                                       tie_break=self.rng)  # equal scores (e.g. all 0): unbiased elites
+        st.mean, st.std = new_mean.tolist(), new_std.tolist()
         st.generation += 1
         test = self.test(np.asarray(st.mean), c.test_episodes, self.eval_sigma, seed=heldout_seed(self.seed))
         st.heldout_steps += test["test_steps"]

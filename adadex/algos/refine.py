@@ -31,6 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
+from adadex.algos import cem
+from adadex.algos.episode_score import lift_score
 from adadex.config import EDIT_PARAMS
 from adadex.envs.spec import CONTROL_FREQ, HORIZON
 from adadex.retarget.build import REFINED_DIR, RetargetSettings, frame_gap, rate_limit
@@ -157,7 +159,7 @@ def record(env, ref: RobotReference, s: RefineSettings, sigma: float = 0.0, seed
 
 def score_of(rec: Recording, s: RefineSettings, success_lift: float) -> float:
     gate = s.gate_credit * min(rec.gate_steps, s.gate_steps_full) / s.gate_steps_full
-    lift = 1.0 if rec.success else s.lift_credit * min(max(rec.max_lift, 0.0) / success_lift, 1.0)
+    lift = lift_score(rec.success, rec.max_lift, success_lift, s.lift_credit)
     return float(lift + gate)
 
 
@@ -178,11 +180,7 @@ def search(env, ref: RobotReference, s: RefineSettings, progress=None) -> tuple[
             break  # a grasp with the full contact and robustness credit: nothing left to find
         if not (best and best.success) and g - start >= s.restart_after:
             start, mean, std = g, np.clip(s.start_mean(), lo, hi), 0.35 * width
-        if g - start < s.uniform_generations:
-            xs = lo + width * rng.random((s.population, len(lo)))
-        else:
-            xs = np.clip(mean + std * rng.standard_normal((s.population, len(lo))), lo, hi)
-        xs[0] = mean
+        xs = cem.sample(rng, mean, std, lo, hi, s.population, uniform=g - start < s.uniform_generations)
         cands = []
         for x in xs:
             cand = edited(ref, x, s)
@@ -199,11 +197,8 @@ def search(env, ref: RobotReference, s: RefineSettings, progress=None) -> tuple[
             cands.append(c)
             if best is None or c.score > best.score:
                 best = c
-        order = np.argsort([-c.score for c in cands], kind="stable")
-        elite = np.stack([cands[i].x for i in order[: s.elites]])
         a = s.smoothing if g - start >= s.uniform_generations else 1.0
-        mean = a * elite.mean(0) + (1 - a) * mean
-        std = np.maximum(a * elite.std(0) + (1 - a) * std, s.min_std_fraction * width)
+        mean, std = cem.update(xs, [c.score for c in cands], mean, std, lo, hi, s.elites, a, s.min_std_fraction)
         row = {"generation": g + 1, "steps": steps, "best_score": best.score, "best_success": best.success,
                "best_lift": round(best.max_lift, 4), "gen_success": float(np.mean([c.success for c in cands])),
                "mean": [round(float(v), 4) for v in mean], "restart_at": start + 1}
