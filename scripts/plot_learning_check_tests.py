@@ -30,16 +30,32 @@ PANELS = (("held", "test held rate (lifted at the last step)"), ("progress", "te
           ("train", "training episodes: lifted at some step / held"))
 
 
-def lift_onset(task: str) -> float | None:
-    """Fraction (0..1) of `task`'s reference (the env's, adadex.retarget.load_reference) at which its object first
-    rises LIFT_ONSET_M above its start; None where the reference does not load."""
+def run_reference(config_yaml: Path, task: str) -> str:
+    """The reference a run's env used: its config's env.reference resolved to a file, or "shipped" (null)."""
+    import yaml
+
+    sys.path.insert(0, str(ROOT))
+    from adadex.run_config import REFERENCE_VERSION_DIRS
+
+    ref = (yaml.safe_load(config_yaml.read_text()) or {}).get("env", {}).get("reference")
+    if ref in (None, ""):
+        return "shipped"
+    if ref in REFERENCE_VERSION_DIRS:
+        return str(ROOT / "adadex" / "data" / REFERENCE_VERSION_DIRS[ref] / f"{task}.npz")
+    return str(ref)
+
+
+def lift_onset(task: str, reference_file: str = "shipped") -> float | None:
+    """Fraction (0..1) of a run's reference at which its object first rises LIFT_ONSET_M above its start: the
+    task's shipped reference (adadex.retarget.load_reference) or the run's own file (run_reference);
+    None where the reference does not load."""
     sys.path.insert(0, str(ROOT))
     import numpy as np
 
     from adadex.retarget import load_reference
 
     try:
-        z = np.asarray(load_reference(task).object_pose)[:, 2]
+        z = np.asarray(load_reference(task if reference_file == "shipped" else reference_file).object_pose)[:, 2]
     except Exception:  # noqa: BLE001 - a task without a reference: no line
         return None
     up = np.nonzero(z > z[0] + LIFT_ONSET_M)[0]
@@ -48,21 +64,24 @@ def lift_onset(task: str) -> float | None:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--results", type=Path, required=True, help="folder with <exp>/<env>/seed_*/ and baseline_*/")
+    ap.add_argument("--results", type=Path, nargs="+", required=True,
+                    help="folder(s) with <exp>/<env>/seed_*/ and baseline_*/ (one row per folder and env)")
     ap.add_argument("--exp", default="ours")
     ap.add_argument("--title", default="learning check")
     ap.add_argument("--smooth", type=int, default=8, help="rolling mean over this many training batches")
     ap.add_argument("--out", type=Path, required=True)
     a = ap.parse_args()
-    envs = sorted(p.name for p in (a.results / a.exp).glob("*") if p.is_dir())
-    if not envs:
-        raise SystemExit(f"error: no runs under {a.results / a.exp}")
-    fig, axes = plt.subplots(len(envs), 3, figsize=(14, 2.9 * len(envs)), squeeze=False)
+    rows = [(res, p.name) for res in a.results for p in sorted((res / a.exp).glob("*")) if p.is_dir()]
+    if not rows:
+        raise SystemExit(f"error: no runs under {', '.join(str(res / a.exp) for res in a.results)}")
+    fig, axes = plt.subplots(len(rows), 3, figsize=(14, 2.9 * len(rows)), squeeze=False)
     max_step = 0
-    for r, env in enumerate(envs):
-        for s, run in enumerate(sorted((a.results / a.exp / env).glob("seed_*"))):
+    for r, (res, env) in enumerate(rows):
+        reference_file = "shipped"
+        for s, run in enumerate(sorted((res / a.exp / env).glob("seed_*"))):
             t = pd.read_csv(run / "test_curve.csv")
             c = pd.read_csv(run / "curve.csv")
+            reference_file = run_reference(run / "config.yaml", env)
             max_step = max(max_step, int(c["step"].max()))
             k = run.name
             axes[r, 0].plot(t["step"] / 1e3, t["test_held_rate"], "o-", color=f"C{s}", ms=3, label=f"{k} deterministic")
@@ -75,16 +94,17 @@ def main() -> int:
                 y = pd.to_numeric(c[col], errors="coerce").rolling(a.smooth, min_periods=1).mean()
                 axes[r, 2].plot(c["step"] / 1e3, y, style, color=f"C{s}", lw=1.2, label=f"{k} {name}")
         for policy, style in (("zero", "--"), ("random", ":")):
-            for mf in sorted((a.results / f"baseline_{policy}" / env).glob("seed_*/metrics.json"))[:1]:
+            for mf in sorted((res / f"baseline_{policy}" / env).glob("seed_*/metrics.json"))[:1]:
                 m = json.loads(mf.read_text())
                 for col, key in ((0, "test_held_rate"), (1, "test_demo_progress")):
                     axes[r, col].axhline(m[key], color="k", ls=style, lw=1, label=f"{policy} action ({m[key]:.2f})")
-        onset = lift_onset(env)
+        onset = lift_onset(env, reference_file)
         if onset is not None:
             axes[r, 1].axhline(onset, color="0.45", ls="-.", lw=1, label=f"reference starts lifting ({onset:.2f})")
+        where = f"{res.name}/{env}" if len(a.results) > 1 else env
         for k, (_, title) in enumerate(PANELS):
             ax = axes[r, k]
-            ax.set_title(f"{env}: {title}", fontsize=9)
+            ax.set_title(f"{where}: {title}", fontsize=9)
             ax.set_xlabel("env steps (thousands)")
             ax.set_ylim(-0.03, 1.03)
             ax.ticklabel_format(axis="x", style="plain", useOffset=False)
