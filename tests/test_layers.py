@@ -110,3 +110,12 @@ def test_episode_constants_are_defined_once():
 def _spec_lines(names) -> list[int]:
     lines = (PKG / "envs" / "spec.py").read_text().splitlines()
     return [next(i for i, ln in enumerate(lines, start=1) if ln.startswith(f"{n} =")) for n in names]
+
+
+MAX_MODULE_LINES = 600  # one module per idea: a module past this has two (docs/CONTRACTS.md)
+
+
+def test_no_module_is_over_the_line_limit():
+    long = sorted(f"{m} ({n} lines)" for m, p in _modules().items()
+                  if (n := len(p.read_text().splitlines())) > MAX_MODULE_LINES)
+    assert not long, f"split these modules (over {MAX_MODULE_LINES} lines): {long}"
