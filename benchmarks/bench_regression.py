@@ -81,7 +81,10 @@ def compare(a: Path, b: Path, env: str) -> list[dict]:
                       "curve_rows_differing": rows[:10]})
     ta, tb = a / "tables", b / "tables"
     names = sorted({p.name for p in ta.glob("*.md")} | {p.name for p in tb.glob("*.md")})
-    differ = [n for n in names if not ((ta / n).is_file() and (tb / n).is_file()) or (ta / n).read_text() != (tb / n).read_text()]
+    def text(out: Path, name: str) -> str:  # each side's own output folder named alike (the index's command line)
+        return (out / "tables" / name).read_text().replace(str(out), "<out>")
+
+    differ = [n for n in names if not ((ta / n).is_file() and (tb / n).is_file()) or text(a, n) != text(b, n)]
     lines.append({"bench": "regression", "item": "make_tables_quick", "identical": not differ, "files_differing": differ,
                   "files": len(names)})
     return lines
