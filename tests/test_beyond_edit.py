@@ -252,6 +252,27 @@ def test_diagnoses_are_library_functions_with_a_cli(tmp_path, capsys):
     assert "does not exist" in capsys.readouterr().err
 
 
+def test_reach_diagnosis_maps_the_arm_ik_error_over_the_pose_range(tmp_path, capsys):
+    import json
+
+    from adadex.algos.edit_diagnosis import REACH_TOL_MM, main, reach
+
+    lines = reach("mustard_pose1", grid=3)
+    poses, summary = lines[:-1], lines[-1]
+    assert len(poses) == 27 and summary["diagnosis"] == "reach_summary" and summary["poses"] == 27
+    assert {(p["dx_m"], p["dy_m"], p["yaw_deg"]) for p in poses} >= {(0.0, 0.0, 0.0), (0.05, -0.05, 30.0)}
+    centre = next(p for p in poses if (p["dx_m"], p["dy_m"], p["yaw_deg"]) == (0.0, 0.0, 0.0))
+    assert centre["max_ik_err_mm"] < 1.0  # the unmoved reference is its own IK solution
+    assert summary["poses_out_of_reach_before_grasp"] == sum(p["pregrasp_max_ik_err_mm"] > REACH_TOL_MM for p in poses)
+    out = tmp_path / "r.jsonl"
+    assert main(["reach", "--tasks", "mustard_pose1", "--grid", "2", "--reference", "v4", "--out", str(out)]) == 0
+    rows = [json.loads(x) for x in out.read_text().splitlines()]
+    assert len(rows) == 9 and rows[0]["reference"].endswith("references_preapproach/mustard_pose1.npz")
+    capsys.readouterr()
+    assert main(["reach", "--tasks", "mustard_pose1", "--grid", "1", "--out", str(out)]) == 2
+    assert "--grid must be >= 2" in capsys.readouterr().err
+
+
 def test_cached_tip_corrections_give_the_same_edit(ref):
     """edit_reference keeps the base reference's tip corrections by content hash: a second edit of the same
     reference is bit for bit the edit computed from scratch."""

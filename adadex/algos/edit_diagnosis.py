@@ -5,12 +5,16 @@
 - `edit_vs_sigma(task, edit, sigmas, episodes)`: how a searched edit's open-loop success falls with the pose
   noise sigma, with the robot at the env's fixed start pose or pre-positioned at the moved (object-centric)
   reference's first frame; plus the moved references' IK error and largest per-frame arm step.
+- `reach(task, reference, grid)`: can the arm follow the reference moved with the object over the pose range? The
+  arm IK error of the moved reference (adadex.retarget.edit.transform_reference) at each pose of a grid over the
+  range (x, y, yaw at -1, 0, +1 of P_max / Theta_max for grid 3), before the grasp and overall. Kinematics only.
 
-Both replay in the edit search's env (`search_env`: one CPU sub-env, sparse reward, EnvSpec defaults), with
+The first two replay in the edit search's env (`search_env`: one CPU sub-env, sparse reward, EnvSpec defaults), with
 fixed reset seeds, and every line carries its commit, command, machine and reference hash.
 
     python -m adadex.algos.edit_diagnosis squeeze [--tasks ...] [--squeeze 0 0.4 0.8 1.2] [--episodes 3] --out F.jsonl
     python -m adadex.algos.edit_diagnosis sigma TASK EDIT [--sigmas 0 0.25 0.5 1] [--episodes 20] --out F.jsonl
+    python -m adadex.algos.edit_diagnosis reach [--tasks ...] [--reference v4] [--grid 3] --out F.jsonl
 
 (EDIT: a search's metrics.json or edit.json, or a JSON object of ReferenceEdit fields.)
 """
@@ -114,6 +118,52 @@ def edit_vs_sigma(task: str, edit, sigmas=(0.0, 0.25, 0.5, 1.0), episodes: int =
     return lines
 
 
+REACH_TOL_MM = 5.0  # a moved frame whose hand-base IK misses its target by more than this is out of the arm's reach
+
+
+def reach(task: str, reference: str | None = None, grid: int = 3, progress=None) -> list[dict]:
+    """One line per grid pose (dx, dy, yaw over the curriculum's range at sigma = 1) and one summary line: the
+    moved reference's largest hand-base IK error (mm) up to its pre-grasp frame and over all frames, and how many
+    frames miss by more than REACH_TOL_MM. `reference`: None (the shipped one), a version name (v1, v2, v4) or a
+    path, as env.reference."""
+    from adadex.envs.spec import POS_NOISE_MAX, YAW_NOISE_MAX_DEG
+    from adadex.retarget import load_reference
+    from adadex.retarget.edit import transform_reference
+    from adadex.run_config import REFERENCE_VERSION_DIRS
+
+    if grid < 2:
+        raise ValueError(f"reach: --grid must be >= 2 (points per axis), got {grid}")
+    if reference in REFERENCE_VERSION_DIRS:
+        reference = str(Path(__file__).resolve().parents[1] / "data" / REFERENCE_VERSION_DIRS[reference] / f"{task}.npz")
+    ref = load_reference(task if reference is None else reference)
+    k = ref.pregrasp_index
+    prov = _provenance(ref)
+    u = np.linspace(-1.0, 1.0, int(grid))
+    lines, out_of_reach = [], 0
+    for fx in u:
+        for fy in u:
+            for fyaw in u:
+                dxy = np.array([fx, fy]) * POS_NOISE_MAX
+                moved = transform_reference(ref, dxy, float(np.radians(fyaw * YAW_NOISE_MAX_DEG)))
+                err = 1e3 * np.asarray(moved.ik_err_pos)
+                pre = float(err[: k + 1].max())
+                out_of_reach += pre > REACH_TOL_MM
+                line = {"diagnosis": "reach", "env": task, "reference": reference or "shipped",
+                        "dx_m": round(float(dxy[0]), 4), "dy_m": round(float(dxy[1]), 4),
+                        "yaw_deg": round(float(fyaw * YAW_NOISE_MAX_DEG), 2),
+                        "pregrasp_max_ik_err_mm": round(pre, 3), "max_ik_err_mm": round(float(err.max()), 3),
+                        "frames_over_tol": int((err > REACH_TOL_MM).sum()), "frames": int(len(err)), **prov}
+                lines.append(line)
+                if progress is not None:
+                    progress(line)
+    summary = {"diagnosis": "reach_summary", "env": task, "reference": reference or "shipped", "grid": int(grid),
+               "poses": len(lines), "poses_out_of_reach_before_grasp": int(out_of_reach), "tol_mm": REACH_TOL_MM, **prov}
+    lines.append(summary)
+    if progress is not None:
+        progress(summary)
+    return lines
+
+
 def main(argv: list[str] | None = None) -> int:
     from adadex.envs import ENV_TASKS, TASKS
     from adadex.io import write_jsonl_atomic
@@ -131,13 +181,19 @@ def main(argv: list[str] | None = None) -> int:
     sg.add_argument("--sigmas", nargs="*", type=float, default=[0.0, 0.25, 0.5, 1.0])
     sg.add_argument("--episodes", type=int, default=20)
     sg.add_argument("--out", type=Path, required=True)
+    rc = sub.add_parser("reach", help="the arm IK error of the reference moved over the pose range (kinematics)")
+    rc.add_argument("--tasks", nargs="*", default=list(ENV_TASKS))
+    rc.add_argument("--reference", default=None, help="env.reference: a version name (v1, v2, v4) or a path; "
+                    "default the shipped one")
+    rc.add_argument("--grid", type=int, default=3, help="points per axis of the (x, y, yaw) grid over the range")
+    rc.add_argument("--out", type=Path, required=True)
     a = ap.parse_args(argv)
     argv_line = "python -m adadex.algos.edit_diagnosis " + " ".join(sys.argv[1:] if argv is None else argv)
 
     def show(line: dict) -> None:
         print(json.dumps({k: v for k, v in line.items() if k != "machine"}), flush=True)
 
-    tasks = a.tasks if a.cmd == "squeeze" else [a.task]
+    tasks = a.tasks if a.cmd in ("squeeze", "reach") else [a.task]
     unknown = [t for t in tasks if t not in TASKS]
     if unknown:
         print(f"diagnosis: unknown task(s) {unknown}; known: {', '.join(TASKS)}", file=sys.stderr)
@@ -145,6 +201,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if a.cmd == "squeeze":
             lines = [ln for t in tasks for ln in squeeze_only(t, a.squeeze, a.episodes, show)]
+        elif a.cmd == "reach":
+            lines = [ln for t in tasks for ln in reach(t, a.reference, a.grid, show)]
         else:
             edit = a.edit
             if edit.lstrip().startswith("{"):
