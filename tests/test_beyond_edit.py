@@ -267,7 +267,7 @@ def test_reach_diagnosis_maps_the_arm_ik_error_over_the_pose_range(tmp_path, cap
     out = tmp_path / "r.jsonl"
     assert main(["reach", "--tasks", "mustard_pose1", "--grid", "2", "--reference", "v4", "--out", str(out)]) == 0
     rows = [json.loads(x) for x in out.read_text().splitlines()]
-    assert len(rows) == 9 and rows[0]["reference"].endswith("references_preapproach/mustard_pose1.npz")
+    assert len(rows) == 9 and rows[0]["reference"] == "v4"
     capsys.readouterr()
     assert main(["reach", "--tasks", "mustard_pose1", "--grid", "1", "--out", str(out)]) == 2
     assert "--grid must be >= 2" in capsys.readouterr().err

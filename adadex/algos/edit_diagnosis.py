@@ -133,6 +133,7 @@ def reach(task: str, reference: str | None = None, grid: int = 3, progress=None)
 
     if grid < 2:
         raise ValueError(f"reach: --grid must be >= 2 (points per axis), got {grid}")
+    label = reference or "shipped"  # as given (a version name stays a name: the lines carry no machine path)
     if reference in REFERENCE_VERSION_DIRS:
         reference = str(Path(__file__).resolve().parents[1] / "data" / REFERENCE_VERSION_DIRS[reference] / f"{task}.npz")
     ref = load_reference(task if reference is None else reference)
@@ -148,7 +149,7 @@ def reach(task: str, reference: str | None = None, grid: int = 3, progress=None)
                 err = 1e3 * np.asarray(moved.ik_err_pos)
                 pre = float(err[: k + 1].max())
                 out_of_reach += pre > REACH_TOL_MM
-                line = {"diagnosis": "reach", "env": task, "reference": reference or "shipped",
+                line = {"diagnosis": "reach", "env": task, "reference": label,
                         "dx_m": round(float(dxy[0]), 4), "dy_m": round(float(dxy[1]), 4),
                         "yaw_deg": round(float(fyaw * YAW_NOISE_MAX_DEG), 2),
                         "pregrasp_max_ik_err_mm": round(pre, 3), "max_ik_err_mm": round(float(err.max()), 3),
@@ -156,7 +157,7 @@ def reach(task: str, reference: str | None = None, grid: int = 3, progress=None)
                 lines.append(line)
                 if progress is not None:
                     progress(line)
-    summary = {"diagnosis": "reach_summary", "env": task, "reference": reference or "shipped", "grid": int(grid),
+    summary = {"diagnosis": "reach_summary", "env": task, "reference": label, "grid": int(grid),
                "poses": len(lines), "poses_out_of_reach_before_grasp": int(out_of_reach), "tol_mm": REACH_TOL_MM, **prov}
     lines.append(summary)
     if progress is not None:
