@@ -268,6 +268,9 @@ def test_reach_diagnosis_maps_the_arm_ik_error_over_the_pose_range(tmp_path, cap
     assert main(["reach", "--tasks", "mustard_pose1", "--grid", "2", "--reference", "v4", "--out", str(out)]) == 0
     rows = [json.loads(x) for x in out.read_text().splitlines()]
     assert len(rows) == 9 and rows[0]["reference"] == "v4"
+    assert main(["reach", "--tasks", "mustard_pose1", "--grid", "2", "--grasp-yaw", "0", "45", "--out", str(out)]) == 0
+    rows = [json.loads(x) for x in out.read_text().splitlines()]
+    assert [r["grasp_yaw_deg"] for r in rows if r["diagnosis"] == "reach_summary"] == [0.0, 45.0] and len(rows) == 18
     capsys.readouterr()
     assert main(["reach", "--tasks", "mustard_pose1", "--grid", "1", "--out", str(out)]) == 2
     assert "--grid must be >= 2" in capsys.readouterr().err

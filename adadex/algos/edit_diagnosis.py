@@ -14,7 +14,7 @@ fixed reset seeds, and every line carries its commit, command, machine and refer
 
     python -m adadex.algos.edit_diagnosis squeeze [--tasks ...] [--squeeze 0 0.4 0.8 1.2] [--episodes 3] --out F.jsonl
     python -m adadex.algos.edit_diagnosis sigma TASK EDIT [--sigmas 0 0.25 0.5 1] [--episodes 20] --out F.jsonl
-    python -m adadex.algos.edit_diagnosis reach [--tasks ...] [--reference v4] [--grid 3] --out F.jsonl
+    python -m adadex.algos.edit_diagnosis reach [--tasks ...] [--reference v4] [--grid 3] [--grasp-yaw DEG ...] --out F.jsonl
 
 (EDIT: a search's metrics.json or edit.json, or a JSON object of ReferenceEdit fields.)
 """
@@ -121,14 +121,15 @@ def edit_vs_sigma(task: str, edit, sigmas=(0.0, 0.25, 0.5, 1.0), episodes: int =
 REACH_TOL_MM = 5.0  # a moved frame whose hand-base IK misses its target by more than this is out of the arm's reach
 
 
-def reach(task: str, reference: str | None = None, grid: int = 3, progress=None) -> list[dict]:
+def reach(task: str, reference: str | None = None, grid: int = 3, grasp_yaw_deg: float = 0.0, progress=None) -> list[dict]:
     """One line per grid pose (dx, dy, yaw over the curriculum's range at sigma = 1) and one summary line: the
     moved reference's largest hand-base IK error (mm) up to its pre-grasp frame and over all frames, and how many
     frames miss by more than REACH_TOL_MM. `reference`: None (the shipped one), a version name (v1, v2, v4) or a
-    path, as env.reference."""
+    path, as env.reference; `grasp_yaw_deg` != 0 first turns its grasp about the object's vertical axis (the edit's
+    grasp_yaw), to ask whether another turn of the same grasp would be in reach."""
     from adadex.envs.spec import POS_NOISE_MAX, YAW_NOISE_MAX_DEG
     from adadex.retarget import load_reference
-    from adadex.retarget.edit import transform_reference
+    from adadex.retarget.edit import ReferenceEdit, edit_reference, transform_reference
     from adadex.run_config import REFERENCE_VERSION_DIRS
 
     if grid < 2:
@@ -137,8 +138,10 @@ def reach(task: str, reference: str | None = None, grid: int = 3, progress=None)
     if reference in REFERENCE_VERSION_DIRS:
         reference = str(Path(__file__).resolve().parents[1] / "data" / REFERENCE_VERSION_DIRS[reference] / f"{task}.npz")
     ref = load_reference(task if reference is None else reference)
-    k = ref.pregrasp_index
     prov = _provenance(ref)
+    if grasp_yaw_deg:
+        ref = edit_reference(ref, ReferenceEdit(grasp_yaw=float(np.radians(grasp_yaw_deg))))
+    k = ref.pregrasp_index
     u = np.linspace(-1.0, 1.0, int(grid))
     lines, out_of_reach = [], 0
     for fx in u:
@@ -149,7 +152,7 @@ def reach(task: str, reference: str | None = None, grid: int = 3, progress=None)
                 err = 1e3 * np.asarray(moved.ik_err_pos)
                 pre = float(err[: k + 1].max())
                 out_of_reach += pre > REACH_TOL_MM
-                line = {"diagnosis": "reach", "env": task, "reference": label,
+                line = {"diagnosis": "reach", "env": task, "reference": label, "grasp_yaw_deg": float(grasp_yaw_deg),
                         "dx_m": round(float(dxy[0]), 4), "dy_m": round(float(dxy[1]), 4),
                         "yaw_deg": round(float(fyaw * YAW_NOISE_MAX_DEG), 2),
                         "pregrasp_max_ik_err_mm": round(pre, 3), "max_ik_err_mm": round(float(err.max()), 3),
@@ -157,7 +160,8 @@ def reach(task: str, reference: str | None = None, grid: int = 3, progress=None)
                 lines.append(line)
                 if progress is not None:
                     progress(line)
-    summary = {"diagnosis": "reach_summary", "env": task, "reference": label, "grid": int(grid),
+    summary = {"diagnosis": "reach_summary", "env": task, "reference": label, "grasp_yaw_deg": float(grasp_yaw_deg),
+               "grid": int(grid),
                "poses": len(lines), "poses_out_of_reach_before_grasp": int(out_of_reach), "tol_mm": REACH_TOL_MM, **prov}
     lines.append(summary)
     if progress is not None:
@@ -187,6 +191,8 @@ def main(argv: list[str] | None = None) -> int:
     rc.add_argument("--reference", default=None, help="env.reference: a version name (v1, v2, v4) or a path; "
                     "default the shipped one")
     rc.add_argument("--grid", type=int, default=3, help="points per axis of the (x, y, yaw) grid over the range")
+    rc.add_argument("--grasp-yaw", type=float, nargs="*", default=[0.0], metavar="DEG",
+                    help="turn the grasp about the object's vertical axis by each of these angles first (deg)")
     rc.add_argument("--out", type=Path, required=True)
     a = ap.parse_args(argv)
     argv_line = "python -m adadex.algos.edit_diagnosis " + " ".join(sys.argv[1:] if argv is None else argv)
@@ -203,7 +209,7 @@ def main(argv: list[str] | None = None) -> int:
         if a.cmd == "squeeze":
             lines = [ln for t in tasks for ln in squeeze_only(t, a.squeeze, a.episodes, show)]
         elif a.cmd == "reach":
-            lines = [ln for t in tasks for ln in reach(t, a.reference, a.grid, show)]
+            lines = [ln for t in tasks for gy in a.grasp_yaw for ln in reach(t, a.reference, a.grid, gy, show)]
         else:
             edit = a.edit
             if edit.lstrip().startswith("{"):
