@@ -66,11 +66,16 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--results", type=Path, nargs="+", required=True,
                     help="folder(s) with <exp>/<env>/seed_*/ and baseline_*/ (one row per folder and env)")
+    ap.add_argument("--labels", nargs="*", default=None, help="a short name per --results folder for the panel titles "
+                    "(default: the folder names)")
     ap.add_argument("--exp", default="ours")
     ap.add_argument("--title", default="learning check")
     ap.add_argument("--smooth", type=int, default=8, help="rolling mean over this many training batches")
     ap.add_argument("--out", type=Path, required=True)
     a = ap.parse_args()
+    if a.labels is not None and len(a.labels) != len(a.results):
+        raise SystemExit(f"error: --labels needs one name per --results folder ({len(a.results)}), got {len(a.labels)}")
+    names = dict(zip(a.results, a.labels or [res.name for res in a.results]))
     rows = [(res, p.name) for res in a.results for p in sorted((res / a.exp).glob("*")) if p.is_dir()]
     if not rows:
         raise SystemExit(f"error: no runs under {', '.join(str(res / a.exp) for res in a.results)}")
@@ -101,7 +106,7 @@ def main() -> int:
         onset = lift_onset(env, reference_file)
         if onset is not None:
             axes[r, 1].axhline(onset, color="0.45", ls="-.", lw=1, label=f"reference starts lifting ({onset:.2f})")
-        where = f"{res.name}/{env}" if len(a.results) > 1 else env
+        where = f"{names[res]}: {env}" if len(a.results) > 1 else env
         for k, (_, title) in enumerate(PANELS):
             ax = axes[r, k]
             ax.set_title(f"{where}: {title}", fontsize=9)
