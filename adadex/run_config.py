@@ -163,12 +163,18 @@ REFERENCE_VERSION_DIRS = {"v1": "references_v1", "v2": "references", "v4": "refe
 def reference_source(cfg: DictConfig) -> str | None:
     """The reference file a run's env uses (env.reference resolved; a version name -> its kept file), or
     None for the shipped one. ConfigError (one line) when the file does not exist."""
-    v = OmegaConf.select(cfg, "env.reference", default=None)
-    if v is None or str(v) == "":
+    return reference_file(str(cfg.env.task), OmegaConf.select(cfg, "env.reference", default=None))
+
+
+def reference_file(task: str, reference: str | None) -> str | None:
+    """`reference` as env.reference reads it (null / "" = the shipped one: None; a version name of
+    REFERENCE_VERSION_DIRS -> its kept file for `task`, refused when stale; else a path), resolved to its file.
+    ConfigError (one line) when the file does not exist."""
+    if reference is None or str(reference) == "":
         return None
-    v = str(v)
+    v = str(reference)
     if v in REFERENCE_VERSION_DIRS:
-        path = Path(__file__).resolve().parent / "data" / REFERENCE_VERSION_DIRS[v] / f"{cfg.env.task}.npz"
+        path = Path(__file__).resolve().parent / "data" / REFERENCE_VERSION_DIRS[v] / f"{task}.npz"
     else:
         path = Path(v).expanduser()
     if not path.is_file():
@@ -180,13 +186,13 @@ def reference_source(cfg: DictConfig) -> str | None:
         from adadex.retarget import load_reference
         from adadex.retarget.preapproach import stale_reason
 
-        why = stale_reason(path, load_reference(str(cfg.env.task)))
+        why = stale_reason(path, load_reference(task))
         if why:
             raise ConfigError(f"env.reference=v4: {why}")
     if v == "v2":  # the kept kinematic file is a cache of its demo: never use it once the demo has changed
         from adadex.retarget.build import demo_path, stale_reason
 
-        why = stale_reason(path, demo_path(str(cfg.env.task)))
+        why = stale_reason(path, demo_path(task))
         if why:
             raise ConfigError(f"env.reference=v2: {why}")
     return str(path)

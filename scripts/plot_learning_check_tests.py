@@ -24,42 +24,33 @@ import matplotlib.pyplot as plt  # noqa: E402
 import pandas as pd  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-LIFT_ONSET_M = 0.01  # the object this far above its start: the reference has started to lift it
 
 PANELS = (("held", "test held rate (lifted at the last step)"), ("progress", "test demo progress"),
           ("train", "training episodes: lifted at some step / held"))
 
 
-def run_reference(config_yaml: Path, task: str) -> str:
-    """The reference a run's env used: its config's env.reference resolved to a file, or "shipped" (null)."""
+def run_reference(config_yaml: Path) -> str | None:
+    """The env.reference a run's config names (null: the shipped one)."""
     import yaml
 
+    return (yaml.safe_load(config_yaml.read_text()) or {}).get("env", {}).get("reference")
+
+
+def lift_onset(task: str, reference: str | None = None) -> float | None:
+    """Fraction (0..1) of a run's reference (`reference` as env.reference reads it, adadex.run_config.reference_file)
+    at which its object first rises 1 cm above its start (RobotReference.lift_onset_frame); None where the
+    reference does not load or never rises."""
     sys.path.insert(0, str(ROOT))
-    from adadex.run_config import REFERENCE_VERSION_DIRS
-
-    ref = (yaml.safe_load(config_yaml.read_text()) or {}).get("env", {}).get("reference")
-    if ref in (None, ""):
-        return "shipped"
-    if ref in REFERENCE_VERSION_DIRS:
-        return str(ROOT / "adadex" / "data" / REFERENCE_VERSION_DIRS[ref] / f"{task}.npz")
-    return str(ref)
-
-
-def lift_onset(task: str, reference_file: str = "shipped") -> float | None:
-    """Fraction (0..1) of a run's reference at which its object first rises LIFT_ONSET_M above its start: the
-    task's shipped reference (adadex.retarget.load_reference) or the run's own file (run_reference);
-    None where the reference does not load."""
-    sys.path.insert(0, str(ROOT))
-    import numpy as np
-
     from adadex.retarget import load_reference
+    from adadex.run_config import reference_file
 
     try:
-        z = np.asarray(load_reference(task if reference_file == "shipped" else reference_file).object_pose)[:, 2]
-    except Exception:  # noqa: BLE001 - a task without a reference: no line
+        path = reference_file(task, reference)
+        ref = load_reference(task if path is None else path)
+    except Exception:  # noqa: BLE001 - a task without a reference (or a file not on this machine): no line
         return None
-    up = np.nonzero(z > z[0] + LIFT_ONSET_M)[0]
-    return float(up[0] / (len(z) - 1)) if len(up) else None
+    onset = ref.lift_onset_frame()
+    return None if onset is None else onset / (ref.num_frames - 1)
 
 
 def main() -> int:
@@ -82,11 +73,11 @@ def main() -> int:
     fig, axes = plt.subplots(len(rows), 3, figsize=(14, 2.9 * len(rows)), squeeze=False)
     max_step = 0
     for r, (res, env) in enumerate(rows):
-        reference_file = "shipped"
+        reference = None
         for s, run in enumerate(sorted((res / a.exp / env).glob("seed_*"))):
             t = pd.read_csv(run / "test_curve.csv")
             c = pd.read_csv(run / "curve.csv")
-            reference_file = run_reference(run / "config.yaml", env)
+            reference = run_reference(run / "config.yaml")
             max_step = max(max_step, int(c["step"].max()))
             k = run.name
             axes[r, 0].plot(t["step"] / 1e3, t["test_held_rate"], "o-", color=f"C{s}", ms=3, label=f"{k} deterministic")
@@ -103,7 +94,7 @@ def main() -> int:
                 m = json.loads(mf.read_text())
                 for col, key in ((0, "test_held_rate"), (1, "test_demo_progress")):
                     axes[r, col].axhline(m[key], color="k", ls=style, lw=1, label=f"{policy} action ({m[key]:.2f})")
-        onset = lift_onset(env, reference_file)
+        onset = lift_onset(env, reference)
         if onset is not None:
             axes[r, 1].axhline(onset, color="0.45", ls="-.", lw=1, label=f"reference starts lifting ({onset:.2f})")
         where = f"{names[res]}: {env}" if len(a.results) > 1 else env

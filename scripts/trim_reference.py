@@ -27,16 +27,15 @@ sys.path.insert(0, str(ROOT))
 from adadex.retarget import load_reference  # noqa: E402
 from adadex.retarget.reference import RobotReference  # noqa: E402
 
-LIFT_ONSET_M = 0.01  # the object this far above its start: the reference has started to lift it
 PER_FRAME = ("qpos", "fingertip_rel_obj", "hand_base_pose", "object_pose", "fingertip_err", "ik_err_pos", "ik_err_rot")
 
 
 def lift_onset_frame(ref: RobotReference) -> int:
-    z = np.asarray(ref.object_pose)[:, 2]
-    up = np.nonzero(z > z[0] + LIFT_ONSET_M)[0]
-    if not len(up):
-        raise SystemExit(f"trim_reference: reference {ref.name!r} never lifts its object {LIFT_ONSET_M} m")
-    return int(up[0])
+    """RobotReference.lift_onset_frame (its object 1 cm up); one line and an exit where it never lifts."""
+    onset = ref.lift_onset_frame()
+    if onset is None:
+        raise SystemExit(f"trim_reference: reference {ref.name!r} never lifts its object 0.01 m")
+    return onset
 
 
 def trim(ref: RobotReference, drop: int) -> RobotReference:

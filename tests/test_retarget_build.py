@@ -121,3 +121,15 @@ def test_shipped_reference_meets_acceptance(name):
     assert ref.provenance["stats"]["floating_hand_tip_err_mean_mm"] < 30.0
     assert ref.provenance["pregrasp_rule"] == "provenance"
     assert ref.qpos[:, 9].max() <= 1.7 + 1e-12
+
+
+def test_lift_onset_frame_is_where_the_object_first_rises():
+    from dataclasses import replace
+
+    ref = load_reference("sugar_pose1")
+    k = ref.lift_onset_frame()
+    z = ref.object_pose[:, 2]
+    assert k is not None and z[k] > z[0] + 0.01 and np.all(z[:k] <= z[0] + 0.01)
+    assert ref.lift_onset_frame(rise=1.0) is None  # never a metre up
+    flat = replace(ref, object_pose=np.repeat(ref.object_pose[:1], ref.num_frames, axis=0))
+    assert flat.lift_onset_frame() is None

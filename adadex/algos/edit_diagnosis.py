@@ -130,14 +130,13 @@ def reach(task: str, reference: str | None = None, grid: int = 3, grasp_yaw_deg:
     from adadex.envs.spec import POS_NOISE_MAX, YAW_NOISE_MAX_DEG
     from adadex.retarget import load_reference
     from adadex.retarget.edit import ReferenceEdit, edit_reference, transform_reference
-    from adadex.run_config import REFERENCE_VERSION_DIRS
+    from adadex.run_config import reference_file
 
     if grid < 2:
         raise ValueError(f"reach: --grid must be >= 2 (points per axis), got {grid}")
     label = reference or "shipped"  # as given (a version name stays a name: the lines carry no machine path)
-    if reference in REFERENCE_VERSION_DIRS:
-        reference = str(Path(__file__).resolve().parents[1] / "data" / REFERENCE_VERSION_DIRS[reference] / f"{task}.npz")
-    ref = load_reference(task if reference is None else reference)
+    path = reference_file(task, reference)
+    ref = load_reference(task if path is None else path)
     prov = _provenance(ref)
     if grasp_yaw_deg:
         ref = edit_reference(ref, ReferenceEdit(grasp_yaw=float(np.radians(grasp_yaw_deg))))

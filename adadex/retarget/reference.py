@@ -80,6 +80,13 @@ class RobotReference:
     def num_frames(self) -> int:
         return int(self.qpos.shape[0])
 
+    def lift_onset_frame(self, rise: float = 0.01) -> int | None:
+        """The first frame whose object is `rise` m (default 1 cm) above its first frame's: where the demonstration
+        starts to lift it; None when it never rises that far."""
+        z = self.object_pose[:, 2]
+        up = np.nonzero(z > z[0] + rise)[0]
+        return int(up[0]) if len(up) else None
+
     def content_hash(self) -> str:
         """sha256 (first 16 hex digits) of what an env and a reward read: joints, fingertips, object and
         hand-base poses, frame rate, pre-grasp index and the playback schedule. Results record it as
