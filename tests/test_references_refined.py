@@ -199,3 +199,25 @@ def test_report_table_shows_a_searched_grasp_yaw(tmp_path):
          "simulated_steps": 10, "search_git_commit": "abcdef0"}
     (tmp_path / "t.json").write_text(json.dumps({"task": "t", "reason": "no lift", "refined": r}))
     assert "grasp yaw 30 deg" in report_table(tmp_path)
+
+
+def test_a_moved_robust_replay_follows_the_object_from_a_moved_start():
+    """robust_move: the perturbed replay's reference is moved with the drawn object pose and the robot starts at
+    the moved first frame (the hand in the same place relative to the object as the unmoved replay's); the env
+    counts a pose inside the unmoved start instead of drawing it again."""
+    from adadex.algos.refine import record
+    from adadex.envs import make_env
+
+    s = RefineSettings(robust_move=True)
+    base = load_kinematic_reference("sugar_pose2")
+    env = make_env("sugar_pose2", reference=base, horizon=3, start_check="count")
+    try:
+        still = record(env, base, replace(s, horizon=3), sigma=0.0, seed=5)
+        moved = record(env, base, replace(s, horizon=3), sigma=1.0, seed=5, move=True)
+        assert env.unwrapped.start_check == "count" and env.unwrapped.start_redraws_total == 0
+    finally:
+        env.close()
+    assert np.abs(moved.obj[0, :2] - still.obj[0, :2]).max() > 1e-3  # another initial pose ...
+    # ... and the fingertips start where they do at the reference's own pose, in the object's frame
+    assert np.linalg.norm(moved.tips[0, :, :3] - still.tips[0, :, :3], axis=-1).max() <= 2e-3
+    assert np.abs(moved.qpos[0] - still.qpos[0]).max() > 1e-3  # the arm moved to reach it

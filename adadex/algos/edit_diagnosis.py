@@ -72,15 +72,12 @@ def squeeze_only(task: str, squeezes=(0.0, 0.4, 0.8, 1.2), episodes: int = 3, pr
 def edit_vs_sigma(task: str, edit, sigmas=(0.0, 0.25, 0.5, 1.0), episodes: int = 20, progress=None) -> list[dict]:
     """One line per (sigma, start): open-loop success of the object-centric edited reference, the moved
     references' max IK error (mm) and max per-frame arm step (rad) beside the arm's action bound."""
-    import torch
-
     from adadex.algos.edit_search import search_env
     from adadex.envs import EnvSpec
     from adadex.envs.agent import ARM_DELTA
     from adadex.envs.replay import replay_reference
     from adadex.retarget import load_reference
     from adadex.retarget.edit import edit_reference, load_edit, object_shift, transform_reference
-    from adadex.robot import ACTUATED_JOINTS, REFERENCE_JOINTS
 
     base = load_reference(task)
     ref = edit_reference(base, load_edit(edit)[0])
@@ -88,7 +85,6 @@ def edit_vs_sigma(task: str, edit, sigmas=(0.0, 0.25, 0.5, 1.0), episodes: int =
     spec = EnvSpec(task)
     env = search_env(spec, 0)
     u = env.unwrapped
-    idx = [REFERENCE_JOINTS.index(j) for j in ACTUATED_JOINTS]
     lines = []
     try:
         for sigma in sigmas:
@@ -100,8 +96,7 @@ def edit_vs_sigma(task: str, edit, sigmas=(0.0, 0.25, 0.5, 1.0), episodes: int =
                     dxy, yaw = object_shift(ref, u.obj_init_pose[0].numpy().astype(np.float64))
                     moved = transform_reference(ref, dxy, yaw)
                     if start == "moved":  # the robot pre-positioned at the moved reference's first frame
-                        u.agent.reset(u.agent.qpos17_to_sapien(torch.tensor(moved.qpos[0], dtype=torch.float32))[None])
-                        u.set_actuated_targets(torch.tensor(moved.qpos[0, idx], dtype=torch.float32)[None])
+                        u.place_robot(moved.qpos[0])
                     succ.append(replay_reference(env, moved, spec.horizon).success)
                     ik.append(float(moved.ik_err_pos.max()))
                     step.append(float(np.abs(np.diff(moved.qpos[:, :7], axis=0)).max()))

@@ -69,6 +69,10 @@ class RefineSettings:
     robust_episodes: int = 2
     robust_sigma: float = 0.2
     robust_credit: float = 0.5
+    # robust_move: the perturbed replays move the candidate with the object (the object-centric move every edit
+    # policy makes: transform_reference, the arm re-solved) and start the robot at the moved first frame, no pose
+    # drawn again; a grasp is then scored as the edit policy will use it over the range, reach included
+    robust_move: bool = False
     horizon: int = HORIZON
     control_freq: int = CONTROL_FREQ
     lead: int | None = None  # replay lead (None: pd_lead_steps)
@@ -128,11 +132,13 @@ def edited(ref: RobotReference, x: np.ndarray, s: RefineSettings, limits: Retarg
     return replace(out, qpos=qpos, provenance=dict(out.provenance))
 
 
-def record(env, ref: RobotReference, s: RefineSettings, sigma: float = 0.0, seed: int | None = None) -> Recording:
+def record(env, ref: RobotReference, s: RefineSettings, sigma: float = 0.0, seed: int | None = None,
+           move: bool = False) -> Recording:
     """Reset `env` (pose noise sigma) and replay `ref` open loop, recording the state after reset and every step.
     With a searched grasp_yaw the robot starts at `ref`'s own first frame (the turn moves it too), as it will in
     every env built on the refined reference; otherwise at the env's (the kinematic reference's, which a ramped
-    edit leaves unchanged)."""
+    edit leaves unchanged). With `move`, `ref` is first moved with the drawn object pose (object-centric) and the
+    robot placed at the moved first frame."""
     from adadex.envs.replay import replay_trace
 
     u = env.unwrapped
@@ -140,6 +146,8 @@ def record(env, ref: RobotReference, s: RefineSettings, sigma: float = 0.0, seed
     if GRASP_YAW in s.params:
         u.set_start_qpos(ref.qpos[0])
     env.reset(seed=s.seed if seed is None else seed)
+    if move:
+        ref = moved_to_object(u, ref)
     rows: dict[str, list] = {"qpos": [], "tips": [], "hand": [], "obj": []}
 
     def grab(*_):
@@ -155,6 +163,19 @@ def record(env, ref: RobotReference, s: RefineSettings, sigma: float = 0.0, seed
     return Recording(qpos=arr["qpos"], tips=arr["tips"], hand=arr["hand"], obj=arr["obj"],
                      success=bool(tr.success.any()), max_lift=tr.max_lift, gate_steps=int(tr.contact_gate().sum()),
                      steps=len(tr.frames))
+
+
+def moved_to_object(u, ref: RobotReference) -> RobotReference:
+    """`ref` moved with the object's initial pose in the (just reset) env `u`, the robot placed at its first
+    frame and holding it (as adadex.algos.edit_diagnosis's moved start)."""
+    from adadex.retarget.edit import object_shift, transform_reference
+
+    dxy, yaw = object_shift(ref, u.obj_init_pose[0].cpu().numpy().astype(np.float64))
+    if np.abs(dxy).max() <= 1e-6 and abs(yaw) <= 1e-6:
+        return ref
+    moved = transform_reference(ref, dxy, yaw)
+    u.place_robot(moved.qpos[0])
+    return moved
 
 
 def score_of(rec: Recording, s: RefineSettings, success_lift: float) -> float:
@@ -189,7 +210,7 @@ def search(env, ref: RobotReference, s: RefineSettings, progress=None) -> tuple[
             score, wins = score_of(rec, s, success_lift), 0
             if rec.success and s.robust_episodes > 0:
                 for e in range(s.robust_episodes):
-                    r = record(env, cand, s, sigma=s.robust_sigma, seed=10_000 * (s.seed + 1) + e)
+                    r = record(env, cand, s, sigma=s.robust_sigma, seed=10_000 * (s.seed + 1) + e, move=s.robust_move)
                     steps += r.steps
                     wins += r.success
                 score += s.robust_credit * wins / s.robust_episodes
@@ -289,7 +310,9 @@ def refine(task: str, s: RefineSettings | None = None, base: RobotReference | No
 
     s = s or RefineSettings()
     base = base if base is not None else load_kinematic_reference(task)
-    env = make_env(task, reference=base, horizon=s.horizon, control_freq=s.control_freq)
+    # moved replays cover the whole range: a pose inside the robot's unmoved start is counted, not drawn again
+    env = make_env(task, reference=base, horizon=s.horizon, control_freq=s.control_freq,
+                   start_check="count" if s.robust_move else "redraw")
     try:
         t0 = time.time()
         if edit is None:
@@ -370,6 +393,14 @@ def main(argv: list[str] | None = None) -> int:
                          f"(default: {RefineSettings.lower})")
     ap.add_argument("--upper", type=float, nargs="+", default=None, metavar="X",
                     help=f"the search box's upper corner (default: {RefineSettings.upper})")
+    ap.add_argument("--robust-episodes", type=int, default=RefineSettings.robust_episodes,
+                    help="perturbed-pose replays of each candidate that lifts at the fixed pose")
+    ap.add_argument("--robust-sigma", type=float, default=RefineSettings.robust_sigma,
+                    help="their pose noise factor (1 = the paper's whole range)")
+    ap.add_argument("--robust-credit", type=float, default=RefineSettings.robust_credit,
+                    help="score share for their success rate")
+    ap.add_argument("--robust-move", action="store_true",
+                    help="move each perturbed replay's reference with the object (object-centric, as an edit policy does)")
     ap.add_argument("--out", type=Path, default=REFINED_DIR, help="where grasps are written (default: the shipped folder)")
     ap.add_argument("--report", type=Path, default=Path("results/refine"),
                     help="one JSON per task (grasp or not: the search's result) goes here")
@@ -386,7 +417,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"refine: unknown task(s) {unknown}; known: {sorted(TASKS)}", file=sys.stderr)
         return 2
     box = {k: tuple(v) for k, v in (("lower", a.lower), ("upper", a.upper)) if v is not None}
-    s = RefineSettings(generations=a.generations, population=a.population, seed=a.seed, **box)
+    s = RefineSettings(generations=a.generations, population=a.population, seed=a.seed, robust_episodes=a.robust_episodes,
+                       robust_sigma=a.robust_sigma, robust_credit=a.robust_credit, robust_move=a.robust_move, **box)
+    if s.robust_episodes < 0 or not 0.0 <= s.robust_sigma <= 1.0 or s.robust_credit < 0:
+        print(f"refine: --robust-episodes must be >= 0, --robust-sigma in [0, 1], --robust-credit >= 0; got "
+              f"{s.robust_episodes}, {s.robust_sigma}, {s.robust_credit}", file=sys.stderr)
+        return 2
     if len(s.lower) != len(s.upper) or len(s.lower) not in (len(PARAMS), len(PARAMS) + 1):
         print(f"refine: --lower and --upper need {len(PARAMS)} values ({', '.join(PARAMS)}) or {len(PARAMS) + 1} "
               f"(and grasp_yaw), got {len(s.lower)} and {len(s.upper)}", file=sys.stderr)

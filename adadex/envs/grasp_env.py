@@ -528,3 +528,11 @@ class AdaDexGraspEnv(ObjectPlacement, FreshPhysxScene, StateFetch, BaseEnv):
     def set_actuated_targets(self, target13: torch.Tensor, env_idx: torch.Tensor | None = None) -> None:
         """Set the accumulated PD targets (ACTUATED_JOINTS order, clamped to the joint range)."""
         self.agent.set_actuated_targets(torch.as_tensor(target13, dtype=torch.float32, device=self.device), env_idx)
+
+    def place_robot(self, q17) -> None:
+        """Put the robot at `q17` (REFERENCE_JOINTS order) now, after a reset, holding it there (PD targets): the
+        start of a reference moved with the drawn object pose, which only exists once the pose is drawn."""
+        q = torch.as_tensor(np.asarray(q17, dtype=np.float32), device=self.device)
+        self.agent.reset(self.agent.qpos17_to_sapien(q)[None])
+        self.set_actuated_targets(q[[REFERENCE_JOINTS.index(j) for j in ACTUATED_JOINTS]][None])
+        self._state_cache = None  # the next read sees the robot where it now is
