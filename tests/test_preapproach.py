@@ -76,7 +76,7 @@ def test_the_committed_report_counts_no_start_inside_the_robot():
     replay around the reference's pose holds as often as the reference without the segment."""
     report = json.loads((ROOT / DEFAULT_OUT).read_text())
     rows = {r["task"]: r for r in report["tasks"]}
-    assert set(rows) == set(TASKS) and not report["dirty"]
+    assert set(rows) == set(TASKS) and not report["dirty"] and not any(r.get("dirty") for r in rows.values())
     for task, r in rows.items():
         assert r["poses"] >= 1000 and r["violations"] == 0, task
         assert r["reference_hash"] == _shipped(task).content_hash(), f"{task}: the report is older than the file"
@@ -119,3 +119,16 @@ def test_the_test_protocol_reports_violations():
     finally:
         env.close()
     assert res["test_start_violations"] > 0 and res["test_start_redraws"] == 0
+
+
+def test_a_report_refreshed_for_one_task_keeps_the_others_with_their_commit(tmp_path):
+    from adadex.envs.start_clearance import _kept_rows
+
+    s = PreApproachSettings().as_dict()
+    out = tmp_path / "r.json"
+    assert _kept_rows(out, {"a"}, s) == []
+    out.write_text(json.dumps({"settings": s, "commit": "c0", "dirty": False, "machine": "m",
+                               "tasks": [{"task": "a", "violations": 3}, {"task": "b", "violations": 0}]}))
+    assert _kept_rows(out, {"a"}, s) == [{"commit": "c0", "dirty": False, "machine": "m", "task": "b", "violations": 0}]
+    with pytest.raises(ValueError, match="other pre-approach settings"):
+        _kept_rows(out, {"a"}, dict(s, steps=s["steps"] + 1))

@@ -9,7 +9,8 @@ pre-approach reference built from it is written to adadex/data/references_preapp
 that counts: `--poses` random initial poses at sigma = 1 through the env's own reset with start_check="count"
 (no redraw), the violations (object > 1 mm inside the robot) reported, 0 expected; and the open-loop replay at the
 reference's own pose and a +-3 mm grid around it, beside the shipped reference's, so the segment does not cost the
-grasp. The report (JSON) names the commit and the settings. [ours]
+grasp. The report (JSON) names the settings and, per task, the commit; run for some tasks, it keeps the others'
+rows. [ours]
 """
 
 from __future__ import annotations
@@ -149,6 +150,19 @@ def build(task: str, s, poses: int, seed: int, out_dir: Path = PREAPPROACH_DIR) 
             "replay": replay_check(task, ref, HORIZON + s.steps), "replay_without": replay_check(task, base, HORIZON)}
 
 
+def _kept_rows(out: Path, redone: set[str], settings: dict) -> list[dict]:
+    """The rows of an existing report at `out` for the tasks not redone now, each with the commit, dirty flag and
+    machine that made it (older reports name them once, at the top), so a report can be refreshed task by task.
+    A report made with other settings is not merged: ValueError."""
+    if not out.is_file():
+        return []
+    old = json.loads(out.read_text())
+    if old.get("settings") != json.loads(json.dumps(settings)):
+        raise ValueError(f"{out} was made with other pre-approach settings: write this report elsewhere (--out)")
+    top = {k: old.get(k) for k in ("commit", "dirty", "machine")}
+    return [{**top, **r} for r in old.get("tasks", []) if r.get("task") not in redone]
+
+
 def main(argv: list[str] | None = None) -> int:
     from adadex.envs.registry import TASKS
     from adadex.provenance import git_commit, is_dirty, machine
@@ -163,11 +177,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.poses < 0:
         ap.error(f"--poses must be >= 0, got {args.poses}")
     s = PreApproachSettings()
-    rows = []
+    tasks, rows = args.tasks or list(TASKS), []
     try:
         from tqdm import tqdm
 
-        for task in tqdm(args.tasks or list(TASKS), desc="pre-approach", unit="task"):
+        kept = _kept_rows(Path(args.out), set(tasks), s.as_dict())
+        for task in tqdm(tasks, desc="pre-approach", unit="task"):
             rows.append(build(task, s, args.poses, args.seed))
             print(json.dumps(rows[-1]), flush=True)
     except (ValueError, RuntimeError, OSError) as e:
@@ -175,7 +190,11 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     from adadex.io import write_json_atomic
 
-    write_json_atomic(args.out, {"settings": s.as_dict(), "commit": git_commit(), "dirty": is_dirty(git_commit()), "machine": machine(), "tasks": rows})
+    commit = git_commit()
+    here = {"commit": commit, "dirty": is_dirty(commit), "machine": machine()}
+    rows = [dict(r, **here) for r in rows]
+    write_json_atomic(args.out, {"settings": s.as_dict(), **here, "dirty": any(r["dirty"] for r in kept + rows),
+                                 "tasks": sorted(kept + rows, key=lambda r: r["task"])})
     print(json.dumps({"report": args.out}))
     return 0
 
