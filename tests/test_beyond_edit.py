@@ -244,6 +244,15 @@ def test_diagnoses_are_library_functions_with_a_cli(tmp_path, capsys):
     assert main(["sigma", TASK, '{"squeeze": 0.2}', "--sigmas", "0", "--episodes", "1", "--out", str(out)]) == 0
     lines = [json.loads(x) for x in out.read_text().splitlines()]
     assert len(lines) == 2 and lines[0]["command"].startswith("python -m adadex.algos.edit_diagnosis sigma")
+    assert lines[0]["reference"] == "shipped" and lines[0]["start_check"] == "redraw"
+    # another reference file and the whole range (no pose drawn again)
+    assert main(["sigma", TASK, "{}", "--sigmas", "1", "--episodes", "1", "--reference", "v2", "--start-check", "count",
+                 "--out", str(out)]) == 0
+    lines = [json.loads(x) for x in out.read_text().splitlines()]
+    assert {(ln["reference"], ln["start_check"]) for ln in lines} == {("v2", "count")}
+    from adadex.retarget.build import load_kinematic_reference
+
+    assert lines[0]["reference_hash"] == load_kinematic_reference(TASK).content_hash()
     capsys.readouterr()
     assert main(["squeeze", "--tasks", "nope", "--out", str(out)]) == 2
     err = capsys.readouterr().err

@@ -69,20 +69,25 @@ def squeeze_only(task: str, squeezes=(0.0, 0.4, 0.8, 1.2), episodes: int = 3, pr
     return lines
 
 
-def edit_vs_sigma(task: str, edit, sigmas=(0.0, 0.25, 0.5, 1.0), episodes: int = 20, progress=None) -> list[dict]:
+def edit_vs_sigma(task: str, edit, sigmas=(0.0, 0.25, 0.5, 1.0), episodes: int = 20, progress=None,
+                  reference: str | None = None, start_check: str = "redraw") -> list[dict]:
     """One line per (sigma, start): open-loop success of the object-centric edited reference, the moved
-    references' max IK error (mm) and max per-frame arm step (rad) beside the arm's action bound."""
+    references' max IK error (mm) and max per-frame arm step (rad) beside the arm's action bound. `reference` as
+    env.reference reads it (default the shipped one); start_check "count" keeps every drawn pose (the whole
+    range), "redraw" draws again a pose whose object starts inside the robot's (unmoved) start."""
     from adadex.algos.edit_search import search_env
     from adadex.envs import EnvSpec
     from adadex.envs.agent import ARM_DELTA
     from adadex.envs.replay import replay_reference
     from adadex.retarget import load_reference
     from adadex.retarget.edit import edit_reference, load_edit, object_shift, transform_reference
+    from adadex.run_config import reference_file
 
-    base = load_reference(task)
+    path = reference_file(task, reference)
+    base = load_reference(task if path is None else path)
     ref = edit_reference(base, load_edit(edit)[0])
     prov = _provenance(base)
-    spec = EnvSpec(task)
+    spec = EnvSpec(task, reference=path, kwargs={"start_check": start_check})
     env = search_env(spec, 0)
     u = env.unwrapped
     lines = []
@@ -101,6 +106,7 @@ def edit_vs_sigma(task: str, edit, sigmas=(0.0, 0.25, 0.5, 1.0), episodes: int =
                     ik.append(float(moved.ik_err_pos.max()))
                     step.append(float(np.abs(np.diff(moved.qpos[:, :7], axis=0)).max()))
                 line = {"diagnosis": "edit_vs_sigma", "env": task, "edit": edit if isinstance(edit, str) else dict(edit),
+                        "reference": reference or "shipped", "start_check": start_check,
                         "sigma": float(sigma), "start": start, "episodes": int(episodes),
                         "success_rate": float(np.mean(succ)), "max_ik_err_mm": round(1e3 * max(ik), 4),
                         "max_arm_step_rad_per_frame": round(max(step), 3), "arm_action_bound_rad_per_step": ARM_DELTA,
@@ -179,6 +185,10 @@ def main(argv: list[str] | None = None) -> int:
     sg.add_argument("edit", help="a search's metrics.json / edit.json, or a JSON object of ReferenceEdit fields")
     sg.add_argument("--sigmas", nargs="*", type=float, default=[0.0, 0.25, 0.5, 1.0])
     sg.add_argument("--episodes", type=int, default=20)
+    sg.add_argument("--reference", default=None, help="env.reference: a version name (v1, v2, v4) or a path; "
+                    "default the shipped one")
+    sg.add_argument("--start-check", choices=("redraw", "count"), default="redraw",
+                    help="count: no pose drawn again (the whole range); redraw (default): as the edit search's env")
     sg.add_argument("--out", type=Path, required=True)
     rc = sub.add_parser("reach", help="the arm IK error of the reference moved over the pose range (kinematics)")
     rc.add_argument("--tasks", nargs="*", default=list(ENV_TASKS))
@@ -208,7 +218,7 @@ def main(argv: list[str] | None = None) -> int:
             edit = a.edit
             if edit.lstrip().startswith("{"):
                 edit = json.loads(edit)
-            lines = edit_vs_sigma(a.task, edit, a.sigmas, a.episodes, show)
+            lines = edit_vs_sigma(a.task, edit, a.sigmas, a.episodes, show, a.reference, a.start_check)
     except (OSError, ValueError) as e:
         print(f"diagnosis: {str(e).splitlines()[0]}", file=sys.stderr)
         return 2

@@ -370,6 +370,8 @@ def report_table(report_dir: Path) -> str:
         r = d["refined"]
         e, st = r["edit"], r["settings"]
         robust = f"{r['robust_wins']} of {st['robust_episodes']}" if r["success"] and r.get("robust_wins") is not None else "-"
+        if robust != "-":
+            robust += f" (sigma {st.get('robust_sigma', 0.2):g}{', moved with the object' if st.get('robust_move') else ''})"
         yaw = f"; grasp yaw {np.degrees(e['grasp_yaw']):.0f} deg" if "grasp_yaw" in e else ""
         lines.append(f"| {d['task']} | {'yes' if r.get('shipped') else 'no: ' + d['reason']} | {r['success']} | "
                      f"{r['contact_gate_steps']} | {robust} | {e['approach']:.3f}, {e['lateral']:.3f}, {e['height']:.3f}; "
