@@ -221,3 +221,27 @@ def test_a_moved_robust_replay_follows_the_object_from_a_moved_start():
     # ... and the fingertips start where they do at the reference's own pose, in the object's frame
     assert np.linalg.norm(moved.tips[0, :, :3] - still.tips[0, :, :3], axis=-1).max() <= 2e-3
     assert np.abs(moved.qpos[0] - still.qpos[0]).max() > 1e-3  # the arm moved to reach it
+
+
+def test_a_robust_replay_can_move_to_a_pose_estimate_and_count_the_hold():
+    """robust_estimate_noise moves the reference to the true pose plus an error drawn from the replay's seed (the
+    same seed, the same estimate); robust_hold_s wins only when the object is still up after the horizon and the
+    hold, whose steps count."""
+    from adadex.algos.refine import moved_to_object, robust_replay
+    from adadex.envs import make_env
+
+    base = load_kinematic_reference("sugar_pose2")
+    env = make_env("sugar_pose2", reference=base, horizon=3, start_check="count")
+    try:
+        u = env.unwrapped
+        u.set_pose_noise(1.0)
+        env.reset(seed=3)
+        exact = moved_to_object(u, base)
+        est = [moved_to_object(u, base, (5.0, 3.0), seed=k) for k in (11, 11, 12)]
+        s = RefineSettings(robust_move=True, robust_sigma=1.0, robust_hold_s=0.1, horizon=3)
+        won, steps = robust_replay(env, base, s, seed=3)
+    finally:
+        env.close()
+    assert np.abs(est[0].qpos - exact.qpos).max() > 1e-4 and np.array_equal(est[0].qpos, est[1].qpos)
+    assert not np.array_equal(est[0].qpos, est[2].qpos)
+    assert won is False and steps == 3 + 2  # the kinematic reference lifts nothing in 3 steps; 0.1 s = 2 steps held

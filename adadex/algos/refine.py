@@ -73,6 +73,13 @@ class RefineSettings:
     # policy makes: transform_reference, the arm re-solved) and start the robot at the moved first frame, no pose
     # drawn again; a grasp is then scored as the edit policy will use it over the range, reach included
     robust_move: bool = False
+    # with robust_move: the reference is moved to a pose estimate, the true pose plus Gaussian error of this std
+    # (mm on each horizontal axis, deg of yaw), drawn from the replay's seed, as an edit policy under
+    # edit_policy.pose_estimate_noise reads it
+    robust_estimate_noise: tuple[float, float] = (0.0, 0.0)
+    # None: a perturbed replay wins when it lifts at some step; a number: when the object is still up after the full
+    # horizon and this many seconds more of the last command (the test protocol's held rate, eval.hold_s)
+    robust_hold_s: float | None = None
     horizon: int = HORIZON
     control_freq: int = CONTROL_FREQ
     lead: int | None = None  # replay lead (None: pd_lead_steps)
@@ -147,7 +154,7 @@ def record(env, ref: RobotReference, s: RefineSettings, sigma: float = 0.0, seed
         u.set_start_qpos(ref.qpos[0])
     env.reset(seed=s.seed if seed is None else seed)
     if move:
-        ref = moved_to_object(u, ref)
+        ref = moved_to_object(u, ref, s.robust_estimate_noise, s.seed if seed is None else seed)
     rows: dict[str, list] = {"qpos": [], "tips": [], "hand": [], "obj": []}
 
     def grab(*_):
@@ -165,17 +172,47 @@ def record(env, ref: RobotReference, s: RefineSettings, sigma: float = 0.0, seed
                      steps=len(tr.frames))
 
 
-def moved_to_object(u, ref: RobotReference) -> RobotReference:
-    """`ref` moved with the object's initial pose in the (just reset) env `u`, the robot placed at its first
-    frame and holding it (as adadex.algos.edit_diagnosis's moved start)."""
+ESTIMATE_STREAM = 7  # the pose estimate's error stream, beside the replay's reset seed
+
+
+def moved_to_object(u, ref: RobotReference, estimate_noise=(0.0, 0.0), seed: int = 0) -> RobotReference:
+    """`ref` moved with the object's initial pose in the (just reset) env `u` (or with a pose estimate of it:
+    `estimate_noise` = std mm, deg, drawn from `seed`), the robot placed at its first frame and holding it (as
+    adadex.algos.edit_diagnosis's moved start)."""
     from adadex.retarget.edit import object_shift, transform_reference
 
     dxy, yaw = object_shift(ref, u.obj_init_pose[0].cpu().numpy().astype(np.float64))
+    mm, deg = (float(v) for v in estimate_noise)
+    if mm > 0 or deg > 0:
+        err = np.random.default_rng([int(seed), ESTIMATE_STREAM]).standard_normal(3)
+        dxy, yaw = dxy + mm / 1000.0 * err[:2], float(yaw + np.radians(deg) * err[2])
     if np.abs(dxy).max() <= 1e-6 and abs(yaw) <= 1e-6:
         return ref
     moved = transform_reference(ref, dxy, yaw)
     u.place_robot(moved.qpos[0])
     return moved
+
+
+def robust_replay(env, ref: RobotReference, s: RefineSettings, seed: int) -> tuple[bool, int]:
+    """One perturbed replay of a candidate (pose noise robust_sigma; moved with the object with robust_move): (won,
+    simulated steps). Won = lifted at some step, or with robust_hold_s still up after the horizon and the hold."""
+    if s.robust_hold_s is None:
+        r = record(env, ref, s, sigma=s.robust_sigma, seed=seed, move=s.robust_move)
+        return bool(r.success), r.steps
+    from adadex.envs.replay import replay_reference
+
+    u = env.unwrapped
+    u.set_pose_noise(float(s.robust_sigma))
+    if GRASP_YAW in s.params:
+        u.set_start_qpos(ref.qpos[0])
+    env.reset(seed=seed)
+    if s.robust_move:
+        ref = moved_to_object(u, ref, s.robust_estimate_noise, seed)
+    hold = int(round(float(s.robust_hold_s) * s.control_freq))
+    res = replay_reference(env, ref, s.horizon, lead=s.lead, full_horizon=True, hold_steps=hold)
+    steps = int(u.elapsed_steps.reshape(-1)[0])
+    steps += hold if steps == s.horizon else 0  # the hold runs after a replay that lasted the whole horizon
+    return bool(res.held), steps
 
 
 def score_of(rec: Recording, s: RefineSettings, success_lift: float) -> float:
@@ -210,9 +247,9 @@ def search(env, ref: RobotReference, s: RefineSettings, progress=None) -> tuple[
             score, wins = score_of(rec, s, success_lift), 0
             if rec.success and s.robust_episodes > 0:
                 for e in range(s.robust_episodes):
-                    r = record(env, cand, s, sigma=s.robust_sigma, seed=10_000 * (s.seed + 1) + e, move=s.robust_move)
-                    steps += r.steps
-                    wins += r.success
+                    win, n = robust_replay(env, cand, s, seed=10_000 * (s.seed + 1) + e)
+                    steps += n
+                    wins += win
                 score += s.robust_credit * wins / s.robust_episodes
             c = Candidate(x.copy(), score, rec.success, rec.max_lift, rec.gate_steps, rec.steps, int(wins))
             cands.append(c)
@@ -371,7 +408,12 @@ def report_table(report_dir: Path) -> str:
         e, st = r["edit"], r["settings"]
         robust = f"{r['robust_wins']} of {st['robust_episodes']}" if r["success"] and r.get("robust_wins") is not None else "-"
         if robust != "-":
-            robust += f" (sigma {st.get('robust_sigma', 0.2):g}{', moved with the object' if st.get('robust_move') else ''})"
+            how = [f"sigma {st.get('robust_sigma', 0.2):g}"] + (["moved with the object"] if st.get("robust_move") else [])
+            if any(st.get("robust_estimate_noise") or ()):
+                how.append("to an estimate {:g} mm / {:g} deg off".format(*st["robust_estimate_noise"]))
+            if st.get("robust_hold_s") is not None:
+                how.append(f"held {st['robust_hold_s']:g} s after the horizon")
+            robust += f" ({', '.join(how)})"
         yaw = f"; grasp yaw {np.degrees(e['grasp_yaw']):.0f} deg" if "grasp_yaw" in e else ""
         lines.append(f"| {d['task']} | {'yes' if r.get('shipped') else 'no: ' + d['reason']} | {r['success']} | "
                      f"{r['contact_gate_steps']} | {robust} | {e['approach']:.3f}, {e['lateral']:.3f}, {e['height']:.3f}; "
@@ -403,6 +445,10 @@ def main(argv: list[str] | None = None) -> int:
                     help="score share for their success rate")
     ap.add_argument("--robust-move", action="store_true",
                     help="move each perturbed replay's reference with the object (object-centric, as an edit policy does)")
+    ap.add_argument("--robust-estimate-noise", type=float, nargs=2, default=RefineSettings.robust_estimate_noise,
+                    metavar=("MM", "DEG"), help="with --robust-move: move to a pose estimate with this Gaussian error")
+    ap.add_argument("--robust-hold-s", type=float, default=None,
+                    help="a perturbed replay wins only when the object is still up after the horizon and this hold (s)")
     ap.add_argument("--out", type=Path, default=REFINED_DIR, help="where grasps are written (default: the shipped folder)")
     ap.add_argument("--report", type=Path, default=Path("results/refine"),
                     help="one JSON per task (grasp or not: the search's result) goes here")
@@ -420,10 +466,16 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     box = {k: tuple(v) for k, v in (("lower", a.lower), ("upper", a.upper)) if v is not None}
     s = RefineSettings(generations=a.generations, population=a.population, seed=a.seed, robust_episodes=a.robust_episodes,
-                       robust_sigma=a.robust_sigma, robust_credit=a.robust_credit, robust_move=a.robust_move, **box)
-    if s.robust_episodes < 0 or not 0.0 <= s.robust_sigma <= 1.0 or s.robust_credit < 0:
-        print(f"refine: --robust-episodes must be >= 0, --robust-sigma in [0, 1], --robust-credit >= 0; got "
-              f"{s.robust_episodes}, {s.robust_sigma}, {s.robust_credit}", file=sys.stderr)
+                       robust_sigma=a.robust_sigma, robust_credit=a.robust_credit, robust_move=a.robust_move,
+                       robust_estimate_noise=tuple(a.robust_estimate_noise), robust_hold_s=a.robust_hold_s, **box)
+    if (s.robust_episodes < 0 or not 0.0 <= s.robust_sigma <= 1.0 or s.robust_credit < 0
+            or min(s.robust_estimate_noise) < 0 or (s.robust_hold_s is not None and s.robust_hold_s < 0)):
+        print(f"refine: --robust-episodes, --robust-credit, --robust-estimate-noise and --robust-hold-s must be >= 0, "
+              f"--robust-sigma in [0, 1]; got {s.robust_episodes}, {s.robust_credit}, {list(s.robust_estimate_noise)}, "
+              f"{s.robust_hold_s}, {s.robust_sigma}", file=sys.stderr)
+        return 2
+    if any(s.robust_estimate_noise) and not s.robust_move:
+        print("refine: --robust-estimate-noise moves the reference to a pose estimate: it needs --robust-move", file=sys.stderr)
         return 2
     if len(s.lower) != len(s.upper) or len(s.lower) not in (len(PARAMS), len(PARAMS) + 1):
         print(f"refine: --lower and --upper need {len(PARAMS)} values ({', '.join(PARAMS)}) or {len(PARAMS) + 1} "
