@@ -149,12 +149,7 @@ def record(env, ref: RobotReference, s: RefineSettings, sigma: float = 0.0, seed
     from adadex.envs.replay import replay_trace
 
     u = env.unwrapped
-    u.set_pose_noise(float(sigma))
-    if GRASP_YAW in s.params:
-        u.set_start_qpos(ref.qpos[0])
-    env.reset(seed=s.seed if seed is None else seed)
-    if move:
-        ref = moved_to_object(u, ref, s.robust_estimate_noise, s.seed if seed is None else seed)
+    ref = reset_for(env, ref, s, sigma, s.seed if seed is None else seed, move)
     rows: dict[str, list] = {"qpos": [], "tips": [], "hand": [], "obj": []}
 
     def grab(*_):
@@ -173,6 +168,17 @@ def record(env, ref: RobotReference, s: RefineSettings, sigma: float = 0.0, seed
 
 
 ESTIMATE_STREAM = 7  # the pose estimate's error stream, beside the replay's reset seed
+
+
+def reset_for(env, ref: RobotReference, s: RefineSettings, sigma: float, seed: int, move: bool) -> RobotReference:
+    """Reset `env` at pose noise `sigma` for a replay of `ref`; returns the reference to replay (`ref`, or with
+    `move` `ref` moved with the drawn pose, the robot at its first frame)."""
+    u = env.unwrapped
+    u.set_pose_noise(float(sigma))
+    if GRASP_YAW in s.params:
+        u.set_start_qpos(ref.qpos[0])
+    env.reset(seed=seed)
+    return moved_to_object(u, ref, s.robust_estimate_noise, seed) if move else ref
 
 
 def moved_to_object(u, ref: RobotReference, estimate_noise=(0.0, 0.0), seed: int = 0) -> RobotReference:
@@ -202,12 +208,7 @@ def robust_replay(env, ref: RobotReference, s: RefineSettings, seed: int) -> tup
     from adadex.envs.replay import replay_reference
 
     u = env.unwrapped
-    u.set_pose_noise(float(s.robust_sigma))
-    if GRASP_YAW in s.params:
-        u.set_start_qpos(ref.qpos[0])
-    env.reset(seed=seed)
-    if s.robust_move:
-        ref = moved_to_object(u, ref, s.robust_estimate_noise, seed)
+    ref = reset_for(env, ref, s, s.robust_sigma, seed, s.robust_move)
     hold = int(round(float(s.robust_hold_s) * s.control_freq))
     res = replay_reference(env, ref, s.horizon, lead=s.lead, full_horizon=True, hold_steps=hold)
     steps = int(u.elapsed_steps.reshape(-1)[0])
