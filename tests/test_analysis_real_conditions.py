@@ -10,6 +10,12 @@ from adadex.analysis import claims, paper
 from adadex.analysis import real_conditions as rc
 
 
+def _v4_hash(env):
+    from adadex.analysis.reference_labels import shipped_labels
+
+    return next(h for h, v in shipped_labels(env).items() if v == rc.REFERENCE)
+
+
 def _run(results_tree, res, env, seed, held, **over):
     n = over.pop("episodes", 100)
     d = results_tree.write_run(res, rc.SWEEP, rc.EXP, env, seed, min(1.0, held + 0.02), budget="edit_policy_200k",
@@ -18,7 +24,7 @@ def _run(results_tree, res, env, seed, held, **over):
     k = int(round(held * n))
     m.update(test_episodes=n, test_held_episodes=[1] * k + [0] * (n - k), test_exact_held_rate=min(1.0, held + 0.01),
              test_wide_held_rate=held - 0.1, test_pose_split="final", test_pose_estimate_noise=[5.0, 3.0],
-             test_start_violations=0, test_start_redraws=0, test_sigma=1.0)
+             test_start_violations=0, test_start_redraws=0, test_sigma=1.0, reference_hash=_v4_hash(env))
     m.update(over)
     (d / "metrics.json").write_text(json.dumps(m))
 
@@ -84,3 +90,15 @@ def test_stratified_interval():
     lo_b, hi_b = claims.stratified_ci(between, draws=2000)
     assert lo_w < 0.8 < hi_w and lo_b < 0.8 < hi_b
     assert (hi_b - lo_b) > 2 * (hi_w - lo_w)  # resampling seeds carries their disagreement
+
+
+def test_a_run_on_a_replaced_reference_is_history_not_counted(tmp_path, results_tree):
+    res = tmp_path / "results"
+    _run(results_tree, res, "sugar_pose2", 0, 0.9)
+    _run(results_tree, res, "sugar_pose2", 1, 0.5, reference_hash="0123456789abcdef")
+    df, history = rc.split_current(rc.runs(agg.load_results(res)))
+    assert list(df["seed"]) == [0] and list(history["seed"]) == [1]
+    md = rc.table_md(agg.load_results(res))
+    row = next(line for line in md.splitlines() if line.startswith("| sugar_pose2 |"))
+    assert "| 1 | 200k | **90.0" in row
+    assert "Not counted: 1 run(s) on a reference their env no longer ships" in md and "sugar_pose2/seed_1 (0123456789ab)" in md

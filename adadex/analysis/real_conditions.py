@@ -21,6 +21,7 @@ from adadex.analysis import claims, paper
 from adadex.analysis.edit_policy_table import _metrics, _pct
 
 SWEEP = "real_conditions"
+REFERENCE = "v4"  # the reference label of the sweep's env.reference (conf/start/preapproach.yaml)
 EXP = "edit_policy_yaw"
 GOAL_SEEDS = 5
 GOAL_MAX_STEPS = 1_000_000  # per run, every step that decides the result counted
@@ -57,7 +58,7 @@ def runs(results: agg.Results, exp: str = EXP, sweep: str = SWEEP) -> pd.DataFra
             "violations": int(m.get("test_start_violations", 0) or 0), "redraws": int(m.get("test_start_redraws", 0) or 0),
             "zero_held": base.get(("zero", r.env, seed), math.nan),
             "random_held": base.get(("random", r.env, seed), math.nan),
-            "git_commit": r.git_commit, "dirty": bool(r.dirty)})
+            "reference": r.reference, "git_commit": r.git_commit, "dirty": bool(r.dirty)})
     df = pd.DataFrame(rows)
     return df if df.empty else df.sort_values(["env", "seed"], kind="mergesort").reset_index(drop=True)
 
@@ -104,8 +105,17 @@ def verdict(df: pd.DataFrame) -> tuple[str, list[str]]:
         [f"envs under {100 * GOAL_ENV_MIN:.0f} %: " + ", ".join(low)] if low else [])
 
 
+def split_current(df: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """(runs on the env's shipped pre-approach reference, runs on another one): a run made before its env's reference
+    was replaced is history, listed, not counted."""
+    if df.empty:
+        return df, df
+    now = df["reference"] == REFERENCE
+    return df[now].reset_index(drop=True), df[~now].reset_index(drop=True)
+
+
 def table_md(results: agg.Results, exp: str = EXP, sweep: str = SWEEP) -> str:
-    df = runs(results, exp, sweep)
+    df, history = split_current(runs(results, exp, sweep))
     head = ["env", "seeds", "steps per run", "**held, pose estimate**", "held, exact pose", "lifted at some step",
             "held at 1.5x range", "zero edit: held", "random edit: held", "start violations"]
     lines = [f"# The edit policy (`{exp}`) under a real robot's conditions (sweep `{sweep}`)", "",
@@ -138,6 +148,9 @@ def table_md(results: agg.Results, exp: str = EXP, sweep: str = SWEEP) -> str:
     lines += ["", f"**Goal ({GOAL_SEEDS} seeds x 8 envs, <= {GOAL_MAX_STEPS:,} steps per run, mean held >= "
               f"{100 * GOAL_MEAN:.0f} %, no env under {100 * GOAL_ENV_MIN:.0f} %): {state}.**"]
     lines += [f"- {w}" for w in why]
+    if not history.empty:
+        lines += ["", f"Not counted: {len(history)} run(s) on a reference their env no longer ships (made before it was "
+                  "replaced): " + ", ".join(f"{r.env}/seed_{r.seed} ({r.reference})" for r in history.itertuples()) + "."]
     lines.append("")
     lines.append(f"The interval resamples the seeds within each env and the test poses within each seed ({INTERVAL_DRAWS:,} "
                  "draws, adadex.analysis.claims.stratified_ci).")
