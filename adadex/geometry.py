@@ -319,3 +319,12 @@ def pose_relative_torch(frame: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
 def pose_error_torch(a: torch.Tensor, b: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """(position distance, rotation angle) between poses a and b ([..., 7] -> two [...])."""
     return (a[..., :3] - b[..., :3]).norm(dim=-1), quat_angle_torch(a[..., 3:], b[..., 3:])
+
+
+def pose_estimate_error(key, pos_std: float, yaw_std: float) -> tuple[np.ndarray, float]:
+    """(dxy [2] m, dyaw rad): a pose estimator's error on an object's table pose, Gaussian with std `pos_std` (m, per
+    horizontal axis) and `yaw_std` (rad), drawn from numpy's rng of `key` (a seed sequence: the episode's seed and the
+    caller's stream) alone, so an episode's estimate never depends on what ran before it."""
+    err = np.random.default_rng([int(k) for k in key]).standard_normal(3)
+    return pos_std * err[:2], float(yaw_std * err[2])
+

@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+import torch
 
 from adadex.retarget.build import load_kinematic_reference
 from adadex.retarget.edit import (
@@ -117,6 +118,39 @@ def test_residual_zero_action_replays_the_reference(ref):
         make_env(TASK, horizon=10, action_mode="absolute")
     a.close()
     b.close()
+
+
+def test_the_object_centric_move_can_be_planned_from_a_pose_estimate():
+    """pose_estimate_noise (mm, deg): the reference moves to the true pose plus an error drawn from the episode's seed
+    alone (the same seed, the same plan; another seed, another); the object itself stays where it was drawn. Without
+    the object-centric move there is nothing to plan: one clear error."""
+    from adadex.envs import make_env
+    from adadex.envs.grasp_env import ESTIMATE_STREAM
+    from adadex.envs.registry import reference_schedule
+    from adadex.geometry import pose_estimate_error
+
+    targets, poses = {}, {}
+    for noise in (None, (5.0, 3.0)):
+        env = make_env(TASK, horizon=20, action_mode="residual", object_centric=True, pose_estimate_noise=noise)
+        u = env.unwrapped
+        u.set_pose_noise(1.0)
+        for seed in (5, 6, 5):
+            env.reset(seed=seed)
+            targets.setdefault(noise, []).append(u.reference_targets(0).clone())
+            poses.setdefault(noise, []).append(u.obj_init_pose[0].clone())
+        env.close()
+    exact, est = targets[None], targets[(5.0, 3.0)]
+    assert all(torch.equal(a, b) for a, b in zip(poses[None], poses[(5.0, 3.0)]))  # the same true poses
+    assert torch.equal(est[0], est[2]) and not torch.equal(est[0], exact[0]) and not torch.equal(est[0], est[1])
+    dxy, yaw = object_shift(u.reference, poses[None][0].numpy().astype(np.float64))
+    e_xy, e_yaw = pose_estimate_error([5, ESTIMATE_STREAM], 0.005, np.radians(3.0))  # reset(seed=5): episode seed 5
+    moved = transform_reference(u.reference, dxy + e_xy, yaw + e_yaw)
+    from adadex.robot import ACTUATED_JOINTS, REFERENCE_JOINTS
+
+    first = moved.qpos[reference_schedule(u.reference, 20)][0, [REFERENCE_JOINTS.index(j) for j in ACTUATED_JOINTS]]
+    assert np.abs(est[0][0].numpy() - first).max() < 1e-4
+    with pytest.raises(ValueError, match="pose_estimate_noise"):
+        make_env(TASK, pose_estimate_noise=(5.0, 3.0))
 
 
 def test_object_centric_targets_move_with_the_object(ref):

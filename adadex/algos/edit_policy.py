@@ -37,6 +37,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from adadex.algos import Job, Outcome, register
 from adadex.algos.episode_score import lift_score
 from adadex.config import EditPolicyConf
+from adadex.geometry import pose_estimate_error
 from adadex.rl.checkpoint import load_checkpoint, rng_state, save_checkpoint, set_rng_state
 from adadex.run_config import curriculum_config, env_spec, eval_episode_count, eval_hold_steps, eval_pose_split
 from adadex.run_config import env_kwargs as config_env_kwargs  # the run functions take an env_kwargs argument
@@ -157,8 +158,8 @@ class EditDecisionEnv(EnvBase):
         self.true_shift = (dxy, yaw)
         pos_std, yaw_std = self.estimate_noise
         if pos_std > 0 or yaw_std > 0:  # the estimate's error, a function of the episode's seed alone
-            err = np.random.default_rng([int(reset_seed), ESTIMATE_STREAM]).standard_normal(3)
-            dxy, yaw = dxy + pos_std * err[:2], float(yaw + yaw_std * err[2])
+            e_xy, e_yaw = pose_estimate_error([reset_seed, ESTIMATE_STREAM], pos_std, yaw_std)
+            dxy, yaw = dxy + e_xy, float(yaw + e_yaw)
         self._shift = (dxy, yaw)
         self._obs = torch.tensor([dxy[0] / self.p_max, dxy[1] / self.p_max, yaw / self.yaw_max], dtype=torch.float32)
         return TensorDict({"observation": self._obs.clone(), **self._zeros(), "done": torch.zeros(1, dtype=torch.bool),

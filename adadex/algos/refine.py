@@ -35,6 +35,7 @@ from adadex.algos import cem
 from adadex.algos.episode_score import lift_score
 from adadex.config import EDIT_PARAMS
 from adadex.envs.spec import CONTROL_FREQ, HORIZON
+from adadex.geometry import pose_estimate_error
 from adadex.retarget.build import REFINED_DIR, RetargetSettings, frame_gap, rate_limit
 from adadex.retarget.edit import GRASP_YAW, ReferenceEdit, edit_fields, edit_reference
 from adadex.retarget.reference import RobotReference
@@ -190,8 +191,8 @@ def moved_to_object(u, ref: RobotReference, estimate_noise=(0.0, 0.0), seed: int
     dxy, yaw = object_shift(ref, u.obj_init_pose[0].cpu().numpy().astype(np.float64))
     mm, deg = (float(v) for v in estimate_noise)
     if mm > 0 or deg > 0:
-        err = np.random.default_rng([int(seed), ESTIMATE_STREAM]).standard_normal(3)
-        dxy, yaw = dxy + mm / 1000.0 * err[:2], float(yaw + np.radians(deg) * err[2])
+        e_xy, e_yaw = pose_estimate_error([seed, ESTIMATE_STREAM], mm / 1000.0, float(np.radians(deg)))
+        dxy, yaw = dxy + e_xy, float(yaw + e_yaw)
     if np.abs(dxy).max() <= 1e-6 and abs(yaw) <= 1e-6:
         return ref
     moved = transform_reference(ref, dxy, yaw)

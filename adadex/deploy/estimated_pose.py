@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from adadex.geometry import quat_mul_torch
+from adadex.geometry import pose_estimate_error, quat_mul_torch
 
 OUT_NAME = "deployment_test.json"
 ESTIMATE_STREAM = 0xD3B7  # the estimate's error stream: numpy's rng of [protocol seed, episode index, this]
@@ -42,9 +42,7 @@ DEFAULT_NOISE = (5.0, 3.0)  # [ours] mm / deg std, as the edit policy's pose_est
 def estimate_error(seed: int, index: int, noise: tuple[float, float]) -> tuple[np.ndarray, float]:
     """(dxy [2] m, dyaw rad): the estimate's error of episode `index` of the test with protocol seed `seed`."""
     mm, deg = (float(v) for v in noise)
-    g = np.random.default_rng([int(seed), int(index), ESTIMATE_STREAM])
-    dxy, dyaw = g.normal(0.0, mm / 1000.0, 2), float(g.normal(0.0, math.radians(deg)))
-    return dxy, dyaw
+    return pose_estimate_error([seed, index, ESTIMATE_STREAM], mm / 1000.0, math.radians(deg))
 
 
 def moved_pose(pose7: torch.Tensor, dxy: np.ndarray, dyaw: float) -> torch.Tensor:

@@ -26,6 +26,7 @@ from adadex.envs.objects import GraspObject
 from adadex.envs.registry import resolve_task
 from adadex.envs.spec import CONTROL_FREQ, HORIZON, POS_NOISE_MAX, SUCCESS_LIFT, YAW_NOISE_MAX_DEG
 from adadex.envs.state_fetch import QVEL_GUARD, StateFetch, relative_state
+from adadex.geometry import pose_estimate_error
 from adadex.robot import ACTUATED_JOINTS, FINGERS, REFERENCE_JOINTS, ROBOT_BASE_POSITION, expand_hand
 
 ENV_ID = "AdaDexGrasp-v0"
@@ -36,6 +37,7 @@ SOLVER_POSITION_ITERATIONS = 20  # ManiSkill's note: ">= 20 preferred for stable
 SOLVER_VELOCITY_ITERATIONS = 1
 CONTACT_FORCE_THRESHOLD = 0.1  # N: a finger "touches" when |F(finger link, object)| exceeds this
 NAN_POLICIES = ("raise", "terminate")
+ESTIMATE_STREAM = 0x0B7E  # pose_estimate_noise's error stream: numpy's rng of [the episode's seed, this]
 
 
 class NonFiniteStateError(RuntimeError):
@@ -69,6 +71,7 @@ class AdaDexGraspEnv(ObjectPlacement, FreshPhysxScene, StateFetch, BaseEnv):
         start_penetration_max: float | None = START_PENETRATION_MAX,
         start_check: str = "redraw",
         observe_reward_state: bool = False,
+        pose_estimate_noise: tuple[float, float] | None = None,
         **kwargs,
     ):
         if nan_policy not in NAN_POLICIES:
@@ -91,6 +94,13 @@ class AdaDexGraspEnv(ObjectPlacement, FreshPhysxScene, StateFetch, BaseEnv):
             if self.edit_rule.reference_hash != self.reference.content_hash():
                 raise ValueError(f"edit rule {edit_rule} was trained on reference {self.edit_rule.reference_hash}, "
                                  f"not on this env's ({self.reference.content_hash()})")
+        # [ours] the object-centric move (and an edit rule's edit) planned from a pose estimate: the true initial pose
+        # plus Gaussian error of std (mm per horizontal axis, deg of yaw), drawn from the episode's seed alone
+        mm, deg = (float(v) for v in (pose_estimate_noise or (0.0, 0.0)))
+        if not (mm >= 0 and deg >= 0) or ((mm or deg) and not self.object_centric):
+            raise ValueError(f"pose_estimate_noise must be [mm, deg], both >= 0, with object_centric=True (the estimate "
+                             f"moves the reference), got {pose_estimate_noise} (object_centric={self.object_centric})")
+        self.pose_estimate_noise = (mm / 1000.0, math.radians(deg))
         self.reward_cfg = reward_cfg
         self.horizon = int(horizon)
         self._control_freq = int(control_freq)
@@ -224,6 +234,9 @@ class AdaDexGraspEnv(ObjectPlacement, FreshPhysxScene, StateFetch, BaseEnv):
         sched = reference_schedule(self.reference, self.horizon, control_freq=self._control_freq)
         for row, i in enumerate(env_idx.tolist()):
             dxy, yaw = object_shift(self.reference, pose[row].cpu().numpy().astype(np.float64))
+            if any(self.pose_estimate_noise):  # planned from the estimate, not the true pose
+                e_xy, e_yaw = pose_estimate_error([self._episode_seed[i], ESTIMATE_STREAM], *self.pose_estimate_noise)
+                dxy, yaw = dxy + e_xy, float(yaw + e_yaw)
             if self.edit_rule is not None:  # the edit policy's edit for this pose, then the move
                 moved = edit_and_move(self.reference, self.edit_rule.edit_for(dxy, yaw), dxy, yaw)
             elif np.abs(dxy).max() < 1e-6 and abs(yaw) < 1e-6:
