@@ -88,6 +88,13 @@ def test_reference_version_labels(tmp_path):
     assert reference_labels.reference_label(data["references"]["sugar_pose2"]) == "v1"
     assert reference_labels.reference_label(None, "sugar_pose2") == "v1"  # no hash: made before References v2
     assert reference_labels.reference_label("0123456789abcdef", "sugar_pose2").startswith("0123456789ab")
+    # a shipped reference since replaced keeps its label (and is not the current one)
+    replaced = json.loads((ROOT / "adadex" / "data" / "reference_versions_replaced.json").read_text())["references"]
+    for task, labels in replaced.items():
+        for h, label in labels.items():
+            assert reference_labels.reference_label(h, task, 3) == label
+            assert h not in reference_labels.shipped_labels(task), f"{task} {h} is still shipped"
+        assert reference_labels.current_reference_label(task) not in labels.values()
 
 
 def test_output_folders_do_not_make_the_tree_dirty(tmp_path):

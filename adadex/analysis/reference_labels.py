@@ -16,6 +16,14 @@ def _v1_hashes() -> dict[str, str]:
         return {}
 
 
+def _replaced(task: str | None) -> dict[str, str]:
+    """{content hash: label} of `task`'s references shipped once and since replaced (reference_versions_replaced.json)."""
+    try:
+        return dict(json.loads((DATA_DIR / "reference_versions_replaced.json").read_text())["references"].get(str(task), {}))
+    except (OSError, ValueError, KeyError):
+        return {}
+
+
 # Docs' names of the shipped reference versions: kinematic references by their retargeting version
 # (RETARGET_VERSION 3 = "version 2", docs/retargeting.md), refined ones by adadex.algos.refine's version.
 KINEMATIC_LABELS = {3: "v2"}
@@ -58,7 +66,8 @@ def effective_reference_hash(h: str | None, task: str | None) -> str | None:
 def reference_label(h: str | None, task: str | None = None, version=None) -> str:
     """Version label of a reference hash: "v1" (adadex/data/reference_versions_v1.json; also any result
     without a hash), "v2" / "v3" for the shipped kinematic / refined file (KINEMATIC_LABELS,
-    REFINED_LABELS), else "v<k> <hash>" / "<hash>"; "none" for an env without a reference (a built-in
+    REFINED_LABELS), the label of a replaced one (reference_versions_replaced.json: "v3-first"), else
+    "v<k> <hash>" / "<hash>"; "none" for an env without a reference (a built-in
     ManiSkill env)."""
     h = effective_reference_hash(h, task)
     if not h:
@@ -68,6 +77,9 @@ def reference_label(h: str | None, task: str | None = None, version=None) -> str
     shipped = shipped_labels(str(task)) if task else {}
     if h in shipped:
         return shipped[h]
+    replaced = _replaced(task)
+    if h in replaced:
+        return replaced[h]
     return f"v{version} {h[:8]}" if version is not None else h[:12]
 
 
