@@ -12,6 +12,7 @@ set -u
 Q=${1:?queue 0, 1 or all}
 WT=${2:?a clean worktree of this repository}
 RUNS=${3:-/work/runs}
+case "$Q" in 0|1|all) ;; *) echo "real_conditions_queue: QUEUE must be 0, 1 or all, got '$Q'" >&2; exit 2 ;; esac
 PY=${PYTHON:-$(cd "$(dirname "$0")/.." && pwd)/.venv/bin/python}
 cd "$WT" || exit 2
 if [ -n "$(git status --porcelain --untracked-files=no)" ]; then
