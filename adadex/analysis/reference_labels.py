@@ -3,6 +3,7 @@ the tables group runs by, read from the shipped reference files (never rebuilt) 
 
 from __future__ import annotations
 
+import functools
 import json
 from pathlib import Path
 
@@ -16,12 +17,18 @@ def _v1_hashes() -> dict[str, str]:
         return {}
 
 
-def _replaced(task: str | None) -> dict[str, str]:
-    """{content hash: label} of `task`'s references shipped once and since replaced (reference_versions_replaced.json)."""
+@functools.cache
+def _replaced_all() -> dict[str, dict[str, str]]:
     try:
-        return dict(json.loads((DATA_DIR / "reference_versions_replaced.json").read_text())["references"].get(str(task), {}))
+        return dict(json.loads((DATA_DIR / "reference_versions_replaced.json").read_text())["references"])
     except (OSError, ValueError, KeyError):
         return {}
+
+
+def _replaced(task: str | None) -> dict[str, str]:
+    """{content hash: label} of `task`'s references shipped once and since replaced (reference_versions_replaced.json,
+    read once)."""
+    return dict(_replaced_all().get(str(task), {}))
 
 
 # Docs' names of the shipped reference versions: kinematic references by their retargeting version
