@@ -245,3 +245,43 @@ def test_a_robust_replay_can_move_to_a_pose_estimate_and_count_the_hold():
     assert np.abs(est[0].qpos - exact.qpos).max() > 1e-4 and np.array_equal(est[0].qpos, est[1].qpos)
     assert not np.array_equal(est[0].qpos, est[2].qpos)
     assert won is False and steps == 3 + 2  # the kinematic reference lifts nothing in 3 steps; 0.1 s = 2 steps held
+
+
+def test_fresh_replay_poses_change_each_generation_and_never_reach_the_validation_poses():
+    from adadex.algos.refine import VALIDATION_SEED_OFFSET, replay_seed
+
+    fixed, fresh = RefineSettings(robust_episodes=4, seed=1), RefineSettings(robust_episodes=4, seed=1, robust_fresh=True)
+    assert [replay_seed(fixed, g, 2) for g in range(3)] == [20_002] * 3  # one set of poses for the whole search
+    seeds = [replay_seed(fresh, g, e) for g in range(5) for e in range(4)]
+    assert len(set(seeds)) == 20 and max(seeds) < 20_000 + VALIDATION_SEED_OFFSET
+    with pytest.raises(ValueError, match="validation"):
+        replay_seed(fresh, VALIDATION_SEED_OFFSET // 4, 0)
+
+
+def test_validation_picks_the_top_candidate_that_wins_most_new_poses(monkeypatch):
+    """validate_top: the K best lifters by search score are replayed on validation poses (seeds no search replay
+    uses); the most validation wins is chosen, ties to the search score; a lucky search score does not decide."""
+    import adadex.algos.refine as rf
+
+    seen = []
+
+    def fake_replay(env, cand, s, seed):
+        seen.append(seed)
+        return (seed - 10_000 - rf.VALIDATION_SEED_OFFSET) < cand, 7  # candidate "k" wins its first k poses
+
+    monkeypatch.setattr(rf, "edited", lambda ref, x, s: int(x[0]))
+    monkeypatch.setattr(rf, "robust_replay", fake_replay)
+    s = RefineSettings(robust_episodes=2, validate_top=3, validate_episodes=4)
+    cands = [rf.Candidate(np.array([k]), score, True, 0.2, 10, 80) for k, score in ((1, 2.0), (3, 1.9), (4, 1.0), (3, 1.8))]
+    best, steps = rf.validated(None, None, cands, s)
+    assert int(best.x[0]) == 3 and best.score == 1.9 and best.validation_wins == 3  # not the 2.0, not the 1.0 (4th best)
+    assert steps == 3 * 4 * 7 and set(seen) == {10_000 + rf.VALIDATION_SEED_OFFSET + e for e in range(4)}
+    assert cands[2].validation_wins is None  # outside the top 3
+
+
+def test_refine_cli_rejects_validation_without_its_episodes(capsys):
+    from adadex.algos.refine import main
+
+    assert main(["sugar_pose2", "--validate-top", "3"]) == 2
+    assert "--validate-top and --validate-episodes" in capsys.readouterr().err
+    assert main(["sugar_pose2", "--robust-episodes", "0", "--robust-fresh"]) == 2

@@ -81,6 +81,14 @@ class RefineSettings:
     # None: a perturbed replay wins when it lifts at some step; a number: when the object is still up after the full
     # horizon and this many seconds more of the last command (the test protocol's held rate, eval.hold_s)
     robust_hold_s: float | None = None
+    # robust_fresh: each generation replays its candidates on poses of its own (the same poses for every candidate
+    # of that generation), so the search cannot fit a grasp to one fixed handful of poses
+    robust_fresh: bool = False
+    # validate_top > 0: after the search, the validate_top best lifting candidates are replayed (as the robust
+    # replays) on validate_episodes poses no search replay used, and the one that wins most of them is chosen
+    # (ties: the search score); the selection the fresh poses' noise would otherwise make by luck
+    validate_top: int = 0
+    validate_episodes: int = 0
     horizon: int = HORIZON
     control_freq: int = CONTROL_FREQ
     lead: int | None = None  # replay lead (None: pd_lead_steps)
@@ -110,6 +118,20 @@ class Candidate:
     gate_steps: int
     steps: int
     robust_wins: int = 0
+    validation_wins: int | None = None
+
+
+VALIDATION_SEED_OFFSET = 5_000  # validation replays' seeds: search seed base + this + episode (search replays stay below)
+
+
+def replay_seed(s: RefineSettings, generation: int, episode: int) -> int:
+    """Reset seed of robust replay `episode` of a candidate in `generation` (0-based): the same poses every
+    generation, or with robust_fresh a generation's own; all below the validation replays' seeds."""
+    k = generation * s.robust_episodes + episode if s.robust_fresh else episode
+    if k >= VALIDATION_SEED_OFFSET:
+        raise ValueError(f"refine: {generation + 1} generations x {s.robust_episodes} fresh replays run into the "
+                         f"validation replays' seeds (at most {VALIDATION_SEED_OFFSET} search replays)")
+    return 10_000 * (s.seed + 1) + k
 
 
 @dataclass
@@ -232,7 +254,7 @@ def search(env, ref: RobotReference, s: RefineSettings, progress=None) -> tuple[
     std = 0.35 * width
     success_lift = float(env.unwrapped.success_lift)
     best: Candidate | None = None
-    rows, steps = [], 0
+    rows, steps, lifters = [], 0, []
     top = 1.0 + s.gate_credit + (s.robust_credit if s.robust_episodes > 0 else 0.0)  # the best score there is
     start = 0  # generation the current (re)start began at
     for g in range(s.generations):
@@ -249,12 +271,14 @@ def search(env, ref: RobotReference, s: RefineSettings, progress=None) -> tuple[
             score, wins = score_of(rec, s, success_lift), 0
             if rec.success and s.robust_episodes > 0:
                 for e in range(s.robust_episodes):
-                    win, n = robust_replay(env, cand, s, seed=10_000 * (s.seed + 1) + e)
+                    win, n = robust_replay(env, cand, s, seed=replay_seed(s, g, e))
                     steps += n
                     wins += win
                 score += s.robust_credit * wins / s.robust_episodes
             c = Candidate(x.copy(), score, rec.success, rec.max_lift, rec.gate_steps, rec.steps, int(wins))
             cands.append(c)
+            if c.success:
+                lifters.append(c)
             if best is None or c.score > best.score:
                 best = c
         a = s.smoothing if g - start >= s.uniform_generations else 1.0
@@ -266,7 +290,29 @@ def search(env, ref: RobotReference, s: RefineSettings, progress=None) -> tuple[
         if progress is not None:
             progress(row)
     assert best is not None
+    if s.validate_top > 0 and lifters:
+        best, n = validated(env, ref, lifters, s, progress)
+        steps += n
     return best, rows, steps
+
+
+def validated(env, ref: RobotReference, lifters: list[Candidate], s: RefineSettings, progress=None) -> tuple[Candidate, int]:
+    """The validate_top best lifting candidates (by search score) replayed on validate_episodes poses no search
+    replay used; returns (the one with the most wins, ties to the search score; simulated steps). Each keeps its
+    validation_wins."""
+    top = sorted(lifters, key=lambda c: -c.score)[: s.validate_top]
+    steps = 0
+    for i, c in enumerate(top):
+        cand, wins = edited(ref, c.x, s), 0
+        for e in range(s.validate_episodes):
+            win, n = robust_replay(env, cand, s, seed=10_000 * (s.seed + 1) + VALIDATION_SEED_OFFSET + e)
+            steps += n
+            wins += win
+        c.validation_wins = int(wins)
+        if progress is not None:
+            progress({"validation": i + 1, "of": len(top), "score": c.score, "validation_wins": c.validation_wins,
+                      "validation_episodes": s.validate_episodes})
+    return max(top, key=lambda c: (c.validation_wins, c.score)), steps
 
 
 def _interp_rows(t_out: np.ndarray, t_in: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -357,11 +403,12 @@ def refine(task: str, s: RefineSettings | None = None, base: RobotReference | No
         if edit is None:
             best, rows, steps = search(env, base, s, progress)
             x, score, wins, search_commit = best.x, best.score, best.robust_wins, git_commit()
+            validation = best.validation_wins
         else:
             x = np.array([float(edit[k]) for k in s.params])
             rec0 = search_record or {}
             rows, steps = rec0.get("curve", []), int(rec0.get("search_steps", rec0.get("simulated_steps", 0)))
-            score, wins = rec0.get("score"), rec0.get("robust_wins")
+            score, wins, validation = rec0.get("score"), rec0.get("robust_wins"), rec0.get("validation_wins")
             search_commit = rec0.get("search_git_commit", rec0.get("git_commit"))
         ref_edit = edited(base, x, s)
         rec = record(env, ref_edit, s)
@@ -373,6 +420,7 @@ def refine(task: str, s: RefineSettings | None = None, base: RobotReference | No
         prov["refined"] = {
             "version": REFINE_VERSION, "base_reference_hash": base.content_hash(), "task": task,
             "edit": {k: float(v) for k, v in zip(s.params, x)}, "score": score, "robust_wins": wins,
+            **({"validation_wins": validation} if validation is not None else {}),
             "success": rec.success, "max_lift_m": round(rec.max_lift, 4), "contact_gate_steps": rec.gate_steps,
             "recorded_steps": rec.steps, "lead_steps": lead, "search_steps": steps,
             "simulated_steps": steps + rec.steps, "settings": s.to_dict(), "curve": rows,
@@ -395,6 +443,8 @@ def is_grasp(ref: RobotReference, eps: float) -> tuple[bool, str]:
     need = 1 if r["settings"].get("robust_episodes", 0) > 0 else 0
     if (r.get("robust_wins") or 0) < need:
         return False, f"a knife-edge grasp: it lifts at the fixed pose only (0 of {r['settings']['robust_episodes']} perturbed poses)"
+    if r.get("validation_wins") is not None and r["validation_wins"] < 1:
+        return False, f"a knife-edge grasp: 0 of {r['settings']['validate_episodes']} validation poses"
     if r["max_consecutive_dist"] > eps / 2 + 1e-4:
         return False, f"recorded frames {r['max_consecutive_dist']} apart (> eps / 2)"
     return True, "grasp"
@@ -415,7 +465,11 @@ def report_table(report_dir: Path) -> str:
                 how.append("to an estimate {:g} mm / {:g} deg off".format(*st["robust_estimate_noise"]))
             if st.get("robust_hold_s") is not None:
                 how.append(f"held {st['robust_hold_s']:g} s after the horizon")
+            if st.get("robust_fresh"):
+                how.append("new poses each generation")
             robust += f" ({', '.join(how)})"
+            if r.get("validation_wins") is not None:
+                robust += f"; {r['validation_wins']} of {st['validate_episodes']} validation poses (best of {st['validate_top']})"
         yaw = f"; grasp yaw {np.degrees(e['grasp_yaw']):.0f} deg" if "grasp_yaw" in e else ""
         lines.append(f"| {d['task']} | {'yes' if r.get('shipped') else 'no: ' + d['reason']} | {r['success']} | "
                      f"{r['contact_gate_steps']} | {robust} | {e['approach']:.3f}, {e['lateral']:.3f}, {e['height']:.3f}; "
@@ -451,6 +505,12 @@ def main(argv: list[str] | None = None) -> int:
                     metavar=("MM", "DEG"), help="with --robust-move: move to a pose estimate with this Gaussian error")
     ap.add_argument("--robust-hold-s", type=float, default=None,
                     help="a perturbed replay wins only when the object is still up after the horizon and this hold (s)")
+    ap.add_argument("--robust-fresh", action="store_true",
+                    help="each generation replays its candidates on poses of its own (not one fixed set for the search)")
+    ap.add_argument("--validate-top", type=int, default=0, metavar="K",
+                    help="after the search, replay the K best lifting candidates on --validate-episodes new poses and "
+                         "choose the one that wins most")
+    ap.add_argument("--validate-episodes", type=int, default=0, metavar="N")
     ap.add_argument("--out", type=Path, default=REFINED_DIR, help="where grasps are written (default: the shipped folder)")
     ap.add_argument("--report", type=Path, default=Path("results/refine"),
                     help="one JSON per task (grasp or not: the search's result) goes here")
@@ -469,12 +529,21 @@ def main(argv: list[str] | None = None) -> int:
     box = {k: tuple(v) for k, v in (("lower", a.lower), ("upper", a.upper)) if v is not None}
     s = RefineSettings(generations=a.generations, population=a.population, seed=a.seed, robust_episodes=a.robust_episodes,
                        robust_sigma=a.robust_sigma, robust_credit=a.robust_credit, robust_move=a.robust_move,
-                       robust_estimate_noise=tuple(a.robust_estimate_noise), robust_hold_s=a.robust_hold_s, **box)
+                       robust_estimate_noise=tuple(a.robust_estimate_noise), robust_hold_s=a.robust_hold_s,
+                       robust_fresh=a.robust_fresh, validate_top=a.validate_top, validate_episodes=a.validate_episodes, **box)
     if (s.robust_episodes < 0 or not 0.0 <= s.robust_sigma <= 1.0 or s.robust_credit < 0
             or min(s.robust_estimate_noise) < 0 or (s.robust_hold_s is not None and s.robust_hold_s < 0)):
         print(f"refine: --robust-episodes, --robust-credit, --robust-estimate-noise and --robust-hold-s must be >= 0, "
               f"--robust-sigma in [0, 1]; got {s.robust_episodes}, {s.robust_credit}, {list(s.robust_estimate_noise)}, "
               f"{s.robust_hold_s}, {s.robust_sigma}", file=sys.stderr)
+        return 2
+    if s.validate_top < 0 or (s.validate_top > 0) != (s.validate_episodes > 0) or s.validate_episodes < 0:
+        print(f"refine: --validate-top and --validate-episodes go together, both > 0 (got {s.validate_top}, "
+              f"{s.validate_episodes})", file=sys.stderr)
+        return 2
+    if (s.robust_fresh or s.validate_top) and s.robust_episodes == 0:
+        print("refine: --robust-fresh and --validate-top replay like the robust replays: they need --robust-episodes > 0",
+              file=sys.stderr)
         return 2
     if any(s.robust_estimate_noise) and not s.robust_move:
         print("refine: --robust-estimate-noise moves the reference to a pose estimate: it needs --robust-move", file=sys.stderr)
@@ -490,6 +559,10 @@ def main(argv: list[str] | None = None) -> int:
     eps = RewardConfig().eps
     for task in tasks:
         def show(row, task=task, gens=s.generations):
+            if "validation" in row:
+                print(f"[{task}] validation {row['validation']}/{row['of']}: search score {row['score']:.3f}, "
+                      f"{row['validation_wins']} of {row['validation_episodes']} new poses", flush=True)
+                return
             print(f"[{task}] gen {row['generation']:2d}/{gens} steps {row['steps']:6d} best {row['best_score']:.3f} "
                   f"success {row['best_success']} lift {row['best_lift']:.3f} gen-success {row['gen_success']:.2f}", flush=True)
 
