@@ -285,3 +285,23 @@ def test_refine_cli_rejects_validation_without_its_episodes(capsys):
     assert main(["sugar_pose2", "--validate-top", "3"]) == 2
     assert "--validate-top and --validate-episodes" in capsys.readouterr().err
     assert main(["sugar_pose2", "--robust-episodes", "0", "--robust-fresh"]) == 2
+
+
+def test_a_validated_search_reports_each_validated_candidate_and_counts_its_steps(monkeypatch):
+    import types
+
+    import adadex.algos.refine as rf
+
+    def fake_record(env, cand, s, **kw):
+        return Recording(np.zeros((2, 17)), np.zeros((2, 5, 7)), np.zeros((2, 7)), np.zeros((2, 7)), True, 0.21, 12, 50)
+
+    monkeypatch.setattr(rf, "edited", lambda ref, x, s: x)
+    monkeypatch.setattr(rf, "record", fake_record)
+    monkeypatch.setattr(rf, "robust_replay", lambda env, cand, s, seed: (seed % 2 == 0, 3))
+    env = types.SimpleNamespace(unwrapped=types.SimpleNamespace(success_lift=0.2))
+    s = RefineSettings(generations=1, population=3, elites=2, robust_episodes=2, robust_fresh=True, validate_top=2,
+                       validate_episodes=3)
+    best, rows, steps, validated = rf.search(env, None, s)
+    assert len(validated) == 2 and all(v["validation_wins"] == 2 for v in validated)  # seeds ...000, ...002 win
+    assert best.validation_wins == 2 and set(validated[0]["edit"]) == set(s.params)
+    assert steps == 3 * 50 + 3 * 2 * 3 + 2 * 3 * 3  # fixed-pose replays, robust replays, validation replays

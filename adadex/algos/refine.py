@@ -245,8 +245,9 @@ def score_of(rec: Recording, s: RefineSettings, success_lift: float) -> float:
     return float(lift + gate)
 
 
-def search(env, ref: RobotReference, s: RefineSettings, progress=None) -> tuple[Candidate, list[dict], int]:
-    """CEM over the edit box; returns (best candidate seen, per-generation rows, simulated steps)."""
+def search(env, ref: RobotReference, s: RefineSettings, progress=None) -> tuple[Candidate, list[dict], int, list[dict]]:
+    """CEM over the edit box; returns (best candidate seen, per-generation rows, simulated steps, the validated
+    candidates: edit, search score, validation wins; empty without validate_top)."""
     rng = np.random.default_rng(s.seed)
     lo, hi = np.asarray(s.lower, dtype=float), np.asarray(s.upper, dtype=float)
     width = hi - lo
@@ -293,7 +294,9 @@ def search(env, ref: RobotReference, s: RefineSettings, progress=None) -> tuple[
     if s.validate_top > 0 and lifters:
         best, n = validated(env, ref, lifters, s, progress)
         steps += n
-    return best, rows, steps
+    return best, rows, steps, [{"edit": {k: float(v) for k, v in zip(s.params, c.x)}, "score": c.score,
+                                "validation_wins": c.validation_wins}
+                               for c in lifters if c.validation_wins is not None]
 
 
 def validated(env, ref: RobotReference, lifters: list[Candidate], s: RefineSettings, progress=None) -> tuple[Candidate, int]:
@@ -401,7 +404,7 @@ def refine(task: str, s: RefineSettings | None = None, base: RobotReference | No
     try:
         t0 = time.time()
         if edit is None:
-            best, rows, steps = search(env, base, s, progress)
+            best, rows, steps, validated_cands = search(env, base, s, progress)
             x, score, wins, search_commit = best.x, best.score, best.robust_wins, git_commit()
             validation = best.validation_wins
         else:
@@ -409,6 +412,7 @@ def refine(task: str, s: RefineSettings | None = None, base: RobotReference | No
             rec0 = search_record or {}
             rows, steps = rec0.get("curve", []), int(rec0.get("search_steps", rec0.get("simulated_steps", 0)))
             score, wins, validation = rec0.get("score"), rec0.get("robust_wins"), rec0.get("validation_wins")
+            validated_cands = rec0.get("validated")
             search_commit = rec0.get("search_git_commit", rec0.get("git_commit"))
         ref_edit = edited(base, x, s)
         rec = record(env, ref_edit, s)
@@ -420,7 +424,7 @@ def refine(task: str, s: RefineSettings | None = None, base: RobotReference | No
         prov["refined"] = {
             "version": REFINE_VERSION, "base_reference_hash": base.content_hash(), "task": task,
             "edit": {k: float(v) for k, v in zip(s.params, x)}, "score": score, "robust_wins": wins,
-            **({"validation_wins": validation} if validation is not None else {}),
+            **({"validation_wins": validation, "validated": validated_cands} if validation is not None else {}),
             "success": rec.success, "max_lift_m": round(rec.max_lift, 4), "contact_gate_steps": rec.gate_steps,
             "recorded_steps": rec.steps, "lead_steps": lead, "search_steps": steps,
             "simulated_steps": steps + rec.steps, "settings": s.to_dict(), "curve": rows,
