@@ -64,6 +64,16 @@ def test_killed_run_resumes_bit_for_bit(hydra_ctx, tmp_path, threads):
     assert whole["test_hold_s"] == 2.0 and whole["test_held_at_horizon_rate"] is not None
     failed = train(_cfg(tmp_path / "b", "fail_at_step=1"))  # dies right after the first iteration's checkpoint
     assert failed["status"] == "failed" and "injected failure" in failed["error"]
+    # a checkpoint trained on another reference (its shipped file replaced since) is not resumed
+    import shutil
+
+    shutil.copytree(tmp_path / "b" / "runs", tmp_path / "c" / "runs")
+    (ckpt,) = (tmp_path / "c" / "runs").rglob("edit_policy.pt")
+    st = torch.load(ckpt, weights_only=False)
+    assert st["reference_hash"] == whole["reference_hash"]
+    torch.save({**st, "reference_hash": "0" * 16}, ckpt)
+    other = train(_cfg(tmp_path / "c"))
+    assert other["status"] == "failed" and "trained on reference 0000000000000000" in other["error"]
     resumed = train(_cfg(tmp_path / "b"))
     assert resumed["resumed_from"] is not None and resumed["resumed_from"] < resumed["total_steps"]
     rows = [json.loads(json.dumps(r)) for r in (whole, resumed)]

@@ -290,7 +290,8 @@ class EditPolicyTrainer:
             "step": self.step, "iteration": self.iteration, "first_success_step": self.first_success_step,
             "rows": self.rows, "curriculum": self.curriculum.state_dict(), "next_index": self.env.next_index,
             "reset_sigma": self.env.reset_sigma,
-            "rng": rng_state(), "config_hash": self.config_hash, "train_wall": self.train_wall})
+            "rng": rng_state(), "config_hash": self.config_hash, "train_wall": self.train_wall,
+            "reference_hash": self.env.reference.content_hash()})
 
     def maybe_resume(self, resume: str = "auto") -> None:
         resume = str(resume).lower()
@@ -301,6 +302,11 @@ class EditPolicyTrainer:
         st = load_checkpoint(self.ckpt)
         if st.get("config_hash") != self.config_hash:
             raise RuntimeError(f"checkpoint {self.ckpt} was written by a different config; pass resume=false to start over")
+        # the config names the reference by env, not by content: a shipped file replaced since would be resumed on
+        ref_now = self.env.reference.content_hash()
+        if st.get("reference_hash", ref_now) != ref_now:
+            raise RuntimeError(f"checkpoint {self.ckpt} was trained on reference {st['reference_hash']}, the env's is now "
+                               f"{ref_now} (its file was replaced): use another runs_dir, or resume=false to start over")
         self.actor.load_state_dict(st["actor"])
         self.critic.load_state_dict(st["critic"])
         self.optim.load_state_dict(st["optim"])
