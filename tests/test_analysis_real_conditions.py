@@ -29,10 +29,10 @@ def _run(results_tree, res, env, seed, held, **over):
     (d / "metrics.json").write_text(json.dumps(m))
 
 
-def _baseline(results_tree, res, kind, env, seed, held):
+def _baseline(results_tree, res, kind, env, seed, held, reference_hash=None):
     d = results_tree.write_run(res, rc.SWEEP, f"baseline_{kind}", env, seed, held, steps=0, curve=False)
     m = json.loads((d / "metrics.json").read_text())
-    m.update(baseline_of=rc.EXP, baseline_policy=kind)
+    m.update(baseline_of=rc.EXP, baseline_policy=kind, reference_hash=reference_hash or _v4_hash(env))  # as its run's
     (d / "metrics.json").write_text(json.dumps(m))
 
 
@@ -102,3 +102,18 @@ def test_a_run_on_a_replaced_reference_is_history_not_counted(tmp_path, results_
     row = next(line for line in md.splitlines() if line.startswith("| sugar_pose2 |"))
     assert "| 1 | 200k | **90.0" in row
     assert "Not counted: 1 run(s) on a reference their env no longer ships" in md and "sugar_pose2/seed_1 (0123456789ab)" in md
+
+
+def test_a_replaced_grasp_cell_kept_beside_the_new_one_keeps_its_own_baselines(tmp_path, results_tree):
+    """A replaced grasp's cells move aside (results/real_conditions/replaced/...) with their baselines; the new cell
+    of the same env and seed reads its own baselines, the old one is history."""
+    import shutil
+
+    res, old = tmp_path / "results", tmp_path / "old"
+    _run(results_tree, res, "sugar_pose2", 0, 0.9)
+    _baseline(results_tree, res, "zero", "sugar_pose2", 0, 0.6)
+    _run(results_tree, old, "sugar_pose2", 0, 0.5, reference_hash="0123456789abcdef")
+    _baseline(results_tree, old, "zero", "sugar_pose2", 0, 0.2, reference_hash="0123456789abcdef")
+    shutil.copytree(old / rc.SWEEP, res / rc.SWEEP / "replaced" / "v4-first")
+    df, history = rc.split_current(rc.runs(agg.load_results(res)))
+    assert list(df["zero_held"]) == [0.6] and list(history["zero_held"]) == [0.2]

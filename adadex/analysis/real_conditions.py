@@ -40,11 +40,11 @@ def _rate(m: dict, key: str) -> float:
 def runs(results: agg.Results, exp: str = EXP, sweep: str = SWEEP) -> pd.DataFrame:
     """One row per (env, seed) of `exp` in `sweep`, with its baselines' held rates on the same poses."""
     ok = results.ok
-    base: dict[tuple[str, str, int], float] = {}
+    base: dict[tuple[str, str, int, str], float] = {}  # keyed by reference too: a replaced grasp's cells stay beside
     for r in ok[(ok["sweep"] == sweep) & ok["exp"].isin(["baseline_zero", "baseline_random"])].itertuples():
         m = _metrics(results, r)
         if m.get("baseline_of") == exp:
-            base[(r.exp.removeprefix("baseline_"), r.env, int(r.seed))] = _rate(m, "test_held_rate")
+            base[(r.exp.removeprefix("baseline_"), r.env, int(r.seed), r.reference)] = _rate(m, "test_held_rate")
     rows = []
     for r in ok[(ok["sweep"] == sweep) & (ok["exp"] == exp)].itertuples():
         m = _metrics(results, r)
@@ -56,8 +56,8 @@ def runs(results: agg.Results, exp: str = EXP, sweep: str = SWEEP) -> pd.DataFra
             "held_episodes": list(m.get("test_held_episodes") or []), "split": m.get("test_pose_split"),
             "noise": list(m.get("test_pose_estimate_noise") or [0.0, 0.0]),
             "violations": int(m.get("test_start_violations", 0) or 0), "redraws": int(m.get("test_start_redraws", 0) or 0),
-            "zero_held": base.get(("zero", r.env, seed), math.nan),
-            "random_held": base.get(("random", r.env, seed), math.nan),
+            "zero_held": base.get(("zero", r.env, seed, r.reference), math.nan),
+            "random_held": base.get(("random", r.env, seed, r.reference), math.nan),
             "reference": r.reference, "git_commit": r.git_commit, "dirty": bool(r.dirty)})
     df = pd.DataFrame(rows)
     return df if df.empty else df.sort_values(["env", "seed"], kind="mergesort").reset_index(drop=True)
