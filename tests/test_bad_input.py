@@ -355,6 +355,11 @@ def test_truncated_checkpoint_names_the_file_and_the_fix(tmp_path):
         tr.maybe_resume("auto")
     msg = str(e.value)
     assert str(tr.ckpt_path) in msg and "resume=false" in msg and "\n" not in msg
+    # a checkpoint trained on a reference the env no longer ships (its file replaced; the run folder is the same)
+    PPOTrainer(cfg, env, run_dir=tmp_path, reference_hash="a" * 16).save()
+    assert PPOTrainer(cfg, env, run_dir=tmp_path, reference_hash="a" * 16).maybe_resume("auto")
+    with pytest.raises(ResumeError, match="trained on reference a{16}, the env's is now b{16}"):
+        PPOTrainer(cfg, env, run_dir=tmp_path, reference_hash="b" * 16).maybe_resume("auto")
 
 
 def test_demos_generate_refuses_to_overwrite_what_it_did_not_write(tmp_path, capsys):

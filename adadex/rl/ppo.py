@@ -236,6 +236,11 @@ class PPOTrainer:
                               "by config; this one was set by hand: hydra.run.dir / run_dir); pass resume=false to start over")
         if st["frames_per_batch"] != self.frames_per_batch or st["iterations"] != self.iterations:
             raise ResumeError(f"checkpoint {self.ckpt_path} has a different step plan; pass resume=false to start over")
+        # the config names a shipped reference by env, not by content: a file replaced since keeps the run folder
+        was = (st.get("policy_spec") or {}).get("reference_hash")
+        if was and self.reference_hash and was != self.reference_hash:
+            raise ResumeError(f"checkpoint {self.ckpt_path} was trained on reference {was}, the env's is now "
+                              f"{self.reference_hash} (its file was replaced): use another runs_dir, or resume=false to start over")
         self.actor.load_state_dict(st["actor"])
         self.critic.load_state_dict(st["critic"])
         self.norm.load_state_dict(st["norm"])
