@@ -305,3 +305,21 @@ def test_a_validated_search_reports_each_validated_candidate_and_counts_its_step
     assert len(validated) == 2 and all(v["validation_wins"] == 2 for v in validated)  # seeds ...000, ...002 win
     assert best.validation_wins == 2 and set(validated[0]["edit"]) == set(s.params)
     assert steps == 3 * 50 + 3 * 2 * 3 + 2 * 3 * 3  # fixed-pose replays, robust replays, validation replays
+
+
+def test_a_search_that_ships_nothing_keeps_the_shipped_grasps_report(tmp_path, monkeypatch, capsys):
+    import types
+
+    import adadex.algos.refine as rf
+
+    r = {"success": False, "max_lift_m": 0.05, "contact_gate_steps": 0, "max_consecutive_dist": 0.01, "edit": {},
+         "simulated_steps": 10}
+    monkeypatch.setattr(rf, "refine", lambda *a, **k: types.SimpleNamespace(provenance={"refined": dict(r)}, fps=20.0))
+    shipped = {"task": "sugar_pose2", "reason": "grasp", "refined": {"shipped": True}}
+    (tmp_path / "sugar_pose2.json").write_text(json.dumps(shipped))
+    assert rf.main(["sugar_pose2", "--report", str(tmp_path), "--out", str(tmp_path / "out")]) == 0
+    assert json.loads((tmp_path / "sugar_pose2.json").read_text()) == shipped  # untouched
+    failed = json.loads((tmp_path / "not_shipped" / "sugar_pose2.json").read_text())
+    assert failed["refined"]["shipped"] is False and "not_shipped" in capsys.readouterr().out
+    assert rf.main(["sugar_pose1", "--report", str(tmp_path), "--out", str(tmp_path / "out")]) == 0
+    assert (tmp_path / "sugar_pose1.json").is_file()  # no shipped report there: the report goes where it always did

@@ -482,6 +482,14 @@ def report_table(report_dir: Path) -> str:
     return "\n".join(lines)
 
 
+def _reports_a_shipped_grasp(report: Path) -> bool:
+    """Whether `report` is the report of a grasp that shipped (a search that ships nothing must not replace it)."""
+    try:
+        return bool(json.loads(report.read_text())["refined"].get("shipped"))
+    except (OSError, ValueError, KeyError, TypeError):
+        return False
+
+
 def main(argv: list[str] | None = None) -> int:
     from adadex.envs.registry import TASKS
     from adadex.io import write_text_atomic
@@ -517,7 +525,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--validate-episodes", type=int, default=0, metavar="N")
     ap.add_argument("--out", type=Path, default=REFINED_DIR, help="where grasps are written (default: the shipped folder)")
     ap.add_argument("--report", type=Path, default=Path("results/refine"),
-                    help="one JSON per task (grasp or not: the search's result) goes here")
+                    help="one JSON per task (grasp or not: the search's result) goes here; a search that ships nothing "
+                         "writes to not_shipped/ in it where a shipped grasp's report is")
     ap.add_argument("--from-dir", type=Path, default=None,
                     help="rebuild from the edits in this folder's <task>.json reports (no search)")
     ap.add_argument("--table", type=Path, default=None, help="print the markdown table of this report folder and exit")
@@ -586,11 +595,14 @@ def main(argv: list[str] | None = None) -> int:
         r = ref.provenance["refined"]
         ok, why = is_grasp(ref, eps)
         r["shipped"] = ok
-        a.report.mkdir(parents=True, exist_ok=True)
-        write_text_atomic(a.report / f"{task}.json", json.dumps({"task": task, "reason": why, "refined": r}, indent=1) + "\n")
+        report = a.report / f"{task}.json"
+        if not ok and _reports_a_shipped_grasp(report):  # keep the report of the grasp that ships beside it
+            report = a.report / "not_shipped" / f"{task}.json"
+        report.parent.mkdir(parents=True, exist_ok=True)
+        write_text_atomic(report, json.dumps({"task": task, "reason": why, "refined": r}, indent=1) + "\n")
         if ok:
             ref.save(a.out / f"{task}.npz")
-        print(f"[{task}] {'wrote ' + str(a.out / (task + '.npz')) if ok else 'not shipped: ' + why}: success {r['success']} "
+        print(f"[{task}] {'wrote ' + str(a.out / (task + '.npz')) if ok else 'not shipped: ' + why}; report {report}: success {r['success']} "
               f"lift {r['max_lift_m']} gate {r['contact_gate_steps']} gap {r['max_consecutive_dist']} fps {ref.fps:g} "
               f"edit {r['edit']} ({r['simulated_steps']} steps)", flush=True)
     return 0
