@@ -33,7 +33,7 @@ import numpy as np
 
 from adadex.algos import cem
 from adadex.algos.episode_score import lift_score
-from adadex.algos.refine_report import report_table, reports_a_shipped_grasp  # noqa: F401 (report_table: the CLI's --table)
+from adadex.algos.refine_report import report_table, reports_a_shipped_grasp
 from adadex.config import EDIT_PARAMS
 from adadex.envs.spec import CONTROL_FREQ, HORIZON
 from adadex.geometry import pose_estimate_error
@@ -132,7 +132,16 @@ def replay_seed(s: RefineSettings, generation: int, episode: int) -> int:
     if k >= VALIDATION_SEED_OFFSET:
         raise ValueError(f"refine: {generation + 1} generations x {s.robust_episodes} fresh replays run into the "
                          f"validation replays' seeds (at most {VALIDATION_SEED_OFFSET} search replays)")
-    return 10_000 * (s.seed + 1) + k
+    return _seed_base(s) + k
+
+
+def validation_seed(s: RefineSettings, episode: int) -> int:
+    """Reset seed of validation replay `episode` (the same poses for every validated candidate)."""
+    return _seed_base(s) + VALIDATION_SEED_OFFSET + episode
+
+
+def _seed_base(s: RefineSettings) -> int:
+    return 10_000 * (s.seed + 1)
 
 
 @dataclass
@@ -309,7 +318,7 @@ def validated(env, ref: RobotReference, lifters: list[Candidate], s: RefineSetti
     for i, c in enumerate(top):
         cand, wins = edited(ref, c.x, s), 0
         for e in range(s.validate_episodes):
-            win, n = robust_replay(env, cand, s, seed=10_000 * (s.seed + 1) + VALIDATION_SEED_OFFSET + e)
+            win, n = robust_replay(env, cand, s, seed=validation_seed(s, e))
             steps += n
             wins += win
         c.validation_wins = int(wins)
